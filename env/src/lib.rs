@@ -1,0 +1,323 @@
+//! The COMAU SMART3-S2 reaching task with a moving obstacle (DESIGN.md §1–3).
+//!
+//! [`ComauEnv`] steps the arm by joint target velocities through a bounded-acceleration actuator
+//! model, moves the obstacle of the configured setting, and returns the reward with its three
+//! components and the step's distances. An episode is a pure function of the configuration, the
+//! episode seed and the actions; a step allocates nothing.
+
+pub mod geometry;
+pub mod reward;
+pub mod robot;
+pub mod scenario;
+
+use colav_config::{Config, ConfigError, FieldError};
+use nalgebra::Vector3;
+use rand::SeedableRng;
+
+use geometry::{capsule_floor, capsule_sphere};
+use robot::{CAPSULES, Capsule, FIRST_FLOOR_CAPSULE, Frames, JOINTS};
+use scenario::{Obstacle, Path};
+
+pub use reward::Reward;
+
+/// The simulator's random number generator: PCG, portable and reproducible across platforms.
+pub type SimRng = rand_pcg::Pcg64Mcg;
+
+/// Size of the state vector: q, qdot, tip, target, obstacle centre, obstacle velocity.
+pub const OBS_DIM: usize = 24;
+/// Size of the action vector: one normalised target velocity per joint.
+pub const ACT_DIM: usize = JOINTS;
+
+/// Positions enter the state as (p - POS_CENTRE) / POS_SCALE: the workspace in front of the
+/// robot, x in [0, 1.6], z in [0.2, 1.8], maps to about [-1, 1].
+pub const POS_CENTRE: [f64; 3] = [0.8, 0.0, 1.0];
+/// See [`POS_CENTRE`], metres.
+pub const POS_SCALE: f64 = 0.8;
+/// Obstacle velocities enter the state divided by this, m/s (twice the default speed).
+pub const OBST_VEL_SCALE: f64 = 0.5;
+/// Joint angles enter the state divided by pi; joint velocities by their velocity bound.
+pub const ANGLE_SCALE: f64 = std::f64::consts::PI;
+
+/// What one step measured, besides the next state.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepInfo {
+    /// Total reward.
+    pub reward: f64,
+    /// Its three terms.
+    pub terms: Reward,
+    /// Tip-target distance d_T, metres.
+    pub d_target: f64,
+    /// Minimum distance between the arm's capsules and the obstacle's surface (negative when
+    /// overlapping; infinite without obstacle), metres.
+    pub d_obstacle: f64,
+    /// Minimum height of the moving links' surfaces above the floor, metres.
+    pub d_floor: f64,
+    /// The arm touches the obstacle or the floor.
+    pub collided: bool,
+    /// A true terminal (collision with `end_on_collision`): do not bootstrap.
+    pub terminal: bool,
+    /// The time limit ended the episode: bootstrap as usual.
+    pub truncated: bool,
+}
+
+impl StepInfo {
+    /// The episode is over, for either reason.
+    pub fn done(&self) -> bool {
+        self.terminal || self.truncated
+    }
+}
+
+/// Checks a configuration fully: its own ranges and the ones that depend on the robot.
+pub fn validate(cfg: &Config) -> Result<(), ConfigError> {
+    let mut errors = match cfg.validate() {
+        Ok(()) => Vec::new(),
+        Err(ConfigError::Invalid(v)) => v,
+        Err(e) => return Err(e),
+    };
+    let max = robot::max_speeds();
+    for (i, &v) in cfg.env.velocity_bound.iter().enumerate() {
+        if v > max[i] {
+            errors.push(FieldError {
+                field: format!("env.velocity_bound[{i}]"),
+                value: v.to_string(),
+                allowed: format!(
+                    "must not exceed joint {}'s max speed, {:.4} rad/s",
+                    i + 1,
+                    max[i]
+                ),
+            });
+        }
+    }
+    errors.extend(scenario::check(cfg));
+    if errors.is_empty() { Ok(()) } else { Err(ConfigError::Invalid(errors)) }
+}
+
+/// The environment: one arm, one target, one obstacle.
+#[derive(Debug, Clone)]
+pub struct ComauEnv {
+    cfg: Config,
+    rng: SimRng,
+    lo: [f64; JOINTS],
+    hi: [f64; JOINTS],
+    q: [f64; JOINTS],
+    qd: [f64; JOINTS],
+    frames: Frames,
+    capsules: [Capsule; CAPSULES],
+    target: Vector3<f64>,
+    obstacle: Obstacle,
+    steps: u32,
+    last: StepInfo,
+}
+
+impl ComauEnv {
+    /// An environment for `cfg`, reset with episode seed 0.
+    pub fn new(cfg: &Config) -> Result<Self, ConfigError> {
+        validate(cfg)?;
+        let mut rng = SimRng::seed_from_u64(0);
+        let target = scenario::draw_target(cfg, &mut rng);
+        let obstacle = Obstacle::reset(cfg, Path::for_target(cfg, &target), &mut rng);
+        let frames = Frames::at(&robot::HOME);
+        let mut env = Self {
+            cfg: cfg.clone(),
+            rng,
+            lo: robot::min_limits(),
+            hi: robot::max_limits(),
+            q: robot::HOME,
+            qd: [0.0; JOINTS],
+            frames,
+            capsules: robot::capsules(&frames),
+            target,
+            obstacle,
+            steps: 0,
+            last: StepInfo::default(),
+        };
+        env.reset(0);
+        Ok(env)
+    }
+
+    /// Starts an episode from the home pose at rest; the target and the obstacle's motion are
+    /// drawn from `seed` alone.
+    pub fn reset(&mut self, seed: u64) {
+        self.rng = SimRng::seed_from_u64(seed);
+        self.q = robot::HOME;
+        self.qd = [0.0; JOINTS];
+        self.steps = 0;
+        self.target = scenario::draw_target(&self.cfg, &mut self.rng);
+        self.obstacle =
+            Obstacle::reset(&self.cfg, Path::for_target(&self.cfg, &self.target), &mut self.rng);
+        self.update_geometry();
+        self.last = self.measure(&[0.0; ACT_DIM]);
+    }
+
+    /// Applies a normalised action (each entry clipped to [-1, 1]) for one control step.
+    pub fn step(&mut self, action: &[f64; ACT_DIM]) -> StepInfo {
+        let a = action.map(|x| if x.is_nan() { 0.0 } else { x.clamp(-1.0, 1.0) });
+        let bound = &self.cfg.env.velocity_bound;
+        let cmd: [f64; JOINTS] = std::array::from_fn(|i| a[i] * bound[i]);
+        let h = self.cfg.env.dt / self.cfg.env.substeps as f64;
+        for _ in 0..self.cfg.env.substeps {
+            actuate(
+                &mut self.q,
+                &mut self.qd,
+                &cmd,
+                &self.cfg.env.accel_max,
+                &self.lo,
+                &self.hi,
+                h,
+            );
+        }
+        self.update_geometry();
+        if self.cfg.obstacle.enabled {
+            self.obstacle.step(&self.cfg, self.cfg.env.dt, &self.capsules, &mut self.rng);
+        }
+        self.steps += 1;
+        let mut info = self.measure(&a);
+        info.terminal = self.cfg.env.end_on_collision && info.collided;
+        info.truncated = !info.terminal && self.steps >= self.cfg.env.episode_steps;
+        self.last = info;
+        info
+    }
+
+    fn update_geometry(&mut self) {
+        self.frames = Frames::at(&self.q);
+        self.capsules = robot::capsules(&self.frames);
+    }
+
+    /// Distances and reward of the current state after action `a`.
+    fn measure(&self, a: &[f64; ACT_DIM]) -> StepInfo {
+        let d_target = (self.frames.tip() - self.target).norm();
+        let d_obstacle = self.clearance();
+        let d_floor = self.capsules[FIRST_FLOOR_CAPSULE..]
+            .iter()
+            .map(capsule_floor)
+            .fold(f64::INFINITY, f64::min);
+        let terms = reward::reward(&self.cfg.reward, d_target, a, d_obstacle);
+        StepInfo {
+            reward: terms.total(),
+            terms,
+            d_target,
+            d_obstacle,
+            d_floor,
+            collided: d_obstacle <= 0.0 || d_floor <= 0.0,
+            terminal: false,
+            truncated: false,
+        }
+    }
+
+    /// Minimum distance between any capsule (column included) and the obstacle's surface.
+    pub fn clearance(&self) -> f64 {
+        if !self.cfg.obstacle.enabled {
+            return f64::INFINITY;
+        }
+        let r = self.cfg.obstacle.radius;
+        self.capsules
+            .iter()
+            .map(|c| capsule_sphere(c, &self.obstacle.pos, r).0)
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// The scaled 24-value state (DESIGN.md §3).
+    pub fn observation(&self) -> [f64; OBS_DIM] {
+        let mut s = [0.0; OBS_DIM];
+        let bound = &self.cfg.env.velocity_bound;
+        for i in 0..JOINTS {
+            s[i] = self.q[i] / ANGLE_SCALE;
+            s[JOINTS + i] = self.qd[i] / bound[i];
+        }
+        let (po, vo) = self.obstacle_state();
+        let tip = self.frames.tip();
+        for k in 0..3 {
+            s[12 + k] = (tip[k] - POS_CENTRE[k]) / POS_SCALE;
+            s[15 + k] = (self.target[k] - POS_CENTRE[k]) / POS_SCALE;
+            s[18 + k] = (po[k] - POS_CENTRE[k]) / POS_SCALE;
+            s[21 + k] = vo[k] / OBST_VEL_SCALE;
+        }
+        s
+    }
+
+    /// The obstacle's centre and velocity as the agent sees them; without obstacle, a point
+    /// at rest below the floor, far from everything.
+    pub fn obstacle_state(&self) -> (Vector3<f64>, Vector3<f64>) {
+        if self.cfg.obstacle.enabled {
+            (self.obstacle.pos, self.obstacle.vel)
+        } else {
+            (Vector3::new(0.0, 0.0, -1.0), Vector3::zeros())
+        }
+    }
+
+    /// Joint angles, radians.
+    pub fn q(&self) -> &[f64; JOINTS] {
+        &self.q
+    }
+    /// Joint velocities, rad/s.
+    pub fn qd(&self) -> &[f64; JOINTS] {
+        &self.qd
+    }
+    /// All frames of the current pose.
+    pub fn frames(&self) -> &Frames {
+        &self.frames
+    }
+    /// The arm's capsules in the current pose.
+    pub fn capsules(&self) -> &[Capsule; CAPSULES] {
+        &self.capsules
+    }
+    /// The tool tip.
+    pub fn tip(&self) -> Vector3<f64> {
+        self.frames.tip()
+    }
+    /// The target of this episode.
+    pub fn target(&self) -> Vector3<f64> {
+        self.target
+    }
+    /// The obstacle (its path and state).
+    pub fn obstacle(&self) -> &Obstacle {
+        &self.obstacle
+    }
+    /// Steps taken in this episode.
+    pub fn steps(&self) -> u32 {
+        self.steps
+    }
+    /// What the last step (or the reset) measured.
+    pub fn last(&self) -> &StepInfo {
+        &self.last
+    }
+    /// The configuration it runs.
+    pub fn config(&self) -> &Config {
+        &self.cfg
+    }
+}
+
+/// One actuator sub-step of `h` seconds: each joint's velocity moves toward its command by at
+/// most a_max h, then the position integrates; at a limit the position is clamped and the
+/// velocity zeroed.
+pub fn actuate(
+    q: &mut [f64; JOINTS],
+    qd: &mut [f64; JOINTS],
+    cmd: &[f64; JOINTS],
+    accel_max: &[f64; JOINTS],
+    lo: &[f64; JOINTS],
+    hi: &[f64; JOINTS],
+    h: f64,
+) {
+    for i in 0..JOINTS {
+        let dv_max = accel_max[i] * h;
+        qd[i] += (cmd[i] - qd[i]).clamp(-dv_max, dv_max);
+        q[i] += qd[i] * h;
+        if q[i] > hi[i] {
+            q[i] = hi[i];
+            qd[i] = 0.0;
+        } else if q[i] < lo[i] {
+            q[i] = lo[i];
+            qd[i] = 0.0;
+        }
+    }
+}
+
+/// A well-mixed 64-bit seed for item `index` of a stream seeded by `base` (SplitMix64), so
+/// that episode seeds of nearby bases do not overlap.
+pub fn derive_seed(base: u64, index: u64) -> u64 {
+    let mut z = base.wrapping_add(index.wrapping_add(1).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}

@@ -1,0 +1,227 @@
+//! Whole-episode properties of the environment: actuator bounds, determinism, scenario shape.
+
+use colav_config::{Config, ObstacleMotion, Setting};
+use colav_env::robot::{self, JOINTS};
+use colav_env::{ACT_DIM, ComauEnv, SimRng, actuate};
+
+use rand::{RngExt, SeedableRng};
+
+fn config(setting: Setting) -> Config {
+    let mut c = Config::default();
+    c.env.setting = setting;
+    c
+}
+
+fn random_action(rng: &mut SimRng) -> [f64; ACT_DIM] {
+    std::array::from_fn(|_| rng.random_range(-1.5..1.5))
+}
+
+#[test]
+fn actuator_respects_velocity_acceleration_and_position_limits() {
+    let cfg = Config::default();
+    let (lo, hi) = (robot::min_limits(), robot::max_limits());
+    let bound = cfg.env.velocity_bound;
+    let h = cfg.env.dt / cfg.env.substeps as f64;
+    let mut rng = SimRng::seed_from_u64(3);
+    let mut q = robot::HOME;
+    let mut qd = [0.0; JOINTS];
+    let mut limit_hits = 0;
+    let mut a = [0.0; ACT_DIM];
+    for step in 0..40_000 {
+        // Hold each random command for 2 s, so joints also run into their limits.
+        if step % 400 == 0 {
+            a = random_action(&mut rng);
+        }
+        let cmd: [f64; JOINTS] = std::array::from_fn(|i| a[i].clamp(-1.0, 1.0) * bound[i]);
+        let before = qd;
+        actuate(&mut q, &mut qd, &cmd, &cfg.env.accel_max, &lo, &hi, h);
+        for i in 0..JOINTS {
+            assert!(q[i] >= lo[i] && q[i] <= hi[i], "joint {i} left its limits");
+            assert!(qd[i].abs() <= bound[i] + 1e-12, "joint {i} exceeds its velocity bound");
+            let at_limit = q[i] == lo[i] || q[i] == hi[i];
+            if at_limit && qd[i] == 0.0 {
+                limit_hits += 1;
+            } else {
+                let acc = (qd[i] - before[i]).abs() / h;
+                assert!(acc <= cfg.env.accel_max[i] * (1.0 + 1e-9), "joint {i}: |acc| {acc}");
+            }
+        }
+    }
+    assert!(limit_hits > 0, "the test must also exercise the joint limits");
+}
+
+#[test]
+fn env_velocities_never_exceed_the_commanded_bound() {
+    let mut cfg = config(Setting::IV);
+    cfg.env.velocity_bound = [0.5, 0.8, 1.0, 1.2, 0.3, 2.0];
+    let mut env = ComauEnv::new(&cfg).unwrap();
+    let mut rng = SimRng::seed_from_u64(11);
+    for ep in 0..5 {
+        env.reset(ep);
+        for _ in 0..360 {
+            env.step(&random_action(&mut rng));
+            for i in 0..JOINTS {
+                assert!(env.qd()[i].abs() <= cfg.env.velocity_bound[i] + 1e-12);
+            }
+        }
+    }
+}
+
+fn trajectory(cfg: &Config, seed: u64) -> Vec<u64> {
+    let mut env = ComauEnv::new(cfg).unwrap();
+    env.reset(seed);
+    let mut rng = SimRng::seed_from_u64(99);
+    let mut bits = Vec::new();
+    for _ in 0..360 {
+        let info = env.step(&random_action(&mut rng));
+        bits.extend(env.observation().iter().map(|x| x.to_bits()));
+        bits.push(info.reward.to_bits());
+    }
+    bits
+}
+
+#[test]
+fn same_seed_is_bit_identical_and_different_seeds_differ() {
+    for s in Setting::ALL {
+        let cfg = config(s);
+        let a = trajectory(&cfg, 5);
+        assert_eq!(a, trajectory(&cfg, 5), "setting {s}: same seed, same bits");
+        assert_ne!(a, trajectory(&cfg, 6), "setting {s}: another seed, another episode");
+    }
+}
+
+#[test]
+fn obstacle_stays_on_its_path_in_settings_one_to_four() {
+    for s in [Setting::I, Setting::II, Setting::III, Setting::IV] {
+        let cfg = config(s);
+        let mut env = ComauEnv::new(&cfg).unwrap();
+        let mut rng = SimRng::seed_from_u64(1);
+        let mut stops = 0;
+        let mut reversals = 0;
+        for ep in 0..20 {
+            env.reset(ep);
+            let path = *env.obstacle().path();
+            let mut last_vel = env.obstacle().vel;
+            for _ in 0..360 {
+                env.step(&random_action(&mut rng));
+                let o = env.obstacle();
+                let rel = o.pos - path.start;
+                let along = rel.dot(&path.dir);
+                let off = (rel - path.dir * along).norm();
+                assert!(off < 1e-9, "setting {s}: {off} m off the path");
+                assert!(
+                    (-1e-9..=path.length + 1e-9).contains(&along),
+                    "setting {s}: beyond the ends"
+                );
+                assert!(o.vel.norm() <= cfg.obstacle.speed + 1e-12);
+                if o.vel.norm() == 0.0 {
+                    stops += 1;
+                }
+                if o.vel.dot(&last_vel) < 0.0 {
+                    reversals += 1;
+                }
+                last_vel = o.vel;
+            }
+            // The path is horizontal, above the target, perpendicular to base -> target.
+            let t = env.target();
+            assert!((path.start.z - (t.z + cfg.obstacle.height_above_target)).abs() < 1e-12);
+            assert!(
+                path.dir.z == 0.0
+                    && path.dir.dot(&nalgebra::Vector3::new(t.x, t.y, 0.0)).abs() < 1e-9
+            );
+        }
+        match s.obstacle_motion() {
+            ObstacleMotion::Deterministic => assert_eq!(stops, 0, "setting {s} never stops"),
+            ObstacleMotion::Random => assert!(stops > 0, "setting {s} stops sometimes"),
+            ObstacleMotion::Adversarial => unreachable!(),
+        }
+        assert!(reversals > 0, "setting {s} turns around");
+    }
+}
+
+#[test]
+fn adversary_closes_in_on_a_still_arm() {
+    let cfg = config(Setting::V);
+    let mut env = ComauEnv::new(&cfg).unwrap();
+    env.reset(3);
+    let start = env.last().d_obstacle;
+    let mut collided = false;
+    for _ in 0..360 {
+        let info = env.step(&[0.0; 6]);
+        assert!(env.obstacle().vel.norm() <= cfg.obstacle.speed + 1e-9);
+        collided |= info.collided;
+    }
+    assert!(start > 0.2, "starts clear of the arm");
+    assert!(collided, "an adversary at 0.25 m/s reaches an arm that does not move in 18 s");
+}
+
+#[test]
+fn random_targets_stay_in_their_region_and_fixed_ones_fixed() {
+    let cfg = config(Setting::III);
+    let mut env = ComauEnv::new(&cfg).unwrap();
+    let mut xs = Vec::new();
+    for ep in 0..500 {
+        env.reset(ep);
+        let t = env.target();
+        assert!((0.95..=1.45).contains(&t.x) && (-0.5..=0.5).contains(&t.y) && t.z == 1.0, "{t:?}");
+        xs.push(t.x);
+    }
+    let spread =
+        xs.iter().cloned().fold(f64::MIN, f64::max) - xs.iter().cloned().fold(f64::MAX, f64::min);
+    assert!(spread > 0.4, "targets cover the region");
+    let mut env = ComauEnv::new(&config(Setting::II)).unwrap();
+    for ep in 0..10 {
+        env.reset(ep);
+        assert_eq!(env.target(), nalgebra::Vector3::new(1.2, 0.0, 1.0));
+    }
+}
+
+#[test]
+fn episode_starts_at_home_at_rest_and_ends_by_time_limit() {
+    let cfg = config(Setting::I);
+    let mut env = ComauEnv::new(&cfg).unwrap();
+    env.reset(1);
+    assert_eq!(env.q(), &robot::HOME);
+    assert_eq!(env.qd(), &[0.0; 6]);
+    let obs = env.observation();
+    assert!(obs.iter().all(|x| x.abs() <= 2.0), "state is scaled to about unit range: {obs:?}");
+    for k in 1..=360 {
+        let info = env.step(&[0.1; 6]);
+        assert_eq!(info.truncated, k == 360);
+        assert!(!info.terminal);
+    }
+}
+
+#[test]
+fn collision_ends_the_episode_only_when_configured() {
+    let mut cfg = config(Setting::V);
+    cfg.env.end_on_collision = true;
+    let mut env = ComauEnv::new(&cfg).unwrap();
+    env.reset(3);
+    let mut ended = None;
+    for k in 0..360 {
+        let info = env.step(&[0.0; 6]);
+        if info.terminal {
+            assert!(info.collided && !info.truncated);
+            ended = Some(k);
+            break;
+        }
+    }
+    assert!(ended.is_some());
+}
+
+#[test]
+fn robot_dependent_validation_names_fields() {
+    let mut cfg = Config::default();
+    cfg.env.velocity_bound[0] = 5.0;
+    let e = ComauEnv::new(&cfg).unwrap_err().to_string();
+    assert!(e.contains("env.velocity_bound[0]") && e.contains("max speed"), "{e}");
+    let mut cfg = Config::default();
+    cfg.target.random_x = [2.5, 3.0];
+    let e = ComauEnv::new(&cfg).unwrap_err().to_string();
+    assert!(e.contains("target.random_x") && e.contains("reach"), "{e}");
+    let mut cfg = Config::default();
+    cfg.obstacle.crossing_fraction = 0.2;
+    let e = ComauEnv::new(&cfg).unwrap_err().to_string();
+    assert!(e.contains("obstacle.crossing_fraction") && e.contains("column"), "{e}");
+}
