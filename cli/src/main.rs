@@ -1,0 +1,179 @@
+//! `colav`: trains and evaluates collision-avoiding reaching on a COMAU SMART3-S2.
+//! This binary only parses arguments and dispatches to the library crates.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::{Args, Parser, Subcommand};
+use colav_baselines::Controller;
+use colav_config::{Config, Setting};
+
+#[derive(Parser)]
+#[command(
+    name = "colav",
+    version,
+    about = "Collision-avoiding reaching for a COMAU SMART3-S2 arm: simulate, train, evaluate."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print the resolved configuration as TOML (defaults, then --config, then --set).
+    Config(ConfigArgs),
+    /// Evaluate a classic controller on the fixed, seeded evaluation episodes.
+    Baseline(BaselineArgs),
+    /// Measure the speed of a component.
+    Bench {
+        #[command(subcommand)]
+        what: BenchCommand,
+    },
+}
+
+/// Where the configuration comes from.
+#[derive(Args, Clone)]
+struct ConfigArgs {
+    /// TOML file with any subset of the configuration; unknown keys are errors.
+    #[arg(long, short = 'c', value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Override one field, e.g. --set naf.gamma=0.98 (repeatable; applied after --config).
+    #[arg(long = "set", value_name = "SECTION.KEY=VALUE")]
+    set: Vec<String>,
+    /// Scenario setting: i (fixed target, deterministic obstacle), ii (fixed, random),
+    /// iii (random target, deterministic), iv (random, random), v (random target, adversary).
+    #[arg(long, short = 's')]
+    setting: Option<Setting>,
+    /// Remove the obstacle from the scene.
+    #[arg(long)]
+    no_obstacle: bool,
+}
+
+impl ConfigArgs {
+    fn resolve(&self) -> Result<Config> {
+        let mut cfg = match &self.config {
+            Some(path) => Config::from_file(path)?,
+            None => Config::default(),
+        };
+        for s in &self.set {
+            cfg.apply_override(s)?;
+        }
+        if let Some(s) = self.setting {
+            cfg.env.setting = s;
+        }
+        if self.no_obstacle {
+            cfg.obstacle.enabled = false;
+        }
+        colav_env::validate(&cfg)?;
+        Ok(cfg)
+    }
+}
+
+#[derive(Args)]
+struct BaselineArgs {
+    /// straight (resolved-rate reacher, blind to the obstacle) or apf (potential field).
+    #[arg(long, default_value = "straight")]
+    controller: Controller,
+    /// Number of evaluation episodes [default: run.eval_episodes, 100].
+    #[arg(long)]
+    episodes: Option<u32>,
+    /// Seed of the episode set [default: run.eval_seed]; every evaluation uses the same one.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Also list every episode in the JSON output.
+    #[arg(long, requires = "json")]
+    per_episode: bool,
+    /// Write one CSV row per step to this file.
+    #[arg(long, value_name = "FILE.csv")]
+    trace: Option<PathBuf>,
+    #[command(flatten)]
+    cfg: ConfigArgs,
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// Environment steps per second on one core, fixed action, resets not timed.
+    Env {
+        /// Episodes per repeat.
+        #[arg(long, default_value_t = 100)]
+        episodes: u32,
+        /// Repeats; the median is reported.
+        #[arg(long, default_value_t = 9)]
+        repeats: u32,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        cfg: ConfigArgs,
+    },
+}
+
+fn main() {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_env("COLAV_LOG")
+                .unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    if let Err(e) = run(Cli::parse()) {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Config(args) => print!("{}", args.resolve()?.to_toml()),
+        Command::Baseline(args) => baseline(args)?,
+        Command::Bench { what: BenchCommand::Env { episodes, repeats, json, cfg } } => {
+            let cfg = cfg.resolve()?;
+            anyhow::ensure!(episodes >= 1 && repeats >= 1, "--episodes and --repeats must be >= 1");
+            let s = colav_bench::env_steps_per_second(&cfg, episodes, repeats)?;
+            if json {
+                println!("{}", serde_json::to_string_pretty(&s)?);
+            } else {
+                println!(
+                    "{}: median {:.0} (min {:.0}, max {:.0}) over {} repeats of {} episodes",
+                    s.name, s.median, s.min, s.max, repeats, episodes
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
+fn baseline(args: BaselineArgs) -> Result<()> {
+    let cfg = args.cfg.resolve()?;
+    let episodes = args.episodes.unwrap_or(cfg.run.eval_episodes);
+    anyhow::ensure!(episodes >= 1, "--episodes must be >= 1");
+    let seed = args.seed.unwrap_or(cfg.run.eval_seed);
+    let mut trace = match &args.trace {
+        Some(p) => Some(
+            colav_eval::Trace::create(p)
+                .with_context(|| format!("cannot write trace {}", p.display()))?,
+        ),
+        None => None,
+    };
+    let controller = args.controller;
+    let mut policy = |env: &colav_env::ComauEnv| controller.act(env);
+    let mut report =
+        colav_eval::evaluate(&cfg, controller.name(), episodes, seed, &mut policy, trace.as_mut())
+            .map_err(|e| anyhow::anyhow!(e))?;
+    if !args.per_episode {
+        report.per_episode.clear();
+    }
+    if args.json {
+        println!("{}", report.to_json());
+    } else {
+        print!("{}", report.to_text());
+    }
+    if let Some(p) = &args.trace {
+        tracing::info!("trace written to {}", p.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,66 @@
+//! The `colav` binary as a user runs it.
+
+use std::process::Command;
+
+fn colav(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_colav")).args(args).output().expect("colav runs")
+}
+
+fn tmp(name: &str) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("colav-cli-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+#[test]
+fn config_prints_toml_that_loads_back_unchanged() {
+    let out = colav(&["config", "--set", "naf.gamma=0.95", "--setting", "ii", "--set", "naf.hidden=[64,64]"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert!(text.contains("gamma = 0.95") && text.contains("setting = \"ii\""), "{text}");
+    let dir = tmp("config");
+    let file = dir.join("c.toml");
+    std::fs::write(&file, &text).unwrap();
+    let again = colav(&["config", "--config", file.to_str().unwrap()]);
+    assert!(again.status.success());
+    assert_eq!(String::from_utf8(again.stdout).unwrap(), text);
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn bad_values_fail_with_the_field_named() {
+    let out = colav(&["config", "--set", "naf.gamma=2"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("naf.gamma") && err.contains("[0, 1]"), "{err}");
+    let out = colav(&["baseline", "--set", "env.dt=-1"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("env.dt"));
+    let out = colav(&["baseline", "--setting", "vii"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("vii"));
+}
+
+#[test]
+fn baseline_json_and_trace() {
+    let dir = tmp("baseline");
+    let trace = dir.join("t.csv");
+    let out = colav(&[
+        "baseline", "--controller", "apf", "--setting", "iii", "--episodes", "3", "--seed", "5", "--json",
+        "--trace", trace.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["episodes"], 3);
+    for key in ["collision_rate", "reach_rate", "time_on_target", "mean_final_distance"] {
+        let x = v[key].as_f64().unwrap_or_else(|| panic!("{key} missing"));
+        assert!(x >= 0.0, "{key} = {x}");
+    }
+    assert!(v["min_clearance"]["median"].is_number());
+    let csv = std::fs::read_to_string(&trace).unwrap();
+    let mut lines = csv.lines();
+    let header = lines.next().unwrap();
+    assert!(header.starts_with("episode,step,q1,") && header.ends_with("reward,collided"), "{header}");
+    assert_eq!(lines.count(), 3 * 360);
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -1,0 +1,298 @@
+//! Evaluation on a fixed set of seeded episodes (DESIGN.md §7).
+//!
+//! Episode k of an evaluation with seed S is reset with `derive_seed(S, k)`, so every policy,
+//! learned or classic, is scored on identical targets and obstacle motions.
+
+pub mod trace;
+
+use colav_config::Config;
+use colav_env::{ACT_DIM, ComauEnv, derive_seed};
+use serde::Serialize;
+
+pub use trace::Trace;
+
+/// What one episode measured.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct EpisodeResult {
+    /// Index within the evaluation.
+    pub index: u32,
+    /// Seed the environment was reset with.
+    pub seed: u64,
+    /// Steps taken.
+    pub steps: u32,
+    /// Sum of rewards.
+    pub ret: f64,
+    /// Tip-target distance at the end, metres.
+    pub final_distance: f64,
+    /// Smallest tip-target distance, metres.
+    pub min_distance: f64,
+    /// Smallest arm-obstacle clearance, metres (negative when overlapping).
+    pub min_clearance: f64,
+    /// The arm touched the obstacle.
+    pub hit_obstacle: bool,
+    /// The arm touched the floor.
+    pub hit_floor: bool,
+    /// Share of steps with the tip within the reach radius.
+    pub time_on_target: f64,
+}
+
+impl EpisodeResult {
+    /// Any collision, obstacle or floor.
+    pub fn collided(&self) -> bool {
+        self.hit_obstacle || self.hit_floor
+    }
+}
+
+/// A distribution summarised by its order statistics.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Distribution {
+    /// Smallest value.
+    pub min: f64,
+    /// 5th percentile.
+    pub p05: f64,
+    /// Median.
+    pub median: f64,
+    /// Mean.
+    pub mean: f64,
+    /// Largest value.
+    pub max: f64,
+}
+
+impl Distribution {
+    /// Summarises `values` (empty gives NaN everywhere).
+    pub fn of(values: &[f64]) -> Self {
+        let mut v: Vec<f64> = values.to_vec();
+        v.sort_by(f64::total_cmp);
+        let q = |p: f64| {
+            if v.is_empty() {
+                return f64::NAN;
+            }
+            let pos = p * (v.len() - 1) as f64;
+            let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+            // Equal neighbours (infinite ones too: no obstacle) need no interpolation.
+            if v[lo] == v[hi] { v[lo] } else { v[lo] + (v[hi] - v[lo]) * (pos - lo as f64) }
+        };
+        let mean = v.iter().sum::<f64>() / v.len() as f64;
+        Self { min: q(0.0), p05: q(0.05), median: q(0.5), mean, max: q(1.0) }
+    }
+}
+
+/// The metrics of an evaluation (DESIGN.md §7).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Report {
+    /// Who acted (controller name or model file).
+    pub policy: String,
+    /// Scenario setting.
+    pub setting: String,
+    /// Seed of the episode set.
+    pub seed: u64,
+    /// Number of episodes.
+    pub episodes: u32,
+    /// Share of episodes with any collision (obstacle or floor).
+    pub collision_rate: f64,
+    /// Share of episodes in which the arm touched the obstacle.
+    pub obstacle_collision_rate: f64,
+    /// Share of episodes in which the arm touched the floor.
+    pub floor_collision_rate: f64,
+    /// Share of episodes ending with the tip within `reach_radius` of the target.
+    pub reach_rate: f64,
+    /// Mean share of steps with the tip within `reach_radius`.
+    pub time_on_target: f64,
+    /// Mean tip-target distance at the end, metres.
+    pub mean_final_distance: f64,
+    /// Per-episode minimum clearance, metres.
+    pub min_clearance: Distribution,
+    /// Mean episode return (unscaled reward).
+    pub mean_return: f64,
+    /// The reach radius used, metres.
+    pub reach_radius: f64,
+    /// Each episode.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub per_episode: Vec<EpisodeResult>,
+}
+
+impl Report {
+    /// Aggregates episode results.
+    pub fn from_episodes(
+        policy: &str,
+        cfg: &Config,
+        seed: u64,
+        results: Vec<EpisodeResult>,
+    ) -> Self {
+        let n = results.len().max(1) as f64;
+        let share =
+            |f: &dyn Fn(&EpisodeResult) -> bool| results.iter().filter(|r| f(r)).count() as f64 / n;
+        let mean = |f: &dyn Fn(&EpisodeResult) -> f64| results.iter().map(f).sum::<f64>() / n;
+        let radius = cfg.target.reach_radius;
+        let clearances: Vec<f64> = results.iter().map(|r| r.min_clearance).collect();
+        Self {
+            policy: policy.to_string(),
+            setting: cfg.env.setting.to_string(),
+            seed,
+            episodes: results.len() as u32,
+            collision_rate: share(&|r| r.collided()),
+            obstacle_collision_rate: share(&|r| r.hit_obstacle),
+            floor_collision_rate: share(&|r| r.hit_floor),
+            reach_rate: share(&|r| r.final_distance <= radius),
+            time_on_target: mean(&|r| r.time_on_target),
+            mean_final_distance: mean(&|r| r.final_distance),
+            min_clearance: Distribution::of(&clearances),
+            mean_return: mean(&|r| r.ret),
+            reach_radius: radius,
+            per_episode: results,
+        }
+    }
+
+    /// A short human-readable table.
+    pub fn to_text(&self) -> String {
+        let c = &self.min_clearance;
+        format!(
+            "policy {} | setting {} | {} episodes (seed {})\n\
+             collision rate       {:.3}  (obstacle {:.3}, floor {:.3})\n\
+             reach rate           {:.3}  (tip within {:.0} mm at the end)\n\
+             time on target       {:.3}\n\
+             mean final distance  {:.4} m\n\
+             min clearance (m)    min {:.4}  p05 {:.4}  median {:.4}  mean {:.4}  max {:.4}\n\
+             mean return          {:.1}\n",
+            self.policy,
+            self.setting,
+            self.episodes,
+            self.seed,
+            self.collision_rate,
+            self.obstacle_collision_rate,
+            self.floor_collision_rate,
+            self.reach_rate,
+            self.reach_radius * 1000.0,
+            self.time_on_target,
+            self.mean_final_distance,
+            c.min,
+            c.p05,
+            c.median,
+            c.mean,
+            c.max,
+            self.mean_return,
+        )
+    }
+
+    /// One JSON object.
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).expect("a report always serialises")
+    }
+}
+
+/// Runs one episode from `seed` with `policy`, optionally tracing every step.
+pub fn run_episode(
+    env: &mut ComauEnv,
+    index: u32,
+    seed: u64,
+    policy: &mut dyn FnMut(&ComauEnv) -> [f64; ACT_DIM],
+    mut trace: Option<&mut Trace>,
+) -> std::io::Result<EpisodeResult> {
+    env.reset(seed);
+    let radius = env.config().target.reach_radius;
+    let start = *env.last();
+    let mut r = EpisodeResult {
+        index,
+        seed,
+        steps: 0,
+        ret: 0.0,
+        final_distance: start.d_target,
+        min_distance: start.d_target,
+        min_clearance: start.d_obstacle,
+        hit_obstacle: start.d_obstacle <= 0.0,
+        hit_floor: start.d_floor <= 0.0,
+        time_on_target: 0.0,
+    };
+    let mut on_target = 0u32;
+    loop {
+        let action = policy(env);
+        let info = env.step(&action);
+        if let Some(t) = trace.as_deref_mut() {
+            t.row(index, env, &action, &info)?;
+        }
+        r.steps += 1;
+        r.ret += info.reward;
+        r.final_distance = info.d_target;
+        r.min_distance = r.min_distance.min(info.d_target);
+        r.min_clearance = r.min_clearance.min(info.d_obstacle);
+        r.hit_obstacle |= info.d_obstacle <= 0.0;
+        r.hit_floor |= info.d_floor <= 0.0;
+        on_target += (info.d_target <= radius) as u32;
+        if info.done() {
+            break;
+        }
+    }
+    r.time_on_target = on_target as f64 / r.steps as f64;
+    Ok(r)
+}
+
+/// Runs `episodes` seeded episodes (episode k from `derive_seed(seed, k)`) and reports.
+pub fn evaluate(
+    cfg: &Config,
+    name: &str,
+    episodes: u32,
+    seed: u64,
+    policy: &mut dyn FnMut(&ComauEnv) -> [f64; ACT_DIM],
+    mut trace: Option<&mut Trace>,
+) -> Result<Report, Box<dyn std::error::Error + Send + Sync>> {
+    let mut env = ComauEnv::new(cfg)?;
+    let mut results = Vec::with_capacity(episodes as usize);
+    for k in 0..episodes {
+        results.push(run_episode(
+            &mut env,
+            k,
+            derive_seed(seed, k as u64),
+            policy,
+            trace.as_deref_mut(),
+        )?);
+    }
+    if let Some(t) = trace {
+        t.flush()?;
+    }
+    Ok(Report::from_episodes(name, cfg, seed, results))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use colav_baselines::Controller;
+    use colav_config::Setting;
+
+    #[test]
+    fn distribution_order_statistics() {
+        let d = Distribution::of(&[3.0, 1.0, 2.0, 4.0, 5.0]);
+        assert_eq!((d.min, d.median, d.max, d.mean), (1.0, 3.0, 5.0, 3.0));
+        assert!((d.p05 - 1.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn same_seed_same_report_and_metrics_are_consistent() {
+        let mut cfg = Config::default();
+        cfg.env.setting = Setting::IV;
+        let mut p = |e: &ComauEnv| Controller::Straight.act(e);
+        let a = evaluate(&cfg, "straight", 8, 42, &mut p, None).unwrap();
+        let b = evaluate(&cfg, "straight", 8, 42, &mut p, None).unwrap();
+        assert_eq!(a, b);
+        let c = evaluate(&cfg, "straight", 8, 43, &mut p, None).unwrap();
+        assert_ne!(a.per_episode, c.per_episode);
+        for r in &a.per_episode {
+            assert_eq!(r.steps, 360);
+            assert!(r.min_distance <= r.final_distance);
+            assert_eq!(r.hit_obstacle, r.min_clearance <= 0.0);
+            assert!((0.0..=1.0).contains(&r.time_on_target));
+        }
+        let reached = a.per_episode.iter().filter(|r| r.final_distance <= 0.05).count();
+        assert_eq!(a.reach_rate, reached as f64 / 8.0);
+        let json: serde_json::Value = serde_json::from_str(&a.to_json()).unwrap();
+        for key in [
+            "episodes",
+            "collision_rate",
+            "reach_rate",
+            "time_on_target",
+            "mean_final_distance",
+            "min_clearance",
+        ] {
+            assert!(json.get(key).is_some(), "missing {key}");
+        }
+    }
+}
