@@ -14,7 +14,15 @@ fn tmp(name: &str) -> std::path::PathBuf {
 
 #[test]
 fn config_prints_toml_that_loads_back_unchanged() {
-    let out = colav(&["config", "--set", "naf.gamma=0.95", "--setting", "ii", "--set", "naf.hidden=[64,64]"]);
+    let out = colav(&[
+        "config",
+        "--set",
+        "naf.gamma=0.95",
+        "--setting",
+        "ii",
+        "--set",
+        "naf.hidden=[64,64]",
+    ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let text = String::from_utf8(out.stdout).unwrap();
     assert!(text.contains("gamma = 0.95") && text.contains("setting = \"ii\""), "{text}");
@@ -46,8 +54,18 @@ fn baseline_json_and_trace() {
     let dir = tmp("baseline");
     let trace = dir.join("t.csv");
     let out = colav(&[
-        "baseline", "--controller", "apf", "--setting", "iii", "--episodes", "3", "--seed", "5", "--json",
-        "--trace", trace.to_str().unwrap(),
+        "baseline",
+        "--controller",
+        "apf",
+        "--setting",
+        "iii",
+        "--episodes",
+        "3",
+        "--seed",
+        "5",
+        "--json",
+        "--trace",
+        trace.to_str().unwrap(),
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -60,7 +78,10 @@ fn baseline_json_and_trace() {
     let csv = std::fs::read_to_string(&trace).unwrap();
     let mut lines = csv.lines();
     let header = lines.next().unwrap();
-    assert!(header.starts_with("episode,step,q1,") && header.ends_with("reward,collided"), "{header}");
+    assert!(
+        header.starts_with("episode,step,q1,") && header.ends_with("reward,collided"),
+        "{header}"
+    );
     assert_eq!(lines.count(), 3 * 360);
     std::fs::remove_dir_all(dir).unwrap();
 }
