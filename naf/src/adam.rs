@@ -1,0 +1,113 @@
+//! Adam (Kingma & Ba, 2015, in PyTorch's form), global gradient-norm clipping and the soft
+//! target update, all on flat parameter vectors.
+
+use crate::Real;
+
+/// Adam's first-moment decay.
+pub const BETA1: f64 = 0.9;
+/// Adam's second-moment decay.
+pub const BETA2: f64 = 0.999;
+/// Adam's denominator epsilon.
+pub const EPS: f64 = 1e-8;
+
+/// Adam's state: both moments and the step count.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Adam<T> {
+    /// First moments.
+    pub m: Vec<T>,
+    /// Second moments.
+    pub v: Vec<T>,
+    /// Steps taken.
+    pub step: u64,
+}
+
+impl<T: Real> Adam<T> {
+    /// Zeroed state for `n` parameters.
+    pub fn new(n: usize) -> Self {
+        Self { m: vec![T::ZERO; n], v: vec![T::ZERO; n], step: 0 }
+    }
+
+    /// One step: m = b1 m + (1 - b1) g; v = b2 v + (1 - b2) g^2;
+    /// theta -= lr / (1 - b1^t) * m / (sqrt(v) / sqrt(1 - b2^t) + eps).
+    pub fn step(&mut self, params: &mut [T], grad: &[T], lr: f64) {
+        self.step += 1;
+        let t = self.step as i32;
+        let step_size = T::from_f64(lr / (1.0 - BETA1.powi(t)));
+        let inv_bias2 = T::from_f64(1.0 / (1.0 - BETA2.powi(t)).sqrt());
+        let (b1, b2, eps) = (T::from_f64(BETA1), T::from_f64(BETA2), T::from_f64(EPS));
+        let (c1, c2) = (T::ONE - b1, T::ONE - b2);
+        for (((p, g), m), v) in params.iter_mut().zip(grad).zip(&mut self.m).zip(&mut self.v) {
+            *m = b1 * *m + c1 * *g;
+            *v = b2 * *v + c2 * *g * *g;
+            *p -= step_size * *m / (v.sqrt() * inv_bias2 + eps);
+        }
+    }
+}
+
+/// Scales `grad` so its Euclidean norm is at most `max_norm` (0 disables); returns the norm
+/// before clipping.
+pub fn clip_grad_norm<T: Real>(grad: &mut [T], max_norm: f64) -> f64 {
+    let norm = grad.iter().map(|g| g.to_f64() * g.to_f64()).sum::<f64>().sqrt();
+    if max_norm > 0.0 && norm > max_norm {
+        let s = T::from_f64(max_norm / norm);
+        for g in grad.iter_mut() {
+            *g *= s;
+        }
+    }
+    norm
+}
+
+/// theta_T <- tau theta + (1 - tau) theta_T.
+pub fn soft_update<T: Real>(target: &mut [T], online: &[T], tau: f64) {
+    let (a, b) = (T::from_f64(tau), T::from_f64(1.0 - tau));
+    for (t, o) in target.iter_mut().zip(online) {
+        *t = a * *o + b * *t;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn adam_matches_a_hand_computed_step() {
+        let mut p = vec![1.0f64, -2.0];
+        let mut adam = Adam::new(2);
+        adam.step(&mut p, &[0.5, -0.1], 0.01);
+        // First step: m = 0.1 g, v = 0.001 g^2; m-hat = g, v-hat = g^2: the step is lr * sign(g)
+        // up to eps.
+        assert!((p[0] - (1.0 - 0.01 * 0.5 / (0.5 + 1e-8))).abs() < 1e-15, "{p:?}");
+        assert!((p[1] - (-2.0 + 0.01 * 0.1 / (0.1 + 1e-8))).abs() < 1e-15, "{p:?}");
+        // Second step with another gradient, written out in full.
+        adam.step(&mut p, &[0.2, 0.3], 0.01);
+        let m0 = 0.9 * 0.05 + 0.1 * 0.2;
+        let v0 = 0.999 * 0.001 * 0.25 + 0.001 * 0.04;
+        let expect0 = (1.0 - 0.01 * 0.5 / (0.5 + 1e-8))
+            - 0.01 / (1.0 - 0.81) * m0 / (v0.sqrt() / (1.0 - 0.999f64 * 0.999).sqrt() + 1e-8);
+        assert!((p[0] - expect0).abs() < 1e-15, "{} vs {expect0}", p[0]);
+        assert_eq!(adam.step, 2);
+    }
+
+    #[test]
+    fn clipping_bounds_the_norm_and_keeps_direction() {
+        let mut g = vec![3.0f32, 4.0];
+        assert_eq!(clip_grad_norm(&mut g, 1.0), 5.0);
+        assert!((g[0] - 0.6).abs() < 1e-7 && (g[1] - 0.8).abs() < 1e-7);
+        let mut g = vec![0.3f32, 0.4];
+        clip_grad_norm(&mut g, 1.0);
+        assert_eq!(g, vec![0.3, 0.4]);
+        let mut g = vec![30.0f32, 40.0];
+        clip_grad_norm(&mut g, 0.0);
+        assert_eq!(g, vec![30.0, 40.0]);
+    }
+
+    #[test]
+    fn soft_update_formula() {
+        let mut t = vec![1.0f64, 2.0];
+        soft_update(&mut t, &[3.0, -2.0], 0.001);
+        assert!((t[0] - (0.001 * 3.0 + 0.999 * 1.0)).abs() < 1e-15);
+        assert!((t[1] - (0.001 * -2.0 + 0.999 * 2.0)).abs() < 1e-15);
+        soft_update(&mut t, &[5.0, 5.0], 1.0);
+        assert_eq!(t, vec![5.0, 5.0]);
+    }
+}

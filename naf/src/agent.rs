@@ -1,0 +1,187 @@
+//! The NAF learner: online and target networks, Adam, and one TD update on a minibatch.
+
+use crate::adam::{Adam, clip_grad_norm, soft_update};
+use crate::head::{q_and_grad, q_value};
+use crate::network::{Layout, Policy, Workspace, backward, forward};
+use crate::{Hyper, Real};
+
+/// A minibatch, feature-major: column b of each matrix is sample b.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Batch<T> {
+    /// Samples.
+    pub size: usize,
+    /// States, `obs_dim x B`.
+    pub obs: Vec<T>,
+    /// Actions taken, `act_dim x B`.
+    pub act: Vec<T>,
+    /// Rewards (already scaled).
+    pub reward: Vec<T>,
+    /// Next states, `obs_dim x B`.
+    pub next_obs: Vec<T>,
+    /// 0 for a true terminal, 1 otherwise (time-limit ends bootstrap).
+    pub not_done: Vec<T>,
+}
+
+impl<T: Real> Batch<T> {
+    /// A zeroed batch of `size` samples for `layout`.
+    pub fn new(layout: &Layout, size: usize) -> Self {
+        Self {
+            size,
+            obs: vec![T::ZERO; layout.obs_dim * size],
+            act: vec![T::ZERO; layout.act_dim * size],
+            reward: vec![T::ZERO; size],
+            next_obs: vec![T::ZERO; layout.obs_dim * size],
+            not_done: vec![T::ONE; size],
+        }
+    }
+}
+
+/// What one update measured.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct UpdateStats {
+    /// The TD loss before the step.
+    pub loss: f64,
+    /// Mean Q(s, a) of the batch.
+    pub mean_q: f64,
+    /// Gradient norm before clipping.
+    pub grad_norm: f64,
+}
+
+/// A NAF agent.
+#[derive(Debug, Clone)]
+pub struct Naf<T> {
+    layout: Layout,
+    hyper: Hyper,
+    /// Online parameters.
+    pub online: Vec<T>,
+    /// Target parameters.
+    pub target: Vec<T>,
+    /// Optimiser state.
+    pub adam: Adam<T>,
+    grad: Vec<T>,
+    ws: Workspace<T>,
+    ws_target: Workspace<T>,
+    y: Vec<T>,
+}
+
+impl<T: Real> Naf<T> {
+    /// An agent with fresh parameters (target = online) for batches of `batch` samples.
+    pub fn new(layout: Layout, hyper: Hyper, batch: usize, rng: &mut impl rand::Rng) -> Self {
+        let online = layout.init::<T>(rng);
+        Self::from_parts(layout, hyper, batch, online.clone(), online, Adam::new(0))
+    }
+
+    /// An agent from saved parts (an empty Adam state is zero-initialised).
+    pub fn from_parts(
+        layout: Layout,
+        hyper: Hyper,
+        batch: usize,
+        online: Vec<T>,
+        target: Vec<T>,
+        adam: Adam<T>,
+    ) -> Self {
+        let n = layout.n_params();
+        assert!(
+            online.len() == n && target.len() == n,
+            "parameter count does not match the layout"
+        );
+        let adam = if adam.m.is_empty() { Adam::new(n) } else { adam };
+        Self {
+            grad: vec![T::ZERO; n],
+            ws: Workspace::new(&layout, batch),
+            ws_target: Workspace::new(&layout, batch),
+            y: vec![T::ZERO; batch],
+            layout,
+            hyper,
+            online,
+            target,
+            adam,
+        }
+    }
+
+    /// The network shape.
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    /// The learning constants.
+    pub fn hyper(&self) -> &Hyper {
+        &self.hyper
+    }
+
+    /// The batch size the buffers are sized for.
+    pub fn batch_size(&self) -> usize {
+        self.ws.batch()
+    }
+
+    /// The gradient of the last [`Naf::loss_and_grad`] call.
+    pub fn grad(&self) -> &[T] {
+        &self.grad
+    }
+
+    /// TD targets y = r + gamma * not_done * V_target(s') into the agent's buffer.
+    fn targets(&mut self, batch: &Batch<T>) {
+        forward(&self.layout, &self.target, &batch.next_obs, &mut self.ws_target);
+        let out_dim = self.layout.out_dim();
+        let gamma = T::from_f64(self.hyper.gamma);
+        let out = self.ws_target.output();
+        for b in 0..batch.size {
+            self.y[b] = batch.reward[b] + gamma * batch.not_done[b] * out[b * out_dim];
+        }
+    }
+
+    /// The loss of `batch` under the online parameters and its gradient (into the agent's
+    /// gradient buffer); returns (loss, mean Q). Targets come from the target network, held fixed.
+    pub fn loss_and_grad(&mut self, batch: &Batch<T>) -> (f64, f64) {
+        assert_eq!(batch.size, self.ws.batch(), "batch size does not match the agent's buffers");
+        self.targets(batch);
+        forward(&self.layout, &self.online, &batch.obs, &mut self.ws);
+        let (act, out_dim) = (self.layout.act_dim, self.layout.out_dim());
+        let clamp = T::from_f64(self.hyper.log_diag_clamp);
+        let n = batch.size as f64;
+        let (mut loss, mut sum_q) = (0.0, 0.0);
+        let (out, d_out) = self.ws.output_and_grad_mut();
+        for b in 0..batch.size {
+            let o = &out[b * out_dim..(b + 1) * out_dim];
+            let a = &batch.act[b * act..(b + 1) * act];
+            // Q first, for the TD error; its gradient scaled by dL/dQ follows.
+            let q = q_value(o, a, act, clamp);
+            let delta = (q - self.y[b]).to_f64();
+            let (l, dl) = if self.hyper.huber_loss && delta.abs() > 1.0 {
+                (delta.abs() - 0.5, delta.signum())
+            } else if self.hyper.huber_loss {
+                (0.5 * delta * delta, delta)
+            } else {
+                (delta * delta, 2.0 * delta)
+            };
+            loss += l;
+            sum_q += q.to_f64();
+            q_and_grad(
+                o,
+                a,
+                act,
+                clamp,
+                T::from_f64(dl / n),
+                &mut d_out[b * out_dim..(b + 1) * out_dim],
+            );
+        }
+        backward(&self.layout, &self.online, &batch.obs, &mut self.ws, &mut self.grad);
+        (loss / n, sum_q / n)
+    }
+
+    /// One update: TD loss, backward pass, gradient clipping, Adam, soft target update.
+    pub fn update(&mut self, batch: &Batch<T>) -> UpdateStats {
+        let (loss, mean_q) = self.loss_and_grad(batch);
+        let grad_norm = clip_grad_norm(&mut self.grad, self.hyper.grad_clip);
+        self.adam.step(&mut self.online, &self.grad, self.hyper.learning_rate);
+        soft_update(&mut self.target, &self.online, self.hyper.tau);
+        UpdateStats { loss, mean_q, grad_norm }
+    }
+}
+
+impl Naf<f32> {
+    /// A policy holding a copy of the online parameters.
+    pub fn policy(&self) -> Policy {
+        Policy::new(self.layout.clone(), self.online.clone())
+    }
+}

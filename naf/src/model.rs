@@ -1,0 +1,218 @@
+//! `model.safetensors`: online and target parameters, Adam's moments and step, and metadata
+//! with the layout, so that the file loads with Python's `safetensors` and names its tensors
+//! plainly (`online.l1.weight` is layer 1's `[out, in]` weight).
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+
+use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+
+use crate::adam::Adam;
+use crate::network::Layout;
+
+/// Version of the file layout written by this code.
+pub const FORMAT_VERSION: &str = "1";
+/// Value of the `format` metadata key.
+pub const FORMAT: &str = "colav-naf";
+
+/// Why a model file could not be written or read.
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    /// Reading or writing failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The file is not a valid colav model.
+    #[error("{path}: not a valid colav model file: {message}")]
+    Invalid {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// Everything a model file holds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Model {
+    /// Network shape.
+    pub layout: Layout,
+    /// Online parameters, flat.
+    pub online: Vec<f32>,
+    /// Target parameters, flat.
+    pub target: Vec<f32>,
+    /// Optimiser state.
+    pub adam: Adam<f32>,
+    /// Further metadata (environment, setting, updates, ...).
+    pub extra: BTreeMap<String, String>,
+}
+
+fn tensor_names(layout: &Layout, prefix: &str) -> Vec<(String, Vec<usize>)> {
+    let mut v = Vec::new();
+    for (k, (i, o)) in layout.layers().into_iter().enumerate() {
+        v.push((format!("{prefix}.l{}.weight", k + 1), vec![o, i]));
+        v.push((format!("{prefix}.l{}.bias", k + 1), vec![o]));
+    }
+    v
+}
+
+const GROUPS: [&str; 4] = ["online", "target", "adam.m", "adam.v"];
+
+fn le_bytes(x: &[f32]) -> Vec<u8> {
+    x.iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+impl Model {
+    /// Serialises to bytes.
+    pub fn to_bytes(&self) -> Result<Vec<u8>, safetensors::SafeTensorError> {
+        let n = self.layout.n_params();
+        assert!(
+            self.online.len() == n
+                && self.target.len() == n
+                && self.adam.m.len() == n
+                && self.adam.v.len() == n,
+            "model parts do not match the layout"
+        );
+        let flats = [&self.online, &self.target, &self.adam.m, &self.adam.v];
+        let mut buffers = Vec::new();
+        for (group, flat) in GROUPS.iter().zip(flats) {
+            let mut off = 0;
+            for (name, shape) in tensor_names(&self.layout, group) {
+                let len: usize = shape.iter().product();
+                buffers.push((name, shape, le_bytes(&flat[off..off + len])));
+                off += len;
+            }
+        }
+        let views: Vec<(String, TensorView<'_>)> = buffers
+            .iter()
+            .map(|(name, shape, bytes)| {
+                (
+                    name.clone(),
+                    TensorView::new(Dtype::F32, shape.clone(), bytes).expect("sizes match"),
+                )
+            })
+            .collect();
+        let mut meta: HashMap<String, String> = self.extra.clone().into_iter().collect();
+        meta.insert("format".into(), FORMAT.into());
+        meta.insert("format_version".into(), FORMAT_VERSION.into());
+        meta.insert("obs_dim".into(), self.layout.obs_dim.to_string());
+        meta.insert("act_dim".into(), self.layout.act_dim.to_string());
+        meta.insert(
+            "hidden".into(),
+            self.layout.hidden.iter().map(|h| h.to_string()).collect::<Vec<_>>().join(","),
+        );
+        meta.insert("adam_step".into(), self.adam.step.to_string());
+        safetensors::serialize(views, Some(meta))
+    }
+
+    /// Writes the file atomically: to a temporary file beside it, then renamed over it, so a
+    /// crash never leaves a half-written model.
+    pub fn save(&self, path: &Path) -> Result<(), ModelError> {
+        let io = |source| ModelError::Io { path: path.display().to_string(), source };
+        let bytes = self.to_bytes().map_err(|e| ModelError::Invalid {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        let tmp = path.with_extension("safetensors.tmp");
+        std::fs::write(&tmp, bytes).map_err(io)?;
+        std::fs::rename(&tmp, path).map_err(io)
+    }
+
+    /// Reads and checks a model file.
+    pub fn load(path: &Path) -> Result<Self, ModelError> {
+        let bytes = std::fs::read(path)
+            .map_err(|source| ModelError::Io { path: path.display().to_string(), source })?;
+        Self::from_bytes(&bytes)
+            .map_err(|message| ModelError::Invalid { path: path.display().to_string(), message })
+    }
+
+    /// Parses and checks bytes: every tensor present with the right dtype and shape, nothing
+    /// extra, metadata consistent.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Self, String> {
+        let (_, header) =
+            SafeTensors::read_metadata(bytes).map_err(|e| format!("truncated or corrupt ({e})"))?;
+        let st =
+            SafeTensors::deserialize(bytes).map_err(|e| format!("truncated or corrupt ({e})"))?;
+        let meta = header.metadata().clone().unwrap_or_default();
+        let get = |k: &str| meta.get(k).ok_or_else(|| format!("metadata key `{k}` is missing"));
+        if get("format")? != FORMAT {
+            return Err(format!("metadata `format` is `{}`, expected `{FORMAT}`", get("format")?));
+        }
+        if get("format_version")? != FORMAT_VERSION {
+            return Err(format!(
+                "format version {} is not supported (this build reads {FORMAT_VERSION})",
+                get("format_version")?
+            ));
+        }
+        let num = |k: &str| -> Result<usize, String> {
+            get(k)?.parse::<usize>().map_err(|_| format!("metadata `{k}` is not a number"))
+        };
+        let (obs_dim, act_dim) = (num("obs_dim")?, num("act_dim")?);
+        let hidden: Vec<usize> = get("hidden")?
+            .split(',')
+            .map(|h| {
+                h.trim()
+                    .parse::<usize>()
+                    .map_err(|_| "metadata `hidden` is not a list of widths".to_string())
+            })
+            .collect::<Result<_, _>>()?;
+        if obs_dim == 0
+            || !(1..=crate::network::MAX_ACT).contains(&act_dim)
+            || hidden.is_empty()
+            || hidden.contains(&0)
+        {
+            return Err(format!(
+                "metadata describes an impossible network: obs {obs_dim}, act {act_dim}, hidden {hidden:?}"
+            ));
+        }
+        let layout = Layout::new(obs_dim, act_dim, &hidden);
+        let step = get("adam_step")?
+            .parse::<u64>()
+            .map_err(|_| "metadata `adam_step` is not a number".to_string())?;
+
+        let mut flats: Vec<Vec<f32>> = Vec::new();
+        let mut expected = 0;
+        for group in GROUPS {
+            let mut flat = Vec::with_capacity(layout.n_params());
+            for (name, shape) in tensor_names(&layout, group) {
+                expected += 1;
+                let t = st.tensor(&name).map_err(|_| format!("tensor `{name}` is missing"))?;
+                if t.dtype() != Dtype::F32 {
+                    return Err(format!("tensor `{name}` is {:?}, expected F32", t.dtype()));
+                }
+                if t.shape() != shape.as_slice() {
+                    return Err(format!(
+                        "tensor `{name}` has shape {:?}, expected {shape:?}",
+                        t.shape()
+                    ));
+                }
+                flat.extend(
+                    t.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])),
+                );
+            }
+            flats.push(flat);
+        }
+        if st.len() != expected {
+            let known: Vec<String> =
+                GROUPS.iter().flat_map(|g| tensor_names(&layout, g)).map(|(n, _)| n).collect();
+            let extra: Vec<String> = st
+                .names()
+                .into_iter()
+                .filter(|n| !known.iter().any(|k| k == *n))
+                .map(String::from)
+                .collect();
+            return Err(format!("unexpected tensors {extra:?}"));
+        }
+        let reserved = ["format", "format_version", "obs_dim", "act_dim", "hidden", "adam_step"];
+        let extra = meta.into_iter().filter(|(k, _)| !reserved.contains(&k.as_str())).collect();
+        let v = flats.pop().expect("four groups");
+        let m = flats.pop().expect("four groups");
+        let target = flats.pop().expect("four groups");
+        let online = flats.pop().expect("four groups");
+        Ok(Self { layout, online, target, adam: Adam { m, v, step }, extra })
+    }
+}

@@ -1,0 +1,294 @@
+//! The MLP: parameters in one flat vector, a batched forward and backward pass on faer, and a
+//! single-sample forward for acting.
+//!
+//! Layer l maps in_l -> out_l. Its weight is stored as PyTorch stores a `Linear` weight,
+//! `[out, in]` row-major, which is faer's column-major `in x out` matrix `Wt`; its bias follows.
+//! Activations are feature-major: a batch is an `features x B` column-major matrix whose column b
+//! is sample b, so per-sample work reads contiguous memory.
+//! Forward: Z = Wt^T X + b; backward: dWt = X dZ^T, db = rowsum(dZ), dX = Wt dZ.
+
+use faer::linalg::matmul::matmul;
+use faer::{Accum, MatMut, MatRef, Par};
+use rand::RngExt;
+
+use crate::Real;
+
+/// Largest action size the NAF head supports (its per-sample scratch lives on the stack).
+pub const MAX_ACT: usize = 16;
+
+/// Shape of a NAF network.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Layout {
+    /// State size.
+    pub obs_dim: usize,
+    /// Action size.
+    pub act_dim: usize,
+    /// Hidden ReLU layer widths.
+    pub hidden: Vec<usize>,
+}
+
+impl Layout {
+    /// A layout; panics on an action size above [`MAX_ACT`] or an empty trunk.
+    pub fn new(obs_dim: usize, act_dim: usize, hidden: &[usize]) -> Self {
+        assert!((1..=MAX_ACT).contains(&act_dim), "action size must be in 1..={MAX_ACT}");
+        assert!(obs_dim >= 1 && !hidden.is_empty() && hidden.iter().all(|&h| h >= 1));
+        Self { obs_dim, act_dim, hidden: hidden.to_vec() }
+    }
+
+    /// Entries of L's lower triangle.
+    pub fn tri(&self) -> usize {
+        self.act_dim * (self.act_dim + 1) / 2
+    }
+
+    /// Width of the output layer: V, mu, L.
+    pub fn out_dim(&self) -> usize {
+        1 + self.act_dim + self.tri()
+    }
+
+    /// (in, out) of every layer.
+    pub fn layers(&self) -> Vec<(usize, usize)> {
+        let mut dims = vec![self.obs_dim];
+        dims.extend(&self.hidden);
+        dims.push(self.out_dim());
+        dims.windows(2).map(|w| (w[0], w[1])).collect()
+    }
+
+    /// Offsets of each layer's weight and bias in the flat parameter vector.
+    pub fn offsets(&self) -> Vec<(usize, usize)> {
+        let mut off = 0;
+        self.layers()
+            .into_iter()
+            .map(|(i, o)| {
+                let w = off;
+                off += i * o + o;
+                (w, w + i * o)
+            })
+            .collect()
+    }
+
+    /// Total number of parameters.
+    pub fn n_params(&self) -> usize {
+        self.layers().iter().map(|(i, o)| i * o + o).sum()
+    }
+
+    /// Multiply-adds of one sample's forward pass.
+    pub fn macs(&self) -> usize {
+        self.layers().iter().map(|(i, o)| i * o).sum()
+    }
+
+    /// Initial parameters: PyTorch's `Linear` default, U(-1/sqrt(in), 1/sqrt(in)), on the trunk;
+    /// U(-3e-3, 3e-3) on the output layer so that V, mu and log-diag(L) start near zero.
+    pub fn init<T: Real>(&self, rng: &mut impl rand::Rng) -> Vec<T> {
+        let layers = self.layers();
+        let last = layers.len() - 1;
+        let mut p = Vec::with_capacity(self.n_params());
+        for (l, &(i, o)) in layers.iter().enumerate() {
+            let bound = if l == last { 3e-3 } else { 1.0 / (i as f64).sqrt() };
+            for _ in 0..i * o + o {
+                p.push(T::from_f64(rng.random_range(-bound..bound)));
+            }
+        }
+        p
+    }
+}
+
+/// Buffers of one batched forward and backward pass.
+#[derive(Debug, Clone)]
+pub struct Workspace<T> {
+    batch: usize,
+    /// Output of each layer (after ReLU for hidden layers), `out_l x B`.
+    acts: Vec<Vec<T>>,
+    /// Gradient of the loss with respect to each layer's pre-activation, `out_l x B`.
+    grads: Vec<Vec<T>>,
+}
+
+impl<T: Real> Workspace<T> {
+    /// Buffers for batches of `batch` samples.
+    pub fn new(layout: &Layout, batch: usize) -> Self {
+        let acts: Vec<Vec<T>> =
+            layout.layers().iter().map(|&(_, o)| vec![T::ZERO; o * batch]).collect();
+        Self { batch, grads: acts.clone(), acts }
+    }
+
+    /// Samples per batch.
+    pub fn batch(&self) -> usize {
+        self.batch
+    }
+
+    /// The network's output, `out_dim x B`, after [`forward`].
+    pub fn output(&self) -> &[T] {
+        self.acts.last().expect("a network has layers")
+    }
+
+    /// The output after [`forward`], and where the loss gradient with respect to it goes
+    /// before [`backward`].
+    pub fn output_and_grad_mut(&mut self) -> (&[T], &mut [T]) {
+        let out = self.acts.last().expect("a network has layers");
+        (out, self.grads.last_mut().expect("a network has layers"))
+    }
+}
+
+fn wt<'a, T: Real>(params: &'a [T], w: usize, i: usize, o: usize) -> MatRef<'a, T> {
+    MatRef::from_column_major_slice(&params[w..w + i * o], i, o)
+}
+
+/// Batched forward pass of `x` (`obs_dim x B`, column-major) into `ws`.
+pub fn forward<T: Real>(layout: &Layout, params: &[T], x: &[T], ws: &mut Workspace<T>) {
+    let b = ws.batch;
+    let layers = layout.layers();
+    let offsets = layout.offsets();
+    let last = layers.len() - 1;
+    debug_assert_eq!(x.len(), layout.obs_dim * b);
+    for l in 0..layers.len() {
+        let (i, o) = layers[l];
+        let (w, bias) = offsets[l];
+        let (before, rest) = ws.acts.split_at_mut(l);
+        let input = if l == 0 { x } else { &before[l - 1][..] };
+        let out = &mut rest[0][..];
+        for col in out.chunks_exact_mut(o) {
+            col.copy_from_slice(&params[bias..bias + o]);
+        }
+        matmul(
+            MatMut::from_column_major_slice_mut(out, o, b),
+            Accum::Add,
+            wt(params, w, i, o).transpose(),
+            MatRef::from_column_major_slice(input, i, b),
+            T::ONE,
+            Par::Seq,
+        );
+        if l < last {
+            for v in out.iter_mut() {
+                if *v < T::ZERO {
+                    *v = T::ZERO;
+                }
+            }
+        }
+    }
+}
+
+/// Batched backward pass: from the output gradient in `ws` (see
+/// [`Workspace::output_and_grad_mut`]) to the gradient of every parameter, written into `grad`.
+pub fn backward<T: Real>(
+    layout: &Layout,
+    params: &[T],
+    x: &[T],
+    ws: &mut Workspace<T>,
+    grad: &mut [T],
+) {
+    let b = ws.batch;
+    let layers = layout.layers();
+    let offsets = layout.offsets();
+    for l in (0..layers.len()).rev() {
+        let (i, o) = layers[l];
+        let (w, bias) = offsets[l];
+        let input = if l == 0 { x } else { &ws.acts[l - 1][..] };
+        let (gw, gb) = grad[w..bias + o].split_at_mut(i * o);
+        let (lower, upper) = ws.grads.split_at_mut(l);
+        let dz = &upper[0][..];
+        matmul(
+            MatMut::from_column_major_slice_mut(gw, i, o),
+            Accum::Replace,
+            MatRef::from_column_major_slice(input, i, b),
+            MatRef::from_column_major_slice(dz, o, b).transpose(),
+            T::ONE,
+            Par::Seq,
+        );
+        gb.fill(T::ZERO);
+        for col in dz.chunks_exact(o) {
+            for (g, d) in gb.iter_mut().zip(col) {
+                *g += *d;
+            }
+        }
+        if l > 0 {
+            let dx = &mut lower[l - 1][..];
+            matmul(
+                MatMut::from_column_major_slice_mut(dx, i, b),
+                Accum::Replace,
+                wt(params, w, i, o),
+                MatRef::from_column_major_slice(dz, o, b),
+                T::ONE,
+                Par::Seq,
+            );
+            // Through the ReLU: the gradient passes where the activation was positive.
+            for (g, a) in dx.iter_mut().zip(&ws.acts[l - 1]) {
+                if *a <= T::ZERO {
+                    *g = T::ZERO;
+                }
+            }
+        }
+    }
+}
+
+/// A copy of the online network for acting one state at a time, with its own scratch, so that
+/// `mu(s)` allocates nothing.
+#[derive(Debug, Clone)]
+pub struct Policy {
+    layout: Layout,
+    params: Vec<f32>,
+    a: Vec<f32>,
+    b: Vec<f32>,
+}
+
+impl Policy {
+    /// A policy with the given parameters (`layout.n_params()` of them).
+    pub fn new(layout: Layout, params: Vec<f32>) -> Self {
+        assert_eq!(params.len(), layout.n_params(), "parameter count does not match the layout");
+        let width = layout.layers().iter().map(|&(_, o)| o).max().unwrap_or(1);
+        Self { layout, params, a: vec![0.0; width], b: vec![0.0; width] }
+    }
+
+    /// The layout.
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    /// Replaces the parameters (e.g. with newer broadcast weights).
+    pub fn set_params(&mut self, params: &[f32]) {
+        self.params.copy_from_slice(params);
+    }
+
+    /// The flat parameters.
+    pub fn params(&self) -> &[f32] {
+        &self.params
+    }
+
+    /// Writes the greedy action mu(s) = tanh(.) for state `obs` into `out` (`act_dim` values).
+    pub fn mu(&mut self, obs: &[f32], out: &mut [f32]) {
+        let layers = self.layout.layers();
+        let offsets = self.layout.offsets();
+        let last = layers.len() - 1;
+        let (mut cur, mut next) = (&mut self.a, &mut self.b);
+        cur[..obs.len()].copy_from_slice(obs);
+        for l in 0..layers.len() {
+            let (i, o) = layers[l];
+            let (w, bias) = offsets[l];
+            // Only the mu rows of the output layer are needed to act.
+            let (rows, first) = if l == last { (self.layout.act_dim, 1) } else { (o, 0) };
+            for r in 0..rows {
+                let row = &self.params[w + (first + r) * i..w + (first + r + 1) * i];
+                let z = self.params[bias + first + r] + dot(row, &cur[..i]);
+                next[r] = if l == last { z.tanh() } else { z.max(0.0) };
+            }
+            std::mem::swap(&mut cur, &mut next);
+        }
+        out.copy_from_slice(&cur[..self.layout.act_dim]);
+    }
+}
+
+/// A dot product in 16 independent lanes, which the compiler keeps in vector registers.
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    const W: usize = 16;
+    let mut acc = [0.0f32; W];
+    let (ca, ra) = a.as_chunks::<W>();
+    let (cb, rb) = b.as_chunks::<W>();
+    for (x, y) in ca.iter().zip(cb) {
+        for k in 0..W {
+            acc[k] += x[k] * y[k];
+        }
+    }
+    let mut s: f32 = acc.iter().sum();
+    for (x, y) in ra.iter().zip(rb) {
+        s += x * y;
+    }
+    s
+}

@@ -1,0 +1,351 @@
+//! NAF correctness: gradients against finite differences, the head's algebra, the optimiser on
+//! a tiny problem, and model files.
+
+use colav_naf::head::{precision, q_and_grad, q_value};
+use colav_naf::model::Model;
+use colav_naf::network::{Workspace, forward};
+use colav_naf::{Batch, Hyper, Layout, Naf};
+use rand::{Rng, RngExt, SeedableRng};
+use rand_pcg::Pcg64Mcg;
+
+fn hyper(huber: bool) -> Hyper {
+    Hyper {
+        gamma: 0.9,
+        tau: 0.01,
+        learning_rate: 1e-3,
+        grad_clip: 0.0,
+        log_diag_clamp: 5.0,
+        huber_loss: huber,
+    }
+}
+
+fn normal(rng: &mut impl Rng) -> f64 {
+    // Box-Muller; good enough for test data.
+    let u1: f64 = rng.random::<f64>().max(1e-12);
+    let u2: f64 = rng.random();
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+fn random_batch(layout: &Layout, size: usize, rng: &mut impl Rng) -> Batch<f64> {
+    let mut b = Batch::<f64>::new(layout, size);
+    b.obs.iter_mut().for_each(|x| *x = normal(rng));
+    b.next_obs.iter_mut().for_each(|x| *x = normal(rng));
+    b.act.iter_mut().for_each(|x| *x = rng.random_range(-1.0..1.0));
+    b.reward.iter_mut().for_each(|x| *x = normal(rng));
+    for (k, nd) in b.not_done.iter_mut().enumerate() {
+        *nd = if k % 3 == 0 { 0.0 } else { 1.0 };
+    }
+    b
+}
+
+/// A network whose every part matters: weights large enough that V, mu and L vary, target
+/// parameters different from the online ones.
+fn random_agent(layout: &Layout, batch: usize, huber: bool, rng: &mut impl Rng) -> Naf<f64> {
+    let n = layout.n_params();
+    let online: Vec<f64> = (0..n).map(|_| 0.4 * normal(rng)).collect();
+    let target: Vec<f64> = (0..n).map(|_| 0.4 * normal(rng)).collect();
+    Naf::from_parts(
+        layout.clone(),
+        hyper(huber),
+        batch,
+        online,
+        target,
+        colav_naf::adam::Adam::new(0),
+    )
+}
+
+#[test]
+fn loss_gradient_matches_central_differences_for_every_parameter() {
+    let cases = [
+        (5, 3, vec![7, 6], 4, false),
+        (4, 1, vec![9], 5, false),
+        (6, 6, vec![8, 5], 3, true),
+        (3, 2, vec![8, 8, 8], 6, true),
+    ];
+    for (seed, (obs, act, hidden, batch, huber)) in cases.into_iter().enumerate() {
+        let mut rng = Pcg64Mcg::seed_from_u64(seed as u64);
+        let layout = Layout::new(obs, act, &hidden);
+        let mut agent = random_agent(&layout, batch, huber, &mut rng);
+        let data = random_batch(&layout, batch, &mut rng);
+        agent.loss_and_grad(&data);
+        let analytic = agent.grad().to_vec();
+        let h = 1e-6;
+        let mut worst: f64 = 0.0;
+        for k in 0..layout.n_params() {
+            let p = agent.online[k];
+            agent.online[k] = p + h;
+            let (plus, _) = agent.loss_and_grad(&data);
+            agent.online[k] = p - h;
+            let (minus, _) = agent.loss_and_grad(&data);
+            agent.online[k] = p;
+            let numeric = (plus - minus) / (2.0 * h);
+            let err = (numeric - analytic[k]).abs() / (1.0 + numeric.abs());
+            worst = worst.max(err);
+            // Central differences in f64 with h = 1e-6 are accurate to about 1e-8 here.
+            assert!(
+                err < 1e-6,
+                "case {seed}, parameter {k}: analytic {} vs numeric {numeric}",
+                analytic[k]
+            );
+        }
+        assert!(
+            analytic.iter().filter(|g| g.abs() > 1e-9).count() > layout.n_params() / 2,
+            "gradient is not degenerate"
+        );
+        eprintln!(
+            "case {seed}: {} parameters, worst relative error {worst:.2e}",
+            layout.n_params()
+        );
+    }
+}
+
+#[test]
+fn head_gradient_includes_clamped_diagonal() {
+    // A raw log-diagonal beyond the clamp gets no gradient; inside, it does.
+    let act = 2;
+    let o = vec![0.3, 0.1, -0.2, 6.0, 0.4, -0.3];
+    let a = [0.5, -0.5];
+    let mut d = vec![0.0; o.len()];
+    q_and_grad(&o, &a, act, 5.0, 1.0, &mut d);
+    assert_eq!(d[3], 0.0, "clamped L_00");
+    assert!(d[5] != 0.0, "free L_11");
+}
+
+#[test]
+fn precision_is_positive_definite_and_mu_is_the_argmax() {
+    let mut rng = Pcg64Mcg::seed_from_u64(5);
+    for act in [1, 2, 6] {
+        let tri = act * (act + 1) / 2;
+        for _ in 0..200 {
+            let o: Vec<f64> = (0..1 + act + tri).map(|_| 2.0 * normal(&mut rng)).collect();
+            let p = precision(&o, act, 5.0);
+            for r in 0..act {
+                for c in 0..act {
+                    assert!((p[r * act + c] - p[c * act + r]).abs() < 1e-12, "symmetric");
+                }
+            }
+            for _ in 0..10 {
+                let x: Vec<f64> = (0..act).map(|_| normal(&mut rng)).collect();
+                let quad: f64 = (0..act)
+                    .map(|r| (0..act).map(|c| x[r] * p[r * act + c] * x[c]).sum::<f64>())
+                    .sum();
+                assert!(quad > 0.0, "x^T P x = {quad}");
+            }
+            let mu: Vec<f64> = (0..act).map(|i| o[1 + i].tanh()).collect();
+            let best = q_value(&o, &mu, act, 5.0);
+            assert!((best - o[0]).abs() < 1e-12, "Q(s, mu) = V(s)");
+            for _ in 0..50 {
+                let a: Vec<f64> = (0..act).map(|_| rng.random_range(-1.0..1.0)).collect();
+                assert!(q_value(&o, &a, act, 5.0) <= best + 1e-12);
+            }
+        }
+    }
+}
+
+#[test]
+fn policy_matches_the_batched_network() {
+    let mut rng = Pcg64Mcg::seed_from_u64(9);
+    let layout = Layout::new(24, 6, &[256, 256]);
+    let params: Vec<f32> =
+        (0..layout.n_params()).map(|_| (0.1 * normal(&mut rng)) as f32).collect();
+    let mut policy = colav_naf::Policy::new(layout.clone(), params.clone());
+    let batch = 5;
+    let x: Vec<f32> = (0..24 * batch).map(|_| normal(&mut rng) as f32).collect();
+    let mut ws = Workspace::new(&layout, batch);
+    forward(&layout, &params, &x, &mut ws);
+    let out_dim = layout.out_dim();
+    for b in 0..batch {
+        let mut mu = [0.0f32; 6];
+        policy.mu(&x[b * 24..(b + 1) * 24], &mut mu);
+        for i in 0..6 {
+            let expect = ws.output()[b * out_dim + 1 + i].tanh();
+            assert!((mu[i] - expect).abs() < 1e-5, "sample {b}, action {i}: {} vs {expect}", mu[i]);
+        }
+    }
+}
+
+/// A contextual bandit: the best action is a fixed function of the state, episodes end at once.
+fn bandit_batch(layout: &Layout, size: usize, rng: &mut impl Rng) -> Batch<f32> {
+    let mut b = Batch::<f32>::new(layout, size);
+    for s in 0..size {
+        let obs: Vec<f32> = (0..layout.obs_dim).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let a: Vec<f32> = (0..layout.act_dim).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let best = [0.5 * obs[0], -0.5 * obs[1]];
+        b.reward[s] = -(0..2).map(|i| (a[i] - best[i]).powi(2)).sum::<f32>();
+        b.obs[s * layout.obs_dim..(s + 1) * layout.obs_dim].copy_from_slice(&obs);
+        b.act[s * 2..(s + 1) * 2].copy_from_slice(&a);
+        b.not_done[s] = 0.0;
+    }
+    b
+}
+
+fn train_bandit(seed: u64) -> (Vec<f64>, Vec<f32>, Naf<f32>) {
+    let mut rng = Pcg64Mcg::seed_from_u64(seed);
+    let layout = Layout::new(3, 2, &[32, 32]);
+    let h = Hyper { learning_rate: 3e-3, grad_clip: 10.0, ..hyper(false) };
+    let mut agent = Naf::<f32>::new(layout.clone(), h, 32, &mut rng);
+    let mut losses = Vec::new();
+    for _ in 0..1500 {
+        let b = bandit_batch(&layout, 32, &mut rng);
+        losses.push(agent.update(&b).loss);
+    }
+    let online = agent.online.clone();
+    (losses, online, agent)
+}
+
+#[test]
+fn short_training_reduces_the_loss_and_is_reproducible() {
+    let (losses, online, agent) = train_bandit(1);
+    let early: f64 = losses[..100].iter().sum::<f64>() / 100.0;
+    let late: f64 = losses[losses.len() - 100..].iter().sum::<f64>() / 100.0;
+    assert!(late < 0.2 * early, "loss {early} -> {late}");
+    // The greedy action has learned the bandit's optimum.
+    let mut policy = agent.policy();
+    let mut mu = [0.0f32; 2];
+    policy.mu(&[0.8, -0.6, 0.1], &mut mu);
+    assert!((mu[0] - 0.4).abs() < 0.15 && (mu[1] - 0.3).abs() < 0.15, "{mu:?}");
+    let (losses2, online2, _) = train_bandit(1);
+    assert_eq!(losses, losses2);
+    assert!(online.iter().zip(&online2).all(|(a, b)| a.to_bits() == b.to_bits()));
+    let (_, online3, _) = train_bandit(2);
+    assert_ne!(online, online3);
+}
+
+fn trained_model() -> Model {
+    let (_, _, agent) = train_bandit(3);
+    let mut extra = std::collections::BTreeMap::new();
+    extra.insert("env".to_string(), "bandit".to_string());
+    Model {
+        layout: agent.layout().clone(),
+        online: agent.online.clone(),
+        target: agent.target.clone(),
+        adam: agent.adam.clone(),
+        extra,
+    }
+}
+
+#[test]
+fn model_save_load_is_bit_exact() {
+    let m = trained_model();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("model.safetensors");
+    m.save(&path).unwrap();
+    let back = Model::load(&path).unwrap();
+    assert_eq!(back.layout, m.layout);
+    assert_eq!(back.adam.step, 1500);
+    assert_eq!(back.extra.get("env").map(String::as_str), Some("bandit"));
+    for (a, b) in [
+        (&m.online, &back.online),
+        (&m.target, &back.target),
+        (&m.adam.m, &back.adam.m),
+        (&m.adam.v, &back.adam.v),
+    ] {
+        assert!(a.iter().zip(b.iter()).all(|(x, y)| x.to_bits() == y.to_bits()));
+        assert_eq!(a.len(), b.len());
+    }
+    assert!(!dir.path().join("model.safetensors.tmp").exists());
+}
+
+fn rewrite(
+    m: &Model,
+    edit: impl Fn(
+        &mut Vec<(String, Vec<usize>, Vec<u8>)>,
+        &mut std::collections::HashMap<String, String>,
+    ),
+) -> Vec<u8> {
+    use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+    let bytes = m.to_bytes().unwrap();
+    let (_, header) = SafeTensors::read_metadata(&bytes).unwrap();
+    let st = SafeTensors::deserialize(&bytes).unwrap();
+    let mut tensors: Vec<(String, Vec<usize>, Vec<u8>)> =
+        st.tensors().into_iter().map(|(n, t)| (n, t.shape().to_vec(), t.data().to_vec())).collect();
+    let mut meta = header.metadata().clone().unwrap();
+    edit(&mut tensors, &mut meta);
+    let views: Vec<(String, TensorView<'_>)> = tensors
+        .iter()
+        .map(|(n, s, d)| {
+            let dtype =
+                if d.len() == s.iter().product::<usize>() * 8 { Dtype::F64 } else { Dtype::F32 };
+            (n.clone(), TensorView::new(dtype, s.clone(), d).unwrap())
+        })
+        .collect();
+    safetensors::serialize(views, Some(meta)).unwrap()
+}
+
+#[test]
+fn every_kind_of_bad_model_file_is_rejected_clearly() {
+    let m = trained_model();
+    let good = m.to_bytes().unwrap();
+    assert!(Model::from_bytes(&good).is_ok());
+    let cases: Vec<(&str, Vec<u8>, &str)> = vec![
+        ("truncated", good[..good.len() - 100].to_vec(), "truncated"),
+        ("garbage", b"not a model at all".to_vec(), "truncated or corrupt"),
+        ("empty", Vec::new(), "truncated or corrupt"),
+        (
+            "missing tensor",
+            rewrite(&m, |t, _| t.retain(|(n, _, _)| n != "target.l2.bias")),
+            "`target.l2.bias` is missing",
+        ),
+        (
+            "wrong shape",
+            rewrite(&m, |t, _| {
+                let e = t.iter_mut().find(|(n, _, _)| n == "online.l1.weight").unwrap();
+                e.1 = vec![e.1[1], e.1[0]];
+            }),
+            "`online.l1.weight` has shape",
+        ),
+        (
+            "wrong dtype",
+            rewrite(&m, |t, _| {
+                let e = t.iter_mut().find(|(n, _, _)| n == "online.l1.bias").unwrap();
+                e.2 =
+                    e.2.chunks(4)
+                        .flat_map(|c| {
+                            (f32::from_le_bytes([c[0], c[1], c[2], c[3]]) as f64).to_le_bytes()
+                        })
+                        .collect();
+            }),
+            "`online.l1.bias` is F64",
+        ),
+        (
+            "extra tensor",
+            rewrite(&m, |t, _| t.push(("online.l9.weight".into(), vec![1], vec![0; 4]))),
+            "unexpected tensors",
+        ),
+        (
+            "wrong hidden",
+            rewrite(&m, |_, meta| {
+                meta.insert("hidden".into(), "32,16".into());
+            }),
+            "shape",
+        ),
+        (
+            "no layout",
+            rewrite(&m, |_, meta| {
+                meta.remove("obs_dim");
+            }),
+            "`obs_dim` is missing",
+        ),
+        (
+            "future version",
+            rewrite(&m, |_, meta| {
+                meta.insert("format_version".into(), "99".into());
+            }),
+            "version 99",
+        ),
+        (
+            "not ours",
+            rewrite(&m, |_, meta| {
+                meta.insert("format".into(), "other".into());
+            }),
+            "`format`",
+        ),
+    ];
+    for (what, bytes, needle) in cases {
+        let err = Model::from_bytes(&bytes).expect_err(what);
+        assert!(err.contains(needle), "{what}: `{err}` lacks `{needle}`");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let e = Model::load(&dir.path().join("absent.safetensors")).unwrap_err().to_string();
+    assert!(e.contains("absent.safetensors"), "{e}");
+}
