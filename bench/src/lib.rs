@@ -60,3 +60,108 @@ pub fn env_steps_per_second(
     }
     Ok(Summary::of(&format!("env steps/s, setting {}", cfg.env.setting), samples))
 }
+
+/// Floating-point operations of one NAF update on a batch of `batch`: forward of the online
+/// and target networks, weight gradients of every layer and input gradients of all but the
+/// first (2 FLOP per multiply-add).
+pub fn naf_update_flops(layout: &colav_naf::Layout, batch: usize) -> f64 {
+    let first = layout.obs_dim * layout.hidden[0];
+    2.0 * batch as f64 * (4 * layout.macs() - first) as f64
+}
+
+/// NAF updates per second on the calling thread, on random batches cycled from a pool.
+pub fn naf_updates_per_second(
+    cfg: &colav_config::NafConfig,
+    obs_dim: usize,
+    act_dim: usize,
+    batch: usize,
+    updates: u32,
+    repeats: u32,
+) -> Summary {
+    use rand::{RngExt, SeedableRng};
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(1);
+    let layout = colav_naf::Layout::new(obs_dim, act_dim, &cfg.hidden);
+    let mut agent = colav_naf::Naf::<f32>::new(
+        layout.clone(),
+        colav_naf::Hyper::from_config(cfg),
+        batch,
+        &mut rng,
+    );
+    let pool: Vec<colav_naf::Batch<f32>> = (0..8)
+        .map(|_| {
+            let mut b = colav_naf::Batch::<f32>::new(&layout, batch);
+            for v in b
+                .obs
+                .iter_mut()
+                .chain(b.next_obs.iter_mut())
+                .chain(b.act.iter_mut())
+                .chain(b.reward.iter_mut())
+            {
+                *v = rng.random_range(-1.0..1.0);
+            }
+            b
+        })
+        .collect();
+    // Warm-up: caches, page faults, Adam's first steps.
+    for k in 0..20 {
+        black_box(agent.update(&pool[k % pool.len()]));
+    }
+    let mut samples = Vec::with_capacity(repeats as usize);
+    for _ in 0..repeats {
+        let t = Instant::now();
+        for k in 0..updates as usize {
+            black_box(agent.update(&pool[k % pool.len()]));
+        }
+        samples.push(updates as f64 / t.elapsed().as_secs_f64());
+    }
+    Summary::of(&format!("NAF updates/s, batch {batch}, hidden {:?}", cfg.hidden), samples)
+}
+
+/// Latency in microseconds of one greedy action mu(s) from a single state.
+pub fn policy_forward_micros(
+    cfg: &colav_config::NafConfig,
+    obs_dim: usize,
+    act_dim: usize,
+    calls: u32,
+    repeats: u32,
+) -> Summary {
+    use rand::SeedableRng;
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(2);
+    let layout = colav_naf::Layout::new(obs_dim, act_dim, &cfg.hidden);
+    let mut policy = colav_naf::Policy::new(layout.clone(), layout.init::<f32>(&mut rng));
+    let obs: Vec<f32> = (0..obs_dim).map(|i| (i as f32 * 0.37).sin()).collect();
+    let mut out = vec![0.0f32; act_dim];
+    let mut samples = Vec::with_capacity(repeats as usize);
+    for _ in 0..repeats {
+        let t = Instant::now();
+        for _ in 0..calls {
+            policy.mu(black_box(&obs), &mut out);
+            black_box(&out);
+        }
+        samples.push(t.elapsed().as_secs_f64() * 1e6 / calls as f64);
+    }
+    Summary::of(&format!("policy forward latency (us), hidden {:?}", cfg.hidden), samples)
+}
+
+/// The f32 FLOP rate faer's matrix product reaches on one thread for large square matrices:
+/// the attainable peak the NAF update is measured against, GFLOP/s.
+pub fn gemm_peak_gflops(n: usize, repeats: u32) -> Summary {
+    let a = faer::Mat::<f32>::from_fn(n, n, |i, j| ((i * 7 + j * 3) % 11) as f32 * 0.1);
+    let b = faer::Mat::<f32>::from_fn(n, n, |i, j| ((i * 5 + j) % 13) as f32 * 0.1);
+    let mut c = faer::Mat::<f32>::zeros(n, n);
+    let mut samples = Vec::with_capacity(repeats as usize);
+    for _ in 0..repeats {
+        let t = Instant::now();
+        faer::linalg::matmul::matmul(
+            c.as_mut(),
+            faer::Accum::Replace,
+            a.as_ref(),
+            b.as_ref(),
+            1.0,
+            faer::Par::Seq,
+        );
+        black_box(&c);
+        samples.push(2.0 * (n * n * n) as f64 / t.elapsed().as_secs_f64() / 1e9);
+    }
+    Summary::of(&format!("f32 GEMM {n}x{n}x{n}, one thread (GFLOP/s)"), samples)
+}

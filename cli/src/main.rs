@@ -110,6 +110,23 @@ enum BenchCommand {
         #[command(flatten)]
         cfg: ConfigArgs,
     },
+    /// NAF updates per second (batch 64 and 256) and single-state policy latency, one core.
+    Learner {
+        /// Updates per repeat.
+        #[arg(long, default_value_t = 500)]
+        updates: u32,
+        /// Repeats; the median is reported.
+        #[arg(long, default_value_t = 7)]
+        repeats: u32,
+        /// Batch sizes to measure.
+        #[arg(long, value_delimiter = ',', default_value = "64,256")]
+        batch: Vec<usize>,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        cfg: ConfigArgs,
+    },
 }
 
 fn main() {
@@ -130,6 +147,9 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Config(args) => print!("{}", args.resolve()?.to_toml()),
         Command::Baseline(args) => baseline(args)?,
+        Command::Bench { what: BenchCommand::Learner { updates, repeats, batch, json, cfg } } => {
+            bench_learner(&cfg.resolve()?, updates, repeats, &batch, json)?
+        }
         Command::Bench { what: BenchCommand::Env { episodes, repeats, json, cfg } } => {
             let cfg = cfg.resolve()?;
             anyhow::ensure!(episodes >= 1 && repeats >= 1, "--episodes and --repeats must be >= 1");
@@ -174,6 +194,53 @@ fn baseline(args: BaselineArgs) -> Result<()> {
     }
     if let Some(p) = &args.trace {
         tracing::info!("trace written to {}", p.display());
+    }
+    Ok(())
+}
+
+fn bench_learner(
+    cfg: &Config,
+    updates: u32,
+    repeats: u32,
+    batches: &[usize],
+    json: bool,
+) -> Result<()> {
+    anyhow::ensure!(updates >= 1 && repeats >= 1, "--updates and --repeats must be >= 1");
+    anyhow::ensure!(batches.iter().all(|&b| b >= 1), "batch sizes must be >= 1");
+    let (obs, act) = (colav_env::OBS_DIM, colav_env::ACT_DIM);
+    let layout = colav_naf::Layout::new(obs, act, &cfg.naf.hidden);
+    let peak = colav_bench::gemm_peak_gflops(1024, 5);
+    let mut results = Vec::new();
+    for &b in batches {
+        let s = colav_bench::naf_updates_per_second(&cfg.naf, obs, act, b, updates, repeats);
+        let flops = colav_bench::naf_update_flops(&layout, b);
+        let gflops = s.median * flops / 1e9;
+        results.push(serde_json::json!({
+            "batch": b, "updates_per_s": s, "mflop_per_update": flops / 1e6,
+            "gflops": gflops, "share_of_gemm_peak": gflops / peak.median,
+        }));
+        if !json {
+            println!(
+                "batch {b:4}: median {:.0} updates/s (min {:.0}, max {:.0}); {:.1} MFLOP/update = {:.1} GFLOP/s, {:.0}% of the GEMM peak",
+                s.median,
+                s.min,
+                s.max,
+                flops / 1e6,
+                gflops,
+                100.0 * gflops / peak.median
+            );
+        }
+    }
+    let lat = colav_bench::policy_forward_micros(&cfg.naf, obs, act, 20_000, repeats);
+    if json {
+        let v = serde_json::json!({ "updates": results, "policy_forward_us": lat, "gemm_peak_gflops": peak });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "policy forward: median {:.2} us (min {:.2}, max {:.2})",
+            lat.median, lat.min, lat.max
+        );
+        println!("one-thread f32 GEMM peak (1024^3, faer): median {:.1} GFLOP/s", peak.median);
     }
     Ok(())
 }

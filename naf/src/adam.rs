@@ -2,6 +2,7 @@
 //! target update, all on flat parameter vectors.
 
 use crate::Real;
+use crate::simd::multiversion;
 
 /// Adam's first-moment decay.
 pub const BETA1: f64 = 0.9;
@@ -34,9 +35,15 @@ impl<T: Real> Adam<T> {
         let t = self.step as i32;
         let step_size = T::from_f64(lr / (1.0 - BETA1.powi(t)));
         let inv_bias2 = T::from_f64(1.0 / (1.0 - BETA2.powi(t)).sqrt());
+        adam_kernel(params, grad, &mut self.m, &mut self.v, step_size, inv_bias2);
+    }
+}
+
+multiversion! {
+    fn adam_kernel<T: Real>(params: &mut [T], grad: &[T], m: &mut [T], v: &mut [T], step_size: T, inv_bias2: T) {
         let (b1, b2, eps) = (T::from_f64(BETA1), T::from_f64(BETA2), T::from_f64(EPS));
         let (c1, c2) = (T::ONE - b1, T::ONE - b2);
-        for (((p, g), m), v) in params.iter_mut().zip(grad).zip(&mut self.m).zip(&mut self.v) {
+        for (((p, g), m), v) in params.iter_mut().zip(grad).zip(m.iter_mut()).zip(v.iter_mut()) {
             *m = b1 * *m + c1 * *g;
             *v = b2 * *v + c2 * *g * *g;
             *p -= step_size * *m / (v.sqrt() * inv_bias2 + eps);
@@ -47,22 +54,54 @@ impl<T: Real> Adam<T> {
 /// Scales `grad` so its Euclidean norm is at most `max_norm` (0 disables); returns the norm
 /// before clipping.
 pub fn clip_grad_norm<T: Real>(grad: &mut [T], max_norm: f64) -> f64 {
-    let norm = grad.iter().map(|g| g.to_f64() * g.to_f64()).sum::<f64>().sqrt();
+    let norm = sum_squares(grad).sqrt();
     if max_norm > 0.0 && norm > max_norm {
-        let s = T::from_f64(max_norm / norm);
-        for g in grad.iter_mut() {
-            *g *= s;
-        }
+        scale(grad, T::from_f64(max_norm / norm));
     }
     norm
 }
 
+multiversion! {
+    /// Sum of squares: 16 lanes within blocks of 1024, blocks added in f64.
+    fn sum_squares<T: Real>(x: &[T]) -> f64 {
+        let mut total = 0.0;
+        for block in x.chunks(1024) {
+            let mut acc = [T::ZERO; 16];
+            let (lanes, rest) = block.as_chunks::<16>();
+            for c in lanes {
+                for k in 0..16 {
+                    acc[k] += c[k] * c[k];
+                }
+            }
+            for (k, r) in rest.iter().enumerate() {
+                acc[k] += *r * *r;
+            }
+            total += acc.iter().map(|a| a.to_f64()).sum::<f64>();
+        }
+        total
+    }
+}
+
+multiversion! {
+    fn scale<T: Real>(x: &mut [T], s: T) {
+        for v in x.iter_mut() {
+            *v *= s;
+        }
+    }
+}
+
+multiversion! {
+    /// theta_T <- tau theta + (1 - tau) theta_T.
+    pub fn soft_update_kernel<T: Real>(target: &mut [T], online: &[T], a: T, b: T) {
+        for (t, o) in target.iter_mut().zip(online) {
+            *t = a * *o + b * *t;
+        }
+    }
+}
+
 /// theta_T <- tau theta + (1 - tau) theta_T.
 pub fn soft_update<T: Real>(target: &mut [T], online: &[T], tau: f64) {
-    let (a, b) = (T::from_f64(tau), T::from_f64(1.0 - tau));
-    for (t, o) in target.iter_mut().zip(online) {
-        *t = a * *o + b * *t;
-    }
+    soft_update_kernel(target, online, T::from_f64(tau), T::from_f64(1.0 - tau));
 }
 
 #[cfg(test)]

@@ -1,7 +1,7 @@
 //! The NAF learner: online and target networks, Adam, and one TD update on a minibatch.
 
 use crate::adam::{Adam, clip_grad_norm, soft_update};
-use crate::head::{q_and_grad, q_value};
+use crate::head::q_and_grad;
 use crate::network::{Layout, Policy, Workspace, backward, forward};
 use crate::{Hyper, Real};
 
@@ -144,8 +144,9 @@ impl<T: Real> Naf<T> {
         for b in 0..batch.size {
             let o = &out[b * out_dim..(b + 1) * out_dim];
             let a = &batch.act[b * act..(b + 1) * act];
-            // Q first, for the TD error; its gradient scaled by dL/dQ follows.
-            let q = q_value(o, a, act, clamp);
+            let d_o = &mut d_out[b * out_dim..(b + 1) * out_dim];
+            // dQ/do first; the loss's derivative dL/dQ, known once Q is, scales it after.
+            let q = q_and_grad(o, a, act, clamp, T::ONE, d_o);
             let delta = (q - self.y[b]).to_f64();
             let (l, dl) = if self.hyper.huber_loss && delta.abs() > 1.0 {
                 (delta.abs() - 0.5, delta.signum())
@@ -156,14 +157,10 @@ impl<T: Real> Naf<T> {
             };
             loss += l;
             sum_q += q.to_f64();
-            q_and_grad(
-                o,
-                a,
-                act,
-                clamp,
-                T::from_f64(dl / n),
-                &mut d_out[b * out_dim..(b + 1) * out_dim],
-            );
+            let g = T::from_f64(dl / n);
+            for d in d_o.iter_mut() {
+                *d *= g;
+            }
         }
         backward(&self.layout, &self.online, &batch.obs, &mut self.ws, &mut self.grad);
         (loss / n, sum_q / n)

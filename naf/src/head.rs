@@ -34,38 +34,48 @@ fn lower<T: Real>(raw: &[T], act: usize, clamp: T, l: &mut [T]) {
     }
 }
 
-/// Q(s, a) from the output column `o`, and the intermediate u = a - mu, w = L^T u, L.
+/// Q(s, a) from the output column `o`, and the intermediates mu, u = a - mu, w = L^T u and L.
 #[inline]
-fn evaluate<T: Real>(
-    o: &[T],
-    a: &[T],
-    act: usize,
-    clamp: T,
-    u: &mut [T; MAX_ACT],
-    w: &mut [T; MAX_ACT],
-    l: &mut [T],
-) -> T {
-    lower(&o[1 + act..], act, clamp, l);
+fn evaluate<T: Real>(o: &[T], a: &[T], act: usize, clamp: T, s: &mut Scratch<T>) -> T {
+    lower(&o[1 + act..], act, clamp, &mut s.l);
     for i in 0..act {
-        u[i] = a[i] - o[1 + i].tanh();
+        s.mu[i] = o[1 + i].tanh();
+        s.u[i] = a[i] - s.mu[i];
     }
     let mut half_sq = T::ZERO;
     for j in 0..act {
-        let mut s = T::ZERO;
+        let mut acc = T::ZERO;
         for i in j..act {
-            s += l[tri_index(i, j)] * u[i];
+            acc += s.l[tri_index(i, j)] * s.u[i];
         }
-        w[j] = s;
-        half_sq += s * s;
+        s.w[j] = acc;
+        half_sq += acc * acc;
     }
     o[0] - T::from_f64(0.5) * half_sq
 }
 
+/// Per-sample intermediates, on the stack.
+struct Scratch<T> {
+    mu: [T; MAX_ACT],
+    u: [T; MAX_ACT],
+    w: [T; MAX_ACT],
+    l: [T; MAX_ACT * (MAX_ACT + 1) / 2],
+}
+
+impl<T: Real> Scratch<T> {
+    fn new() -> Self {
+        Self {
+            mu: [T::ZERO; MAX_ACT],
+            u: [T::ZERO; MAX_ACT],
+            w: [T::ZERO; MAX_ACT],
+            l: [T::ZERO; MAX_ACT * (MAX_ACT + 1) / 2],
+        }
+    }
+}
+
 /// Q(s, a) for one sample.
 pub fn q_value<T: Real>(o: &[T], a: &[T], act: usize, log_diag_clamp: T) -> T {
-    let (mut u, mut w) = ([T::ZERO; MAX_ACT], [T::ZERO; MAX_ACT]);
-    let mut l = [T::ZERO; MAX_ACT * (MAX_ACT + 1) / 2];
-    evaluate(o, a, act, log_diag_clamp, &mut u, &mut w, &mut l)
+    evaluate(o, a, act, log_diag_clamp, &mut Scratch::new())
 }
 
 /// Q(s, a) for one sample, and `g * dQ/do` written into `d_o` (the whole column).
@@ -77,25 +87,23 @@ pub fn q_and_grad<T: Real>(
     g: T,
     d_o: &mut [T],
 ) -> T {
-    let (mut u, mut w) = ([T::ZERO; MAX_ACT], [T::ZERO; MAX_ACT]);
-    let mut l = [T::ZERO; MAX_ACT * (MAX_ACT + 1) / 2];
-    let q = evaluate(o, a, act, log_diag_clamp, &mut u, &mut w, &mut l);
+    let mut s = Scratch::new();
+    let q = evaluate(o, a, act, log_diag_clamp, &mut s);
     d_o[0] = g;
     for i in 0..act {
         // dQ/dmu_i = (L w)_i; through tanh: (1 - mu_i^2).
         let mut lw = T::ZERO;
         for j in 0..=i {
-            lw += l[tri_index(i, j)] * w[j];
+            lw += s.l[tri_index(i, j)] * s.w[j];
         }
-        let mu = o[1 + i].tanh();
-        d_o[1 + i] = g * lw * (T::ONE - mu * mu);
+        d_o[1 + i] = g * lw * (T::ONE - s.mu[i] * s.mu[i]);
         // dQ/dL_ij = -w_j u_i; the diagonal through exp (zero where clamped).
         for j in 0..=i {
             let k = tri_index(i, j);
-            let dl = -(w[j] * u[i]) * g;
+            let dl = -(s.w[j] * s.u[i]) * g;
             d_o[1 + act + k] = if i == j {
                 let r = o[1 + act + k];
-                if r > log_diag_clamp || r < -log_diag_clamp { T::ZERO } else { dl * l[k] }
+                if r > log_diag_clamp || r < -log_diag_clamp { T::ZERO } else { dl * s.l[k] }
             } else {
                 dl
             };

@@ -11,6 +11,7 @@ pub mod agent;
 pub mod head;
 pub mod model;
 pub mod network;
+mod simd;
 
 pub use agent::{Batch, Naf, UpdateStats};
 pub use network::{Layout, Policy};

@@ -53,7 +53,7 @@ pub struct Model {
 
 fn tensor_names(layout: &Layout, prefix: &str) -> Vec<(String, Vec<usize>)> {
     let mut v = Vec::new();
-    for (k, (i, o)) in layout.layers().into_iter().enumerate() {
+    for (k, &(i, o)) in layout.layers().iter().enumerate() {
         v.push((format!("{prefix}.l{}.weight", k + 1), vec![o, i]));
         v.push((format!("{prefix}.l{}.bias", k + 1), vec![o]));
     }

@@ -12,6 +12,7 @@ use faer::{Accum, MatMut, MatRef, Par};
 use rand::RngExt;
 
 use crate::Real;
+use crate::simd::multiversion;
 
 /// Largest action size the NAF head supports (its per-sample scratch lives on the stack).
 pub const MAX_ACT: usize = 16;
@@ -25,6 +26,10 @@ pub struct Layout {
     pub act_dim: usize,
     /// Hidden ReLU layer widths.
     pub hidden: Vec<usize>,
+    /// (in, out) of every layer, computed once so the hot paths allocate nothing.
+    layers: Vec<(usize, usize)>,
+    /// (weight, bias) offsets of every layer in the flat parameter vector.
+    offsets: Vec<(usize, usize)>,
 }
 
 impl Layout {
@@ -32,7 +37,21 @@ impl Layout {
     pub fn new(obs_dim: usize, act_dim: usize, hidden: &[usize]) -> Self {
         assert!((1..=MAX_ACT).contains(&act_dim), "action size must be in 1..={MAX_ACT}");
         assert!(obs_dim >= 1 && !hidden.is_empty() && hidden.iter().all(|&h| h >= 1));
-        Self { obs_dim, act_dim, hidden: hidden.to_vec() }
+        let out_dim = 1 + act_dim + act_dim * (act_dim + 1) / 2;
+        let mut dims = vec![obs_dim];
+        dims.extend(hidden);
+        dims.push(out_dim);
+        let layers: Vec<(usize, usize)> = dims.windows(2).map(|w| (w[0], w[1])).collect();
+        let mut off = 0;
+        let offsets = layers
+            .iter()
+            .map(|&(i, o)| {
+                let w = off;
+                off += i * o + o;
+                (w, w + i * o)
+            })
+            .collect();
+        Self { obs_dim, act_dim, hidden: hidden.to_vec(), layers, offsets }
     }
 
     /// Entries of L's lower triangle.
@@ -46,24 +65,13 @@ impl Layout {
     }
 
     /// (in, out) of every layer.
-    pub fn layers(&self) -> Vec<(usize, usize)> {
-        let mut dims = vec![self.obs_dim];
-        dims.extend(&self.hidden);
-        dims.push(self.out_dim());
-        dims.windows(2).map(|w| (w[0], w[1])).collect()
+    pub fn layers(&self) -> &[(usize, usize)] {
+        &self.layers
     }
 
     /// Offsets of each layer's weight and bias in the flat parameter vector.
-    pub fn offsets(&self) -> Vec<(usize, usize)> {
-        let mut off = 0;
-        self.layers()
-            .into_iter()
-            .map(|(i, o)| {
-                let w = off;
-                off += i * o + o;
-                (w, w + i * o)
-            })
-            .collect()
+    pub fn offsets(&self) -> &[(usize, usize)] {
+        &self.offsets
     }
 
     /// Total number of parameters.
@@ -157,10 +165,9 @@ pub fn forward<T: Real>(layout: &Layout, params: &[T], x: &[T], ws: &mut Workspa
             Par::Seq,
         );
         if l < last {
+            // An unconditional store, so the loop vectorises to a max.
             for v in out.iter_mut() {
-                if *v < T::ZERO {
-                    *v = T::ZERO;
-                }
+                *v = if *v > T::ZERO { *v } else { T::ZERO };
             }
         }
     }
@@ -211,9 +218,7 @@ pub fn backward<T: Real>(
             );
             // Through the ReLU: the gradient passes where the activation was positive.
             for (g, a) in dx.iter_mut().zip(&ws.acts[l - 1]) {
-                if *a <= T::ZERO {
-                    *g = T::ZERO;
-                }
+                *g = if *a > T::ZERO { *g } else { T::ZERO };
             }
         }
     }
@@ -254,31 +259,38 @@ impl Policy {
 
     /// Writes the greedy action mu(s) = tanh(.) for state `obs` into `out` (`act_dim` values).
     pub fn mu(&mut self, obs: &[f32], out: &mut [f32]) {
-        let layers = self.layout.layers();
-        let offsets = self.layout.offsets();
+        mu_kernel(&self.layout, &self.params, obs, &mut self.a, &mut self.b, out);
+    }
+}
+
+multiversion! {
+    fn mu_kernel<T: Real>(layout: &Layout, params: &[T], obs: &[T], a: &mut [T], b: &mut [T], out: &mut [T]) {
+        let layers = layout.layers();
+        let offsets = layout.offsets();
         let last = layers.len() - 1;
-        let (mut cur, mut next) = (&mut self.a, &mut self.b);
+        let (mut cur, mut next) = (a, b);
         cur[..obs.len()].copy_from_slice(obs);
         for l in 0..layers.len() {
             let (i, o) = layers[l];
             let (w, bias) = offsets[l];
             // Only the mu rows of the output layer are needed to act.
-            let (rows, first) = if l == last { (self.layout.act_dim, 1) } else { (o, 0) };
+            let (rows, first) = if l == last { (layout.act_dim, 1) } else { (o, 0) };
             for r in 0..rows {
-                let row = &self.params[w + (first + r) * i..w + (first + r + 1) * i];
-                let z = self.params[bias + first + r] + dot(row, &cur[..i]);
-                next[r] = if l == last { z.tanh() } else { z.max(0.0) };
+                let row = &params[w + (first + r) * i..w + (first + r + 1) * i];
+                let z = params[bias + first + r] + dot(row, &cur[..i]);
+                next[r] = if l == last { z.tanh() } else if z > T::ZERO { z } else { T::ZERO };
             }
             std::mem::swap(&mut cur, &mut next);
         }
-        out.copy_from_slice(&cur[..self.layout.act_dim]);
+        out.copy_from_slice(&cur[..layout.act_dim]);
     }
 }
 
 /// A dot product in 16 independent lanes, which the compiler keeps in vector registers.
-fn dot(a: &[f32], b: &[f32]) -> f32 {
+#[inline(always)]
+fn dot<T: Real>(a: &[T], b: &[T]) -> T {
     const W: usize = 16;
-    let mut acc = [0.0f32; W];
+    let mut acc = [T::ZERO; W];
     let (ca, ra) = a.as_chunks::<W>();
     let (cb, rb) = b.as_chunks::<W>();
     for (x, y) in ca.iter().zip(cb) {
@@ -286,9 +298,12 @@ fn dot(a: &[f32], b: &[f32]) -> f32 {
             acc[k] += x[k] * y[k];
         }
     }
-    let mut s: f32 = acc.iter().sum();
+    let mut s = T::ZERO;
+    for v in acc {
+        s += v;
+    }
     for (x, y) in ra.iter().zip(rb) {
-        s += x * y;
+        s += *x * *y;
     }
     s
 }
