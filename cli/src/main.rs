@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use colav_baselines::Controller;
-use colav_config::{Config, Setting};
+use colav_config::{Config, EnvKind, Setting};
 
 #[derive(Parser)]
 #[command(
@@ -25,6 +25,10 @@ enum Command {
     Config(ConfigArgs),
     /// Evaluate a classic controller on the fixed, seeded evaluation episodes.
     Baseline(BaselineArgs),
+    /// Train NAF in one process, the paper's Algorithm 1 (one env, one update per step).
+    TrainSync(TrainSyncArgs),
+    /// Evaluate a trained model's greedy policy on the fixed, seeded evaluation episodes.
+    Eval(EvalArgs),
     /// Measure the speed of a component.
     Bench {
         #[command(subcommand)]
@@ -52,9 +56,14 @@ struct ConfigArgs {
 
 impl ConfigArgs {
     fn resolve(&self) -> Result<Config> {
+        self.resolve_from(Config::default())
+    }
+
+    /// `base` (or the --config file instead), then --set, then the flags; validated.
+    fn resolve_from(&self, base: Config) -> Result<Config> {
         let mut cfg = match &self.config {
             Some(path) => Config::from_file(path)?,
-            None => Config::default(),
+            None => base,
         };
         for s in &self.set {
             cfg.apply_override(s)?;
@@ -65,7 +74,10 @@ impl ConfigArgs {
         if self.no_obstacle {
             cfg.obstacle.enabled = false;
         }
-        colav_env::validate(&cfg)?;
+        match cfg.env.kind {
+            EnvKind::Comau => colav_env::validate(&cfg)?,
+            EnvKind::Pendulum => cfg.validate()?,
+        }
         Ok(cfg)
     }
 }
@@ -90,6 +102,55 @@ struct BaselineArgs {
     /// Write one CSV row per step to this file.
     #[arg(long, value_name = "FILE.csv")]
     trace: Option<PathBuf>,
+    #[command(flatten)]
+    cfg: ConfigArgs,
+}
+
+#[derive(Args)]
+struct TrainSyncArgs {
+    /// Task: comau (the arm) or pendulum (Pendulum-v1, to validate NAF); picks its defaults.
+    #[arg(long, default_value = "comau")]
+    env: EnvKind,
+    /// Training episodes [default: run.episodes; 650 for comau, 250 for pendulum].
+    #[arg(long)]
+    episodes: Option<u32>,
+    /// Seed of the run; the same seed gives the same bits.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Run directory [default: runs/<UTC time>-sync-<env>].
+    #[arg(long, value_name = "DIR")]
+    run: Option<PathBuf>,
+    /// Skip the evaluation of the final policy.
+    #[arg(long)]
+    no_eval: bool,
+    /// No progress display.
+    #[arg(long, short = 'q')]
+    quiet: bool,
+    #[command(flatten)]
+    cfg: ConfigArgs,
+}
+
+#[derive(Args)]
+struct EvalArgs {
+    /// A model.safetensors written by training.
+    #[arg(long, value_name = "FILE")]
+    model: PathBuf,
+    /// Number of episodes [default: run.eval_episodes].
+    #[arg(long)]
+    episodes: Option<u32>,
+    /// Seed of the episode set [default: run.eval_seed], the one `colav baseline` uses.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Print one JSON object instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Also list every episode in the JSON output.
+    #[arg(long, requires = "json")]
+    per_episode: bool,
+    /// Write one CSV row per step to this file (comau only).
+    #[arg(long, value_name = "FILE.csv")]
+    trace: Option<PathBuf>,
+    /// The model's own configuration is the base; these change it.
     #[command(flatten)]
     cfg: ConfigArgs,
 }
@@ -147,6 +208,8 @@ fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Config(args) => print!("{}", args.resolve()?.to_toml()),
         Command::Baseline(args) => baseline(args)?,
+        Command::TrainSync(args) => train_sync(args)?,
+        Command::Eval(args) => eval(args)?,
         Command::Bench { what: BenchCommand::Learner { updates, repeats, batch, json, cfg } } => {
             bench_learner(&cfg.resolve()?, updates, repeats, &batch, json)?
         }
@@ -243,4 +306,143 @@ fn bench_learner(
         println!("one-thread f32 GEMM peak (1024^3, faer): median {:.1} GFLOP/s", peak.median);
     }
     Ok(())
+}
+
+fn train_sync(args: TrainSyncArgs) -> Result<()> {
+    let mut cfg = args.cfg.resolve_from(Config::preset(args.env))?;
+    cfg.env.kind = args.env;
+    if let Some(e) = args.episodes {
+        cfg.run.episodes = e;
+    }
+    if let Some(s) = args.seed {
+        cfg.run.seed = s;
+    }
+    cfg.validate()?;
+    let dir = args.run.unwrap_or_else(|| {
+        PathBuf::from("runs").join(format!("{}-sync-{}", colav_train::timestamp(), cfg.env.kind))
+    });
+    tracing::info!(
+        "training {} (setting {}) for {} episodes, seed {}, in {}",
+        cfg.env.kind,
+        cfg.env.setting,
+        cfg.run.episodes,
+        cfg.run.seed,
+        dir.display()
+    );
+    let summary = colav_train::train_sync(&cfg, &dir, !args.quiet)?;
+    tracing::info!(
+        "trained {} episodes, {} steps, {} updates in {:.1} s; mean return of the last 10 episodes {:.1}",
+        summary.episodes,
+        summary.steps,
+        summary.updates,
+        summary.train_seconds,
+        summary.last_returns
+    );
+    let summary_path = dir.join("train.json");
+    std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)?)
+        .with_context(|| format!("cannot write {}", summary_path.display()))?;
+    if !args.no_eval {
+        let model = colav_naf::model::Model::load(&dir.join("model.safetensors"))?;
+        let text = evaluate_model(
+            &cfg,
+            &model,
+            "model",
+            cfg.run.eval_episodes,
+            cfg.run.eval_seed,
+            None,
+            false,
+            &dir,
+        )?;
+        print!("{text}");
+    }
+    println!("run directory: {}", dir.display());
+    Ok(())
+}
+
+fn eval(args: EvalArgs) -> Result<()> {
+    let model = colav_naf::model::Model::load(&args.model)?;
+    let base = match colav_train::config_of(&model) {
+        Some(c) => c?,
+        None => Config::default(),
+    };
+    let cfg = args.cfg.resolve_from(base)?;
+    colav_train::check_fits(&model, &cfg)?;
+    let episodes = args.episodes.unwrap_or(cfg.run.eval_episodes);
+    anyhow::ensure!(episodes >= 1, "--episodes must be >= 1");
+    let seed = args.seed.unwrap_or(cfg.run.eval_seed);
+    let mut trace = match &args.trace {
+        Some(p) => Some(
+            colav_eval::Trace::create(p)
+                .with_context(|| format!("cannot write trace {}", p.display()))?,
+        ),
+        None => None,
+    };
+    let name = args.model.display().to_string();
+    let mut policy = colav_naf::Policy::new(model.layout.clone(), model.online.clone());
+    let out = match cfg.env.kind {
+        EnvKind::Comau => {
+            let mut r = colav_train::evaluate_comau(
+                &cfg,
+                &mut policy,
+                &name,
+                episodes,
+                seed,
+                trace.as_mut(),
+            )?;
+            if !args.per_episode {
+                r.per_episode.clear();
+            }
+            if args.json { r.to_json() + "\n" } else { r.to_text() }
+        }
+        EnvKind::Pendulum => {
+            anyhow::ensure!(args.trace.is_none(), "--trace is for the comau task");
+            let r = colav_train::evaluate_returns(&cfg, &mut policy, episodes, seed)?;
+            if args.json {
+                serde_json::to_string_pretty(&r)? + "\n"
+            } else {
+                format!(
+                    "policy {name} | {} | {} episodes (seed {}): mean return {:.1}\n",
+                    r.env, r.episodes, r.seed, r.mean_return
+                )
+            }
+        }
+    };
+    print!("{out}");
+    Ok(())
+}
+
+/// Evaluates a model after training, writes `eval.json` into the run directory and returns the
+/// text to print.
+#[allow(clippy::too_many_arguments)]
+fn evaluate_model(
+    cfg: &Config,
+    model: &colav_naf::model::Model,
+    name: &str,
+    episodes: u32,
+    seed: u64,
+    trace: Option<&mut colav_eval::Trace>,
+    json: bool,
+    dir: &std::path::Path,
+) -> Result<String> {
+    let mut policy = colav_naf::Policy::new(model.layout.clone(), model.online.clone());
+    let path = dir.join("eval.json");
+    let (text, json_text) = match cfg.env.kind {
+        EnvKind::Comau => {
+            let r = colav_train::evaluate_comau(cfg, &mut policy, name, episodes, seed, trace)?;
+            (r.to_text(), r.to_json())
+        }
+        EnvKind::Pendulum => {
+            let r = colav_train::evaluate_returns(cfg, &mut policy, episodes, seed)?;
+            (
+                format!(
+                    "greedy evaluation, {} episodes (seed {}): mean return {:.1}\n",
+                    r.episodes, r.seed, r.mean_return
+                ),
+                serde_json::to_string_pretty(&r)?,
+            )
+        }
+    };
+    std::fs::write(&path, &json_text)
+        .with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(if json { json_text + "\n" } else { text })
 }

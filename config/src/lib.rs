@@ -102,6 +102,37 @@ impl FromStr for Setting {
     }
 }
 
+/// The task to train on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum EnvKind {
+    /// The COMAU SMART3-S2 reaching task with a moving obstacle.
+    #[default]
+    Comau,
+    /// Gymnasium's Pendulum-v1, a known benchmark to validate NAF on.
+    Pendulum,
+}
+
+impl FromStr for EnvKind {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "comau" => Ok(Self::Comau),
+            "pendulum" => Ok(Self::Pendulum),
+            other => Err(format!("unknown env `{other}`: expected comau or pendulum")),
+        }
+    }
+}
+
+impl fmt::Display for EnvKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::Comau => "comau",
+            Self::Pendulum => "pendulum",
+        })
+    }
+}
+
 /// How the obstacle moves along (or off) its path.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ObstacleMotion {
@@ -117,6 +148,8 @@ pub enum ObstacleMotion {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EnvConfig {
+    /// Which task: the COMAU arm, or Pendulum-v1 to validate the learner.
+    pub kind: EnvKind,
     /// Scenario setting, i..v.
     pub setting: Setting,
     /// Control step in seconds (the paper: 50 ms).
@@ -136,6 +169,7 @@ pub struct EnvConfig {
 impl Default for EnvConfig {
     fn default() -> Self {
         Self {
+            kind: EnvKind::Comau,
             setting: Setting::IV,
             dt: 0.05,
             substeps: 10,
@@ -340,11 +374,23 @@ pub struct RunConfig {
     pub eval_episodes: u32,
     /// Seed of the fixed evaluation episodes, shared by every evaluation and baseline.
     pub eval_seed: u64,
+    /// Evaluate the greedy policy every this many training episodes into `eval_curve.csv`
+    /// (0: only at the end).
+    pub eval_every: u32,
+    /// Episodes of each of those evaluations.
+    pub eval_curve_episodes: u32,
 }
 
 impl Default for RunConfig {
     fn default() -> Self {
-        Self { seed: 0, episodes: 650, eval_episodes: 100, eval_seed: 1_000_000 }
+        Self {
+            seed: 0,
+            episodes: 650,
+            eval_episodes: 100,
+            eval_seed: 1_000_000,
+            eval_every: 50,
+            eval_curve_episodes: 20,
+        }
     }
 }
 
@@ -402,6 +448,22 @@ fn list(errors: &[FieldError]) -> String {
 }
 
 impl Config {
+    /// The defaults for a task: Table I for the COMAU arm; for Pendulum-v1 its 200-step
+    /// episodes, rewards scaled by 0.1 (they lie in [-16.3, 0]) and 250 episodes (50,000 steps).
+    pub fn preset(kind: EnvKind) -> Self {
+        let mut c = Self::default();
+        c.env.kind = kind;
+        if kind == EnvKind::Pendulum {
+            c.env.episode_steps = 200;
+            c.reward.scale = 0.1;
+            c.run.episodes = 250;
+            c.run.eval_episodes = 20;
+            c.run.eval_every = 25;
+            c.run.eval_curve_episodes = 10;
+        }
+        c
+    }
+
     /// Parses TOML text; unspecified keys take their defaults, unknown keys are errors.
     pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
         toml::from_str(text)

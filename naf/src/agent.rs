@@ -62,6 +62,7 @@ pub struct Naf<T> {
     ws: Workspace<T>,
     ws_target: Workspace<T>,
     y: Vec<T>,
+    scratch: (Vec<T>, Vec<T>),
 }
 
 impl<T: Real> Naf<T> {
@@ -91,6 +92,7 @@ impl<T: Real> Naf<T> {
             ws: Workspace::new(&layout, batch),
             ws_target: Workspace::new(&layout, batch),
             y: vec![T::ZERO; batch],
+            scratch: (vec![T::ZERO; layout.max_width()], vec![T::ZERO; layout.max_width()]),
             layout,
             hyper,
             online,
@@ -117,6 +119,12 @@ impl<T: Real> Naf<T> {
     /// The gradient of the last [`Naf::loss_and_grad`] call.
     pub fn grad(&self) -> &[T] {
         &self.grad
+    }
+
+    /// The greedy action mu(s) of the online network for one state, into `out`.
+    pub fn mu(&mut self, obs: &[T], out: &mut [T]) {
+        let (a, b) = &mut self.scratch;
+        crate::network::mu_kernel(&self.layout, &self.online, obs, a, b, out);
     }
 
     /// TD targets y = r + gamma * not_done * V_target(s') into the agent's buffer.

@@ -74,6 +74,11 @@ impl Layout {
         &self.offsets
     }
 
+    /// The widest layer, input included.
+    pub fn max_width(&self) -> usize {
+        self.layers.iter().map(|&(i, o)| i.max(o)).max().unwrap_or(1)
+    }
+
     /// Total number of parameters.
     pub fn n_params(&self) -> usize {
         self.layers().iter().map(|(i, o)| i * o + o).sum()
@@ -238,7 +243,7 @@ impl Policy {
     /// A policy with the given parameters (`layout.n_params()` of them).
     pub fn new(layout: Layout, params: Vec<f32>) -> Self {
         assert_eq!(params.len(), layout.n_params(), "parameter count does not match the layout");
-        let width = layout.layers().iter().map(|&(_, o)| o).max().unwrap_or(1);
+        let width = layout.max_width();
         Self { layout, params, a: vec![0.0; width], b: vec![0.0; width] }
     }
 
@@ -264,7 +269,9 @@ impl Policy {
 }
 
 multiversion! {
-    fn mu_kernel<T: Real>(layout: &Layout, params: &[T], obs: &[T], a: &mut [T], b: &mut [T], out: &mut [T]) {
+    /// mu(s) of the network `params` for one state, using `a` and `b` (each as wide as the widest
+    /// layer) as scratch.
+    pub(crate) fn mu_kernel<T: Real>(layout: &Layout, params: &[T], obs: &[T], a: &mut [T], b: &mut [T], out: &mut [T]) {
         let layers = layout.layers();
         let offsets = layout.offsets();
         let last = layers.len() - 1;

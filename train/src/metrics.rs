@@ -1,0 +1,104 @@
+//! `metrics.csv` (DESIGN.md §6): one row per finished episode and learner rows, under one
+//! header; fields that do not apply to a row are left empty.
+
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+/// The columns of `metrics.csv`.
+pub const COLUMNS: &str = "kind,time_s,actor,episode,steps,return,final_distance,min_distance,min_clearance,collided,policy_version,updates,loss,mean_q,updates_per_s,replay_size,inserts_per_s,policy_lag";
+
+/// A finished episode.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EpisodeRow {
+    /// Actor that ran it (0 in synchronous training).
+    pub actor: u32,
+    /// Episode index within that actor.
+    pub episode: u64,
+    /// Steps taken.
+    pub steps: u32,
+    /// Sum of unscaled rewards.
+    pub ret: f64,
+    /// Final tip-target distance, metres.
+    pub final_distance: f64,
+    /// Smallest tip-target distance, metres.
+    pub min_distance: f64,
+    /// Smallest arm-obstacle clearance, metres.
+    pub min_clearance: f64,
+    /// Any collision.
+    pub collided: bool,
+    /// Version of the policy that acted.
+    pub policy_version: u64,
+}
+
+/// The learner's state at one moment.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct LearnerRow {
+    /// Updates so far.
+    pub updates: u64,
+    /// Mean TD loss since the last row.
+    pub loss: f64,
+    /// Mean Q since the last row.
+    pub mean_q: f64,
+    /// Updates per second since the last row.
+    pub updates_per_s: f64,
+    /// Transitions in the replay buffer.
+    pub replay_size: u64,
+    /// Transitions inserted per second since the last row.
+    pub inserts_per_s: f64,
+    /// Newest policy version minus the version that acted in the latest data, in versions.
+    pub policy_lag: f64,
+}
+
+/// Writes `metrics.csv`.
+pub struct Metrics {
+    out: BufWriter<std::fs::File>,
+    start: std::time::Instant,
+}
+
+impl Metrics {
+    /// Creates the file and writes its header.
+    pub fn create(path: &Path) -> std::io::Result<Self> {
+        let mut out = BufWriter::new(std::fs::File::create(path)?);
+        writeln!(out, "{COLUMNS}")?;
+        Ok(Self { out, start: std::time::Instant::now() })
+    }
+
+    /// Appends an episode row.
+    pub fn episode(&mut self, r: &EpisodeRow) -> std::io::Result<()> {
+        writeln!(
+            self.out,
+            "episode,{:.3},{},{},{},{},{},{},{},{},{},,,,,,,",
+            self.start.elapsed().as_secs_f64(),
+            r.actor,
+            r.episode,
+            r.steps,
+            r.ret,
+            r.final_distance,
+            r.min_distance,
+            r.min_clearance,
+            r.collided as u8,
+            r.policy_version
+        )
+    }
+
+    /// Appends a learner row.
+    pub fn learner(&mut self, r: &LearnerRow) -> std::io::Result<()> {
+        writeln!(
+            self.out,
+            "learner,{:.3},,,,,,,,,,{},{},{},{:.1},{},{:.1},{}",
+            self.start.elapsed().as_secs_f64(),
+            r.updates,
+            r.loss,
+            r.mean_q,
+            r.updates_per_s,
+            r.replay_size,
+            r.inserts_per_s,
+            r.policy_lag
+        )
+    }
+
+    /// Flushes to disk.
+    pub fn flush(&mut self) -> std::io::Result<()> {
+        self.out.flush()
+    }
+}

@@ -1,0 +1,205 @@
+//! The environments NAF trains on, behind one small interface: the COMAU arm and, to validate
+//! the learner on a known benchmark, gymnasium's Pendulum-v1.
+
+use colav_config::{Config, ConfigError, EnvKind};
+use colav_env::ComauEnv;
+use rand::{RngExt, SeedableRng};
+
+/// What one step returned.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step {
+    /// Reward (unscaled).
+    pub reward: f64,
+    /// A true terminal: do not bootstrap.
+    pub terminal: bool,
+    /// The time limit ended the episode.
+    pub truncated: bool,
+    /// Tip-target distance (NaN where the task has none).
+    pub d_target: f64,
+    /// Arm-obstacle clearance (NaN where the task has none).
+    pub d_obstacle: f64,
+    /// A collision happened in this step.
+    pub collided: bool,
+}
+
+/// An environment NAF can train on.
+pub trait Task {
+    /// State size.
+    fn obs_dim(&self) -> usize;
+    /// Action size.
+    fn act_dim(&self) -> usize;
+    /// Starts an episode drawn from `seed`.
+    fn reset(&mut self, seed: u64);
+    /// The current state, scaled for the network.
+    fn observe(&self, out: &mut [f32]);
+    /// Applies a normalised action in [-1, 1]^act_dim.
+    fn step(&mut self, action: &[f32]) -> Step;
+}
+
+/// The task a configuration names.
+pub fn make(cfg: &Config) -> Result<Box<dyn Task + Send>, ConfigError> {
+    Ok(match cfg.env.kind {
+        EnvKind::Comau => Box::new(Comau(ComauEnv::new(cfg)?)),
+        EnvKind::Pendulum => Box::new(Pendulum::new(cfg.env.episode_steps)),
+    })
+}
+
+/// The COMAU reaching task.
+pub struct Comau(pub ComauEnv);
+
+impl Task for Comau {
+    fn obs_dim(&self) -> usize {
+        colav_env::OBS_DIM
+    }
+    fn act_dim(&self) -> usize {
+        colav_env::ACT_DIM
+    }
+    fn reset(&mut self, seed: u64) {
+        self.0.reset(seed);
+    }
+    fn observe(&self, out: &mut [f32]) {
+        for (o, v) in out.iter_mut().zip(self.0.observation()) {
+            *o = v as f32;
+        }
+    }
+    fn step(&mut self, action: &[f32]) -> Step {
+        let a: [f64; colav_env::ACT_DIM] = std::array::from_fn(|i| action[i] as f64);
+        let info = self.0.step(&a);
+        Step {
+            reward: info.reward,
+            terminal: info.terminal,
+            truncated: info.truncated,
+            d_target: info.d_target,
+            d_obstacle: info.d_obstacle,
+            collided: info.collided,
+        }
+    }
+}
+
+/// Gymnasium's Pendulum-v1, exactly: g = 10, m = 1, l = 1, dt = 0.05, max speed 8, max torque 2,
+/// reward -(theta^2 + 0.1 thetadot^2 + 0.001 u^2) with theta normalised to [-pi, pi), start
+/// theta ~ U[-pi, pi], thetadot ~ U[-1, 1], observation (cos theta, sin theta, thetadot).
+/// The normalised action a in [-1, 1] is the torque u = 2a.
+#[derive(Debug, Clone)]
+pub struct Pendulum {
+    theta: f64,
+    theta_dot: f64,
+    steps: u32,
+    max_steps: u32,
+}
+
+impl Pendulum {
+    /// Gravity, m/s^2.
+    pub const G: f64 = 10.0;
+    /// Mass, kg.
+    pub const M: f64 = 1.0;
+    /// Length, m.
+    pub const L: f64 = 1.0;
+    /// Time step, s.
+    pub const DT: f64 = 0.05;
+    /// Largest angular speed, rad/s.
+    pub const MAX_SPEED: f64 = 8.0;
+    /// Largest torque, N m.
+    pub const MAX_TORQUE: f64 = 2.0;
+
+    /// A pendulum whose episodes last `max_steps` steps (gymnasium: 200).
+    pub fn new(max_steps: u32) -> Self {
+        Self { theta: 0.0, theta_dot: 0.0, steps: 0, max_steps }
+    }
+
+    /// The state (theta, thetadot).
+    pub fn state(&self) -> (f64, f64) {
+        (self.theta, self.theta_dot)
+    }
+
+    /// Sets the state (for tests against reference values).
+    pub fn set_state(&mut self, theta: f64, theta_dot: f64) {
+        self.theta = theta;
+        self.theta_dot = theta_dot;
+    }
+}
+
+/// Gymnasium's angle_normalize: ((x + pi) mod 2pi) - pi.
+pub fn angle_normalize(x: f64) -> f64 {
+    use std::f64::consts::PI;
+    (x + PI).rem_euclid(2.0 * PI) - PI
+}
+
+impl Task for Pendulum {
+    fn obs_dim(&self) -> usize {
+        3
+    }
+    fn act_dim(&self) -> usize {
+        1
+    }
+    fn reset(&mut self, seed: u64) {
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+        self.theta = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
+        self.theta_dot = rng.random_range(-1.0..1.0);
+        self.steps = 0;
+    }
+    fn observe(&self, out: &mut [f32]) {
+        out[0] = self.theta.cos() as f32;
+        out[1] = self.theta.sin() as f32;
+        out[2] = self.theta_dot as f32;
+    }
+    fn step(&mut self, action: &[f32]) -> Step {
+        let u = (action[0] as f64 * Self::MAX_TORQUE).clamp(-Self::MAX_TORQUE, Self::MAX_TORQUE);
+        let (th, thdot) = (self.theta, self.theta_dot);
+        let cost = angle_normalize(th).powi(2) + 0.1 * thdot * thdot + 0.001 * u * u;
+        let new_thdot = (thdot
+            + (3.0 * Self::G / (2.0 * Self::L) * th.sin()
+                + 3.0 / (Self::M * Self::L * Self::L) * u)
+                * Self::DT)
+            .clamp(-Self::MAX_SPEED, Self::MAX_SPEED);
+        self.theta = th + new_thdot * Self::DT;
+        self.theta_dot = new_thdot;
+        self.steps += 1;
+        Step {
+            reward: -cost,
+            terminal: false,
+            truncated: self.steps >= self.max_steps,
+            d_target: f64::NAN,
+            d_obstacle: f64::NAN,
+            collided: false,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pendulum_matches_gymnasium_step_by_hand() {
+        let mut p = Pendulum::new(200);
+        p.set_state(1.0, 0.5);
+        let s = p.step(&[0.25]);
+        // u = 0.5; cost = 1 + 0.1 * 0.25 + 0.001 * 0.25 = 1.02525.
+        assert!((s.reward + 1.02525).abs() < 1e-12);
+        // thdot' = 0.5 + (15 sin 1 + 3 * 0.5) * 0.05; theta' = 1 + thdot' * 0.05.
+        let thdot = 0.5 + (15.0 * 1f64.sin() + 1.5) * 0.05;
+        let (th, td) = p.state();
+        assert!((td - thdot).abs() < 1e-12 && (th - (1.0 + thdot * 0.05)).abs() < 1e-12);
+        // Speed is clipped at 8; torque at 2; theta is normalised only in the cost.
+        p.set_state(1.0, 7.9);
+        let s = p.step(&[5.0]);
+        assert_eq!(p.state().1, 8.0);
+        assert!((s.reward + (1.0 + 0.1 * 7.9 * 7.9 + 0.001 * 4.0)).abs() < 1e-12);
+        p.set_state(4.0, 0.0);
+        let s = p.step(&[0.0]);
+        assert!((s.reward + angle_normalize(4.0).powi(2)).abs() < 1e-12);
+        assert!((angle_normalize(4.0) - (4.0 - 2.0 * std::f64::consts::PI)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn pendulum_truncates_at_its_limit() {
+        let mut p = Pendulum::new(200);
+        p.reset(3);
+        let (th, td) = p.state();
+        assert!(th.abs() <= std::f64::consts::PI && td.abs() <= 1.0);
+        for k in 1..=200 {
+            assert_eq!(p.step(&[0.0]).truncated, k == 200);
+        }
+    }
+}

@@ -1,0 +1,105 @@
+//! Synchronous training as a user runs it: files of the run, bit-for-bit reproducibility.
+
+use colav_config::{Config, EnvKind, Setting};
+use colav_naf::model::Model;
+
+fn tiny(kind: EnvKind) -> Config {
+    let mut c = Config::preset(kind);
+    c.env.setting = Setting::IV;
+    c.env.episode_steps = 40;
+    c.run.episodes = 4;
+    c.run.eval_every = 2;
+    c.run.eval_curve_episodes = 2;
+    c.naf.hidden = vec![32, 32];
+    c.naf.batch_size = 16;
+    c.naf.warmup = 50;
+    c.naf.replay_capacity = 10_000;
+    c
+}
+
+#[test]
+fn a_run_writes_its_files_and_the_model_loads() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = tiny(EnvKind::Comau);
+    let s = colav_train::train_sync(&cfg, dir.path(), false).unwrap();
+    assert_eq!((s.episodes, s.steps), (4, 160));
+    assert_eq!(s.updates, 160 - 50 + 1, "one update per step once the warm-up is full");
+    let back = Config::from_file(&dir.path().join("config.toml")).unwrap();
+    assert_eq!(back, cfg);
+    let m = Model::load(&dir.path().join("model.safetensors")).unwrap();
+    assert_eq!(m.layout, colav_train::layout_for(&cfg));
+    assert_eq!(m.adam.step, s.updates);
+    assert_eq!(colav_train::config_of(&m).unwrap().unwrap(), cfg);
+    let metrics = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
+    let lines: Vec<&str> = metrics.lines().collect();
+    assert_eq!(lines[0], colav_train::metrics::COLUMNS);
+    assert_eq!(lines.iter().filter(|l| l.starts_with("episode,")).count(), 4);
+    assert_eq!(lines.iter().filter(|l| l.starts_with("learner,")).count(), 4);
+    let width = lines[0].split(',').count();
+    assert!(lines.iter().all(|l| l.split(',').count() == width));
+    let curve = std::fs::read_to_string(dir.path().join("eval_curve.csv")).unwrap();
+    assert_eq!(curve.lines().count(), 3, "header and evaluations after episodes 2 and 4");
+}
+
+/// Every parameter and optimiser value, as bits. (The file's bytes are not compared: the
+/// safetensors crate writes metadata from a HashMap, in no fixed order.)
+fn bits(m: &Model) -> Vec<u32> {
+    [&m.online, &m.target, &m.adam.m, &m.adam.v]
+        .iter()
+        .flat_map(|v| v.iter().map(|x| x.to_bits()))
+        .collect()
+}
+
+fn run_bytes(cfg: &Config) -> (Vec<u32>, String) {
+    let dir = tempfile::tempdir().unwrap();
+    colav_train::train_sync(cfg, dir.path(), false).unwrap();
+    let model = bits(&Model::load(&dir.path().join("model.safetensors")).unwrap());
+    let metrics = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
+    // Drop wall-clock columns (time_s, updates/s, inserts/s), which differ between runs.
+    let stable: String = metrics
+        .lines()
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            f.iter()
+                .enumerate()
+                .filter(|(i, _)| ![1, 14, 16].contains(i))
+                .map(|(_, v)| *v)
+                .collect::<Vec<_>>()
+                .join(",")
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    (model, stable)
+}
+
+#[test]
+fn same_seed_same_bits_other_seed_other_bits() {
+    for kind in [EnvKind::Comau, EnvKind::Pendulum] {
+        let cfg = tiny(kind);
+        let (m1, c1) = run_bytes(&cfg);
+        let (m2, c2) = run_bytes(&cfg);
+        assert!(m1 == m2, "{kind}: models differ");
+        assert_eq!(c1, c2, "{kind}: metrics differ");
+        let mut other = cfg.clone();
+        other.run.seed = 1;
+        assert!(run_bytes(&other).0 != m1, "{kind}: another seed trains another model");
+    }
+}
+
+#[test]
+fn training_reduces_the_pendulum_td_loss() {
+    let mut cfg = tiny(EnvKind::Pendulum);
+    cfg.env.episode_steps = 200;
+    cfg.run.episodes = 10;
+    cfg.run.eval_every = 0;
+    let dir = tempfile::tempdir().unwrap();
+    colav_train::train_sync(&cfg, dir.path(), false).unwrap();
+    let metrics = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
+    let losses: Vec<f64> = metrics
+        .lines()
+        .filter(|l| l.starts_with("learner,"))
+        .map(|l| l.split(',').nth(12).unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(losses.len(), 10);
+    assert!(losses[9] < losses[1], "TD loss {losses:?}");
+}
