@@ -43,9 +43,15 @@ multiversion! {
     fn adam_kernel<T: Real>(params: &mut [T], grad: &[T], m: &mut [T], v: &mut [T], step_size: T, inv_bias2: T) {
         let (b1, b2, eps) = (T::from_f64(BETA1), T::from_f64(BETA2), T::from_f64(EPS));
         let (c1, c2) = (T::ONE - b1, T::ONE - b2);
+        let tiny = T::MIN_NORMAL;
         for (((p, g), m), v) in params.iter_mut().zip(grad).zip(m.iter_mut()).zip(v.iter_mut()) {
-            *m = b1 * *m + c1 * *g;
-            *v = b2 * *v + c2 * *g * *g;
+            let m1 = b1 * *m + c1 * *g;
+            let v1 = b2 * *v + c2 * *g * *g;
+            // Moments of parameters whose gradient has died decay into subnormals, on which
+            // sqrt and division take microcode assists (this loop ran 10x slower in training).
+            // Flushing them to zero changes the step by less than eps does.
+            *m = if m1 > tiny || m1 < -tiny { m1 } else { T::ZERO };
+            *v = if v1 > tiny { v1 } else { T::ZERO };
             *p -= step_size * *m / (v.sqrt() * inv_bias2 + eps);
         }
     }

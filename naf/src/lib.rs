@@ -42,6 +42,8 @@ pub trait Real:
     const ZERO: Self;
     /// 1.
     const ONE: Self;
+    /// The smallest positive normal value; below it arithmetic turns slow (subnormals).
+    const MIN_NORMAL: Self;
     /// Conversion from f64 (rounding for f32).
     fn from_f64(x: f64) -> Self;
     /// Conversion to f64.
@@ -59,6 +61,7 @@ macro_rules! real {
         impl Real for $t {
             const ZERO: Self = 0.0;
             const ONE: Self = 1.0;
+            const MIN_NORMAL: Self = <$t>::MIN_POSITIVE;
             #[inline]
             fn from_f64(x: f64) -> Self {
                 x as $t
