@@ -29,6 +29,10 @@ enum Command {
     TrainSync(TrainSyncArgs),
     /// Evaluate a trained model's greedy policy on the fixed, seeded evaluation episodes.
     Eval(EvalArgs),
+    /// The learner process of the actor-learner system (launch.sh starts it).
+    Learner(LearnerArgs),
+    /// An actor process of the actor-learner system (launch.sh starts them).
+    Actor(ActorArgs),
     /// Measure the speed of a component.
     Bench {
         #[command(subcommand)]
@@ -155,6 +159,54 @@ struct EvalArgs {
     cfg: ConfigArgs,
 }
 
+#[derive(Args)]
+struct LearnerArgs {
+    /// Id of the run: its iceoryx2 domain; actors join with the same id.
+    #[arg(long)]
+    run_id: String,
+    /// Run directory for config.toml, metrics.csv, model.safetensors, learner.json.
+    #[arg(long, value_name = "DIR")]
+    run: PathBuf,
+    /// Number of actors the services are sized for [default: actors.count].
+    #[arg(long)]
+    actors: Option<u32>,
+    /// Stop after this many episodes from all actors together [default: run.episodes].
+    #[arg(long)]
+    episodes: Option<u32>,
+    /// Stop after this many seconds even if episodes remain.
+    #[arg(long)]
+    max_seconds: Option<f64>,
+    /// Seed of the run.
+    #[arg(long)]
+    seed: Option<u64>,
+    /// No progress display.
+    #[arg(long, short = 'q')]
+    quiet: bool,
+    #[command(flatten)]
+    cfg: ConfigArgs,
+}
+
+#[derive(Args)]
+struct ActorArgs {
+    /// Id of the run to join (the learner's --run-id).
+    #[arg(long)]
+    run_id: String,
+    /// This actor's index (its seeds and noise scale follow from it).
+    #[arg(long)]
+    actor_id: u32,
+    /// Restart count of this actor id (the launcher increments it), so seeds differ.
+    #[arg(long, default_value_t = 0)]
+    generation: u64,
+    /// Stop after this many episodes [default: until the learner stops].
+    #[arg(long)]
+    max_episodes: Option<u64>,
+    /// Seed of the run.
+    #[arg(long)]
+    seed: Option<u64>,
+    #[command(flatten)]
+    cfg: ConfigArgs,
+}
+
 #[derive(Subcommand)]
 enum BenchCommand {
     /// Environment steps per second on one core, fixed action, resets not timed.
@@ -210,6 +262,8 @@ fn run(cli: Cli) -> Result<()> {
         Command::Baseline(args) => baseline(args)?,
         Command::TrainSync(args) => train_sync(args)?,
         Command::Eval(args) => eval(args)?,
+        Command::Learner(args) => learner(args)?,
+        Command::Actor(args) => actor(args)?,
         Command::Bench { what: BenchCommand::Learner { updates, repeats, batch, json, cfg } } => {
             bench_learner(&cfg.resolve()?, updates, repeats, &batch, json)?
         }
@@ -445,4 +499,69 @@ fn evaluate_model(
     std::fs::write(&path, &json_text)
         .with_context(|| format!("cannot write {}", path.display()))?;
     Ok(if json { json_text + "\n" } else { text })
+}
+
+fn learner(args: LearnerArgs) -> Result<()> {
+    let mut cfg = args.cfg.resolve()?;
+    if let Some(a) = args.actors {
+        cfg.actors.count = a;
+    }
+    if let Some(e) = args.episodes {
+        cfg.run.episodes = e;
+    }
+    if let Some(s) = args.seed {
+        cfg.run.seed = s;
+    }
+    colav_env::validate(&cfg)?;
+    tracing::info!(
+        "learner of run {} (setting {}, {} actors, {} episodes) in {}",
+        args.run_id,
+        cfg.env.setting,
+        cfg.actors.count,
+        cfg.run.episodes,
+        args.run.display()
+    );
+    let opts = colav_learner::LearnerOptions {
+        run_id: args.run_id,
+        cfg,
+        run_dir: args.run.clone(),
+        max_seconds: args.max_seconds,
+        progress: !args.quiet,
+    };
+    let s = colav_learner::run_learner(&opts).map_err(|e| anyhow::anyhow!(e))?;
+    tracing::info!(
+        "learner stopped ({}): {} updates, {} transitions, {} episodes, {} broadcasts in {:.1} s (replay ratio {:.1})",
+        s.stop,
+        s.updates,
+        s.inserted,
+        s.episodes,
+        s.versions,
+        s.seconds,
+        s.replay_ratio
+    );
+    Ok(())
+}
+
+fn actor(args: ActorArgs) -> Result<()> {
+    let mut cfg = args.cfg.resolve()?;
+    if let Some(s) = args.seed {
+        cfg.run.seed = s;
+    }
+    let opts = colav_actor::ActorOptions {
+        run_id: args.run_id,
+        actor_id: args.actor_id,
+        generation: args.generation,
+        cfg,
+        max_episodes: args.max_episodes,
+    };
+    let r = colav_actor::run_actor(&opts).map_err(|e| anyhow::anyhow!(e))?;
+    tracing::info!(actor = opts.actor_id, "stopped ({:?}) after {} episodes", r.reason, r.episodes);
+    println!(
+        "{}",
+        serde_json::json!({
+            "actor": opts.actor_id, "generation": opts.generation, "episodes": r.episodes,
+            "transitions": r.transitions, "last_version": r.last_version, "reason": format!("{:?}", r.reason),
+        })
+    );
+    Ok(())
 }

@@ -29,6 +29,56 @@ pub struct Config {
     pub noise: NoiseConfig,
     /// Seeds, episode counts and output.
     pub run: RunConfig,
+    /// The actor processes of the actor-learner system.
+    pub actors: ActorsConfig,
+    /// The learner process of the actor-learner system.
+    pub learner: LearnerConfig,
+}
+
+/// The actor processes (DESIGN.md §5).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ActorsConfig {
+    /// Number of actor processes.
+    pub count: u32,
+    /// Noise scale of each actor (actor i takes entry i mod len); empty: all use noise.scale.
+    pub noise_scales: Vec<f64>,
+    /// Longest wait for room in the learner's buffer before a send is retried, milliseconds.
+    pub send_wait_ms: u64,
+}
+
+impl Default for ActorsConfig {
+    fn default() -> Self {
+        Self { count: 2, noise_scales: Vec::new(), send_wait_ms: 200 }
+    }
+}
+
+/// The learner process (DESIGN.md §5).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LearnerConfig {
+    /// Sampled transitions per inserted transition (Algorithm 1: batch_size); 0 runs free.
+    pub replay_ratio: f64,
+    /// How far, in sampled transitions, the ratio may drift before inserts or updates wait.
+    pub ratio_tolerance: f64,
+    /// Broadcast the weights every this many updates.
+    pub publish_every: u64,
+    /// Write model.safetensors every this many seconds (and at the end).
+    pub checkpoint_seconds: f64,
+    /// Write a learner row to metrics.csv every this many seconds.
+    pub metrics_seconds: f64,
+}
+
+impl Default for LearnerConfig {
+    fn default() -> Self {
+        Self {
+            replay_ratio: 32.0,
+            ratio_tolerance: 4096.0,
+            publish_every: 10,
+            checkpoint_seconds: 30.0,
+            metrics_seconds: 1.0,
+        }
+    }
 }
 
 /// The paper's four scenario settings plus the adversarial one.
@@ -704,6 +754,22 @@ impl Config {
             u.eval_episodes.to_string(),
             "must be >= 1",
         );
+
+        let a = &self.actors;
+        check(a.count >= 1 && a.count <= 64, "actors.count", a.count.to_string(), "must be in 1..=64");
+        check(
+            a.noise_scales.iter().all(|&x| nonneg(x)),
+            "actors.noise_scales",
+            format!("{:?}", a.noise_scales),
+            "must all be >= 0",
+        );
+        check(a.send_wait_ms >= 1, "actors.send_wait_ms", a.send_wait_ms.to_string(), "must be >= 1");
+        let l = &self.learner;
+        check(nonneg(l.replay_ratio), "learner.replay_ratio", l.replay_ratio.to_string(), "must be >= 0 (0 runs free)");
+        check(pos(l.ratio_tolerance), "learner.ratio_tolerance", l.ratio_tolerance.to_string(), "must be > 0");
+        check(l.publish_every >= 1, "learner.publish_every", l.publish_every.to_string(), "must be >= 1");
+        check(pos(l.checkpoint_seconds), "learner.checkpoint_seconds", l.checkpoint_seconds.to_string(), "must be > 0");
+        check(pos(l.metrics_seconds), "learner.metrics_seconds", l.metrics_seconds.to_string(), "must be > 0");
 
         if errors.is_empty() { Ok(()) } else { Err(ConfigError::Invalid(errors)) }
     }

@@ -1,0 +1,103 @@
+#!/usr/bin/env bash
+# Trains NAF with one learner and N actor processes over iceoryx2 shared memory, then evaluates
+# the final policy on the fixed evaluation episodes.
+#
+#   ./launch.sh --actors N [--setting i..v] [--episodes N] [--seed S] [--config FILE]
+#               [--set section.key=value ...] [--run DIR] [--no-eval]
+#
+# --episodes counts the episodes of all actors together (default run.episodes = 650, the paper's
+# budget). The run lives in runs/<UTC time>-<pid> unless --run names a directory. Ctrl-C or the
+# end of training stops every process and removes the run's shared-memory files; an actor that
+# dies is restarted; the learner dying ends the run with its exit status.
+set -euo pipefail
+cd "$(dirname "$0")"
+
+actors=2 run="" evaluate=1
+cfg_args=()
+usage() { sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; }
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --actors) actors="$2"; shift 2 ;;
+    --setting) cfg_args+=(--setting "$2"); shift 2 ;;
+    --episodes) cfg_args+=(--set "run.episodes=$2"); shift 2 ;;
+    --seed) cfg_args+=(--set "run.seed=$2"); shift 2 ;;
+    --config) cfg_args+=(--config "$2"); shift 2 ;;
+    --set) cfg_args+=(--set "$2"); shift 2 ;;
+    --run) run="$2"; shift 2 ;;
+    --no-eval) evaluate=0; shift ;;
+    -h|--help) usage; exit 0 ;;
+    *) echo "launch.sh: unknown option '$1'" >&2; usage >&2; exit 2 ;;
+  esac
+done
+case "$actors" in ''|*[!0-9]*|0) echo "launch.sh: --actors must be a positive number" >&2; exit 2 ;; esac
+
+cargo build --release --quiet --bin colav
+bin="$PWD/target/release/colav"
+run_id="$(date -u +%Y%m%d-%H%M%S)-$$"
+run="${run:-runs/$run_id}"
+mkdir -p "$run"
+# One resolved configuration for every process of the run.
+"$bin" config "${cfg_args[@]}" --set "actors.count=$actors" > "$run/config.toml"
+echo "run $run_id in $run ($actors actors)"
+
+cleanup_domain() {
+  rm -rf /dev/shm/colav_"${run_id}"_* /tmp/iceoryx2/colav_"${run_id}"_* \
+    /tmp/iceoryx2/nodes/colav_"${run_id}"_* /tmp/iceoryx2/services/colav_"${run_id}"_* 2>/dev/null || true
+}
+
+declare -a pids gens
+start_actor() {
+  local i=$1
+  "$bin" actor --run-id "$run_id" --actor-id "$i" --generation "${gens[$i]}" --config "$run/config.toml" \
+    >> "$run/actor-$i.log" 2>&1 &
+  pids[$i]=$!
+}
+
+stop_all() {
+  [ -n "${learner:-}" ] && kill -INT "$learner" 2>/dev/null || true
+  for p in "${pids[@]:-}"; do [ -n "$p" ] && kill "$p" 2>/dev/null || true; done
+  wait 2>/dev/null || true
+  cleanup_domain
+}
+trap 'echo "interrupted: stopping the run"; stop_all; exit 130' INT TERM
+
+"$bin" learner --run-id "$run_id" --run "$run" --config "$run/config.toml" &
+learner=$!
+for ((i = 0; i < actors; i++)); do gens[$i]=0; start_actor "$i"; done
+
+# Watch: restart actors that die while the learner lives. An actor that exits with status 0
+# was told to stop (or outlived the learner) and stays stopped.
+declare -a done_
+while kill -0 "$learner" 2>/dev/null; do
+  for ((i = 0; i < actors; i++)); do
+    if [ -z "${done_[$i]:-}" ] && ! kill -0 "${pids[$i]}" 2>/dev/null; then
+      status=0; wait "${pids[$i]}" || status=$?
+      if [ "$status" -eq 0 ]; then
+        done_[$i]=1
+      elif kill -0 "$learner" 2>/dev/null; then
+        gens[$i]=$((gens[$i] + 1))
+        echo "actor $i died (status $status); restarting it (generation ${gens[$i]})"
+        start_actor "$i"
+      fi
+    fi
+  done
+  sleep 0.2
+done
+status=0; wait "$learner" || status=$?
+# Actors stop on the learner's stop flag or within 2 s of its heartbeat ending.
+for ((i = 0; i < actors; i++)); do
+  for _ in $(seq 1 30); do kill -0 "${pids[$i]}" 2>/dev/null || break; sleep 0.1; done
+  kill "${pids[$i]}" 2>/dev/null || true
+done
+wait 2>/dev/null || true
+cleanup_domain
+trap - INT TERM
+if [ "$status" -ne 0 ]; then
+  echo "the learner failed (status $status); see the output above and $run" >&2
+  exit "$status"
+fi
+if [ "$evaluate" = 1 ]; then
+  "$bin" eval --model "$run/model.safetensors" --json > "$run/eval.json"
+  "$bin" eval --model "$run/model.safetensors"
+fi
+echo "run directory: $run"

@@ -1,0 +1,488 @@
+//! What crosses colav's process boundaries (DESIGN.md §5): fixed-size `#[repr(C)]` payloads and
+//! one set of factory functions that create (learner) or open (actors) every service with all
+//! of its limits in one place.
+//!
+//! Each run lives in its own iceoryx2 domain: the run id becomes the prefix of every file
+//! iceoryx2 creates, and every service name starts with `colav/<run id>/`, so two runs (or two
+//! tests) never see each other.
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::config::Config as IoxConfig;
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::*;
+
+/// State size of the COMAU task.
+pub const OBS: usize = 24;
+/// Action size of the COMAU task.
+pub const ACT: usize = 6;
+/// Transitions per batch.
+pub const BATCH: usize = 64;
+
+/// One transition (s, a, r, s', terminal).
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("colav::Transition")]
+#[repr(C)]
+pub struct Transition {
+    /// State.
+    pub obs: [f32; OBS],
+    /// Action taken.
+    pub act: [f32; ACT],
+    /// Reward (unscaled).
+    pub reward: f32,
+    /// 1 for a true terminal, 0 otherwise.
+    pub terminal: u32,
+    /// Next state.
+    pub next_obs: [f32; OBS],
+}
+
+impl Default for Transition {
+    fn default() -> Self {
+        Self { obs: [0.0; OBS], act: [0.0; ACT], reward: 0.0, terminal: 0, next_obs: [0.0; OBS] }
+    }
+}
+
+/// A batch of transitions from one actor, stamped with who made it and with which policy.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("colav::TransitionBatch")]
+#[repr(C)]
+pub struct TransitionBatch {
+    /// Actor that produced it.
+    pub actor_id: u32,
+    /// Valid transitions at the front of `transitions`.
+    pub count: u32,
+    /// The actor's episode the first transition belongs to.
+    pub episode_id: u64,
+    /// Version of the weights that acted (the oldest in the batch).
+    pub policy_version: u64,
+    /// The actor's batch counter, from 0, so gaps and repeats are visible.
+    pub seq: u64,
+    /// The actor's process generation (restarts of one actor id differ here).
+    pub generation: u64,
+    /// The transitions.
+    pub transitions: [Transition; BATCH],
+}
+
+impl Default for TransitionBatch {
+    fn default() -> Self {
+        Self {
+            actor_id: 0,
+            count: 0,
+            episode_id: 0,
+            policy_version: 0,
+            seq: 0,
+            generation: 0,
+            transitions: [Transition::default(); BATCH],
+        }
+    }
+}
+
+/// A finished episode as an actor reports it.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("colav::EpisodeSummary")]
+#[repr(C)]
+pub struct EpisodeSummary {
+    /// Actor.
+    pub actor_id: u32,
+    /// 1 if the arm collided.
+    pub collided: u32,
+    /// Episode index within the actor.
+    pub episode: u64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Sum of rewards.
+    pub ret: f64,
+    /// Final tip-target distance, metres.
+    pub final_distance: f64,
+    /// Smallest tip-target distance, metres.
+    pub min_distance: f64,
+    /// Smallest arm-obstacle clearance, metres.
+    pub min_clearance: f64,
+    /// Version of the weights that acted at the episode's start.
+    pub policy_version: u64,
+    /// Transitions the actor has published so far, this episode's included.
+    pub transitions_sent: u64,
+}
+
+/// The header of a weight broadcast; the payload is the flat `[f32]` parameter vector.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("colav::WeightsHeader")]
+#[repr(C)]
+pub struct WeightsHeader {
+    /// Learner process epoch (its start time in ms), so a restarted learner is recognised.
+    pub epoch: u64,
+    /// Policy version: increases with every broadcast.
+    pub version: u64,
+    /// Learner updates when these weights were taken.
+    pub step: u64,
+    /// Number of parameters.
+    pub len: u64,
+}
+
+/// The learner's heartbeat and stop flag.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("colav::Control")]
+#[repr(C)]
+pub struct Control {
+    /// Increases with every heartbeat.
+    pub beat: u64,
+    /// 1 asks every actor to stop.
+    pub stop: u32,
+    /// Learner process id.
+    pub learner_pid: u32,
+    /// Learner updates so far.
+    pub updates: u64,
+}
+
+/// How often the learner beats, and how long an actor waits for a beat before it concludes the
+/// learner is gone (it must stop within 2 s).
+pub const HEARTBEAT: Duration = Duration::from_millis(100);
+/// See [`HEARTBEAT`].
+pub const LEARNER_TIMEOUT: Duration = Duration::from_millis(1500);
+
+/// Limits of a run's services, fixed by the learner that creates them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    /// Actor processes that may be alive at once (restarted ones included while the dead are
+    /// being cleaned up).
+    pub max_actors: usize,
+    /// Parameters of the weight broadcast.
+    pub n_params: usize,
+    /// Transition batches a subscriber buffers before an actor's send must wait.
+    pub transition_buffer: usize,
+}
+
+impl Limits {
+    /// Limits for `actors` actors and a network of `n_params` parameters.
+    pub fn for_run(actors: usize, n_params: usize) -> Self {
+        // A small buffer: when the learner holds back inserts to keep its replay ratio, actors
+        // feel it within a few batches.
+        Self { max_actors: 2 * actors.max(1) + 2, n_params, transition_buffer: 8 * actors.max(1) }
+    }
+}
+
+/// A failure of the shared-memory transport, with what was being done.
+#[derive(Debug)]
+pub struct ShmError(pub String);
+
+impl std::fmt::Display for ShmError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for ShmError {}
+
+fn err<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> ShmError + '_ {
+    move |e| ShmError(format!("{what}: {e:?}"))
+}
+
+/// A run's iceoryx2 domain: its node and the names of its services.
+pub struct Domain {
+    node: Node<ipc::Service>,
+    run_id: String,
+}
+
+/// The file-name prefix of a run's domain (what `launch.sh` removes from /dev/shm at the end).
+pub fn domain_prefix(run_id: &str) -> String {
+    format!("colav_{run_id}_")
+}
+
+/// Removes the files a run's domain left in /dev/shm and iceoryx2's folders (the global
+/// management segment of each node outlives the node). Returns how many were removed.
+pub fn remove_domain_files(run_id: &str) -> usize {
+    let prefix = domain_prefix(run_id);
+    let mut removed = 0;
+    for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/nodes", "/tmp/iceoryx2/services"] {
+        let Ok(entries) = std::fs::read_dir(dir) else { continue };
+        for e in entries.flatten() {
+            if e.file_name().to_string_lossy().starts_with(&prefix) {
+                let p = e.path();
+                let gone = if p.is_dir() { std::fs::remove_dir_all(&p) } else { std::fs::remove_file(&p) };
+                removed += gone.is_ok() as usize;
+            }
+        }
+    }
+    removed
+}
+
+/// Files of a run's domain that exist now (for tests and the launcher).
+pub fn domain_files(run_id: &str) -> Vec<std::path::PathBuf> {
+    let prefix = domain_prefix(run_id);
+    let mut found = Vec::new();
+    for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/nodes", "/tmp/iceoryx2/services"] {
+        let Ok(entries) = std::fs::read_dir(dir) else { continue };
+        found.extend(
+            entries.flatten().filter(|e| e.file_name().to_string_lossy().starts_with(&prefix)).map(|e| e.path()),
+        );
+    }
+    found
+}
+
+/// Checks that a run id is usable in file and service names.
+pub fn check_run_id(run_id: &str) -> Result<(), ShmError> {
+    if run_id.is_empty() || run_id.len() > 40 || !run_id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-') {
+        return Err(ShmError(format!(
+            "run id `{run_id}` must be 1 to 40 characters of letters, digits and '-'"
+        )));
+    }
+    Ok(())
+}
+
+/// The services of a run as the learner holds them.
+pub struct LearnerPorts {
+    /// Transition batches from every actor.
+    pub transitions: Subscriber<ipc::Service, TransitionBatch, ()>,
+    /// Woken by an actor after each batch or episode.
+    pub wakeup: iceoryx2::port::listener::Listener<ipc::Service>,
+    /// Finished episodes.
+    pub episodes: Subscriber<ipc::Service, EpisodeSummary, ()>,
+    /// The weight broadcast.
+    pub weights: Publisher<ipc::Service, [f32], WeightsHeader>,
+    /// Heartbeat and stop flag.
+    pub control: Publisher<ipc::Service, Control, ()>,
+}
+
+/// The services of a run as an actor holds them.
+pub struct ActorPorts {
+    /// Where transition batches go.
+    pub transitions: Publisher<ipc::Service, TransitionBatch, ()>,
+    /// Wakes the learner.
+    pub wakeup: iceoryx2::port::notifier::Notifier<ipc::Service>,
+    /// Where finished episodes go.
+    pub episodes: Publisher<ipc::Service, EpisodeSummary, ()>,
+    /// The latest weights.
+    pub weights: Subscriber<ipc::Service, [f32], WeightsHeader>,
+    /// The learner's heartbeat and stop flag.
+    pub control: Subscriber<ipc::Service, Control, ()>,
+}
+
+impl Domain {
+    /// Joins (or starts) the domain of run `run_id`.
+    pub fn join(run_id: &str) -> Result<Self, ShmError> {
+        check_run_id(run_id)?;
+        let mut config = IoxConfig::default();
+        config.global.prefix = iceoryx2::prelude::FileName::new(domain_prefix(run_id).as_bytes())
+            .map_err(err("domain prefix"))?;
+        let node = NodeBuilder::new()
+            .config(&config)
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(err("creating the iceoryx2 node"))?;
+        Ok(Self { node, run_id: run_id.to_string() })
+    }
+
+    /// The node (for cleanup of dead peers).
+    pub fn node(&self) -> &Node<ipc::Service> {
+        &self.node
+    }
+
+    /// The run id.
+    pub fn run_id(&self) -> &str {
+        &self.run_id
+    }
+
+    fn name(&self, service: &str) -> Result<ServiceName, ShmError> {
+        format!("colav/{}/{service}", self.run_id).as_str().try_into().map_err(err("service name"))
+    }
+
+    /// Removes what dead peers (e.g. a SIGKILLed actor) left behind.
+    pub fn cleanup_dead(&self) {
+        let _ = self.node.try_cleanup_dead_nodes();
+    }
+
+    /// Creates every service of the run with its limits and the learner's ports.
+    pub fn create_learner(&self, limits: Limits) -> Result<LearnerPorts, ShmError> {
+        let n = limits.max_actors;
+        let transitions = self
+            .node
+            .service_builder(&self.name("transitions")?)
+            .publish_subscribe::<TransitionBatch>()
+            .max_publishers(n)
+            .max_subscribers(1)
+            .subscriber_max_buffer_size(limits.transition_buffer)
+            // Lossless: a full buffer makes the sender wait (bounded) instead of overwriting.
+            .enable_safe_overflow(false)
+            .history_size(0)
+            .max_nodes(n + 2)
+            .create()
+            .map_err(err("creating the transitions service"))?;
+        let episodes = self
+            .node
+            .service_builder(&self.name("episodes")?)
+            .publish_subscribe::<EpisodeSummary>()
+            .max_publishers(n)
+            .max_subscribers(1)
+            .subscriber_max_buffer_size(1024)
+            .enable_safe_overflow(false)
+            .history_size(0)
+            .max_nodes(n + 2)
+            .create()
+            .map_err(err("creating the episodes service"))?;
+        let weights = self
+            .node
+            .service_builder(&self.name("weights")?)
+            .publish_subscribe::<[f32]>()
+            .user_header::<WeightsHeader>()
+            .max_publishers(1)
+            .max_subscribers(n + 1)
+            .history_size(1)
+            .subscriber_max_buffer_size(1)
+            .enable_safe_overflow(true)
+            .max_nodes(n + 2)
+            .create()
+            .map_err(err("creating the weights service"))?;
+        let control = self
+            .node
+            .service_builder(&self.name("control")?)
+            .publish_subscribe::<Control>()
+            .max_publishers(1)
+            .max_subscribers(n + 1)
+            .history_size(1)
+            .subscriber_max_buffer_size(1)
+            .enable_safe_overflow(true)
+            .max_nodes(n + 2)
+            .create()
+            .map_err(err("creating the control service"))?;
+        let wakeup = self
+            .node
+            .service_builder(&self.name("wakeup")?)
+            .event()
+            .max_notifiers(n)
+            .max_listeners(1)
+            .max_nodes(n + 2)
+            .create()
+            .map_err(err("creating the wakeup event"))?;
+        Ok(LearnerPorts {
+            transitions: transitions
+                .subscriber_builder()
+                .buffer_size(limits.transition_buffer)
+                .create()
+                .map_err(err("transitions subscriber"))?,
+            episodes: episodes.subscriber_builder().buffer_size(1024).create().map_err(err("episodes subscriber"))?,
+            weights: weights
+                .publisher_builder()
+                .initial_max_slice_len(limits.n_params)
+                .max_loaned_samples(2)
+                .create()
+                .map_err(err("weights publisher"))?,
+            control: control.publisher_builder().create().map_err(err("control publisher"))?,
+            wakeup: wakeup.listener_builder().create().map_err(err("wakeup listener"))?,
+        })
+    }
+
+    /// Opens the run's services (waiting up to `timeout` for the learner to create them) and
+    /// an actor's ports. Sends wait at most `send_wait` for room, then fail (and are retried by
+    /// the caller), so an actor never blocks for long on a stalled learner.
+    pub fn open_actor(&self, timeout: Duration, send_wait: Duration) -> Result<ActorPorts, ShmError> {
+        let start = Instant::now();
+        loop {
+            match self.try_open_actor(send_wait) {
+                Ok(p) => return Ok(p),
+                Err(e) if start.elapsed() >= timeout => {
+                    return Err(ShmError(format!("the learner's services did not appear within {timeout:?}: {e}")));
+                }
+                Err(_) => std::thread::sleep(Duration::from_millis(20)),
+            }
+        }
+    }
+
+    fn try_open_actor(&self, send_wait: Duration) -> Result<ActorPorts, ShmError> {
+        let transitions = self
+            .node
+            .service_builder(&self.name("transitions")?)
+            .publish_subscribe::<TransitionBatch>()
+            .open()
+            .map_err(err("opening the transitions service"))?;
+        let episodes = self
+            .node
+            .service_builder(&self.name("episodes")?)
+            .publish_subscribe::<EpisodeSummary>()
+            .open()
+            .map_err(err("opening the episodes service"))?;
+        let weights = self
+            .node
+            .service_builder(&self.name("weights")?)
+            .publish_subscribe::<[f32]>()
+            .user_header::<WeightsHeader>()
+            .open()
+            .map_err(err("opening the weights service"))?;
+        let control = self
+            .node
+            .service_builder(&self.name("control")?)
+            .publish_subscribe::<Control>()
+            .open()
+            .map_err(err("opening the control service"))?;
+        let wakeup =
+            self.node.service_builder(&self.name("wakeup")?).event().open().map_err(err("opening the wakeup event"))?;
+        let bounded = move |info: &iceoryx2::port::BackpressureInfo| {
+            if info.elapsed_time < send_wait {
+                iceoryx2::port::BackpressureAction::Retry
+            } else {
+                iceoryx2::port::BackpressureAction::DiscardDataAndFail
+            }
+        };
+        Ok(ActorPorts {
+            transitions: transitions
+                .publisher_builder()
+                .backpressure_strategy(iceoryx2::port::backpressure_strategy::BackpressureStrategy::RetryUntilDelivered)
+                .set_backpressure_handler(bounded)
+                .create()
+                .map_err(err("transitions publisher"))?,
+            episodes: episodes
+                .publisher_builder()
+                .backpressure_strategy(iceoryx2::port::backpressure_strategy::BackpressureStrategy::RetryUntilDelivered)
+                .set_backpressure_handler(bounded)
+                .create()
+                .map_err(err("episodes publisher"))?,
+            weights: weights.subscriber_builder().create().map_err(err("weights subscriber"))?,
+            control: control.subscriber_builder().create().map_err(err("control subscriber"))?,
+            wakeup: wakeup.notifier_builder().create().map_err(err("wakeup notifier"))?,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::mem::{align_of, offset_of, size_of};
+
+    /// The shared-memory contract: a change here must be deliberate (actor and learner of
+    /// different builds would misread each other).
+    #[test]
+    fn payload_layouts_are_fixed() {
+        assert_eq!(size_of::<Transition>(), 4 * (OBS + ACT + 1 + 1 + OBS));
+        assert_eq!(size_of::<Transition>(), 224);
+        assert_eq!(align_of::<Transition>(), 4);
+        assert_eq!(offset_of!(Transition, act), 96);
+        assert_eq!(offset_of!(Transition, reward), 120);
+        assert_eq!(offset_of!(Transition, terminal), 124);
+        assert_eq!(offset_of!(Transition, next_obs), 128);
+        assert_eq!(size_of::<TransitionBatch>(), 40 + BATCH * 224);
+        assert_eq!(align_of::<TransitionBatch>(), 8);
+        assert_eq!(offset_of!(TransitionBatch, count), 4);
+        assert_eq!(offset_of!(TransitionBatch, episode_id), 8);
+        assert_eq!(offset_of!(TransitionBatch, policy_version), 16);
+        assert_eq!(offset_of!(TransitionBatch, seq), 24);
+        assert_eq!(offset_of!(TransitionBatch, generation), 32);
+        assert_eq!(offset_of!(TransitionBatch, transitions), 40);
+        assert_eq!(size_of::<EpisodeSummary>(), 72);
+        assert_eq!(offset_of!(EpisodeSummary, ret), 24);
+        assert_eq!(offset_of!(EpisodeSummary, transitions_sent), 64);
+        assert_eq!(size_of::<WeightsHeader>(), 32);
+        assert_eq!(offset_of!(WeightsHeader, len), 24);
+        assert_eq!(size_of::<Control>(), 24);
+        assert_eq!(offset_of!(Control, learner_pid), 12);
+        assert_eq!(offset_of!(Control, updates), 16);
+    }
+
+    #[test]
+    fn run_ids_are_checked() {
+        assert!(check_run_id("20261213-0530-ab12").is_ok());
+        for bad in ["", "a/b", "a b", "x".repeat(41).as_str(), "ü"] {
+            assert!(check_run_id(bad).is_err(), "{bad}");
+        }
+        assert_eq!(domain_prefix("r1"), "colav_r1_");
+    }
+}
