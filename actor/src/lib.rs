@@ -9,7 +9,8 @@ use colav_config::Config;
 use colav_env::{ComauEnv, derive_seed};
 use colav_naf::Policy;
 use colav_shm_types::{
-    ACT, ActorPorts, BATCH, Domain, EpisodeSummary, LEARNER_TIMEOUT, OBS, ShmError, Transition, TransitionBatch,
+    ACT, ActorPorts, BATCH, Domain, EpisodeSummary, LEARNER_TIMEOUT, OBS, ShmError, Transition,
+    TransitionBatch,
 };
 use colav_train::noise::Noise;
 use rand::SeedableRng;
@@ -65,7 +66,9 @@ struct Heartbeat {
 impl Heartbeat {
     /// Reads the control channel: Some(reason) when the actor must stop.
     fn check(&mut self, ports: &ActorPorts) -> Result<Option<StopReason>, Error> {
-        while let Some(c) = ports.control.receive().map_err(|e| ShmError(format!("control: {e:?}")))? {
+        while let Some(c) =
+            ports.control.receive().map_err(|e| ShmError(format!("control: {e:?}")))?
+        {
             if c.stop != 0 {
                 return Ok(Some(StopReason::Stopped));
             }
@@ -93,7 +96,8 @@ pub fn run_actor(opts: &ActorOptions) -> Result<ActorReport, Error> {
     let layout = colav_train::layout_for(cfg);
     let mut policy = Policy::new(layout.clone(), vec![0.0; layout.n_params()]);
     let mut beat = Heartbeat { last_beat: 0, seen_at: Instant::now() };
-    let mut report = ActorReport { episodes: 0, transitions: 0, last_version: 0, reason: StopReason::Done };
+    let mut report =
+        ActorReport { episodes: 0, transitions: 0, last_version: 0, reason: StopReason::Done };
 
     // The first weights: the history of 1 reaches us on the learner's next broadcast or beat.
     let mut version = loop {
@@ -109,7 +113,10 @@ pub fn run_actor(opts: &ActorOptions) -> Result<ActorReport, Error> {
     tracing::info!(actor = opts.actor_id, version, "first weights received");
 
     let mut env = ComauEnv::new(cfg)?;
-    let base = derive_seed(derive_seed(derive_seed(cfg.run.seed, 100 + opts.actor_id as u64), opts.generation), 0);
+    let base = derive_seed(
+        derive_seed(derive_seed(cfg.run.seed, 100 + opts.actor_id as u64), opts.generation),
+        0,
+    );
     let mut noise_cfg = cfg.noise.clone();
     noise_cfg.scale = noise_scale(cfg, opts.actor_id);
     let mut noise = Noise::new(&noise_cfg, ACT);
@@ -157,8 +164,13 @@ pub fn run_actor(opts: &ActorOptions) -> Result<ActorReport, Error> {
                 batch.episode_id = episode;
                 batch.policy_version = version;
             }
-            batch.transitions[batch.count as usize] =
-                Transition { obs, act, reward: info.reward as f32, terminal: info.terminal as u32, next_obs };
+            batch.transitions[batch.count as usize] = Transition {
+                obs,
+                act,
+                reward: info.reward as f32,
+                terminal: info.terminal as u32,
+                next_obs,
+            };
             batch.count += 1;
             summary.steps += 1;
             summary.ret += info.reward;
@@ -178,11 +190,11 @@ pub fn run_actor(opts: &ActorOptions) -> Result<ActorReport, Error> {
                 batch.seq += 1;
                 batch.count = 0;
             }
-            if step_count % 64 == 0 {
-                if let Some(r) = beat.check(&ports)? {
-                    report.reason = r;
-                    return Ok(report);
-                }
+            if step_count.is_multiple_of(64)
+                && let Some(r) = beat.check(&ports)?
+            {
+                report.reason = r;
+                return Ok(report);
             }
             if done {
                 break;
@@ -208,7 +220,9 @@ fn fill_obs(env: &ComauEnv, out: &mut [f32; OBS]) {
 /// Copies the newest broadcast weights into the policy; returns their version if there were any.
 fn take_weights(ports: &ActorPorts, policy: &mut Policy) -> Result<Option<u64>, Error> {
     let mut newest = None;
-    while let Some(sample) = ports.weights.receive().map_err(|e| ShmError(format!("weights: {e:?}")))? {
+    while let Some(sample) =
+        ports.weights.receive().map_err(|e| ShmError(format!("weights: {e:?}")))?
+    {
         let h = *sample.user_header();
         if sample.payload().len() != policy.params().len() {
             return Err(Box::new(ShmError(format!(
@@ -225,9 +239,14 @@ fn take_weights(ports: &ActorPorts, policy: &mut Policy) -> Result<Option<u64>, 
 
 /// Publishes a batch losslessly: a send that finds the learner's buffer full waits a bounded
 /// time, then is retried, checking the heartbeat in between.
-fn send_batch(ports: &ActorPorts, beat: &mut Heartbeat, batch: &TransitionBatch) -> Result<Option<StopReason>, Error> {
+fn send_batch(
+    ports: &ActorPorts,
+    beat: &mut Heartbeat,
+    batch: &TransitionBatch,
+) -> Result<Option<StopReason>, Error> {
     loop {
-        let sample = ports.transitions.loan_uninit().map_err(|e| ShmError(format!("loan: {e:?}")))?;
+        let sample =
+            ports.transitions.loan_uninit().map_err(|e| ShmError(format!("loan: {e:?}")))?;
         match sample.write_payload(*batch).send() {
             Ok(_) => {
                 let _ = ports.wakeup.notify();

@@ -22,7 +22,8 @@ fn segment_distance(a: &Vector3<f64>, b: &Vector3<f64>, c: &Vector3<f64>, d: &Ve
 }
 
 fn main() {
-    let setting: Setting = std::env::args().nth(1).map(|s| s.parse().unwrap()).unwrap_or(Setting::IV);
+    let setting: Setting =
+        std::env::args().nth(1).map(|s| s.parse().unwrap()).unwrap_or(Setting::IV);
     let mut cfg = Config::default();
     cfg.env.setting = setting;
     let mut env = ComauEnv::new(&cfg).unwrap();
@@ -54,7 +55,10 @@ fn main() {
                 continue;
             }
             let caps = robot::capsules(&f);
-            let floor = caps[1..].iter().map(colav_env::geometry::capsule_floor).fold(f64::INFINITY, f64::min);
+            let floor = caps[1..]
+                .iter()
+                .map(colav_env::geometry::capsule_floor)
+                .fold(f64::INFINITY, f64::min);
             if floor <= 0.0 {
                 continue;
             }
@@ -65,7 +69,12 @@ fn main() {
             best = best.max(clear);
         }
         feasible += (best > 0.0) as u32;
-        println!("target {:?}: best clearance from the swept path {best:.3} m", [target.x, target.y, target.z]);
+        println!(
+            "target {:?}: best clearance from the swept path {best:.3} m",
+            [target.x, target.y, target.z]
+        );
     }
-    println!("setting {setting}: a pose on the target clear of the whole path exists for {feasible} of {n} targets");
+    println!(
+        "setting {setting}: a pose on the target clear of the whole path exists for {feasible} of {n} targets"
+    );
 }

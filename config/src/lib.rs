@@ -756,20 +756,55 @@ impl Config {
         );
 
         let a = &self.actors;
-        check(a.count >= 1 && a.count <= 64, "actors.count", a.count.to_string(), "must be in 1..=64");
+        check(
+            a.count >= 1 && a.count <= 64,
+            "actors.count",
+            a.count.to_string(),
+            "must be in 1..=64",
+        );
         check(
             a.noise_scales.iter().all(|&x| nonneg(x)),
             "actors.noise_scales",
             format!("{:?}", a.noise_scales),
             "must all be >= 0",
         );
-        check(a.send_wait_ms >= 1, "actors.send_wait_ms", a.send_wait_ms.to_string(), "must be >= 1");
+        check(
+            a.send_wait_ms >= 1,
+            "actors.send_wait_ms",
+            a.send_wait_ms.to_string(),
+            "must be >= 1",
+        );
         let l = &self.learner;
-        check(nonneg(l.replay_ratio), "learner.replay_ratio", l.replay_ratio.to_string(), "must be >= 0 (0 runs free)");
-        check(pos(l.ratio_tolerance), "learner.ratio_tolerance", l.ratio_tolerance.to_string(), "must be > 0");
-        check(l.publish_every >= 1, "learner.publish_every", l.publish_every.to_string(), "must be >= 1");
-        check(pos(l.checkpoint_seconds), "learner.checkpoint_seconds", l.checkpoint_seconds.to_string(), "must be > 0");
-        check(pos(l.metrics_seconds), "learner.metrics_seconds", l.metrics_seconds.to_string(), "must be > 0");
+        check(
+            nonneg(l.replay_ratio),
+            "learner.replay_ratio",
+            l.replay_ratio.to_string(),
+            "must be >= 0 (0 runs free)",
+        );
+        check(
+            pos(l.ratio_tolerance),
+            "learner.ratio_tolerance",
+            l.ratio_tolerance.to_string(),
+            "must be > 0",
+        );
+        check(
+            l.publish_every >= 1,
+            "learner.publish_every",
+            l.publish_every.to_string(),
+            "must be >= 1",
+        );
+        check(
+            pos(l.checkpoint_seconds),
+            "learner.checkpoint_seconds",
+            l.checkpoint_seconds.to_string(),
+            "must be > 0",
+        );
+        check(
+            pos(l.metrics_seconds),
+            "learner.metrics_seconds",
+            l.metrics_seconds.to_string(),
+            "must be > 0",
+        );
 
         if errors.is_empty() { Ok(()) } else { Err(ConfigError::Invalid(errors)) }
     }

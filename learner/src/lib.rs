@@ -14,8 +14,8 @@ use colav_shm_types::{Control, Domain, HEARTBEAT, LearnerPorts, Limits, ShmError
 use colav_train::metrics::{EpisodeRow, LearnerRow, Metrics};
 use colav_train::progress::Progress;
 use colav_train::replay::Replay;
-use iceoryx2::prelude::*;
 use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use rand::SeedableRng;
 
@@ -98,14 +98,16 @@ impl RateLimiter {
     pub fn can_update(&self, inserted: u64, updates: u64) -> bool {
         inserted >= self.min_size
             && (self.ratio == 0.0
-                || ((updates + 1) * self.batch) as f64 <= self.ratio * (inserted - self.min_size) as f64 + self.tolerance)
+                || ((updates + 1) * self.batch) as f64
+                    <= self.ratio * (inserted - self.min_size) as f64 + self.tolerance)
     }
 
     /// May more transitions be inserted?
     pub fn can_insert(&self, inserted: u64, updates: u64) -> bool {
         inserted < self.min_size
             || self.ratio == 0.0
-            || self.ratio * (inserted - self.min_size) as f64 <= (updates * self.batch) as f64 + self.tolerance
+            || self.ratio * (inserted - self.min_size) as f64
+                <= (updates * self.batch) as f64 + self.tolerance
     }
 }
 
@@ -126,25 +128,41 @@ struct State {
     q_sum: f64,
     loss_n: u64,
     reward_scale: f32,
+    row_updates: u64,
+    row_inserted: u64,
 }
 
 impl State {
     fn publish(&mut self, ports: &LearnerPorts) -> Result<(), Error> {
         self.version += 1;
         let params = &self.agent.online;
-        let sample = ports.weights.loan_slice_uninit(params.len()).map_err(|e| ShmError(format!("loan weights: {e:?}")))?;
+        let sample = ports
+            .weights
+            .loan_slice_uninit(params.len())
+            .map_err(|e| ShmError(format!("loan weights: {e:?}")))?;
         let mut sample = sample.write_from_slice(params);
-        *sample.user_header_mut() =
-            WeightsHeader { epoch: self.epoch, version: self.version, step: self.updates, len: params.len() as u64 };
+        *sample.user_header_mut() = WeightsHeader {
+            epoch: self.epoch,
+            version: self.version,
+            step: self.updates,
+            len: params.len() as u64,
+        };
         sample.send().map_err(|e| ShmError(format!("send weights: {e:?}")))?;
         Ok(())
     }
 
     /// Inserts received batches while the rate limiter allows (or all, when `all`).
-    fn drain(&mut self, ports: &LearnerPorts, limiter: &RateLimiter, all: bool) -> Result<u64, Error> {
+    fn drain(
+        &mut self,
+        ports: &LearnerPorts,
+        limiter: &RateLimiter,
+        all: bool,
+    ) -> Result<u64, Error> {
         let mut got = 0;
         while all || limiter.can_insert(self.replay.inserted(), self.updates) {
-            let Some(sample) = ports.transitions.receive().map_err(|e| ShmError(format!("receive: {e:?}")))? else {
+            let Some(sample) =
+                ports.transitions.receive().map_err(|e| ShmError(format!("receive: {e:?}")))?
+            else {
                 break;
             };
             let b = sample.payload();
@@ -167,16 +185,57 @@ impl State {
             self.lag_sum += self.version.saturating_sub(b.policy_version) as f64;
             self.lag_n += 1;
             for t in &b.transitions[..b.count as usize] {
-                self.replay.push(&t.obs, &t.act, t.reward * self.reward_scale, &t.next_obs, t.terminal != 0);
+                self.replay.push(
+                    &t.obs,
+                    &t.act,
+                    t.reward * self.reward_scale,
+                    &t.next_obs,
+                    t.terminal != 0,
+                );
             }
             got += b.count as u64;
         }
         Ok(got)
     }
 
+    /// A learner row for the time since the last one, then the counters start again.
+    fn learner_row(
+        &mut self,
+        metrics: &mut Metrics,
+        path: &Path,
+        last_row: &mut Instant,
+    ) -> Result<(), Error> {
+        let now = Instant::now();
+        let secs = (now - *last_row).as_secs_f64().max(1e-9);
+        let k = self.loss_n.max(1) as f64;
+        metrics
+            .learner(&LearnerRow {
+                updates: self.updates,
+                loss: self.loss_sum / k,
+                mean_q: self.q_sum / k,
+                updates_per_s: (self.updates - self.row_updates) as f64 / secs,
+                replay_size: self.replay.len() as u64,
+                inserts_per_s: (self.replay.inserted() - self.row_inserted) as f64 / secs,
+                policy_lag: if self.lag_n > 0 { self.lag_sum / self.lag_n as f64 } else { 0.0 },
+            })
+            .map_err(io(path))?;
+        metrics.flush().map_err(io(path))?;
+        (self.loss_sum, self.q_sum, self.loss_n, self.lag_sum, self.lag_n) = (0.0, 0.0, 0, 0.0, 0);
+        (self.row_updates, self.row_inserted, *last_row) =
+            (self.updates, self.replay.inserted(), now);
+        Ok(())
+    }
+
     /// Episode summaries into metrics rows.
-    fn episodes(&mut self, ports: &LearnerPorts, metrics: &mut Metrics, path: &Path) -> Result<(), Error> {
-        while let Some(s) = ports.episodes.receive().map_err(|e| ShmError(format!("receive: {e:?}")))? {
+    fn episodes(
+        &mut self,
+        ports: &LearnerPorts,
+        metrics: &mut Metrics,
+        path: &Path,
+    ) -> Result<(), Error> {
+        while let Some(s) =
+            ports.episodes.receive().map_err(|e| ShmError(format!("receive: {e:?}")))?
+        {
             let e = *s.payload();
             self.episodes += 1;
             metrics
@@ -219,7 +278,10 @@ pub fn run_learner(opts: &LearnerOptions) -> Result<LearnerSummary, Error> {
 fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, Error> {
     let cfg = &opts.cfg;
     if cfg.env.kind != EnvKind::Comau {
-        return Err("the actor-learner system trains the comau task (use train-sync for the pendulum)".into());
+        return Err(
+            "the actor-learner system trains the comau task (use train-sync for the pendulum)"
+                .into(),
+        );
     }
     colav_env::validate(cfg)?;
     let dir = &opts.run_dir;
@@ -231,17 +293,27 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, Error> {
 
     let layout = colav_train::layout_for(cfg);
     let domain = Domain::join(&opts.run_id)?;
-    let ports = domain.create_learner(Limits::for_run(cfg.actors.count as usize, layout.n_params()))?;
+    let ports =
+        domain.create_learner(Limits::for_run(cfg.actors.count as usize, layout.n_params()))?;
     let n = &cfg.naf;
-    let mut init_rng = rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(cfg.run.seed, colav_train::sync::streams::INIT));
+    let mut init_rng = rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(
+        cfg.run.seed,
+        colav_train::sync::streams::INIT,
+    ));
     let mut st = State {
         agent: Naf::new(layout.clone(), Hyper::from_config(n), n.batch_size, &mut init_rng),
         batch: Batch::new(&layout, n.batch_size),
         replay: Replay::new(n.replay_capacity, layout.obs_dim, layout.act_dim),
-        rng: rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(cfg.run.seed, colav_train::sync::streams::SAMPLE)),
+        rng: rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(
+            cfg.run.seed,
+            colav_train::sync::streams::SAMPLE,
+        )),
         updates: 0,
         version: 0,
-        epoch: std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_millis() as u64).unwrap_or(0),
+        epoch: std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_millis() as u64)
+            .unwrap_or(0),
         delivery: BTreeMap::new(),
         next_seq: BTreeMap::new(),
         episodes: 0,
@@ -251,6 +323,8 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, Error> {
         q_sum: 0.0,
         loss_n: 0,
         reward_scale: cfg.reward.scale as f32,
+        row_updates: 0,
+        row_inserted: 0,
     };
     let limiter = RateLimiter {
         ratio: cfg.learner.replay_ratio,
@@ -264,11 +338,13 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, Error> {
         .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
         .create::<ipc::Service>()
         .map_err(|e| ShmError(format!("waitset: {e:?}")))?;
-    let guard = waitset.attach_notification(&ports.wakeup).map_err(|e| ShmError(format!("attach: {e:?}")))?;
+    let guard = waitset
+        .attach_notification(&ports.wakeup)
+        .map_err(|e| ShmError(format!("attach: {e:?}")))?;
     let mut progress = Progress::new(cfg.run.episodes as u64, opts.progress);
     let start = Instant::now();
-    let (mut last_beat, mut last_row, mut last_ckpt, mut last_cleanup) = (start, start, start, start);
-    let (mut row_updates, mut row_inserted) = (0u64, 0u64);
+    let (mut last_beat, mut last_row, mut last_ckpt, mut last_cleanup) =
+        (start, start, start, start);
     let mut beat = 0u64;
     let stop = loop {
         let busy = limiter.can_update(st.replay.inserted(), st.updates);
@@ -300,7 +376,7 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, Error> {
             st.loss_sum += u.loss;
             st.q_sum += u.mean_q;
             st.loss_n += 1;
-            if st.updates % cfg.learner.publish_every == 0 {
+            if st.updates.is_multiple_of(cfg.learner.publish_every) {
                 st.publish(&ports)?;
             }
         }
@@ -309,7 +385,12 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, Error> {
             beat += 1;
             ports
                 .control
-                .send_copy(Control { beat, stop: 0, learner_pid: std::process::id(), updates: st.updates })
+                .send_copy(Control {
+                    beat,
+                    stop: 0,
+                    learner_pid: std::process::id(),
+                    updates: st.updates,
+                })
                 .map_err(|e| ShmError(format!("heartbeat: {e:?}")))?;
             last_beat = now;
             // History reaches a late subscriber (a new or restarted actor) only on the next
@@ -326,22 +407,7 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, Error> {
             last_cleanup = now;
         }
         if (now - last_row).as_secs_f64() >= cfg.learner.metrics_seconds {
-            let secs = (now - last_row).as_secs_f64();
-            let k = st.loss_n.max(1) as f64;
-            metrics
-                .learner(&LearnerRow {
-                    updates: st.updates,
-                    loss: st.loss_sum / k,
-                    mean_q: st.q_sum / k,
-                    updates_per_s: (st.updates - row_updates) as f64 / secs,
-                    replay_size: st.replay.len() as u64,
-                    inserts_per_s: (st.replay.inserted() - row_inserted) as f64 / secs,
-                    policy_lag: if st.lag_n > 0 { st.lag_sum / st.lag_n as f64 } else { 0.0 },
-                })
-                .map_err(io(&metrics_path))?;
-            metrics.flush().map_err(io(&metrics_path))?;
-            (st.loss_sum, st.q_sum, st.loss_n, st.lag_sum, st.lag_n) = (0.0, 0.0, 0, 0.0, 0);
-            (row_updates, row_inserted, last_row) = (st.updates, st.replay.inserted(), now);
+            st.learner_row(&mut metrics, &metrics_path, &mut last_row)?;
         }
         if (now - last_ckpt).as_secs_f64() >= cfg.learner.checkpoint_seconds {
             save(&st, cfg, dir)?;
@@ -358,7 +424,12 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, Error> {
     // Tell the actors, then take in whatever they had already sent.
     for _ in 0..3 {
         beat += 1;
-        let _ = ports.control.send_copy(Control { beat, stop: 1, learner_pid: std::process::id(), updates: st.updates });
+        let _ = ports.control.send_copy(Control {
+            beat,
+            stop: 1,
+            learner_pid: std::process::id(),
+            updates: st.updates,
+        });
     }
     // An actor sees the stop flag within a batch's worth of steps; what it sent before that
     // is taken in until the transport has been quiet for a while.
@@ -376,7 +447,7 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, Error> {
         st.agent.update(&st.batch);
         st.updates += 1;
     }
-    metrics.flush().map_err(io(&metrics_path))?;
+    st.learner_row(&mut metrics, &metrics_path, &mut last_row)?;
     save(&st, cfg, dir)?;
     let seconds = start.elapsed().as_secs_f64();
     let summary = LearnerSummary {
@@ -385,7 +456,8 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, Error> {
         episodes: st.episodes,
         versions: st.version,
         seconds,
-        replay_ratio: (st.updates * n.batch_size as u64) as f64 / st.replay.inserted().max(1) as f64,
+        replay_ratio: (st.updates * n.batch_size as u64) as f64
+            / st.replay.inserted().max(1) as f64,
         delivery: st.delivery.clone(),
         stop: stop.to_string(),
     };
@@ -398,7 +470,11 @@ fn save(st: &State, cfg: &Config, dir: &Path) -> Result<(), Error> {
     let model = colav_train::model_of(
         &st.agent,
         cfg,
-        &[("updates", st.updates.to_string()), ("version", st.version.to_string()), ("inserted", st.replay.inserted().to_string())],
+        &[
+            ("updates", st.updates.to_string()),
+            ("version", st.version.to_string()),
+            ("inserted", st.replay.inserted().to_string()),
+        ],
     );
     model.save(&dir.join("model.safetensors"))?;
     Ok(())
@@ -431,4 +507,3 @@ mod tests {
         assert!(free.can_update(100, 1_000_000) && free.can_insert(1_000_000, 0));
     }
 }
-

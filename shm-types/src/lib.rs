@@ -199,7 +199,8 @@ pub fn remove_domain_files(run_id: &str) -> usize {
         for e in entries.flatten() {
             if e.file_name().to_string_lossy().starts_with(&prefix) {
                 let p = e.path();
-                let gone = if p.is_dir() { std::fs::remove_dir_all(&p) } else { std::fs::remove_file(&p) };
+                let gone =
+                    if p.is_dir() { std::fs::remove_dir_all(&p) } else { std::fs::remove_file(&p) };
                 removed += gone.is_ok() as usize;
             }
         }
@@ -214,7 +215,10 @@ pub fn domain_files(run_id: &str) -> Vec<std::path::PathBuf> {
     for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/nodes", "/tmp/iceoryx2/services"] {
         let Ok(entries) = std::fs::read_dir(dir) else { continue };
         found.extend(
-            entries.flatten().filter(|e| e.file_name().to_string_lossy().starts_with(&prefix)).map(|e| e.path()),
+            entries
+                .flatten()
+                .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
+                .map(|e| e.path()),
         );
     }
     found
@@ -222,7 +226,10 @@ pub fn domain_files(run_id: &str) -> Vec<std::path::PathBuf> {
 
 /// Checks that a run id is usable in file and service names.
 pub fn check_run_id(run_id: &str) -> Result<(), ShmError> {
-    if run_id.is_empty() || run_id.len() > 40 || !run_id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-') {
+    if run_id.is_empty()
+        || run_id.len() > 40
+        || !run_id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-')
+    {
         return Err(ShmError(format!(
             "run id `{run_id}` must be 1 to 40 characters of letters, digits and '-'"
         )));
@@ -360,7 +367,11 @@ impl Domain {
                 .buffer_size(limits.transition_buffer)
                 .create()
                 .map_err(err("transitions subscriber"))?,
-            episodes: episodes.subscriber_builder().buffer_size(1024).create().map_err(err("episodes subscriber"))?,
+            episodes: episodes
+                .subscriber_builder()
+                .buffer_size(1024)
+                .create()
+                .map_err(err("episodes subscriber"))?,
             weights: weights
                 .publisher_builder()
                 .initial_max_slice_len(limits.n_params)
@@ -375,13 +386,19 @@ impl Domain {
     /// Opens the run's services (waiting up to `timeout` for the learner to create them) and
     /// an actor's ports. Sends wait at most `send_wait` for room, then fail (and are retried by
     /// the caller), so an actor never blocks for long on a stalled learner.
-    pub fn open_actor(&self, timeout: Duration, send_wait: Duration) -> Result<ActorPorts, ShmError> {
+    pub fn open_actor(
+        &self,
+        timeout: Duration,
+        send_wait: Duration,
+    ) -> Result<ActorPorts, ShmError> {
         let start = Instant::now();
         loop {
             match self.try_open_actor(send_wait) {
                 Ok(p) => return Ok(p),
                 Err(e) if start.elapsed() >= timeout => {
-                    return Err(ShmError(format!("the learner's services did not appear within {timeout:?}: {e}")));
+                    return Err(ShmError(format!(
+                        "the learner's services did not appear within {timeout:?}: {e}"
+                    )));
                 }
                 Err(_) => std::thread::sleep(Duration::from_millis(20)),
             }
@@ -414,8 +431,12 @@ impl Domain {
             .publish_subscribe::<Control>()
             .open()
             .map_err(err("opening the control service"))?;
-        let wakeup =
-            self.node.service_builder(&self.name("wakeup")?).event().open().map_err(err("opening the wakeup event"))?;
+        let wakeup = self
+            .node
+            .service_builder(&self.name("wakeup")?)
+            .event()
+            .open()
+            .map_err(err("opening the wakeup event"))?;
         let bounded = move |info: &iceoryx2::port::BackpressureInfo| {
             if info.elapsed_time < send_wait {
                 iceoryx2::port::BackpressureAction::Retry

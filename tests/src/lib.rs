@@ -1,0 +1,134 @@
+//! Helpers for the end-to-end tests: the `colav` binary, unique run ids, child processes that
+//! are killed when a test ends, whatever its outcome.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+/// The `colav` binary of this workspace, built first if a test runs alone.
+pub fn colav() -> PathBuf {
+    let root =
+        Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("workspace root").to_path_buf();
+    let target = std::env::var_os("CARGO_TARGET_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| root.join("target"));
+    let bin = target.join("debug").join("colav");
+    static BUILD: std::sync::Once = std::sync::Once::new();
+    BUILD.call_once(|| {
+        let ok = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+            .args(["build", "--quiet", "--bin", "colav"])
+            .current_dir(&root)
+            .status()
+            .expect("cargo runs")
+            .success();
+        assert!(ok, "building colav failed");
+    });
+    bin
+}
+
+/// A run id no other test or run uses.
+pub fn run_id(name: &str) -> String {
+    static N: AtomicU32 = AtomicU32::new(0);
+    format!("t{}-{}-{name}", std::process::id(), N.fetch_add(1, Ordering::Relaxed))
+}
+
+/// A child process that is killed when dropped.
+pub struct Proc {
+    /// The child.
+    pub child: Child,
+}
+
+impl Proc {
+    /// Starts `colav` with `args`, stdout captured, stderr to a log file.
+    pub fn start(args: &[&str], log: &Path) -> Self {
+        let err = std::fs::File::create(log).expect("log file");
+        let child = Command::new(colav())
+            .args(args)
+            .env("COLAV_LOG", "info")
+            .stdout(Stdio::piped())
+            .stderr(err)
+            .spawn()
+            .expect("colav starts");
+        Self { child }
+    }
+
+    /// Waits up to `limit` for the exit; returns (status code, stdout) or None on time-out.
+    pub fn wait_for(&mut self, limit: Duration) -> Option<(i32, String)> {
+        let start = Instant::now();
+        while start.elapsed() < limit {
+            if let Some(status) = self.child.try_wait().expect("wait") {
+                let mut out = String::new();
+                if let Some(mut s) = self.child.stdout.take() {
+                    use std::io::Read;
+                    s.read_to_string(&mut out).ok();
+                }
+                return Some((status.code().unwrap_or(-1), out));
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        None
+    }
+
+    /// SIGINT, as Ctrl-C sends it.
+    pub fn interrupt(&self) {
+        let _ = Command::new("kill").args(["-INT", &self.child.id().to_string()]).status();
+    }
+
+    /// SIGKILL.
+    pub fn kill(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}
+
+/// Removes a run's shared-memory files when dropped (after a failed test too).
+pub struct DomainGuard(pub String);
+
+impl Drop for DomainGuard {
+    fn drop(&mut self) {
+        colav_shm_types::remove_domain_files(&self.0);
+    }
+}
+
+/// A small, fast configuration for process tests: short episodes, a small network.
+pub const FAST: &[&str] = &[
+    "--set",
+    "env.episode_steps=60",
+    "--set",
+    "naf.hidden=[32, 32]",
+    "--set",
+    "naf.warmup=200",
+    "--set",
+    "naf.replay_capacity=200000",
+    "--set",
+    "learner.replay_ratio=8",
+    "--set",
+    "learner.metrics_seconds=0.2",
+    "--set",
+    "learner.publish_every=2",
+];
+
+/// The learner's `learner.json`.
+pub fn learner_summary(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("learner.json")).expect("learner.json");
+    serde_json::from_str(&text).expect("learner.json parses")
+}
+
+/// Waits until `f` holds or `limit` passes.
+pub fn eventually(limit: Duration, mut f: impl FnMut() -> bool) -> bool {
+    let start = Instant::now();
+    while start.elapsed() < limit {
+        if f() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    false
+}

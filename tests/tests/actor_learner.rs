@@ -1,0 +1,186 @@
+//! The actor-learner system as real processes.
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use colav_e2e::{DomainGuard, FAST, Proc, eventually, learner_summary, run_id};
+
+fn learner(id: &str, dir: &Path, episodes: u32, extra: &[&str]) -> Proc {
+    let ep = episodes.to_string();
+    let mut args = vec![
+        "learner",
+        "--run-id",
+        id,
+        "--run",
+        dir.to_str().unwrap(),
+        "--actors",
+        "1",
+        "--episodes",
+        &ep,
+        "-q",
+    ];
+    args.extend_from_slice(FAST);
+    args.extend_from_slice(extra);
+    Proc::start(&args, &dir.join("learner.log"))
+}
+
+fn actor(id: &str, dir: &Path, actor_id: u32, generation: u64) -> Proc {
+    actor_for(id, dir, actor_id, generation, None)
+}
+
+fn actor_for(id: &str, dir: &Path, actor_id: u32, generation: u64, episodes: Option<u64>) -> Proc {
+    let (a, g) = (actor_id.to_string(), generation.to_string());
+    let e = episodes.map(|e| e.to_string());
+    let mut args = vec!["actor", "--run-id", id, "--actor-id", &a, "--generation", &g];
+    if let Some(e) = &e {
+        args.extend_from_slice(&["--max-episodes", e]);
+    }
+    args.extend_from_slice(FAST);
+    Proc::start(&args, &dir.join(format!("actor-{actor_id}-{generation}.log")))
+}
+
+fn report(out: &str) -> serde_json::Value {
+    serde_json::from_str(out.trim()).unwrap_or_else(|e| panic!("actor report `{out}`: {e}"))
+}
+
+#[test]
+fn every_transition_arrives_exactly_once_with_rising_policy_versions() {
+    let dir = tempfile_dir("once");
+    let id = run_id("once");
+    let _guard = DomainGuard(id.clone());
+    let mut l = learner(&id, &dir, 12, &[]);
+    let mut a = actor(&id, &dir, 0, 0);
+    let (code, out) =
+        a.wait_for(Duration::from_secs(120)).expect("the actor stops when the learner is done");
+    assert_eq!(code, 0);
+    let (code, _) = l.wait_for(Duration::from_secs(60)).expect("the learner ends");
+    assert_eq!(code, 0, "learner: {}", std::fs::read_to_string(dir.join("learner.log")).unwrap());
+    let r = report(&out);
+    let s = learner_summary(&dir);
+    let d = &s["delivery"]["0.0"];
+    assert_eq!(
+        d["transitions"], r["transitions"],
+        "every transition the actor sent is in the replay buffer"
+    );
+    assert_eq!(s["inserted"], r["transitions"]);
+    assert_eq!(d["duplicates"], 0);
+    assert_eq!(d["gaps"], 0);
+    assert!(r["transitions"].as_u64().unwrap() >= 12 * 60);
+    let (lo, hi) = (d["versions"][0].as_u64().unwrap(), d["versions"][1].as_u64().unwrap());
+    assert!(lo >= 1 && hi > lo + 5, "the actor acted with rising versions: {lo}..{hi}");
+    // The run directory's files are valid.
+    let cfg = colav_config::Config::from_file(&dir.join("config.toml")).unwrap();
+    assert_eq!(cfg.env.episode_steps, 60);
+    let m = colav_naf::model::Model::load(&dir.join("model.safetensors")).unwrap();
+    assert_eq!(m.layout.hidden, vec![32, 32]);
+    assert_eq!(m.extra["updates"], s["updates"].to_string());
+    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    assert!(metrics.lines().filter(|l| l.starts_with("episode,")).count() >= 12);
+    assert!(metrics.lines().any(|l| l.starts_with("learner,")));
+    let ratio = s["replay_ratio"].as_f64().unwrap();
+    assert!(ratio > 4.0 && ratio < 12.0, "replay ratio {ratio} kept near 8");
+    assert!(
+        colav_shm_types::domain_files(&id).is_empty(),
+        "left behind: {:?}",
+        colav_shm_types::domain_files(&id)
+    );
+}
+
+#[test]
+fn a_killed_actor_is_replaced_and_gets_the_latest_weights_at_once() {
+    let dir = tempfile_dir("kill-actor");
+    let id = run_id("killactor");
+    let _guard = DomainGuard(id.clone());
+    let mut l = learner(&id, &dir, 100_000, &[]);
+    let mut a = actor(&id, &dir, 0, 0);
+    // Let it train a while, then SIGKILL the actor mid-episode.
+    assert!(eventually(Duration::from_secs(60), || metrics_episodes(&dir) >= 5));
+    a.kill();
+    std::thread::sleep(Duration::from_millis(1500));
+    assert!(l.child.try_wait().unwrap().is_none(), "the learner keeps running without actors");
+    let mut b = actor_for(&id, &dir, 0, 1, Some(10));
+    let (code, out) =
+        b.wait_for(Duration::from_secs(120)).expect("the restarted actor runs its episodes");
+    assert_eq!(code, 0);
+    assert_eq!(report(&out)["reason"], "Done");
+    // Ctrl-C: the learner stops cleanly, taking in everything already sent.
+    l.interrupt();
+    let (code, _) = l.wait_for(Duration::from_secs(60)).expect("the learner ends on SIGINT");
+    assert_eq!(code, 0);
+    assert_eq!(learner_summary(&dir)["stop"], "signal");
+    let s = learner_summary(&dir);
+    let first = &s["delivery"]["0.0"];
+    let second = &s["delivery"]["0.1"];
+    assert_eq!(
+        second["transitions"],
+        report(&out)["transitions"],
+        "nothing of the new actor is lost"
+    );
+    assert_eq!(second["duplicates"], 0);
+    // At once: its first batch acted with weights at least as new as any the dead one used.
+    assert!(
+        second["versions"][0].as_u64().unwrap() >= first["versions"][1].as_u64().unwrap(),
+        "restarted actor started from {} but the dead one had reached {}",
+        second["versions"][0],
+        first["versions"][1]
+    );
+    assert!(
+        colav_shm_types::domain_files(&id).is_empty(),
+        "left behind: {:?}",
+        colav_shm_types::domain_files(&id)
+    );
+}
+
+#[test]
+fn an_actor_exits_by_itself_within_two_seconds_of_the_learner_dying() {
+    let dir = tempfile_dir("kill-learner");
+    let id = run_id("killlearner");
+    let _guard = DomainGuard(id.clone());
+    let mut l = learner(&id, &dir, 100_000, &[]);
+    let mut a = actor(&id, &dir, 0, 0);
+    assert!(eventually(Duration::from_secs(60), || metrics_episodes(&dir) >= 2));
+    l.kill();
+    let t = Instant::now();
+    let (code, out) = a.wait_for(Duration::from_secs(5)).expect("the actor exits by itself");
+    let waited = t.elapsed();
+    assert_eq!(code, 0);
+    assert_eq!(report(&out)["reason"], "LearnerGone");
+    assert!(waited < Duration::from_secs(2), "took {waited:?}");
+}
+
+#[test]
+fn two_runs_side_by_side_exchange_nothing() {
+    let (da, db) = (tempfile_dir("side-a"), tempfile_dir("side-b"));
+    let (ia, ib) = (run_id("sidea"), run_id("sideb"));
+    let _ga = DomainGuard(ia.clone());
+    let _gb = DomainGuard(ib.clone());
+    let mut la = learner(&ia, &da, 8, &[]);
+    let mut lb = learner(&ib, &db, 8, &[]);
+    let mut aa = actor(&ia, &da, 0, 0);
+    let mut ab = actor(&ib, &db, 7, 0);
+    let (_, out_a) = aa.wait_for(Duration::from_secs(120)).expect("actor a ends");
+    let (_, out_b) = ab.wait_for(Duration::from_secs(120)).expect("actor b ends");
+    la.wait_for(Duration::from_secs(60)).expect("learner a ends");
+    lb.wait_for(Duration::from_secs(60)).expect("learner b ends");
+    let (sa, sb) = (learner_summary(&da), learner_summary(&db));
+    let keys = |s: &serde_json::Value| {
+        s["delivery"].as_object().unwrap().keys().cloned().collect::<Vec<_>>()
+    };
+    assert_eq!(keys(&sa), vec!["0.0"], "run a saw only its own actor");
+    assert_eq!(keys(&sb), vec!["7.0"], "run b saw only its own actor");
+    assert_eq!(sa["inserted"], report(&out_a)["transitions"]);
+    assert_eq!(sb["inserted"], report(&out_b)["transitions"]);
+}
+
+fn metrics_episodes(dir: &Path) -> usize {
+    std::fs::read_to_string(dir.join("metrics.csv"))
+        .map(|m| m.lines().filter(|l| l.starts_with("episode,")).count())
+        .unwrap_or(0)
+}
+
+fn tempfile_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("colav-e2e-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
