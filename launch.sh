@@ -3,7 +3,7 @@
 # the final policy on the fixed evaluation episodes.
 #
 #   ./launch.sh --actors N [--setting i..v] [--episodes N] [--seed S] [--config FILE]
-#               [--set section.key=value ...] [--run DIR] [--no-eval]
+#               [--set section.key=value ...] [--run DIR] [--max-seconds S] [--no-eval]
 #
 # --episodes counts the episodes of all actors together (default run.episodes = 650, the paper's
 # budget). The run lives in runs/<UTC time>-<pid> unless --run names a directory. Ctrl-C or the
@@ -13,7 +13,7 @@ set -euo pipefail
 cd "$(dirname "$0")"
 
 actors=2 run="" evaluate=1
-cfg_args=()
+cfg_args=() learner_args=()
 usage() { sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -24,6 +24,7 @@ while [ $# -gt 0 ]; do
     --config) cfg_args+=(--config "$2"); shift 2 ;;
     --set) cfg_args+=(--set "$2"); shift 2 ;;
     --run) run="$2"; shift 2 ;;
+    --max-seconds) learner_args+=(--max-seconds "$2"); shift 2 ;;
     --no-eval) evaluate=0; shift ;;
     -h|--help) usage; exit 0 ;;
     *) echo "launch.sh: unknown option '$1'" >&2; usage >&2; exit 2 ;;
@@ -61,7 +62,7 @@ stop_all() {
 }
 trap 'echo "interrupted: stopping the run"; stop_all; exit 130' INT TERM
 
-"$bin" learner --run-id "$run_id" --run "$run" --config "$run/config.toml" &
+"$bin" learner --run-id "$run_id" --run "$run" --config "$run/config.toml" "${learner_args[@]}" &
 learner=$!
 for ((i = 0; i < actors; i++)); do gens[$i]=0; start_actor "$i"; done
 

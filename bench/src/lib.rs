@@ -8,6 +8,8 @@ use colav_config::Config;
 use colav_env::{ComauEnv, derive_seed};
 use serde::Serialize;
 
+pub mod transport;
+
 /// Median, minimum and maximum of repeated measurements.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {

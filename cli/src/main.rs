@@ -223,6 +223,34 @@ enum BenchCommand {
         #[command(flatten)]
         cfg: ConfigArgs,
     },
+    /// Transitions/s through iceoryx2 (two processes) vs a crossbeam channel, and the round
+    /// trip of a weight broadcast of the default network.
+    Transport {
+        /// Batches (of 64 transitions) per repeat.
+        #[arg(long, default_value_t = 20_000)]
+        batches: u64,
+        /// Repeats; the median is reported.
+        #[arg(long, default_value_t = 5)]
+        repeats: u32,
+        /// Weight broadcasts timed.
+        #[arg(long, default_value_t = 200)]
+        echoes: u32,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
+    /// The actor side of `bench transport` (started by it).
+    #[command(hide = true)]
+    TransportPeer {
+        #[arg(long)]
+        run_id: String,
+        #[arg(long)]
+        batches: u64,
+        #[arg(long)]
+        repeats: u32,
+        #[arg(long)]
+        echoes: u32,
+    },
     /// NAF updates per second (batch 64 and 256) and single-state policy latency, one core.
     Learner {
         /// Updates per repeat.
@@ -266,6 +294,12 @@ fn run(cli: Cli) -> Result<()> {
         Command::Actor(args) => actor(args)?,
         Command::Bench { what: BenchCommand::Learner { updates, repeats, batch, json, cfg } } => {
             bench_learner(&cfg.resolve()?, updates, repeats, &batch, json)?
+        }
+        Command::Bench { what: BenchCommand::Transport { batches, repeats, echoes, json } } => {
+            bench_transport(batches, repeats, echoes, json)?
+        }
+        Command::Bench { what: BenchCommand::TransportPeer { run_id, batches, repeats, echoes } } => {
+            colav_bench::transport::transport_peer(&run_id, batches, repeats, echoes).map_err(|e| anyhow::anyhow!(e))?
         }
         Command::Bench { what: BenchCommand::Env { episodes, repeats, json, cfg } } => {
             let cfg = cfg.resolve()?;
@@ -563,5 +597,32 @@ fn actor(args: ActorArgs) -> Result<()> {
             "transitions": r.transitions, "last_version": r.last_version, "reason": format!("{:?}", r.reason),
         })
     );
+    Ok(())
+}
+
+fn bench_transport(batches: u64, repeats: u32, echoes: u32, json: bool) -> Result<()> {
+    anyhow::ensure!(batches >= 2 && repeats >= 1 && echoes >= 1, "--batches >= 2, --repeats and --echoes >= 1");
+    let run_id = format!("bench-{}", std::process::id());
+    let n_params = colav_train::layout_for(&Config::default()).n_params();
+    let mut peer = std::process::Command::new(std::env::current_exe()?);
+    peer.args(["bench", "transport-peer", "--run-id", &run_id])
+        .args(["--batches", &batches.to_string(), "--repeats", &repeats.to_string(), "--echoes", &echoes.to_string()]);
+    let r = colav_bench::transport::transport(&run_id, n_params, batches, repeats, echoes, peer)
+        .map_err(|e| anyhow::anyhow!(e))?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        let (i, c, w) = (&r.iceoryx2_transitions_per_s, &r.crossbeam_transitions_per_s, &r.weights_round_trip_us);
+        println!("iceoryx2, process to process: median {:.2} M transitions/s (min {:.2}, max {:.2})", i.median / 1e6, i.min / 1e6, i.max / 1e6);
+        println!("crossbeam, thread to thread:  median {:.2} M transitions/s (min {:.2}, max {:.2})", c.median / 1e6, c.min / 1e6, c.max / 1e6);
+        println!(
+            "weight broadcast ({} parameters, {:.0} KiB) round trip: median {:.1} us (min {:.1}, max {:.1})",
+            r.n_params,
+            r.n_params as f64 * 4.0 / 1024.0,
+            w.median,
+            w.min,
+            w.max
+        );
+    }
     Ok(())
 }

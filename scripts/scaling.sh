@@ -1,0 +1,65 @@
+#!/usr/bin/env bash
+# Scaling on CPU count: runs the actor-learner system with 1, 2, ... N actors (default: up to
+# the number of cores) for a fixed wall-clock time each and records env steps/s, learner
+# updates/s, inserts/s, replay ratio and policy lag into results/scaling/scaling.csv and a plot,
+# results/scaling/scaling.svg.
+#   scripts/scaling.sh [--max-actors N] [--seconds S] [--ratio R]   (R = 0: learner runs free)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+max=$(nproc) seconds=30 ratio=0
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --max-actors) max="$2"; shift 2 ;;
+    --seconds) seconds="$2"; shift 2 ;;
+    --ratio) ratio="$2"; shift 2 ;;
+    *) echo "usage: $0 [--max-actors N] [--seconds S] [--ratio R]" >&2; exit 2 ;;
+  esac
+done
+out=results/scaling
+mkdir -p "$out"
+echo "actors,seconds,env_steps_per_s,updates_per_s,inserts_per_s,replay_ratio,policy_lag" > "$out/scaling.csv"
+for ((n = 1; n <= max; n++)); do
+  run="runs/scaling-$n"
+  rm -rf "$run"
+  ./launch.sh --actors "$n" --run "$run" --max-seconds "$seconds" --no-eval --episodes 1000000 \
+    --set "learner.replay_ratio=$ratio" > "$run.log" 2>&1 || { cat "$run.log"; exit 1; }
+  python3 - "$run" "$n" >> "$out/scaling.csv" <<'PY'
+import csv, json, sys
+run, n = sys.argv[1], sys.argv[2]
+s = json.load(open(f"{run}/learner.json"))
+rows = [r for r in csv.DictReader(open(f"{run}/metrics.csv")) if r["kind"] == "learner" and r["policy_lag"]]
+lag = sum(float(r["policy_lag"]) for r in rows) / max(len(rows), 1)
+t = s["seconds"]
+# Every inserted transition is one environment step of some actor.
+print(f"{n},{t:.1f},{s['inserted'] / t:.0f},{s['updates'] / t:.0f},{s['inserted'] / t:.0f},{s['replay_ratio']:.2f},{lag:.2f}")
+PY
+  tail -n 1 "$out/scaling.csv"
+done
+python3 - "$out" <<'PY'
+import csv, sys
+out = sys.argv[1]
+rows = list(csv.DictReader(open(f"{out}/scaling.csv")))
+w, h, m = 640, 400, 60
+xs = [int(r["actors"]) for r in rows]
+series = [("env_steps_per_s", "#1f77b4", "env steps/s"), ("updates_per_s", "#d62728", "updates/s")]
+ymax = max(float(r[k]) for r in rows for k, _, _ in series) * 1.1 or 1
+def px(x): return m + (x - 1) / max(max(xs) - 1, 1) * (w - 2 * m)
+def py(y): return h - m - y / ymax * (h - 2 * m)
+svg = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="12">',
+       f'<rect width="{w}" height="{h}" fill="white"/>',
+       f'<line x1="{m}" y1="{h-m}" x2="{w-m}" y2="{h-m}" stroke="black"/><line x1="{m}" y1="{m}" x2="{m}" y2="{h-m}" stroke="black"/>',
+       f'<text x="{w/2}" y="{h-15}" text-anchor="middle">actors</text>',
+       f'<text x="{w/2}" y="25" text-anchor="middle">colav scaling ({rows[0]["seconds"]} s per point)</text>']
+for x in xs:
+    svg.append(f'<text x="{px(x)}" y="{h-m+18}" text-anchor="middle">{x}</text>')
+for k in range(5):
+    y = ymax * k / 4
+    svg.append(f'<text x="{m-6}" y="{py(y)+4}" text-anchor="end">{y:,.0f}</text>')
+for i, (key, color, label) in enumerate(series):
+    pts = " ".join(f"{px(int(r['actors']))},{py(float(r[key]))}" for r in rows)
+    svg.append(f'<polyline points="{pts}" fill="none" stroke="{color}" stroke-width="2"/>')
+    svg.append(f'<text x="{w-m-120}" y="{m+16*i}" fill="{color}">{label}</text>')
+svg.append("</svg>")
+open(f"{out}/scaling.svg", "w").write("\n".join(svg))
+PY
+echo "wrote $out/scaling.csv and $out/scaling.svg"
