@@ -77,7 +77,8 @@ fn measure(
             let t = Instant::now();
             let s = ports.weights.loan_slice_uninit(n_params).map_err(shm("loan"))?;
             let mut s = s.write_from_slice(&params);
-            *s.user_header_mut() = WeightsHeader { epoch: 0, version: v, step: 0, len: n_params as u64 };
+            *s.user_header_mut() =
+                WeightsHeader { epoch: 0, version: v, step: 0, len: n_params as u64 };
             s.send().map_err(shm("send weights"))?;
             loop {
                 if let Some(b) = ports.transitions.receive().map_err(shm("receive"))?

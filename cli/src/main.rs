@@ -86,11 +86,9 @@ impl ConfigArgs {
     }
 }
 
+/// The episodes of an evaluation and how its report is shown.
 #[derive(Args)]
-struct BaselineArgs {
-    /// straight (resolved-rate reacher, blind to the obstacle) or apf (potential field).
-    #[arg(long, default_value = "straight")]
-    controller: Controller,
+struct EvalOpts {
     /// Number of evaluation episodes [default: run.eval_episodes, 100].
     #[arg(long)]
     episodes: Option<u32>,
@@ -103,9 +101,53 @@ struct BaselineArgs {
     /// Also list every episode in the JSON output.
     #[arg(long, requires = "json")]
     per_episode: bool,
-    /// Write one CSV row per step to this file.
+    /// Write one CSV row per step to this file (comau only).
     #[arg(long, value_name = "FILE.csv")]
     trace: Option<PathBuf>,
+}
+
+impl EvalOpts {
+    /// Episodes and seed, from the flags or the configuration.
+    fn episodes_and_seed(&self, cfg: &Config) -> Result<(u32, u64)> {
+        let episodes = self.episodes.unwrap_or(cfg.run.eval_episodes);
+        anyhow::ensure!(episodes >= 1, "--episodes must be >= 1");
+        Ok((episodes, self.seed.unwrap_or(cfg.run.eval_seed)))
+    }
+
+    /// The trace file, created.
+    fn trace(&self) -> Result<Option<colav_eval::Trace>> {
+        self.trace
+            .as_ref()
+            .map(|p| {
+                colav_eval::Trace::create(p)
+                    .with_context(|| format!("cannot write trace {}", p.display()))
+            })
+            .transpose()
+    }
+
+    /// Prints a report as asked.
+    fn print(&self, mut report: colav_eval::Report) {
+        if !self.per_episode {
+            report.per_episode.clear();
+        }
+        if self.json {
+            println!("{}", report.to_json());
+        } else {
+            print!("{}", report.to_text());
+        }
+        if let Some(p) = &self.trace {
+            tracing::info!("trace written to {}", p.display());
+        }
+    }
+}
+
+#[derive(Args)]
+struct BaselineArgs {
+    /// straight (resolved-rate reacher, blind to the obstacle) or apf (potential field).
+    #[arg(long, default_value = "straight")]
+    controller: Controller,
+    #[command(flatten)]
+    eval: EvalOpts,
     #[command(flatten)]
     cfg: ConfigArgs,
 }
@@ -139,21 +181,8 @@ struct EvalArgs {
     /// A model.safetensors written by training.
     #[arg(long, value_name = "FILE")]
     model: PathBuf,
-    /// Number of episodes [default: run.eval_episodes].
-    #[arg(long)]
-    episodes: Option<u32>,
-    /// Seed of the episode set [default: run.eval_seed], the one `colav baseline` uses.
-    #[arg(long)]
-    seed: Option<u64>,
-    /// Print one JSON object instead of a table.
-    #[arg(long)]
-    json: bool,
-    /// Also list every episode in the JSON output.
-    #[arg(long, requires = "json")]
-    per_episode: bool,
-    /// Write one CSV row per step to this file (comau only).
-    #[arg(long, value_name = "FILE.csv")]
-    trace: Option<PathBuf>,
+    #[command(flatten)]
+    eval: EvalOpts,
     /// The model's own configuration is the base; these change it.
     #[command(flatten)]
     cfg: ConfigArgs,
@@ -298,9 +327,10 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench { what: BenchCommand::Transport { batches, repeats, echoes, json } } => {
             bench_transport(batches, repeats, echoes, json)?
         }
-        Command::Bench { what: BenchCommand::TransportPeer { run_id, batches, repeats, echoes } } => {
-            colav_bench::transport::transport_peer(&run_id, batches, repeats, echoes).map_err(|e| anyhow::anyhow!(e))?
-        }
+        Command::Bench {
+            what: BenchCommand::TransportPeer { run_id, batches, repeats, echoes },
+        } => colav_bench::transport::transport_peer(&run_id, batches, repeats, echoes)
+            .map_err(|e| anyhow::anyhow!(e))?,
         Command::Bench { what: BenchCommand::Env { episodes, repeats, json, cfg } } => {
             let cfg = cfg.resolve()?;
             anyhow::ensure!(episodes >= 1 && repeats >= 1, "--episodes and --repeats must be >= 1");
@@ -320,32 +350,14 @@ fn run(cli: Cli) -> Result<()> {
 
 fn baseline(args: BaselineArgs) -> Result<()> {
     let cfg = args.cfg.resolve()?;
-    let episodes = args.episodes.unwrap_or(cfg.run.eval_episodes);
-    anyhow::ensure!(episodes >= 1, "--episodes must be >= 1");
-    let seed = args.seed.unwrap_or(cfg.run.eval_seed);
-    let mut trace = match &args.trace {
-        Some(p) => Some(
-            colav_eval::Trace::create(p)
-                .with_context(|| format!("cannot write trace {}", p.display()))?,
-        ),
-        None => None,
-    };
+    let (episodes, seed) = args.eval.episodes_and_seed(&cfg)?;
+    let mut trace = args.eval.trace()?;
     let controller = args.controller;
     let mut policy = |env: &colav_env::ComauEnv| controller.act(env);
-    let mut report =
+    let report =
         colav_eval::evaluate(&cfg, controller.name(), episodes, seed, &mut policy, trace.as_mut())
             .map_err(|e| anyhow::anyhow!(e))?;
-    if !args.per_episode {
-        report.per_episode.clear();
-    }
-    if args.json {
-        println!("{}", report.to_json());
-    } else {
-        print!("{}", report.to_text());
-    }
-    if let Some(p) = &args.trace {
-        tracing::info!("trace written to {}", p.display());
-    }
+    args.eval.print(report);
     Ok(())
 }
 
@@ -431,16 +443,7 @@ fn train_sync(args: TrainSyncArgs) -> Result<()> {
         .with_context(|| format!("cannot write {}", summary_path.display()))?;
     if !args.no_eval {
         let model = colav_naf::model::Model::load(&dir.join("model.safetensors"))?;
-        let text = evaluate_model(
-            &cfg,
-            &model,
-            "model",
-            cfg.run.eval_episodes,
-            cfg.run.eval_seed,
-            None,
-            false,
-            &dir,
-        )?;
+        let text = evaluate_model(&cfg, &model, &dir)?;
         print!("{text}");
     }
     println!("run directory: {}", dir.display());
@@ -455,21 +458,13 @@ fn eval(args: EvalArgs) -> Result<()> {
     };
     let cfg = args.cfg.resolve_from(base)?;
     colav_train::check_fits(&model, &cfg)?;
-    let episodes = args.episodes.unwrap_or(cfg.run.eval_episodes);
-    anyhow::ensure!(episodes >= 1, "--episodes must be >= 1");
-    let seed = args.seed.unwrap_or(cfg.run.eval_seed);
-    let mut trace = match &args.trace {
-        Some(p) => Some(
-            colav_eval::Trace::create(p)
-                .with_context(|| format!("cannot write trace {}", p.display()))?,
-        ),
-        None => None,
-    };
+    let (episodes, seed) = args.eval.episodes_and_seed(&cfg)?;
     let name = args.model.display().to_string();
     let mut policy = colav_naf::Policy::new(model.layout.clone(), model.online.clone());
-    let out = match cfg.env.kind {
+    match cfg.env.kind {
         EnvKind::Comau => {
-            let mut r = colav_train::evaluate_comau(
+            let mut trace = args.eval.trace()?;
+            let r = colav_train::evaluate_comau(
                 &cfg,
                 &mut policy,
                 &name,
@@ -477,62 +472,50 @@ fn eval(args: EvalArgs) -> Result<()> {
                 seed,
                 trace.as_mut(),
             )?;
-            if !args.per_episode {
-                r.per_episode.clear();
-            }
-            if args.json { r.to_json() + "\n" } else { r.to_text() }
+            args.eval.print(r);
         }
         EnvKind::Pendulum => {
-            anyhow::ensure!(args.trace.is_none(), "--trace is for the comau task");
+            anyhow::ensure!(args.eval.trace.is_none(), "--trace is for the comau task");
             let r = colav_train::evaluate_returns(&cfg, &mut policy, episodes, seed)?;
-            if args.json {
-                serde_json::to_string_pretty(&r)? + "\n"
+            if args.eval.json {
+                println!("{}", serde_json::to_string_pretty(&r)?);
             } else {
-                format!(
-                    "policy {name} | {} | {} episodes (seed {}): mean return {:.1}\n",
+                println!(
+                    "policy {name} | {} | {} episodes (seed {}): mean return {:.1}",
                     r.env, r.episodes, r.seed, r.mean_return
-                )
+                );
             }
         }
-    };
-    print!("{out}");
+    }
     Ok(())
 }
 
-/// Evaluates a model after training, writes `eval.json` into the run directory and returns the
-/// text to print.
-#[allow(clippy::too_many_arguments)]
+/// Evaluates a model after training on the fixed episodes, writes `eval.json` into the run
+/// directory and returns the text to print.
 fn evaluate_model(
     cfg: &Config,
     model: &colav_naf::model::Model,
-    name: &str,
-    episodes: u32,
-    seed: u64,
-    trace: Option<&mut colav_eval::Trace>,
-    json: bool,
     dir: &std::path::Path,
 ) -> Result<String> {
     let mut policy = colav_naf::Policy::new(model.layout.clone(), model.online.clone());
+    let (episodes, seed) = (cfg.run.eval_episodes, cfg.run.eval_seed);
     let path = dir.join("eval.json");
-    let (text, json_text) = match cfg.env.kind {
+    let (text, json) = match cfg.env.kind {
         EnvKind::Comau => {
-            let r = colav_train::evaluate_comau(cfg, &mut policy, name, episodes, seed, trace)?;
+            let r = colav_train::evaluate_comau(cfg, &mut policy, "model", episodes, seed, None)?;
             (r.to_text(), r.to_json())
         }
         EnvKind::Pendulum => {
             let r = colav_train::evaluate_returns(cfg, &mut policy, episodes, seed)?;
-            (
-                format!(
-                    "greedy evaluation, {} episodes (seed {}): mean return {:.1}\n",
-                    r.episodes, r.seed, r.mean_return
-                ),
-                serde_json::to_string_pretty(&r)?,
-            )
+            let text = format!(
+                "greedy evaluation, {} episodes (seed {}): mean return {:.1}\n",
+                r.episodes, r.seed, r.mean_return
+            );
+            (text, serde_json::to_string_pretty(&r)?)
         }
     };
-    std::fs::write(&path, &json_text)
-        .with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(if json { json_text + "\n" } else { text })
+    std::fs::write(&path, &json).with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(text)
 }
 
 fn learner(args: LearnerArgs) -> Result<()> {
@@ -601,20 +584,43 @@ fn actor(args: ActorArgs) -> Result<()> {
 }
 
 fn bench_transport(batches: u64, repeats: u32, echoes: u32, json: bool) -> Result<()> {
-    anyhow::ensure!(batches >= 2 && repeats >= 1 && echoes >= 1, "--batches >= 2, --repeats and --echoes >= 1");
+    anyhow::ensure!(
+        batches >= 2 && repeats >= 1 && echoes >= 1,
+        "--batches >= 2, --repeats and --echoes >= 1"
+    );
     let run_id = format!("bench-{}", std::process::id());
     let n_params = colav_train::layout_for(&Config::default()).n_params();
     let mut peer = std::process::Command::new(std::env::current_exe()?);
-    peer.args(["bench", "transport-peer", "--run-id", &run_id])
-        .args(["--batches", &batches.to_string(), "--repeats", &repeats.to_string(), "--echoes", &echoes.to_string()]);
+    peer.args(["bench", "transport-peer", "--run-id", &run_id]).args([
+        "--batches",
+        &batches.to_string(),
+        "--repeats",
+        &repeats.to_string(),
+        "--echoes",
+        &echoes.to_string(),
+    ]);
     let r = colav_bench::transport::transport(&run_id, n_params, batches, repeats, echoes, peer)
         .map_err(|e| anyhow::anyhow!(e))?;
     if json {
         println!("{}", serde_json::to_string_pretty(&r)?);
     } else {
-        let (i, c, w) = (&r.iceoryx2_transitions_per_s, &r.crossbeam_transitions_per_s, &r.weights_round_trip_us);
-        println!("iceoryx2, process to process: median {:.2} M transitions/s (min {:.2}, max {:.2})", i.median / 1e6, i.min / 1e6, i.max / 1e6);
-        println!("crossbeam, thread to thread:  median {:.2} M transitions/s (min {:.2}, max {:.2})", c.median / 1e6, c.min / 1e6, c.max / 1e6);
+        let (i, c, w) = (
+            &r.iceoryx2_transitions_per_s,
+            &r.crossbeam_transitions_per_s,
+            &r.weights_round_trip_us,
+        );
+        println!(
+            "iceoryx2, process to process: median {:.2} M transitions/s (min {:.2}, max {:.2})",
+            i.median / 1e6,
+            i.min / 1e6,
+            i.max / 1e6
+        );
+        println!(
+            "crossbeam, thread to thread:  median {:.2} M transitions/s (min {:.2}, max {:.2})",
+            c.median / 1e6,
+            c.min / 1e6,
+            c.max / 1e6
+        );
         println!(
             "weight broadcast ({} parameters, {:.0} KiB) round trip: median {:.1} us (min {:.1}, max {:.1})",
             r.n_params,

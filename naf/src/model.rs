@@ -67,6 +67,17 @@ fn le_bytes(x: &[f32]) -> Vec<u8> {
 }
 
 impl Model {
+    /// The parameters and optimiser state of an agent, with `extra` metadata.
+    pub fn from_agent(agent: &crate::Naf<f32>, extra: BTreeMap<String, String>) -> Self {
+        Self {
+            layout: agent.layout().clone(),
+            online: agent.online.clone(),
+            target: agent.target.clone(),
+            adam: agent.adam.clone(),
+            extra,
+        }
+    }
+
     /// Serialises to bytes.
     pub fn to_bytes(&self) -> Result<Vec<u8>, safetensors::SafeTensorError> {
         let n = self.layout.n_params();

@@ -215,13 +215,7 @@ fn trained_model() -> Model {
     let (_, _, agent) = train_bandit(3);
     let mut extra = std::collections::BTreeMap::new();
     extra.insert("env".to_string(), "bandit".to_string());
-    Model {
-        layout: agent.layout().clone(),
-        online: agent.online.clone(),
-        target: agent.target.clone(),
-        adam: agent.adam.clone(),
-        extra,
-    }
+    Model::from_agent(&agent, extra)
 }
 
 #[test]

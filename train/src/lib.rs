@@ -63,13 +63,7 @@ pub fn model_of(agent: &Naf<f32>, cfg: &Config, counters: &[(&str, String)]) -> 
     for (k, v) in counters {
         extra.insert(k.to_string(), v.clone());
     }
-    Model {
-        layout: agent.layout().clone(),
-        online: agent.online.clone(),
-        target: agent.target.clone(),
-        adam: agent.adam.clone(),
-        extra,
-    }
+    Model::from_agent(agent, extra)
 }
 
 /// The configuration a model was trained with, if its metadata holds one.
