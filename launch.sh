@@ -55,7 +55,7 @@ start_actor() {
 }
 
 stop_all() {
-  [ -n "${learner:-}" ] && kill -INT "$learner" 2>/dev/null || true
+  [ -n "${learner:-}" ] && kill -TERM "$learner" 2>/dev/null || true
   for p in "${pids[@]:-}"; do [ -n "$p" ] && kill "$p" 2>/dev/null || true; done
   wait 2>/dev/null || true
   cleanup_domain

@@ -146,7 +146,8 @@ pub fn policy_forward_micros(
 }
 
 /// The f32 FLOP rate faer's matrix product reaches on one thread for large square matrices:
-/// the attainable peak the NAF update is measured against, GFLOP/s.
+/// the attainable peak the NAF update is measured against, GFLOP/s. Report its `max`: the
+/// clock of a shared machine varies, and the peak is the best it reached.
 pub fn gemm_peak_gflops(n: usize, repeats: u32) -> Summary {
     let a = faer::Mat::<f32>::from_fn(n, n, |i, j| ((i * 7 + j * 3) % 11) as f32 * 0.1);
     let b = faer::Mat::<f32>::from_fn(n, n, |i, j| ((i * 5 + j) % 13) as f32 * 0.1);

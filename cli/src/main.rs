@@ -372,7 +372,7 @@ fn bench_learner(
     anyhow::ensure!(batches.iter().all(|&b| b >= 1), "batch sizes must be >= 1");
     let (obs, act) = (colav_env::OBS_DIM, colav_env::ACT_DIM);
     let layout = colav_naf::Layout::new(obs, act, &cfg.naf.hidden);
-    let peak = colav_bench::gemm_peak_gflops(1024, 5);
+    let peak = colav_bench::gemm_peak_gflops(1024, 15);
     let mut results = Vec::new();
     for &b in batches {
         let s = colav_bench::naf_updates_per_second(&cfg.naf, obs, act, b, updates, repeats);
@@ -380,7 +380,7 @@ fn bench_learner(
         let gflops = s.median * flops / 1e9;
         results.push(serde_json::json!({
             "batch": b, "updates_per_s": s, "mflop_per_update": flops / 1e6,
-            "gflops": gflops, "share_of_gemm_peak": gflops / peak.median,
+            "gflops": gflops, "share_of_gemm_peak": gflops / peak.max,
         }));
         if !json {
             println!(
@@ -403,7 +403,10 @@ fn bench_learner(
             "policy forward: median {:.2} us (min {:.2}, max {:.2})",
             lat.median, lat.min, lat.max
         );
-        println!("one-thread f32 GEMM peak (1024^3, faer): median {:.1} GFLOP/s", peak.median);
+        println!(
+            "one-thread f32 GEMM peak (1024^3, faer): best {:.1} GFLOP/s (median {:.1})",
+            peak.max, peak.median
+        );
     }
     Ok(())
 }

@@ -441,8 +441,12 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, Error> {
         st.episodes(&ports, &mut metrics, &metrics_path)?;
         std::thread::sleep(Duration::from_millis(5));
     }
-    // The final drain took in what was still buffered; catch the updates up to the ratio.
-    while stop != "signal" && limiter.can_update(st.replay.inserted(), st.updates) {
+    // The final drain took in what was still buffered; catch the updates up to the ratio
+    // (a free-running learner has no ratio to catch up to).
+    while limiter.ratio > 0.0
+        && stop != "signal"
+        && limiter.can_update(st.replay.inserted(), st.updates)
+    {
         st.replay.sample(&mut st.rng, &mut st.batch);
         st.agent.update(&st.batch);
         st.updates += 1;
