@@ -453,6 +453,11 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, Error> {
     }
     st.learner_row(&mut metrics, &metrics_path, &mut last_row)?;
     save(&st, cfg, dir)?;
+    colav_train::replay::file::save(
+        &st.replay,
+        &dir.join("replay.safetensors"),
+        &colav_train::sync::replay_metadata(cfg),
+    )?;
     let seconds = start.elapsed().as_secs_f64();
     let summary = LearnerSummary {
         updates: st.updates,

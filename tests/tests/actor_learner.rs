@@ -77,6 +77,12 @@ fn every_transition_arrives_exactly_once_with_rising_policy_versions() {
     let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
     assert!(metrics.lines().filter(|l| l.starts_with("episode,")).count() >= 12);
     assert!(metrics.lines().any(|l| l.starts_with("learner,")));
+    let replay = colav_train::replay::file::load(&dir.join("replay.safetensors"), 1).unwrap();
+    assert_eq!(
+        replay.len() as u64,
+        s["inserted"].as_u64().unwrap(),
+        "the exported experience holds them all"
+    );
     let ratio = s["replay_ratio"].as_f64().unwrap();
     assert!(ratio > 4.0 && ratio < 12.0, "replay ratio {ratio} kept near 8");
     assert!(

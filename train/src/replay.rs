@@ -151,4 +151,124 @@ mod tests {
         // Uniform: each of the 4 held transitions about 64 times.
         assert!(seen[2..].iter().all(|&n| (30..=100).contains(&n)), "{seen:?}");
     }
+
+    #[test]
+    fn replay_file_round_trips_oldest_first_and_rejects_bad_files() {
+        let mut r = Replay::new(3, 2, 1);
+        for k in 0..5 {
+            let x = k as f32;
+            r.push(&[x, -x], &[0.5 * x], x, &[x + 1.0, 0.0], k == 4);
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("replay.safetensors");
+        file::save(&r, &path, &[("setting", "iv".into())]).unwrap();
+        let back = file::load(&path, 10).unwrap();
+        assert_eq!((back.len(), back.capacity()), (3, 10));
+        for k in 0..3 {
+            assert_eq!(back.get(k), r.get(k), "transition {k}");
+        }
+        assert_eq!(back.get(0).2, 2.0, "oldest first");
+        let bytes = std::fs::read(&path).unwrap();
+        std::fs::write(&path, &bytes[..bytes.len() - 3]).unwrap();
+        assert!(file::load(&path, 10).unwrap_err().contains("truncated"));
+    }
+}
+
+/// `replay.safetensors` (DESIGN.md §6): the held transitions, oldest first, as tensors `obs`
+/// `[n, obs_dim]`, `action` `[n, act_dim]`, `reward` `[n]` (as inserted: scaled), `next_obs`
+/// `[n, obs_dim]`, `terminal` `[n]` (u8), with sizes and `extra` (e.g. the setting) as metadata.
+pub mod file {
+    use std::collections::HashMap;
+    use std::path::Path;
+
+    use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+
+    use super::Replay;
+
+    /// Value of the `format` metadata key.
+    pub const FORMAT: &str = "colav-replay";
+
+    fn f32_bytes<'a>(it: impl Iterator<Item = &'a [f32]>) -> Vec<u8> {
+        it.flat_map(|s| s.iter().flat_map(|v| v.to_le_bytes())).collect()
+    }
+
+    /// Writes the buffer atomically (temporary file, then rename).
+    pub fn save(replay: &Replay, path: &Path, extra: &[(&str, String)]) -> Result<(), String> {
+        let n = replay.len();
+        let obs = f32_bytes((0..n).map(|i| replay.get(i).0));
+        let act = f32_bytes((0..n).map(|i| replay.get(i).1));
+        let rew: Vec<u8> = (0..n).flat_map(|i| replay.get(i).2.to_le_bytes()).collect();
+        let next = f32_bytes((0..n).map(|i| replay.get(i).3));
+        let term: Vec<u8> = (0..n).map(|i| replay.get(i).4 as u8).collect();
+        let (o, a) = (replay.obs_dim(), replay.act_dim());
+        let err = |e: safetensors::SafeTensorError| e.to_string();
+        let views = vec![
+            ("obs", TensorView::new(Dtype::F32, vec![n, o], &obs).map_err(err)?),
+            ("action", TensorView::new(Dtype::F32, vec![n, a], &act).map_err(err)?),
+            ("reward", TensorView::new(Dtype::F32, vec![n], &rew).map_err(err)?),
+            ("next_obs", TensorView::new(Dtype::F32, vec![n, o], &next).map_err(err)?),
+            ("terminal", TensorView::new(Dtype::U8, vec![n], &term).map_err(err)?),
+        ];
+        let mut meta: HashMap<String, String> =
+            extra.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
+        meta.insert("format".into(), FORMAT.into());
+        meta.insert("obs_dim".into(), o.to_string());
+        meta.insert("act_dim".into(), a.to_string());
+        meta.insert("count".into(), n.to_string());
+        let bytes = safetensors::serialize(views, Some(meta)).map_err(err)?;
+        let tmp = path.with_extension("safetensors.tmp");
+        std::fs::write(&tmp, bytes).map_err(|e| format!("{}: {e}", tmp.display()))?;
+        std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// Reads a replay file into a buffer of at least `capacity` transitions (experience
+    /// transfer), checking every tensor's shape and type.
+    pub fn load(path: &Path, capacity: usize) -> Result<Replay, String> {
+        let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let bad = |m: String| format!("{}: not a valid replay file: {m}", path.display());
+        let (_, header) = SafeTensors::read_metadata(&bytes)
+            .map_err(|e| bad(format!("truncated or corrupt ({e})")))?;
+        let st = SafeTensors::deserialize(&bytes)
+            .map_err(|e| bad(format!("truncated or corrupt ({e})")))?;
+        let meta = header.metadata().clone().unwrap_or_default();
+        if meta.get("format").map(String::as_str) != Some(FORMAT) {
+            return Err(bad(format!("metadata `format` is not `{FORMAT}`")));
+        }
+        let num = |k: &str| -> Result<usize, String> {
+            meta.get(k)
+                .and_then(|v| v.parse().ok())
+                .ok_or_else(|| bad(format!("metadata `{k}` is missing")))
+        };
+        let (o, a, n) = (num("obs_dim")?, num("act_dim")?, num("count")?);
+        let tensor = |name: &str, dtype: Dtype, shape: Vec<usize>| -> Result<Vec<u8>, String> {
+            let t = st.tensor(name).map_err(|_| bad(format!("tensor `{name}` is missing")))?;
+            if t.dtype() != dtype || t.shape() != shape.as_slice() {
+                return Err(bad(format!(
+                    "tensor `{name}` is {:?} {:?}, expected {dtype:?} {shape:?}",
+                    t.dtype(),
+                    t.shape()
+                )));
+            }
+            Ok(t.data().to_vec())
+        };
+        let floats = |b: Vec<u8>| -> Vec<f32> {
+            b.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()
+        };
+        let obs = floats(tensor("obs", Dtype::F32, vec![n, o])?);
+        let act = floats(tensor("action", Dtype::F32, vec![n, a])?);
+        let rew = floats(tensor("reward", Dtype::F32, vec![n])?);
+        let next = floats(tensor("next_obs", Dtype::F32, vec![n, o])?);
+        let term = tensor("terminal", Dtype::U8, vec![n])?;
+        let mut r = Replay::new(capacity.max(n).max(1), o, a);
+        for i in 0..n {
+            r.push(
+                &obs[i * o..(i + 1) * o],
+                &act[i * a..(i + 1) * a],
+                rew[i],
+                &next[i * o..(i + 1) * o],
+                term[i] != 0,
+            );
+        }
+        Ok(r)
+    }
 }

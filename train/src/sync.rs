@@ -199,6 +199,8 @@ pub fn train_sync(
         ],
     );
     model.save(&run_dir.join("model.safetensors"))?;
+    crate::replay::file::save(&replay, &run_dir.join("replay.safetensors"), &replay_metadata(cfg))
+        .map_err(TrainError::Mismatch)?;
     Ok(TrainSummary {
         run_dir: run_dir.to_path_buf(),
         episodes: cfg.run.episodes,
@@ -207,6 +209,16 @@ pub fn train_sync(
         train_seconds,
         last_returns: recent.iter().sum::<f64>() / recent.len().max(1) as f64,
     })
+}
+
+/// Metadata of a replay file: where the experience came from.
+pub fn replay_metadata(cfg: &Config) -> Vec<(&'static str, String)> {
+    vec![
+        ("env", cfg.env.kind.to_string()),
+        ("setting", cfg.env.setting.to_string()),
+        ("reward_scale", cfg.reward.scale.to_string()),
+        ("config", cfg.to_toml()),
+    ]
 }
 
 /// A point of the learning curve: (mean return, collision rate, reach rate, mean final distance)
