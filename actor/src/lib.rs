@@ -89,10 +89,27 @@ pub fn noise_scale(cfg: &Config, actor_id: u32) -> f64 {
 
 /// Runs an actor until it is told to stop, the learner is gone, or its episodes are done.
 pub fn run_actor(opts: &ActorOptions) -> Result<ActorReport, Error> {
-    let cfg = &opts.cfg;
     let domain = Domain::join(&opts.run_id)?;
-    let send_wait = Duration::from_millis(cfg.actors.send_wait_ms);
+    let send_wait = Duration::from_millis(opts.cfg.actors.send_wait_ms);
     let ports = domain.open_actor(Duration::from_secs(30), send_wait)?;
+    let report = act(opts, &ports)?;
+    if report.reason != StopReason::LearnerGone {
+        // The last word: the learner drains until every actor has said it.
+        let bye = EpisodeSummary {
+            actor_id: opts.actor_id,
+            generation: opts.generation as u32,
+            bye: 1,
+            transitions_sent: report.transitions,
+            policy_version: report.last_version,
+            ..EpisodeSummary::default()
+        };
+        let _ = send_summary(&ports, &bye);
+    }
+    Ok(report)
+}
+
+fn act(opts: &ActorOptions, ports: &ActorPorts) -> Result<ActorReport, Error> {
+    let cfg = &opts.cfg;
     let layout = colav_train::layout_for(cfg);
     let mut policy = Policy::new(layout.clone(), vec![0.0; layout.n_params()]);
     let mut beat = Heartbeat { last_beat: 0, seen_at: Instant::now() };
@@ -101,10 +118,10 @@ pub fn run_actor(opts: &ActorOptions) -> Result<ActorReport, Error> {
 
     // The first weights: the history of 1 reaches us on the learner's next broadcast or beat.
     let mut version = loop {
-        if let Some(v) = take_weights(&ports, &mut policy)? {
+        if let Some(v) = take_weights(ports, &mut policy)? {
             break v;
         }
-        if let Some(r) = beat.check(&ports)? {
+        if let Some(r) = beat.check(ports)? {
             report.reason = r;
             return Ok(report);
         }
@@ -137,6 +154,7 @@ pub fn run_actor(opts: &ActorOptions) -> Result<ActorReport, Error> {
         let start_version = version;
         let mut summary = EpisodeSummary {
             actor_id: opts.actor_id,
+            generation: opts.generation as u32,
             episode,
             policy_version: version,
             min_distance: f64::INFINITY,
@@ -146,7 +164,7 @@ pub fn run_actor(opts: &ActorOptions) -> Result<ActorReport, Error> {
         fill_obs(&env, &mut obs);
         loop {
             // Newer weights, if any, without waiting for them.
-            if let Some(v) = take_weights(&ports, &mut policy)? {
+            if let Some(v) = take_weights(ports, &mut policy)? {
                 version = v;
                 report.last_version = v;
             }
@@ -182,7 +200,7 @@ pub fn run_actor(opts: &ActorOptions) -> Result<ActorReport, Error> {
             step_count += 1;
             let done = info.terminal || info.truncated;
             if batch.count as usize == BATCH || done {
-                if let Some(r) = send_batch(&ports, &mut beat, &batch)? {
+                if let Some(r) = send_batch(ports, &mut beat, &batch)? {
                     report.reason = r;
                     return Ok(report);
                 }
@@ -191,7 +209,7 @@ pub fn run_actor(opts: &ActorOptions) -> Result<ActorReport, Error> {
                 batch.count = 0;
             }
             if step_count.is_multiple_of(64)
-                && let Some(r) = beat.check(&ports)?
+                && let Some(r) = beat.check(ports)?
             {
                 report.reason = r;
                 return Ok(report);
@@ -202,7 +220,7 @@ pub fn run_actor(opts: &ActorOptions) -> Result<ActorReport, Error> {
         }
         summary.transitions_sent = report.transitions;
         summary.policy_version = start_version;
-        send_summary(&ports, &summary)?;
+        send_summary(ports, &summary)?;
         report.episodes += 1;
         if opts.max_episodes.is_some_and(|m| report.episodes >= m) {
             report.reason = StopReason::Done;
@@ -248,11 +266,14 @@ fn send_batch(
         let sample =
             ports.transitions.loan_uninit().map_err(|e| ShmError(format!("loan: {e:?}")))?;
         match sample.write_payload(*batch).send() {
-            Ok(_) => {
+            // Delivered into the learner's queue.
+            Ok(n) if n > 0 => {
                 let _ = ports.wakeup.notify();
                 return Ok(None);
             }
-            Err(_) => {
+            // Nobody took it (the learner is gone or not connected yet), or its queue stayed
+            // full for the bounded wait: look at the heartbeat and try again.
+            _ => {
                 if let Some(r) = beat.check(ports)? {
                     return Ok(Some(r));
                 }

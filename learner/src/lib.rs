@@ -130,6 +130,7 @@ struct State {
     reward_scale: f32,
     row_updates: u64,
     row_inserted: u64,
+    byes: std::collections::BTreeSet<(u32, u64)>,
 }
 
 impl State {
@@ -251,14 +252,7 @@ impl State {
                     policy_version: e.policy_version,
                 })
                 .map_err(io(path))?;
-            // Summaries carry no generation; they count toward the newest one of that actor.
-            if let Some(d) = self
-                .next_seq
-                .keys()
-                .filter(|(a, _)| *a == e.actor_id)
-                .max_by_key(|(_, g)| *g)
-                .and_then(|(a, g)| self.delivery.get_mut(&format!("{a}.{g}")))
-            {
+            if let Some(d) = self.delivery.get_mut(&format!("{}.{}", e.actor_id, e.generation)) {
                 d.episodes += 1;
             }
         }
@@ -325,6 +319,7 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, Error> {
         reward_scale: cfg.reward.scale as f32,
         row_updates: 0,
         row_inserted: 0,
+        byes: std::collections::BTreeSet::new(),
     };
     let limiter = RateLimiter {
         ratio: cfg.learner.replay_ratio,
@@ -431,16 +426,22 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, Error> {
             updates: st.updates,
         });
     }
-    // An actor sees the stop flag within a batch's worth of steps; what it sent before that
-    // is taken in until the transport has been quiet for a while.
-    let (mut quiet_since, give_up) = (Instant::now(), Instant::now() + Duration::from_secs(3));
-    while quiet_since.elapsed() < Duration::from_millis(300) && Instant::now() < give_up {
-        if st.drain(&ports, &limiter, true)? > 0 {
-            quiet_since = Instant::now();
-        }
+    // Each live actor answers the stop flag with a last word, sent after all its batches:
+    // drain until every actor that delivered anything has said it. One that died cannot, so
+    // the wait is bounded (beyond an actor's own 1.5 s heartbeat time-out).
+    let give_up = Instant::now() + Duration::from_secs(5);
+    loop {
+        st.drain(&ports, &limiter, true)?;
         st.episodes(&ports, &mut metrics, &metrics_path)?;
+        let pending = st.next_seq.keys().filter(|k| !st.byes.contains(k)).count();
+        if pending == 0 || Instant::now() >= give_up {
+            break;
+        }
+        // A dead actor's ports are cleaned up; it will never answer.
+        domain.cleanup_dead();
         std::thread::sleep(Duration::from_millis(5));
     }
+    st.drain(&ports, &limiter, true)?;
     // The final drain took in what was still buffered; catch the updates up to the ratio
     // (a free-running learner has no ratio to catch up to).
     while limiter.ratio > 0.0

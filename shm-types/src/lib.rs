@@ -87,6 +87,11 @@ pub struct EpisodeSummary {
     pub actor_id: u32,
     /// 1 if the arm collided.
     pub collided: u32,
+    /// 1: not an episode but the actor's last word after the stop flag; everything it sent
+    /// is in the learner's queue before this.
+    pub bye: u32,
+    /// The actor's process generation.
+    pub generation: u32,
     /// Episode index within the actor.
     pub episode: u64,
     /// Steps taken.
@@ -488,9 +493,11 @@ mod tests {
         assert_eq!(offset_of!(TransitionBatch, seq), 24);
         assert_eq!(offset_of!(TransitionBatch, generation), 32);
         assert_eq!(offset_of!(TransitionBatch, transitions), 40);
-        assert_eq!(size_of::<EpisodeSummary>(), 72);
-        assert_eq!(offset_of!(EpisodeSummary, ret), 24);
-        assert_eq!(offset_of!(EpisodeSummary, transitions_sent), 64);
+        assert_eq!(size_of::<EpisodeSummary>(), 80);
+        assert_eq!(offset_of!(EpisodeSummary, bye), 8);
+        assert_eq!(offset_of!(EpisodeSummary, generation), 12);
+        assert_eq!(offset_of!(EpisodeSummary, ret), 32);
+        assert_eq!(offset_of!(EpisodeSummary, transitions_sent), 72);
         assert_eq!(size_of::<WeightsHeader>(), 32);
         assert_eq!(offset_of!(WeightsHeader, len), 24);
         assert_eq!(size_of::<Control>(), 24);

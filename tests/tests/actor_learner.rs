@@ -67,7 +67,12 @@ fn every_transition_arrives_exactly_once_with_rising_policy_versions() {
     assert_eq!(d["gaps"], 0);
     assert!(r["transitions"].as_u64().unwrap() >= 12 * 60);
     let (lo, hi) = (d["versions"][0].as_u64().unwrap(), d["versions"][1].as_u64().unwrap());
-    assert!(lo >= 1 && hi > lo + 5, "the actor acted with rising versions: {lo}..{hi}");
+    // How many broadcasts the actor saw depends on scheduling; that it saw them rise does not.
+    assert!(lo >= 1 && hi > lo, "the actor acted with rising versions: {lo}..{hi}");
+    assert!(
+        s["versions"].as_u64().unwrap() >= 10,
+        "the replay ratio forces updates, hence broadcasts"
+    );
     // The run directory's files are valid.
     let cfg = colav_config::Config::from_file(&dir.join("config.toml")).unwrap();
     assert_eq!(cfg.env.episode_steps, 60);
