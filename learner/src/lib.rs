@@ -199,6 +199,13 @@ impl State {
         Ok(got)
     }
 
+    /// One NAF update on a minibatch sampled from the replay buffer.
+    fn train_step(&mut self) -> colav_naf::UpdateStats {
+        self.replay.sample(&mut self.rng, &mut self.batch);
+        self.updates += 1;
+        self.agent.update(&self.batch)
+    }
+
     /// A learner row for the time since the last one, then the counters start again.
     fn learner_row(
         &mut self,
@@ -365,9 +372,7 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, Error> {
             if !limiter.can_update(st.replay.inserted(), st.updates) {
                 break;
             }
-            st.replay.sample(&mut st.rng, &mut st.batch);
-            let u = st.agent.update(&st.batch);
-            st.updates += 1;
+            let u = st.train_step();
             st.loss_sum += u.loss;
             st.q_sum += u.mean_q;
             st.loss_n += 1;
@@ -448,9 +453,7 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, Error> {
         && stop != "signal"
         && limiter.can_update(st.replay.inserted(), st.updates)
     {
-        st.replay.sample(&mut st.rng, &mut st.batch);
-        st.agent.update(&st.batch);
-        st.updates += 1;
+        st.train_step();
     }
     st.learner_row(&mut metrics, &metrics_path, &mut last_row)?;
     save(&st, cfg, dir)?;

@@ -197,27 +197,23 @@ pub fn domain_prefix(run_id: &str) -> String {
 /// Removes the files a run's domain left in /dev/shm and iceoryx2's folders (the global
 /// management segment of each node outlives the node). Returns how many were removed.
 pub fn remove_domain_files(run_id: &str) -> usize {
-    let prefix = domain_prefix(run_id);
-    let mut removed = 0;
-    for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/nodes", "/tmp/iceoryx2/services"] {
-        let Ok(entries) = std::fs::read_dir(dir) else { continue };
-        for e in entries.flatten() {
-            if e.file_name().to_string_lossy().starts_with(&prefix) {
-                let p = e.path();
-                let gone =
-                    if p.is_dir() { std::fs::remove_dir_all(&p) } else { std::fs::remove_file(&p) };
-                removed += gone.is_ok() as usize;
-            }
-        }
-    }
-    removed
+    domain_files(run_id)
+        .into_iter()
+        .filter(|p| {
+            if p.is_dir() { std::fs::remove_dir_all(p) } else { std::fs::remove_file(p) }.is_ok()
+        })
+        .count()
 }
+
+/// Folders where iceoryx2 keeps a domain's files.
+const DOMAIN_DIRS: [&str; 4] =
+    ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/nodes", "/tmp/iceoryx2/services"];
 
 /// Files of a run's domain that exist now (for tests and the launcher).
 pub fn domain_files(run_id: &str) -> Vec<std::path::PathBuf> {
     let prefix = domain_prefix(run_id);
     let mut found = Vec::new();
-    for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/nodes", "/tmp/iceoryx2/services"] {
+    for dir in DOMAIN_DIRS {
         let Ok(entries) = std::fs::read_dir(dir) else { continue };
         found.extend(
             entries
