@@ -400,6 +400,8 @@ pub struct NoiseConfig {
     pub scale: f64,
     /// Per-episode decay factor of the scale (Table I: 0.01).
     pub decay: f64,
+    /// Floor under the decayed scale (Table I: none, 0): keeps some exploration in long runs.
+    pub min_scale: f64,
     /// OU mean-reversion rate.
     pub theta: f64,
     /// OU / Brownian step standard deviation.
@@ -408,7 +410,14 @@ pub struct NoiseConfig {
 
 impl Default for NoiseConfig {
     fn default() -> Self {
-        Self { kind: NoiseKind::Ou, scale: 1.0, decay: 0.01, theta: 0.15, sigma: 0.2 }
+        Self {
+            kind: NoiseKind::Ou,
+            scale: 1.0,
+            decay: 0.01,
+            min_scale: 0.0,
+            theta: 0.15,
+            sigma: 0.2,
+        }
     }
 }
 
@@ -743,6 +752,7 @@ impl Config {
             z.decay.to_string(),
             "must be in [0, 1)",
         );
+        check(nonneg(z.min_scale), "noise.min_scale", z.min_scale.to_string(), "must be >= 0");
         check(nonneg(z.theta), "noise.theta", z.theta.to_string(), "must be >= 0");
         check(nonneg(z.sigma), "noise.sigma", z.sigma.to_string(), "must be >= 0");
 

@@ -29,9 +29,11 @@ impl Noise {
         self.state.fill(0.0);
     }
 
-    /// The scale in episode `episode`: scale * (1 - decay)^episode.
+    /// The scale in episode `episode`: scale * (1 - decay)^episode, but not below min_scale
+    /// (nor above scale).
     pub fn scale_at(&self, episode: u64) -> f64 {
-        self.cfg.scale * (1.0 - self.cfg.decay).powf(episode as f64)
+        let decayed = self.cfg.scale * (1.0 - self.cfg.decay).powf(episode as f64);
+        decayed.max(self.cfg.min_scale.min(self.cfg.scale))
     }
 
     /// Advances one step and returns the unscaled process value.
@@ -96,6 +98,9 @@ mod tests {
         assert!(max > 0.9, "a random walk reaches the bounds");
         assert_eq!(n.scale_at(0), 1.0);
         assert!((n.scale_at(100) - 0.99f64.powi(100)).abs() < 1e-12);
+        let floored = Noise::new(&NoiseConfig { min_scale: 0.1, ..NoiseConfig::default() }, 2);
+        assert!((floored.scale_at(100) - 0.99f64.powi(100)).abs() < 1e-12);
+        assert_eq!(floored.scale_at(1000), 0.1);
         n.reset();
         let none = NoiseConfig { kind: NoiseKind::None, ..NoiseConfig::default() };
         assert!(Noise::new(&none, 2).sample(&mut rng).iter().all(|x| *x == 0.0));
