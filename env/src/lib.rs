@@ -23,7 +23,8 @@ pub use reward::Reward;
 /// The simulator's random number generator: PCG, portable and reproducible across platforms.
 pub type SimRng = rand_pcg::Pcg64Mcg;
 
-/// Size of the state vector: q, qdot, tip, target, obstacle centre, obstacle velocity.
+/// Size of the state vector: q, qdot, tip, target (as its offset from the tip), obstacle centre,
+/// obstacle velocity.
 pub const OBS_DIM: usize = 24;
 /// Size of the action vector: one normalised target velocity per joint.
 pub const ACT_DIM: usize = JOINTS;
@@ -33,6 +34,11 @@ pub const ACT_DIM: usize = JOINTS;
 pub const POS_CENTRE: [f64; 3] = [0.8, 0.0, 1.0];
 /// See [`POS_CENTRE`], metres.
 pub const POS_SCALE: f64 = 0.8;
+/// The target enters the state as its offset from the tip, (p_t - p_e) / TARGET_OFFSET_SCALE,
+/// metres: the same information as p_t, but the quantity the policy must drive to zero, at a
+/// resolution where the last centimetres matter (5 cm is 0.2). In setting iv it took one
+/// training from collision 0.18 / reach 0.24 with p_t to 0.02 / 0.66 (README, COMAU section).
+pub const TARGET_OFFSET_SCALE: f64 = 0.25;
 /// Obstacle velocities enter the state divided by this, m/s (twice the default speed).
 pub const OBST_VEL_SCALE: f64 = 0.5;
 /// Joint angles enter the state divided by pi; joint velocities by their velocity bound.
@@ -228,7 +234,7 @@ impl ComauEnv {
         let tip = self.frames.tip();
         for k in 0..3 {
             s[12 + k] = (tip[k] - POS_CENTRE[k]) / POS_SCALE;
-            s[15 + k] = (self.target[k] - POS_CENTRE[k]) / POS_SCALE;
+            s[15 + k] = (self.target[k] - tip[k]) / TARGET_OFFSET_SCALE;
             s[18 + k] = (po[k] - POS_CENTRE[k]) / POS_SCALE;
             s[21 + k] = vo[k] / OBST_VEL_SCALE;
         }

@@ -184,7 +184,16 @@ fn episode_starts_at_home_at_rest_and_ends_by_time_limit() {
     assert_eq!(env.q(), &robot::HOME);
     assert_eq!(env.qd(), &[0.0; 6]);
     let obs = env.observation();
-    assert!(obs.iter().all(|x| x.abs() <= 2.0), "state is scaled to about unit range: {obs:?}");
+    // The target's offset from the tip is finely scaled (0.25 m per unit): 0.67 m away at home.
+    let (offset, rest): (Vec<_>, Vec<_>) =
+        obs.iter().enumerate().partition(|(i, _)| (15..18).contains(i));
+    assert!(
+        rest.iter().all(|(_, x)| x.abs() <= 2.0),
+        "state is scaled to about unit range: {obs:?}"
+    );
+    assert!(offset.iter().all(|(_, x)| x.abs() <= 3.0), "target offset: {obs:?}");
+    let target = env.target() - env.tip();
+    assert!((obs[15] * colav_env::TARGET_OFFSET_SCALE - target.x).abs() < 1e-12);
     for k in 1..=360 {
         let info = env.step(&[0.1; 6]);
         assert_eq!(info.truncated, k == 360);
