@@ -327,7 +327,9 @@ pub struct RewardConfig {
 
 impl Default for RewardConfig {
     fn default() -> Self {
-        Self { c1: 1000.0, c2: 100.0, c3: 60.0, delta: 0.1, p: 8.0, d_ref: 0.2, scale: 1e-3 }
+        // Table I but for d_ref (0.2) and scale (1e-3): with those the agent stalls off the
+        // target (README, "NAF on the COMAU task"; config/table1.toml restores them).
+        Self { c1: 1000.0, c2: 100.0, c3: 60.0, delta: 0.1, p: 8.0, d_ref: 0.1, scale: 0.02 }
     }
 }
 
@@ -364,12 +366,13 @@ impl Default for NafConfig {
         Self {
             hidden: vec![256, 256],
             batch_size: 64,
-            learning_rate: 1e-3,
+            // Table I: lr 1e-3, tau 1e-3, the squared TD error; see RewardConfig's default.
+            learning_rate: 2.5e-4,
             gamma: 0.99,
-            tau: 0.001,
+            tau: 0.005,
             grad_clip: 1.0,
             log_diag_clamp: 5.0,
-            huber_loss: false,
+            huber_loss: true,
             replay_capacity: 1_000_000,
             warmup: 1_000,
             updates_per_step: 1,
@@ -515,6 +518,9 @@ impl Config {
         if kind == EnvKind::Pendulum {
             c.env.episode_steps = 200;
             c.reward.scale = 0.1;
+            c.naf.learning_rate = 1e-3;
+            c.naf.tau = 1e-3;
+            c.naf.huber_loss = false;
             c.run.episodes = 250;
             c.run.eval_episodes = 20;
             c.run.eval_every = 25;
@@ -846,10 +852,21 @@ mod tests {
         let c = Config::default();
         c.validate().unwrap();
         assert_eq!((c.reward.c1, c.reward.c2, c.reward.c3), (1000.0, 100.0, 60.0));
-        assert_eq!((c.reward.delta, c.reward.p, c.reward.d_ref), (0.1, 8.0, 0.2));
-        assert_eq!((c.naf.gamma, c.naf.tau, c.naf.learning_rate), (0.99, 0.001, 1e-3));
+        assert_eq!((c.reward.delta, c.reward.p), (0.1, 8.0));
+        assert_eq!(c.naf.gamma, 0.99);
         assert_eq!((c.noise.scale, c.noise.decay), (1.0, 0.01));
         assert_eq!((c.env.dt, c.env.episode_steps), (0.05, 360));
+    }
+
+    #[test]
+    fn table1_file_restores_the_paper_where_defaults_depart() {
+        let c = Config::from_toml_str(include_str!("../table1.toml"), "table1.toml").unwrap();
+        c.validate().unwrap();
+        assert_eq!((c.reward.d_ref, c.reward.scale), (0.2, 1e-3));
+        assert_eq!((c.naf.learning_rate, c.naf.tau, c.naf.huber_loss), (1e-3, 1e-3, false));
+        let d = Config::default();
+        assert_ne!((d.reward.d_ref, d.reward.scale), (c.reward.d_ref, c.reward.scale));
+        assert_eq!(Config { reward: d.reward.clone(), naf: d.naf.clone(), ..c.clone() }, d);
     }
 
     #[test]
@@ -877,7 +894,7 @@ mod tests {
     fn partial_file_takes_defaults() {
         let c = Config::from_toml_str("[naf]\ngamma = 0.95\n", "test").unwrap();
         assert_eq!(c.naf.gamma, 0.95);
-        assert_eq!(c.naf.tau, 0.001);
+        assert_eq!(c.naf.tau, NafConfig::default().tau);
         assert_eq!(c.env, EnvConfig::default());
     }
 
