@@ -1,7 +1,8 @@
 //! One typed configuration for every colav process.
 //!
 //! Defaults are the paper's Table I (Sangiovanni et al., ECC 2018) plus the values of
-//! `shared/DESIGN.md`. A configuration is built from the defaults, then a TOML file (unknown keys
+//! `shared/DESIGN.md`, except five learning constants measured not to learn the task
+//! (`config/table1.toml` restores them; README says why). A configuration is built from the defaults, then a TOML file (unknown keys
 //! are rejected), then `section.key=value` overrides, and is validated as a whole; every error
 //! names the field, the bad value and what is allowed.
 
@@ -72,7 +73,10 @@ pub struct LearnerConfig {
 impl Default for LearnerConfig {
     fn default() -> Self {
         Self {
-            replay_ratio: 32.0,
+            // One update per transition, as train-sync does (Algorithm 1): at 32 the learner
+            // did half the updates and, at the default learning rate, ended at reach 0.11
+            // against 0.88 (setting iv, `./launch.sh --actors 2`).
+            replay_ratio: 64.0,
             ratio_tolerance: 4096.0,
             publish_every: 10,
             checkpoint_seconds: 30.0,
@@ -510,8 +514,9 @@ fn list(errors: &[FieldError]) -> String {
 }
 
 impl Config {
-    /// The defaults for a task: Table I for the COMAU arm; for Pendulum-v1 its 200-step
-    /// episodes, rewards scaled by 0.1 (they lie in [-16.3, 0]) and 250 episodes (50,000 steps).
+    /// The defaults for a task: [`Config::default`] for the COMAU arm; for Pendulum-v1 the
+    /// learning constants it was validated with (Table I's lr and tau, squared TD error), its
+    /// 200-step episodes, rewards scaled by 0.1 (they lie in [-16.3, 0]) and 250 episodes.
     pub fn preset(kind: EnvKind) -> Self {
         let mut c = Self::default();
         c.env.kind = kind;
