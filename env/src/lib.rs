@@ -26,6 +26,10 @@ pub type SimRng = rand_pcg::Pcg64Mcg;
 /// Size of the state vector: q, qdot, tip, target (as its offset from the tip), obstacle centre,
 /// obstacle velocity.
 pub const OBS_DIM: usize = 24;
+/// Names what each entry of the state means, stored with every model so that a policy is never
+/// run on a state it was not trained on. Changed whenever [`ComauEnv::observation`] changes.
+pub const STATE_LAYOUT: &str =
+    "comau-2: q/pi, qdot/bound, tip, (target - tip)/0.25, obstacle, obstacle velocity/0.5";
 /// Size of the action vector: one normalised target velocity per joint.
 pub const ACT_DIM: usize = JOINTS;
 

@@ -54,10 +54,19 @@ pub fn layout_for(cfg: &Config) -> Layout {
     Layout::new(obs, act, &cfg.naf.hidden)
 }
 
+/// What the state of a task's observations means (the model metadata's `state`).
+pub fn state_layout(kind: EnvKind) -> &'static str {
+    match kind {
+        EnvKind::Comau => colav_env::STATE_LAYOUT,
+        EnvKind::Pendulum => "pendulum-1: cos theta, sin theta, theta dot",
+    }
+}
+
 /// The model file contents of an agent, with the configuration and counters as metadata.
 pub fn model_of(agent: &Naf<f32>, cfg: &Config, counters: &[(&str, String)]) -> Model {
     let mut extra = BTreeMap::new();
     extra.insert("env".to_string(), cfg.env.kind.to_string());
+    extra.insert("state".to_string(), state_layout(cfg.env.kind).to_string());
     extra.insert("setting".to_string(), cfg.env.setting.to_string());
     extra.insert("config".to_string(), cfg.to_toml());
     for (k, v) in counters {
@@ -80,7 +89,18 @@ pub fn check_fits(model: &Model, cfg: &Config) -> Result<(), TrainError> {
             model.layout.obs_dim, model.layout.act_dim, cfg.env.kind, want.obs_dim, want.act_dim
         )));
     }
-    Ok(())
+    let state = state_layout(cfg.env.kind);
+    match model.extra.get("state") {
+        Some(s) if s == state => Ok(()),
+        Some(s) => Err(TrainError::Mismatch(format!(
+            "the model was trained on the state `{s}`, but env `{}` now gives `{state}`: retrain it",
+            cfg.env.kind
+        ))),
+        None => Err(TrainError::Mismatch(format!(
+            "the model names no state layout: it predates `{state}` (the target entered the \
+             state as p_t until 2026-12-13); retrain it"
+        ))),
+    }
 }
 
 /// Greedy COMAU evaluation of a policy on the fixed episodes (DESIGN.md §7).

@@ -30,6 +30,16 @@ fn a_run_writes_its_files_and_the_model_loads() {
     assert_eq!(m.layout, colav_train::layout_for(&cfg));
     assert_eq!(m.adam.step, s.updates);
     assert_eq!(colav_train::config_of(&m).unwrap().unwrap(), cfg);
+    colav_train::check_fits(&m, &cfg).unwrap();
+    for state in [None, Some("comau-1: q, qdot, tip, target, obstacle, obstacle velocity")] {
+        let mut other = m.clone();
+        match state {
+            Some(s) => other.extra.insert("state".into(), s.into()),
+            None => other.extra.remove("state"),
+        };
+        let err = colav_train::check_fits(&other, &cfg).unwrap_err().to_string();
+        assert!(err.contains("state") && err.contains("retrain"), "{err}");
+    }
     let metrics = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
     let lines: Vec<&str> = metrics.lines().collect();
     assert_eq!(lines[0], colav_train::metrics::COLUMNS);
