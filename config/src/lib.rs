@@ -1,7 +1,7 @@
 //! One typed configuration for every colav process.
 //!
 //! Defaults are the paper's Table I (Sangiovanni et al., ECC 2018) plus the values of
-//! `shared/DESIGN.md`, except five learning constants measured not to learn the task
+//! `shared/DESIGN.md`, except six constants measured not to learn the task
 //! (`config/table1.toml` restores them; README says why). A configuration is built from the defaults, then a TOML file (unknown keys
 //! are rejected), then `section.key=value` overrides, and is validated as a whole; every error
 //! names the field, the bad value and what is allowed.
@@ -331,9 +331,9 @@ pub struct RewardConfig {
 
 impl Default for RewardConfig {
     fn default() -> Self {
-        // Table I but for d_ref (0.2) and scale (1e-3): with those the agent stalls off the
-        // target (README, "NAF on the COMAU task"; config/table1.toml restores them).
-        Self { c1: 1000.0, c2: 100.0, c3: 60.0, delta: 0.1, p: 8.0, d_ref: 0.1, scale: 0.02 }
+        // Table I but for c2 (100), d_ref (0.2) and scale (1e-3): with those the agent stalls
+        // off the target (README, "NAF on the COMAU task"; config/table1.toml restores them).
+        Self { c1: 1000.0, c2: 50.0, c3: 60.0, delta: 0.1, p: 8.0, d_ref: 0.1, scale: 0.02 }
     }
 }
 
@@ -856,7 +856,7 @@ mod tests {
     fn defaults_are_table_one_and_valid() {
         let c = Config::default();
         c.validate().unwrap();
-        assert_eq!((c.reward.c1, c.reward.c2, c.reward.c3), (1000.0, 100.0, 60.0));
+        assert_eq!((c.reward.c1, c.reward.c3), (1000.0, 60.0));
         assert_eq!((c.reward.delta, c.reward.p), (0.1, 8.0));
         assert_eq!(c.naf.gamma, 0.99);
         assert_eq!((c.noise.scale, c.noise.decay), (1.0, 0.01));
@@ -867,7 +867,7 @@ mod tests {
     fn table1_file_restores_the_paper_where_defaults_depart() {
         let c = Config::from_toml_str(include_str!("../table1.toml"), "table1.toml").unwrap();
         c.validate().unwrap();
-        assert_eq!((c.reward.d_ref, c.reward.scale), (0.2, 1e-3));
+        assert_eq!((c.reward.c2, c.reward.d_ref, c.reward.scale), (100.0, 0.2, 1e-3));
         assert_eq!((c.naf.learning_rate, c.naf.tau, c.naf.huber_loss), (1e-3, 1e-3, false));
         let d = Config::default();
         assert_ne!((d.reward.d_ref, d.reward.scale), (c.reward.d_ref, c.reward.scale));
