@@ -3,16 +3,19 @@
 # the number of cores) for a fixed wall-clock time each and records env steps/s, learner
 # updates/s, inserts/s, replay ratio and policy lag into results/scaling/scaling.csv and a plot,
 # results/scaling/scaling.svg.
-#   scripts/scaling.sh [--max-actors N] [--seconds S] [--ratio R]   (R = 0: learner runs free)
+#   scripts/scaling.sh [--max-actors N] [--seconds S] [--ratio R] [--queue Q]
+# R = 0: the learner runs free; Q: actors.queue_batches, 8 by default here (the run's default,
+# 2, keeps training data fresh but holds free-running actors back).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-max=$(nproc) seconds=30 ratio=0
+max=$(nproc) seconds=30 ratio=0 queue=8
 while [ $# -gt 0 ]; do
   case "$1" in
     --max-actors) max="$2"; shift 2 ;;
     --seconds) seconds="$2"; shift 2 ;;
     --ratio) ratio="$2"; shift 2 ;;
-    *) echo "usage: $0 [--max-actors N] [--seconds S] [--ratio R]" >&2; exit 2 ;;
+    --queue) queue="$2"; shift 2 ;;
+    *) echo "usage: $0 [--max-actors N] [--seconds S] [--ratio R] [--queue Q]" >&2; exit 2 ;;
   esac
 done
 out=results/scaling
@@ -22,7 +25,7 @@ for ((n = 1; n <= max; n++)); do
   run="runs/scaling-$n"
   rm -rf "$run"
   ./launch.sh --actors "$n" --run "$run" --max-seconds "$seconds" --no-eval --episodes 1000000 \
-    --set "learner.replay_ratio=$ratio" > "$run.log" 2>&1 || { cat "$run.log"; exit 1; }
+    --set "learner.replay_ratio=$ratio" --set "actors.queue_batches=$queue" > "$run.log" 2>&1 || { cat "$run.log"; exit 1; }
   python3 - "$run" "$n" >> "$out/scaling.csv" <<'PY'
 import csv, json, sys
 run, n = sys.argv[1], sys.argv[2]

@@ -46,11 +46,16 @@ pub struct ActorsConfig {
     pub noise_scales: Vec<f64>,
     /// Longest wait for room in the learner's buffer before a send is retried, milliseconds.
     pub send_wait_ms: u64,
+    /// Transition batches (of 64) the learner's queue holds per actor. Small keeps the data
+    /// fresh when the replay ratio holds inserts back (at 8, two actors acted with weights
+    /// ~1,000 updates old and learnt worse); large lets a free-running learner (ratio 0) take
+    /// more steps per second.
+    pub queue_batches: u32,
 }
 
 impl Default for ActorsConfig {
     fn default() -> Self {
-        Self { count: 2, noise_scales: Vec::new(), send_wait_ms: 200 }
+        Self { count: 2, noise_scales: Vec::new(), send_wait_ms: 200, queue_batches: 2 }
     }
 }
 
@@ -795,6 +800,12 @@ impl Config {
             a.send_wait_ms.to_string(),
             "must be >= 1",
         );
+        check(
+            (1..=1024).contains(&a.queue_batches),
+            "actors.queue_batches",
+            a.queue_batches.to_string(),
+            "must be in 1..=1024",
+        );
         let l = &self.learner;
         check(
             nonneg(l.replay_ratio),
@@ -946,6 +957,8 @@ mod tests {
             ("reward.delta=0.0", "reward.delta"),
             ("reward.c1=-1.0", "reward.c1"),
             ("noise.decay=1.0", "noise.decay"),
+            ("actors.queue_batches=0", "actors.queue_batches"),
+            ("noise.min_scale=-1", "noise.min_scale"),
             ("target.random_x=[1.5, 1.0]", "target.random_x"),
             ("env.velocity_bound=[1.0, 1.0, 0.0, 1.0, 1.0, 1.0]", "env.velocity_bound[2]"),
         ];

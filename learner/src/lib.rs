@@ -294,8 +294,11 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, Error> {
 
     let layout = colav_train::layout_for(cfg);
     let domain = Domain::join(&opts.run_id)?;
-    let ports =
-        domain.create_learner(Limits::for_run(cfg.actors.count as usize, layout.n_params()))?;
+    let ports = domain.create_learner(Limits::for_run(
+        cfg.actors.count as usize,
+        layout.n_params(),
+        cfg.actors.queue_batches as usize,
+    ))?;
     let n = &cfg.naf;
     let mut init_rng = rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(
         cfg.run.seed,

@@ -159,11 +159,11 @@ pub struct Limits {
 }
 
 impl Limits {
-    /// Limits for `actors` actors and a network of `n_params` parameters.
-    pub fn for_run(actors: usize, n_params: usize) -> Self {
-        // A small buffer: when the learner holds back inserts to keep its replay ratio, actors
-        // feel it within a few batches.
-        Self { max_actors: 2 * actors.max(1) + 2, n_params, transition_buffer: 8 * actors.max(1) }
+    /// Limits for `actors` actors, a network of `n_params` parameters and a transition queue
+    /// of `queue_per_actor` batches per actor (`actors.queue_batches`).
+    pub fn for_run(actors: usize, n_params: usize, queue_per_actor: usize) -> Self {
+        let transition_buffer = queue_per_actor.max(1) * actors.max(1);
+        Self { max_actors: 2 * actors.max(1) + 2, n_params, transition_buffer }
     }
 }
 
