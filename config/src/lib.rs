@@ -2,9 +2,9 @@
 //!
 //! Defaults are the paper's Table I (Sangiovanni et al., ECC 2018) plus the values of
 //! `shared/DESIGN.md`, except six constants measured not to learn the task
-//! (`config/table1.toml` restores them; README says why). A configuration is built from the defaults, then a TOML file (unknown keys
-//! are rejected), then `section.key=value` overrides, and is validated as a whole; every error
-//! names the field, the bad value and what is allowed.
+//! (`config/table1.toml` restores them; README says why). A configuration is built from the
+//! defaults, then a TOML file (unknown keys are rejected), then `section.key=value` overrides,
+//! and is validated as a whole; every error names the field, the bad value and what is allowed.
 
 use std::fmt;
 use std::path::Path;
