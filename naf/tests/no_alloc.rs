@@ -1,26 +1,10 @@
 //! An update and a policy call allocate nothing: counted by a global allocator wrapper.
 
-use std::alloc::{GlobalAlloc, Layout as AllocLayout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use colav_naf::{Batch, Hyper, Layout, Naf};
 use rand::SeedableRng;
 
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: AllocLayout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: AllocLayout) {
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: colav_alloc_count::Counting = colav_alloc_count::Counting;
 
 #[test]
 fn updates_and_policy_calls_do_not_allocate() {
@@ -34,11 +18,11 @@ fn updates_and_policy_calls_do_not_allocate() {
     let mut out = [0.0f32; 6];
     agent.update(&batch);
     policy.mu(&obs, &mut out);
-    let before = ALLOCS.load(Ordering::Relaxed);
-    for _ in 0..50 {
-        agent.update(&batch);
-        policy.mu(&obs, &mut out);
-    }
-    let after = ALLOCS.load(Ordering::Relaxed);
-    assert_eq!(after - before, 0, "{} allocations in 50 updates", after - before);
+    let (allocs, ()) = colav_alloc_count::count(|| {
+        for _ in 0..50 {
+            agent.update(&batch);
+            policy.mu(&obs, &mut out);
+        }
+    });
+    assert_eq!(allocs, 0, "{allocs} allocations in 50 updates");
 }
