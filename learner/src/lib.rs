@@ -152,20 +152,24 @@ impl State {
         Ok(())
     }
 
-    /// Inserts received batches while the rate limiter allows (or all, when `all`).
+    /// When the rate limiter allows an insert (or always, when `all`), inserts every queued
+    /// batch. Taking the whole queue, not one batch per allowed insert, is what keeps actors
+    /// fair: iceoryx2's `receive` serves the first publisher that has data, so a learner that
+    /// took one batch at a time fed on one actor and left the other blocked for the whole run.
+    /// The ratio overshoots by at most the queue (`actors.queue_batches` per actor).
     fn drain(
         &mut self,
         ports: &LearnerPorts,
         limiter: &RateLimiter,
         all: bool,
     ) -> Result<u64, Error> {
+        if !all && !limiter.can_insert(self.replay.inserted(), self.updates) {
+            return Ok(0);
+        }
         let mut got = 0;
-        while all || limiter.can_insert(self.replay.inserted(), self.updates) {
-            let Some(sample) =
-                ports.transitions.receive().map_err(|e| ShmError(format!("receive: {e:?}")))?
-            else {
-                break;
-            };
+        while let Some(sample) =
+            ports.transitions.receive().map_err(|e| ShmError(format!("receive: {e:?}")))?
+        {
             let b = sample.payload();
             let key = (b.actor_id, b.generation);
             let d = self.delivery.entry(format!("{}.{}", b.actor_id, b.generation)).or_default();
@@ -245,6 +249,11 @@ impl State {
             ports.episodes.receive().map_err(|e| ShmError(format!("receive: {e:?}")))?
         {
             let e = *s.payload();
+            if e.bye != 0 {
+                // An actor's last word, after all its batches: no episode.
+                self.byes.insert((e.actor_id, e.generation as u64));
+                continue;
+            }
             self.episodes += 1;
             metrics
                 .episode(&EpisodeRow {

@@ -6,7 +6,11 @@ use std::time::{Duration, Instant};
 use colav_e2e::{DomainGuard, FAST, Proc, eventually, learner_summary, run_id};
 
 fn learner(id: &str, dir: &Path, episodes: u32, extra: &[&str]) -> Proc {
-    let ep = episodes.to_string();
+    learner_of(id, dir, 1, episodes, extra)
+}
+
+fn learner_of(id: &str, dir: &Path, actors: u32, episodes: u32, extra: &[&str]) -> Proc {
+    let (ep, n) = (episodes.to_string(), actors.to_string());
     let mut args = vec![
         "learner",
         "--run-id",
@@ -14,7 +18,7 @@ fn learner(id: &str, dir: &Path, episodes: u32, extra: &[&str]) -> Proc {
         "--run",
         dir.to_str().unwrap(),
         "--actors",
-        "1",
+        &n,
         "--episodes",
         &ep,
         "-q",
@@ -95,6 +99,35 @@ fn every_transition_arrives_exactly_once_with_rising_policy_versions() {
         "left behind: {:?}",
         colav_shm_types::domain_files(&id)
     );
+}
+
+#[test]
+fn two_actors_held_back_by_the_replay_ratio_both_get_through() {
+    let dir = tempfile_dir("two");
+    let id = run_id("two");
+    let _guard = DomainGuard(id.clone());
+    // Four updates per transition: the learner, not the actors, sets the pace, so inserts wait.
+    let mut l = learner_of(&id, &dir, 2, 16, &["--set", "learner.replay_ratio=256"]);
+    let mut a = actor(&id, &dir, 0, 0);
+    let mut b = actor(&id, &dir, 1, 0);
+    let (_, out_a) = a.wait_for(Duration::from_secs(180)).expect("actor 0 ends");
+    let (_, out_b) = b.wait_for(Duration::from_secs(180)).expect("actor 1 ends");
+    let (code, _) = l.wait_for(Duration::from_secs(60)).expect("the learner ends");
+    assert_eq!(code, 0);
+    let (ra, rb) = (report(&out_a), report(&out_b));
+    let s = learner_summary(&dir);
+    let sent = |r: &serde_json::Value| r["transitions"].as_u64().unwrap();
+    for (key, r) in [("0.0", &ra), ("1.0", &rb)] {
+        let d = &s["delivery"][key];
+        assert_eq!(d["transitions"].as_u64(), Some(sent(r)), "{key}: all it sent arrived");
+        assert_eq!((d["duplicates"].as_u64(), d["gaps"].as_u64()), (Some(0), Some(0)));
+    }
+    let (ea, eb) = (ra["episodes"].as_u64().unwrap(), rb["episodes"].as_u64().unwrap());
+    assert!(ea >= 4 && eb >= 4, "both actors take turns: {ea} and {eb} of 16 episodes");
+    assert_eq!(s["episodes"].as_u64(), Some(ea + eb), "episodes counted once, goodbyes not");
+    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let rows = metrics.lines().filter(|l| l.starts_with("episode,")).count() as u64;
+    assert_eq!(rows, ea + eb, "one metrics row per finished episode");
 }
 
 #[test]
