@@ -47,9 +47,8 @@ pub struct ActorsConfig {
     /// Longest wait for room in the learner's buffer before a send is retried, milliseconds.
     pub send_wait_ms: u64,
     /// Transition batches (of 64) the learner's queue holds per actor. Small keeps the data
-    /// fresh when the replay ratio holds inserts back (at 8, two actors acted with weights
-    /// ~1,000 updates old and learnt worse); large lets a free-running learner (ratio 0) take
-    /// more steps per second.
+    /// fresh when the replay ratio holds inserts back (at 8, actors acted with weights ~1,000
+    /// updates old); large lets a free-running learner (ratio 0) take more steps per second.
     pub queue_batches: u32,
 }
 
