@@ -161,7 +161,7 @@ fn act(opts: &ActorOptions, ports: &ActorPorts) -> Result<ActorReport, Error> {
             min_clearance: f64::INFINITY,
             ..EpisodeSummary::default()
         };
-        fill_obs(&env, &mut obs);
+        env.observe(&mut obs);
         loop {
             // Newer weights, if any, without waiting for them.
             if let Some(v) = take_weights(ports, &mut policy)? {
@@ -177,7 +177,7 @@ fn act(opts: &ActorOptions, ports: &ActorPorts) -> Result<ActorReport, Error> {
                 a[i] = act[i] as f64;
             }
             let info = env.step(&a);
-            fill_obs(&env, &mut next_obs);
+            env.observe(&mut next_obs);
             if batch.count == 0 {
                 batch.episode_id = episode;
                 batch.policy_version = version;
@@ -226,12 +226,6 @@ fn act(opts: &ActorOptions, ports: &ActorPorts) -> Result<ActorReport, Error> {
             report.reason = StopReason::Done;
             return Ok(report);
         }
-    }
-}
-
-fn fill_obs(env: &ComauEnv, out: &mut [f32; OBS]) {
-    for (o, v) in out.iter_mut().zip(env.observation()) {
-        *o = v as f32;
     }
 }
 

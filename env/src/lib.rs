@@ -245,6 +245,14 @@ impl ComauEnv {
         s
     }
 
+    /// [`ComauEnv::observation`] as the network's f32 input, into `out` (its first
+    /// [`OBS_DIM`] entries).
+    pub fn observe(&self, out: &mut [f32]) {
+        for (o, v) in out.iter_mut().zip(self.observation()) {
+            *o = v as f32;
+        }
+    }
+
     /// The obstacle's centre and velocity as the agent sees them; without obstacle, a point
     /// at rest below the floor, far from everything.
     pub fn obstacle_state(&self) -> (Vector3<f64>, Vector3<f64>) {

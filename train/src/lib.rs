@@ -115,9 +115,7 @@ pub fn evaluate_comau(
     let mut obs = [0.0f32; colav_env::OBS_DIM];
     let mut mu = [0.0f32; colav_env::ACT_DIM];
     let mut act = |env: &colav_env::ComauEnv| {
-        for (o, v) in obs.iter_mut().zip(env.observation()) {
-            *o = v as f32;
-        }
+        env.observe(&mut obs);
         policy.mu(&obs, &mut mu);
         mu.map(|x| x as f64)
     };

@@ -58,9 +58,7 @@ impl Task for Comau {
         self.0.reset(seed);
     }
     fn observe(&self, out: &mut [f32]) {
-        for (o, v) in out.iter_mut().zip(self.0.observation()) {
-            *o = v as f32;
-        }
+        self.0.observe(out);
     }
     fn step(&mut self, action: &[f32]) -> Step {
         let a: [f64; colav_env::ACT_DIM] = std::array::from_fn(|i| action[i] as f64);
