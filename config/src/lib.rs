@@ -79,7 +79,7 @@ impl Default for LearnerConfig {
         Self {
             // One update per transition, as train-sync does (Algorithm 1): at 32 the learner
             // did half the updates and, at the default learning rate, ended at reach 0.11
-            // against 0.88 (setting iv, `./launch.sh --actors 2`).
+            // against 0.88 (setting iv, `./launch.sh --actors 2`, while one actor starved).
             replay_ratio: 64.0,
             ratio_tolerance: 4096.0,
             publish_every: 10,
