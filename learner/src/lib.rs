@@ -451,7 +451,11 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, Error> {
         st.drain(&ports, &limiter, true)?;
         st.episodes(&ports, &mut metrics, &metrics_path)?;
         let pending = st.next_seq.keys().filter(|k| !st.byes.contains(k)).count();
-        if pending == 0 || Instant::now() >= give_up {
+        // An actor whose batches are still queued or in flight is not in next_seq yet: wait
+        // for a goodbye from every configured actor id too.
+        let said: std::collections::BTreeSet<u32> = st.byes.iter().map(|k| k.0).collect();
+        let silent = (cfg.actors.count as usize).saturating_sub(said.len());
+        if (pending == 0 && silent == 0) || Instant::now() >= give_up {
             break;
         }
         // A dead actor's ports are cleaned up; it will never answer.
