@@ -97,6 +97,37 @@ impl Drop for DomainGuard {
     }
 }
 
+/// A test's run directory under the system's temporary directory, emptied when created and
+/// removed when dropped; kept (and its path printed) when the test fails, for the logs in it.
+pub struct RunDir(PathBuf);
+
+impl RunDir {
+    /// A fresh directory named after the test and this process.
+    pub fn new(name: &str) -> Self {
+        let d = std::env::temp_dir().join(format!("colav-e2e-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).expect("run directory");
+        Self(d)
+    }
+}
+
+impl std::ops::Deref for RunDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for RunDir {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            eprintln!("run directory kept for inspection: {}", self.0.display());
+        } else {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
+}
+
 /// A small, fast configuration for process tests: short episodes, a small network.
 pub const FAST: &[&str] = &[
     "--set",

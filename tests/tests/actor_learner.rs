@@ -3,7 +3,7 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use colav_e2e::{DomainGuard, FAST, Proc, eventually, learner_summary, run_id};
+use colav_e2e::{DomainGuard, FAST, Proc, RunDir, eventually, learner_summary, run_id};
 
 fn learner(id: &str, dir: &Path, episodes: u32, extra: &[&str]) -> Proc {
     learner_of(id, dir, 1, episodes, extra)
@@ -49,7 +49,7 @@ fn report(out: &str) -> serde_json::Value {
 
 #[test]
 fn every_transition_arrives_exactly_once_with_rising_policy_versions() {
-    let dir = tempfile_dir("once");
+    let dir = RunDir::new("once");
     let id = run_id("once");
     let _guard = DomainGuard(id.clone());
     let mut l = learner(&id, &dir, 12, &[]);
@@ -103,7 +103,7 @@ fn every_transition_arrives_exactly_once_with_rising_policy_versions() {
 
 #[test]
 fn two_actors_held_back_by_the_replay_ratio_both_get_through() {
-    let dir = tempfile_dir("two");
+    let dir = RunDir::new("two");
     let id = run_id("two");
     let _guard = DomainGuard(id.clone());
     // Four updates per transition: the learner, not the actors, sets the pace, so inserts wait.
@@ -132,7 +132,7 @@ fn two_actors_held_back_by_the_replay_ratio_both_get_through() {
 
 #[test]
 fn a_killed_actor_is_replaced_and_gets_the_latest_weights_at_once() {
-    let dir = tempfile_dir("kill-actor");
+    let dir = RunDir::new("kill-actor");
     let id = run_id("killactor");
     let _guard = DomainGuard(id.clone());
     let mut l = learner(&id, &dir, 100_000, &[]);
@@ -177,7 +177,7 @@ fn a_killed_actor_is_replaced_and_gets_the_latest_weights_at_once() {
 
 #[test]
 fn an_actor_exits_by_itself_within_two_seconds_of_the_learner_dying() {
-    let dir = tempfile_dir("kill-learner");
+    let dir = RunDir::new("kill-learner");
     let id = run_id("killlearner");
     let _guard = DomainGuard(id.clone());
     let mut l = learner(&id, &dir, 100_000, &[]);
@@ -194,7 +194,7 @@ fn an_actor_exits_by_itself_within_two_seconds_of_the_learner_dying() {
 
 #[test]
 fn two_runs_side_by_side_exchange_nothing() {
-    let (da, db) = (tempfile_dir("side-a"), tempfile_dir("side-b"));
+    let (da, db) = (RunDir::new("side-a"), RunDir::new("side-b"));
     let (ia, ib) = (run_id("sidea"), run_id("sideb"));
     let _ga = DomainGuard(ia.clone());
     let _gb = DomainGuard(ib.clone());
@@ -220,11 +220,4 @@ fn metrics_episodes(dir: &Path) -> usize {
     std::fs::read_to_string(dir.join("metrics.csv"))
         .map(|m| m.lines().filter(|l| l.starts_with("episode,")).count())
         .unwrap_or(0)
-}
-
-fn tempfile_dir(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("colav-e2e-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
 }
