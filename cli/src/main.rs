@@ -181,11 +181,34 @@ struct EvalArgs {
     /// A model.safetensors written by training.
     #[arg(long, value_name = "FILE")]
     model: PathBuf,
+    /// Which of the model's weights act: the running average of training's last updates
+    /// (naf.average_rate), the last online weights, or the target network's.
+    #[arg(long, value_enum, default_value = "average")]
+    weights: Weights,
     #[command(flatten)]
     eval: EvalOpts,
     /// The model's own configuration is the base; these change it.
     #[command(flatten)]
     cfg: ConfigArgs,
+}
+
+/// The parameter sets of a model file.
+#[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum Weights {
+    Average,
+    Online,
+    Target,
+}
+
+impl Weights {
+    fn of(self, model: &colav_naf::model::Model) -> colav_naf::Policy {
+        let params = match self {
+            Weights::Average => &model.average,
+            Weights::Online => &model.online,
+            Weights::Target => &model.target,
+        };
+        colav_naf::Policy::new(model.layout.clone(), params.clone())
+    }
 }
 
 #[derive(Args)]
@@ -462,8 +485,11 @@ fn eval(args: EvalArgs) -> Result<()> {
     let cfg = args.cfg.resolve_from(base)?;
     colav_train::check_fits(&model, &cfg)?;
     let (episodes, seed) = args.eval.episodes_and_seed(&cfg)?;
-    let name = args.model.display().to_string();
-    let mut policy = colav_naf::Policy::new(model.layout.clone(), model.online.clone());
+    let mut name = args.model.display().to_string();
+    if args.weights != Weights::Average {
+        name += if args.weights == Weights::Online { " (online)" } else { " (target)" };
+    }
+    let mut policy = args.weights.of(&model);
     match cfg.env.kind {
         EnvKind::Comau => {
             let mut trace = args.eval.trace()?;
@@ -500,7 +526,7 @@ fn evaluate_model(
     model: &colav_naf::model::Model,
     dir: &std::path::Path,
 ) -> Result<String> {
-    let mut policy = colav_naf::Policy::new(model.layout.clone(), model.online.clone());
+    let mut policy = Weights::Average.of(model);
     let (episodes, seed) = (cfg.run.eval_episodes, cfg.run.eval_seed);
     let path = dir.join("eval.json");
     let (text, json) = match cfg.env.kind {

@@ -85,3 +85,59 @@ fn baseline_json_and_trace() {
     assert_eq!(lines.count(), 3 * 360);
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// `colav eval` of a tiny model trained for two short episodes, with the given weights.
+fn eval_json(model: &std::path::Path, weights: &str) -> String {
+    let out = colav(&[
+        "eval",
+        "--model",
+        model.to_str().unwrap(),
+        "--weights",
+        weights,
+        "--episodes",
+        "2",
+        "--json",
+        "--per-episode",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let mut v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    v["policy"] = serde_json::Value::Null;
+    v.to_string()
+}
+
+#[test]
+fn eval_acts_with_the_averaged_weights_unless_told_otherwise() {
+    let dir = tmp("weights");
+    let train = |name: &str, rate: &str| {
+        let run = dir.join(name);
+        let out = colav(&[
+            "train-sync",
+            "--episodes",
+            "2",
+            "--run",
+            run.to_str().unwrap(),
+            "--no-eval",
+            "-q",
+            "--set",
+            "env.episode_steps=80",
+            "--set",
+            "naf.hidden=[16, 16]",
+            "--set",
+            "naf.warmup=64",
+            "--set",
+            &format!("naf.average_rate={rate}"),
+        ]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        run.join("model.safetensors")
+    };
+    let slow = train("slow", "0.01");
+    let default = eval_json(&slow, "average");
+    assert_eq!(default, eval_json(&slow, "average"), "evaluation is deterministic");
+    assert_ne!(default, eval_json(&slow, "online"), "the average is not the online weights");
+    let out = colav(&["eval", "--model", slow.to_str().unwrap(), "--weights", "best"]);
+    assert!(!out.status.success());
+    // Rate 1: the average is the online weights, so both evaluate alike.
+    let same = train("same", "1");
+    assert_eq!(eval_json(&same, "average"), eval_json(&same, "online"));
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -355,6 +355,10 @@ pub struct NafConfig {
     pub gamma: f64,
     /// Soft target update rate: theta_T <- tau theta + (1 - tau) theta_T.
     pub tau: f64,
+    /// Rate of the running (Polyak) average of the online weights that evaluation and
+    /// `colav eval` act with: theta_A <- r theta + (1 - r) theta_A after every update;
+    /// 1 makes the average the online weights themselves.
+    pub average_rate: f64,
     /// Global gradient-norm clip (0 disables).
     pub grad_clip: f64,
     /// Bound on the log-diagonal of L, so P stays well conditioned.
@@ -378,6 +382,9 @@ impl Default for NafConfig {
             learning_rate: 2.5e-4,
             gamma: 0.99,
             tau: 0.005,
+            // Not in the paper: over ~10,000 updates (28 episodes) the average's greedy policy
+            // reaches more targets than the last online weights (README, COMAU section).
+            average_rate: 1e-4,
             grad_clip: 1.0,
             log_diag_clamp: 5.0,
             huber_loss: true,
@@ -530,6 +537,8 @@ impl Config {
             c.naf.learning_rate = 1e-3;
             c.naf.tau = 1e-3;
             c.naf.huber_loss = false;
+            // Its 250 episodes are too short for a 10,000-update average to catch up.
+            c.naf.average_rate = 1.0;
             c.run.episodes = 250;
             c.run.eval_episodes = 20;
             c.run.eval_every = 25;
@@ -735,6 +744,12 @@ impl Config {
             "must be in (0, 1]",
         );
         check(
+            n.average_rate.is_finite() && n.average_rate > 0.0 && n.average_rate <= 1.0,
+            "naf.average_rate",
+            n.average_rate.to_string(),
+            "must be in (0, 1] (1: evaluate the online weights)",
+        );
+        check(
             nonneg(n.grad_clip),
             "naf.grad_clip",
             n.grad_clip.to_string(),
@@ -879,6 +894,7 @@ mod tests {
         c.validate().unwrap();
         assert_eq!((c.reward.c2, c.reward.d_ref, c.reward.scale), (100.0, 0.2, 1e-3));
         assert_eq!((c.naf.learning_rate, c.naf.tau, c.naf.huber_loss), (1e-3, 1e-3, false));
+        assert_eq!(c.naf.average_rate, 1.0, "the paper acts with the online weights");
         let d = Config::default();
         assert_ne!((d.reward.d_ref, d.reward.scale), (c.reward.d_ref, c.reward.scale));
         assert_eq!(Config { reward: d.reward.clone(), naf: d.naf.clone(), ..c.clone() }, d);
@@ -946,6 +962,8 @@ mod tests {
             ("env.substeps=0", "env.substeps"),
             ("naf.tau=0.0", "naf.tau"),
             ("naf.tau=1.5", "naf.tau"),
+            ("naf.average_rate=0.0", "naf.average_rate"),
+            ("naf.average_rate=2.0", "naf.average_rate"),
             ("naf.learning_rate=-1e-3", "naf.learning_rate"),
             ("naf.hidden=[]", "naf.hidden"),
             ("naf.batch_size=0", "naf.batch_size"),

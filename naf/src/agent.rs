@@ -36,6 +36,17 @@ impl<T: Real> Batch<T> {
     }
 }
 
+/// The three parameter vectors of an agent, each flat in the layout's order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Params<T> {
+    /// Trained by Adam.
+    pub online: Vec<T>,
+    /// Soft-updated copy the TD target bootstraps from.
+    pub target: Vec<T>,
+    /// Running average of `online`.
+    pub average: Vec<T>,
+}
+
 /// What one update measured.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct UpdateStats {
@@ -56,6 +67,8 @@ pub struct Naf<T> {
     pub online: Vec<T>,
     /// Target parameters.
     pub target: Vec<T>,
+    /// Running average of the online parameters: the weights a trained agent is evaluated with.
+    pub average: Vec<T>,
     /// Optimiser state.
     pub adam: Adam<T>,
     grad: Vec<T>,
@@ -66,10 +79,12 @@ pub struct Naf<T> {
 }
 
 impl<T: Real> Naf<T> {
-    /// An agent with fresh parameters (target = online) for batches of `batch` samples.
+    /// An agent with fresh parameters (target = average = online) for batches of `batch`
+    /// samples.
     pub fn new(layout: Layout, hyper: Hyper, batch: usize, rng: &mut impl rand::Rng) -> Self {
         let online = layout.init::<T>(rng);
-        Self::from_parts(layout, hyper, batch, online.clone(), online, Adam::new(0))
+        let params = Params { target: online.clone(), average: online.clone(), online };
+        Self::from_parts(layout, hyper, batch, params, Adam::new(0))
     }
 
     /// An agent from saved parts (an empty Adam state is zero-initialised).
@@ -77,13 +92,13 @@ impl<T: Real> Naf<T> {
         layout: Layout,
         hyper: Hyper,
         batch: usize,
-        online: Vec<T>,
-        target: Vec<T>,
+        params: Params<T>,
         adam: Adam<T>,
     ) -> Self {
         let n = layout.n_params();
+        let Params { online, target, average } = params;
         assert!(
-            online.len() == n && target.len() == n,
+            online.len() == n && target.len() == n && average.len() == n,
             "parameter count does not match the layout"
         );
         let adam = if adam.m.is_empty() { Adam::new(n) } else { adam };
@@ -97,6 +112,7 @@ impl<T: Real> Naf<T> {
             hyper,
             online,
             target,
+            average,
             adam,
         }
     }
@@ -174,19 +190,26 @@ impl<T: Real> Naf<T> {
         (loss / n, sum_q / n)
     }
 
-    /// One update: TD loss, backward pass, gradient clipping, Adam, soft target update.
+    /// One update: TD loss, backward pass, gradient clipping, Adam, soft target update, and the
+    /// running average.
     pub fn update(&mut self, batch: &Batch<T>) -> UpdateStats {
         let (loss, mean_q) = self.loss_and_grad(batch);
         let grad_norm = clip_grad_norm(&mut self.grad, self.hyper.grad_clip);
         self.adam.step(&mut self.online, &self.grad, self.hyper.learning_rate);
         soft_update(&mut self.target, &self.online, self.hyper.tau);
+        soft_update(&mut self.average, &self.online, self.hyper.average_rate);
         UpdateStats { loss, mean_q, grad_norm }
     }
 }
 
 impl Naf<f32> {
-    /// A policy holding a copy of the online parameters.
+    /// A policy holding a copy of the online parameters (what actors explore with).
     pub fn policy(&self) -> Policy {
         Policy::new(self.layout.clone(), self.online.clone())
+    }
+
+    /// A policy holding a copy of the averaged parameters (what evaluations act with).
+    pub fn average_policy(&self) -> Policy {
+        Policy::new(self.layout.clone(), self.average.clone())
     }
 }

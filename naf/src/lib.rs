@@ -13,7 +13,7 @@ pub mod model;
 pub mod network;
 mod simd;
 
-pub use agent::{Batch, Naf, UpdateStats};
+pub use agent::{Batch, Naf, Params, UpdateStats};
 pub use network::{Layout, Policy};
 
 use std::fmt::Debug;
@@ -95,6 +95,8 @@ pub struct Hyper {
     pub gamma: f64,
     /// Soft target update rate.
     pub tau: f64,
+    /// Rate of the running average of the online weights (1: the online weights).
+    pub average_rate: f64,
     /// Adam learning rate.
     pub learning_rate: f64,
     /// Global gradient-norm clip (0 disables).
@@ -111,6 +113,7 @@ impl Hyper {
         Self {
             gamma: c.gamma,
             tau: c.tau,
+            average_rate: c.average_rate,
             learning_rate: c.learning_rate,
             grad_clip: c.grad_clip,
             log_diag_clamp: c.log_diag_clamp,

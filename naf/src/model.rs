@@ -1,4 +1,4 @@
-//! `model.safetensors`: online and target parameters, Adam's moments and step, and metadata
+//! `model.safetensors`: online, target and averaged parameters, Adam's moments and step, and metadata
 //! with the layout, so that the file loads with Python's `safetensors` and names its tensors
 //! plainly (`online.l1.weight` is layer 1's `[out, in]` weight).
 
@@ -10,8 +10,8 @@ use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 use crate::adam::Adam;
 use crate::network::Layout;
 
-/// Version of the file layout written by this code.
-pub const FORMAT_VERSION: &str = "1";
+/// Version of the file layout written by this code (2 added the `average` tensors).
+pub const FORMAT_VERSION: &str = "2";
 /// Value of the `format` metadata key.
 pub const FORMAT: &str = "colav-naf";
 
@@ -45,6 +45,8 @@ pub struct Model {
     pub online: Vec<f32>,
     /// Target parameters, flat.
     pub target: Vec<f32>,
+    /// Running average of the online parameters, flat: the policy evaluations act with.
+    pub average: Vec<f32>,
     /// Optimiser state.
     pub adam: Adam<f32>,
     /// Further metadata (environment, setting, updates, ...).
@@ -60,7 +62,7 @@ fn tensor_names(layout: &Layout, prefix: &str) -> Vec<(String, Vec<usize>)> {
     v
 }
 
-const GROUPS: [&str; 4] = ["online", "target", "adam.m", "adam.v"];
+const GROUPS: [&str; 5] = ["online", "target", "average", "adam.m", "adam.v"];
 
 fn le_bytes(x: &[f32]) -> Vec<u8> {
     x.iter().flat_map(|v| v.to_le_bytes()).collect()
@@ -73,6 +75,7 @@ impl Model {
             layout: agent.layout().clone(),
             online: agent.online.clone(),
             target: agent.target.clone(),
+            average: agent.average.clone(),
             adam: agent.adam.clone(),
             extra,
         }
@@ -84,11 +87,12 @@ impl Model {
         assert!(
             self.online.len() == n
                 && self.target.len() == n
+                && self.average.len() == n
                 && self.adam.m.len() == n
                 && self.adam.v.len() == n,
             "model parts do not match the layout"
         );
-        let flats = [&self.online, &self.target, &self.adam.m, &self.adam.v];
+        let flats = [&self.online, &self.target, &self.average, &self.adam.m, &self.adam.v];
         let mut buffers = Vec::new();
         for (group, flat) in GROUPS.iter().zip(flats) {
             let mut off = 0;
@@ -220,10 +224,8 @@ impl Model {
         }
         let reserved = ["format", "format_version", "obs_dim", "act_dim", "hidden", "adam_step"];
         let extra = meta.into_iter().filter(|(k, _)| !reserved.contains(&k.as_str())).collect();
-        let v = flats.pop().expect("four groups");
-        let m = flats.pop().expect("four groups");
-        let target = flats.pop().expect("four groups");
-        let online = flats.pop().expect("four groups");
-        Ok(Self { layout, online, target, adam: Adam { m, v, step }, extra })
+        let [online, target, average, m, v]: [Vec<f32>; 5] =
+            flats.try_into().expect("one flat vector per group");
+        Ok(Self { layout, online, target, average, adam: Adam { m, v, step }, extra })
     }
 }

@@ -4,7 +4,7 @@
 use colav_naf::head::{precision, q_and_grad, q_value};
 use colav_naf::model::Model;
 use colav_naf::network::{Workspace, forward};
-use colav_naf::{Batch, Hyper, Layout, Naf};
+use colav_naf::{Batch, Hyper, Layout, Naf, Params};
 use rand::{Rng, RngExt, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
@@ -12,6 +12,7 @@ fn hyper(huber: bool) -> Hyper {
     Hyper {
         gamma: 0.9,
         tau: 0.01,
+        average_rate: 0.05,
         learning_rate: 1e-3,
         grad_clip: 0.0,
         log_diag_clamp: 5.0,
@@ -44,14 +45,8 @@ fn random_agent(layout: &Layout, batch: usize, huber: bool, rng: &mut impl Rng) 
     let n = layout.n_params();
     let online: Vec<f64> = (0..n).map(|_| 0.4 * normal(rng)).collect();
     let target: Vec<f64> = (0..n).map(|_| 0.4 * normal(rng)).collect();
-    Naf::from_parts(
-        layout.clone(),
-        hyper(huber),
-        batch,
-        online,
-        target,
-        colav_naf::adam::Adam::new(0),
-    )
+    let params = Params { average: online.clone(), online, target };
+    Naf::from_parts(layout.clone(), hyper(huber), batch, params, colav_naf::adam::Adam::new(0))
 }
 
 #[test]
@@ -211,6 +206,30 @@ fn short_training_reduces_the_loss_and_is_reproducible() {
     assert_ne!(online, online3);
 }
 
+#[test]
+fn the_average_follows_the_online_weights_at_its_rate_and_the_target_at_tau() {
+    let mut rng = Pcg64Mcg::seed_from_u64(11);
+    let layout = Layout::new(4, 2, &[5]);
+    let mut agent = random_agent(&layout, 6, false, &mut rng);
+    let b = random_batch(&layout, 6, &mut rng);
+    let (avg0, target0) = (agent.average.clone(), agent.target.clone());
+    agent.update(&b);
+    let h = hyper(false);
+    for k in 0..layout.n_params() {
+        let o = agent.online[k];
+        let want_avg = h.average_rate * o + (1.0 - h.average_rate) * avg0[k];
+        let want_target = h.tau * o + (1.0 - h.tau) * target0[k];
+        assert!((agent.average[k] - want_avg).abs() < 1e-12, "average {k}");
+        assert!((agent.target[k] - want_target).abs() < 1e-12, "target {k}");
+    }
+    // Rate 1: the average is the online weights.
+    let p = random_agent(&layout, 6, false, &mut rng);
+    let params = Params { online: p.online, target: p.target, average: p.average };
+    let mut agent = Naf::from_parts(layout, Hyper { average_rate: 1.0, ..h }, 6, params, p.adam);
+    agent.update(&b);
+    assert_eq!(agent.average, agent.online);
+}
+
 fn trained_model() -> Model {
     let (_, _, agent) = train_bandit(3);
     let mut extra = std::collections::BTreeMap::new();
@@ -231,6 +250,7 @@ fn model_save_load_is_bit_exact() {
     for (a, b) in [
         (&m.online, &back.online),
         (&m.target, &back.target),
+        (&m.average, &back.average),
         (&m.adam.m, &back.adam.m),
         (&m.adam.v, &back.adam.v),
     ] {
@@ -279,6 +299,19 @@ fn every_kind_of_bad_model_file_is_rejected_clearly() {
             "missing tensor",
             rewrite(&m, |t, _| t.retain(|(n, _, _)| n != "target.l2.bias")),
             "`target.l2.bias` is missing",
+        ),
+        (
+            "version 1 (no averaged weights)",
+            rewrite(&m, |t, meta| {
+                t.retain(|(n, _, _)| !n.starts_with("average."));
+                meta.insert("format_version".into(), "1".into());
+            }),
+            "format version 1 is not supported",
+        ),
+        (
+            "missing average",
+            rewrite(&m, |t, _| t.retain(|(n, _, _)| n != "average.l3.weight")),
+            "`average.l3.weight` is missing",
         ),
         (
             "wrong shape",

@@ -171,7 +171,7 @@ pub fn train_sync(
         let every = cfg.run.eval_every;
         if every > 0 && (finished % every == 0 || finished == cfg.run.episodes) {
             let t = Instant::now();
-            let mut policy = agent.policy();
+            let mut policy = agent.average_policy();
             let c = curve_point(cfg, &mut policy)?;
             eval_seconds += t.elapsed().as_secs_f64();
             writeln!(

@@ -54,7 +54,7 @@ fn a_run_writes_its_files_and_the_model_loads() {
 /// Every parameter and optimiser value, as bits. (The file's bytes are not compared: the
 /// safetensors crate writes metadata from a HashMap, in no fixed order.)
 fn bits(m: &Model) -> Vec<u32> {
-    [&m.online, &m.target, &m.adam.m, &m.adam.v]
+    [&m.online, &m.target, &m.average, &m.adam.m, &m.adam.v]
         .iter()
         .flat_map(|v| v.iter().map(|x| x.to_bits()))
         .collect()
