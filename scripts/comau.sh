@@ -17,23 +17,14 @@ while [ $# -gt 0 ]; do
     *) echo "unknown argument $1 (see the header of $0)" >&2; exit 2 ;;
   esac
 done
-cargo build --release --quiet --bin colav
-mkdir -p "$out" runs
-colav=./target/release/colav
+. scripts/lib.sh
+mkdir -p "$out"
 train() {
   local s=$1; shift
-  local run="runs/comau-$s-seed$seed"
-  rm -rf "$run"
-  "$colav" train-sync --setting "$s" --seed "$seed" --run "$run" --quiet "$@" > "$run.log" 2>&1 \
-    || { cat "$run.log"; return 1; }
-  echo "trained setting $s: $(grep -E '^(collision|reach) rate' "$run.log" | awk '{print $1, $3}' | paste -sd' ')"
+  train_sync "runs/comau-$s-seed$seed" "$s" "$seed" "$@"
+  echo "trained setting $s: $(grep -E '^(collision|reach) rate' "runs/comau-$s-seed$seed.log" | awk '{print $1, $3}' | paste -sd' ')"
 }
-pids=()
-for s in $settings; do
-  train "$s" "$@" & pids+=($!)
-  if [ ${#pids[@]} -ge 2 ]; then wait "${pids[0]}"; pids=("${pids[@]:1}"); fi
-done
-for p in "${pids[@]}"; do wait "$p"; done
+two_at_a_time train $settings -- "$@"
 for s in $settings; do
   for c in straight apf; do
     "$colav" baseline --controller "$c" --setting "$s" --json > "$out/baseline-$c-$s.json"

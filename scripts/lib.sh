@@ -1,0 +1,30 @@
+# Shared by the experiment scripts: sourced (from the repository root), not run. Builds the
+# release binary when it is missing or stale.
+cargo build --release --quiet --bin colav
+mkdir -p runs
+colav=./target/release/colav
+
+# train_sync RUN SETTING SEED [TRAIN-SYNC ARGS...]: a fresh train-sync run into RUN, its output
+# in RUN.log (printed if it fails).
+train_sync() {
+  local run=$1 setting=$2 seed=$3; shift 3
+  rm -rf "$run"
+  "$colav" train-sync --setting "$setting" --seed "$seed" --run "$run" --quiet "$@" > "$run.log" 2>&1 \
+    || { cat "$run.log"; return 1; }
+}
+
+# two_at_a_time FUNCTION ITEM... -- ARGS...: runs `FUNCTION ITEM ARGS...` for every item, two at
+# a time (one per core of the 2-core machine the figures were measured on); fails if any fails.
+two_at_a_time() {
+  local f=$1; shift
+  local items=()
+  while [ $# -gt 0 ] && [ "$1" != -- ]; do items+=("$1"); shift; done
+  [ $# -gt 0 ] && shift
+  local pids=() failed=0
+  for i in "${items[@]}"; do
+    "$f" "$i" "$@" & pids+=($!)
+    if [ ${#pids[@]} -ge 2 ]; then wait "${pids[0]}" || failed=1; pids=("${pids[@]:1}"); fi
+  done
+  for p in "${pids[@]}"; do wait "$p" || failed=1; done
+  return $failed
+}
