@@ -107,7 +107,10 @@ fn two_actors_held_back_by_the_replay_ratio_both_get_through() {
     let id = run_id("two");
     let _guard = DomainGuard(id.clone());
     // Four updates per transition: the learner, not the actors, sets the pace, so inserts wait.
-    let mut l = learner_of(&id, &dir, 2, 16, &["--set", "learner.replay_ratio=256"]);
+    // 48 episodes are enough for unfair service to show: a learner that took one batch per
+    // allowed insert fed on one actor (5, 9 and 5 of 48 episodes for the other in three runs);
+    // taking the whole queue gives each 23-30.
+    let mut l = learner_of(&id, &dir, 2, 48, &["--set", "learner.replay_ratio=256"]);
     let mut a = actor(&id, &dir, 0, 0);
     let mut b = actor(&id, &dir, 1, 0);
     let (_, out_a) = a.wait_for(Duration::from_secs(180)).expect("actor 0 ends");
@@ -123,7 +126,7 @@ fn two_actors_held_back_by_the_replay_ratio_both_get_through() {
         assert_eq!((d["duplicates"].as_u64(), d["gaps"].as_u64()), (Some(0), Some(0)));
     }
     let (ea, eb) = (ra["episodes"].as_u64().unwrap(), rb["episodes"].as_u64().unwrap());
-    assert!(ea >= 4 && eb >= 4, "both actors take turns: {ea} and {eb} of 16 episodes");
+    assert!(ea >= 12 && eb >= 12, "both actors take turns: {ea} and {eb} of 48 episodes");
     assert_eq!(s["episodes"].as_u64(), Some(ea + eb), "episodes counted once, goodbyes not");
     let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
     let rows = metrics.lines().filter(|l| l.starts_with("episode,")).count() as u64;
