@@ -526,8 +526,8 @@ fn list(errors: &[FieldError]) -> String {
 
 impl Config {
     /// The defaults for a task: [`Config::default`] for the COMAU arm; for Pendulum-v1 the
-    /// learning constants it was validated with (Table I's lr and tau, squared TD error), its
-    /// 200-step episodes, rewards scaled by 0.1 (they lie in [-16.3, 0]) and 250 episodes.
+    /// learning constants it was validated with (Table I's lr and tau, squared TD error, the
+    /// online weights evaluated), its 200-step episodes, rewards scaled by 0.1 (they lie in [-16.3, 0]) and 250 episodes.
     pub fn preset(kind: EnvKind) -> Self {
         let mut c = Self::default();
         c.env.kind = kind;
@@ -537,7 +537,8 @@ impl Config {
             c.naf.learning_rate = 1e-3;
             c.naf.tau = 1e-3;
             c.naf.huber_loss = false;
-            // Its 250 episodes are too short for a 10,000-update average to catch up.
+            // Its figures were measured with the online weights; a 10,000-update average
+            // would lag its learning curve, which is evaluated every 5,000 steps.
             c.naf.average_rate = 1.0;
             c.run.episodes = 250;
             c.run.eval_episodes = 20;

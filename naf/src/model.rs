@@ -1,6 +1,6 @@
-//! `model.safetensors`: online, target and averaged parameters, Adam's moments and step, and metadata
-//! with the layout, so that the file loads with Python's `safetensors` and names its tensors
-//! plainly (`online.l1.weight` is layer 1's `[out, in]` weight).
+//! `model.safetensors`: online, target and averaged parameters, Adam's moments and step, and
+//! metadata with the layout, so that the file loads with Python's `safetensors` and names its
+//! tensors plainly (`online.l1.weight` is layer 1's `[out, in]` weight).
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
