@@ -432,7 +432,10 @@ impl Default for NoiseConfig {
             kind: NoiseKind::Ou,
             scale: 1.0,
             decay: 0.01,
-            min_scale: 0.0,
+            // Not in Table I: with the averaged weights, a floor of 0.1 (reached at episode
+            // ~230) raised setting iv's reach at seeds 0-5 from 0.94 to 0.96 on average, and
+            // from 0.93 to 0.96 on held-out episodes (README, COMAU section).
+            min_scale: 0.1,
             theta: 0.15,
             sigma: 0.2,
         }
@@ -527,7 +530,7 @@ fn list(errors: &[FieldError]) -> String {
 impl Config {
     /// The defaults for a task: [`Config::default`] for the COMAU arm; for Pendulum-v1 the
     /// learning constants it was validated with (Table I's lr and tau, squared TD error, the
-    /// online weights evaluated), its 200-step episodes, rewards scaled by 0.1 (they lie in [-16.3, 0]) and 250 episodes.
+    /// online weights evaluated, no noise floor), its 200-step episodes, rewards scaled by 0.1 (they lie in [-16.3, 0]) and 250 episodes.
     pub fn preset(kind: EnvKind) -> Self {
         let mut c = Self::default();
         c.env.kind = kind;
@@ -540,6 +543,7 @@ impl Config {
             // Its figures were measured with the online weights; a 10,000-update average
             // would lag its learning curve, which is evaluated every 5,000 steps.
             c.naf.average_rate = 1.0;
+            c.noise.min_scale = 0.0;
             c.run.episodes = 250;
             c.run.eval_episodes = 20;
             c.run.eval_every = 25;
@@ -898,7 +902,9 @@ mod tests {
         assert_eq!(c.naf.average_rate, 1.0, "the paper acts with the online weights");
         let d = Config::default();
         assert_ne!((d.reward.d_ref, d.reward.scale), (c.reward.d_ref, c.reward.scale));
-        assert_eq!(Config { reward: d.reward.clone(), naf: d.naf.clone(), ..c.clone() }, d);
+        assert_eq!(c.noise.min_scale, 0.0, "Table I's noise decays without a floor");
+        let (reward, naf, noise) = (d.reward.clone(), d.naf.clone(), d.noise.clone());
+        assert_eq!(Config { reward, naf, noise, ..c.clone() }, d);
     }
 
     #[test]
