@@ -13,6 +13,11 @@ train_sync() {
     || { cat "$run.log"; return 1; }
 }
 
+# train_seconds RUN: the run's training wall-clock (train.json), whole seconds.
+train_seconds() {
+  python3 -c "import json, sys; print(round(json.load(open(sys.argv[1]))['train_seconds']))" "$1/train.json"
+}
+
 # two_at_a_time FUNCTION ITEM... -- ARGS...: runs `FUNCTION ITEM ARGS...` for every item, two at
 # a time (one per core of the 2-core machine the figures were measured on); fails if any fails.
 two_at_a_time() {

@@ -22,14 +22,14 @@ mkdir -p "$out"
 train() {
   local s=$1; shift
   train_sync "runs/seeds-$setting-seed$s" "$setting" "$s" "$@"
-  echo "trained seed $s in $(python3 -c "import json; print(round(json.load(open('runs/seeds-$setting-seed$s/train.json'))['train_seconds']))") s"
+  echo "trained seed $s in $(train_seconds "runs/seeds-$setting-seed$s") s"
 }
 two_at_a_time train $seeds -- "$@"
 csv="$out/$setting.csv"
 echo "setting,seed,weights,eval_seed,collision_rate,reach_rate,time_on_target,mean_final_distance,train_seconds" > "$csv"
 for s in $seeds; do
   run="runs/seeds-$setting-seed$s"
-  secs=$(python3 -c "import json; print(round(json.load(open('$run/train.json'))['train_seconds']))")
+  secs=$(train_seconds "$run")
   for w in average online; do
     for e in 1000000 2000000; do
       "$colav" eval --model "$run/model.safetensors" --weights "$w" --seed "$e" --json \
