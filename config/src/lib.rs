@@ -1,8 +1,9 @@
 //! One typed configuration for every colav process.
 //!
 //! Defaults are the paper's Table I (Sangiovanni et al., ECC 2018) plus the values of
-//! `shared/DESIGN.md`, except six constants measured not to learn the task
-//! (`config/table1.toml` restores them; README says why). A configuration is built from the
+//! `shared/DESIGN.md`, except six constants measured not to learn the task and two additions
+//! the paper does not have, `naf.average_rate` and `noise.min_scale` (`config/table1.toml`
+//! restores the paper; README says why). A configuration is built from the
 //! defaults, then a TOML file (unknown keys are rejected), then `section.key=value` overrides,
 //! and is validated as a whole; every error names the field, the bad value and what is allowed.
 
@@ -530,7 +531,8 @@ fn list(errors: &[FieldError]) -> String {
 impl Config {
     /// The defaults for a task: [`Config::default`] for the COMAU arm; for Pendulum-v1 the
     /// learning constants it was validated with (Table I's lr and tau, squared TD error, the
-    /// online weights evaluated, no noise floor), its 200-step episodes, rewards scaled by 0.1 (they lie in [-16.3, 0]) and 250 episodes.
+    /// online weights evaluated, no noise floor), its 200-step episodes, rewards scaled by 0.1
+    /// (they lie in [-16.3, 0]) and 250 episodes.
     pub fn preset(kind: EnvKind) -> Self {
         let mut c = Self::default();
         c.env.kind = kind;
@@ -614,6 +616,7 @@ impl Config {
         let pos = |x: f64| x.is_finite() && x > 0.0;
         let nonneg = |x: f64| x.is_finite() && x >= 0.0;
         let unit = |x: f64| x.is_finite() && (0.0..=1.0).contains(&x);
+        let rate = |x: f64| pos(x) && x <= 1.0;
 
         let e = &self.env;
         check(pos(e.dt), "env.dt", e.dt.to_string(), "must be > 0 seconds");
@@ -742,14 +745,9 @@ impl Config {
             "must be > 0",
         );
         check(unit(n.gamma), "naf.gamma", n.gamma.to_string(), "must be in [0, 1]");
+        check(rate(n.tau), "naf.tau", n.tau.to_string(), "must be in (0, 1]");
         check(
-            n.tau.is_finite() && n.tau > 0.0 && n.tau <= 1.0,
-            "naf.tau",
-            n.tau.to_string(),
-            "must be in (0, 1]",
-        );
-        check(
-            n.average_rate.is_finite() && n.average_rate > 0.0 && n.average_rate <= 1.0,
+            rate(n.average_rate),
             "naf.average_rate",
             n.average_rate.to_string(),
             "must be in (0, 1] (1: evaluate the online weights)",
