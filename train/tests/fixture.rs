@@ -1,0 +1,78 @@
+//! train-sync is bit-identical to the build before the episode-loop refactor (commit fb5fd05):
+//! the hashes below were printed by that build (`COLAV_PRINT_FIXTURE=1 cargo test -p
+//! colav-train --test fixture -- --nocapture`). A change to the seed streams' order, the
+//! exploration step, the replay insertion or the update changes them; so would a change to the
+//! maths, which must then say so and renew them.
+
+use colav_config::{Config, EnvKind, Setting};
+use colav_naf::model::Model;
+
+/// FNV-1a over bytes: a stable fingerprint, no dependency.
+fn fnv(bytes: impl IntoIterator<Item = u8>) -> u64 {
+    bytes
+        .into_iter()
+        .fold(0xcbf2_9ce4_8422_2325, |h, b| (h ^ b as u64).wrapping_mul(0x100_0000_01b3))
+}
+
+/// Every parameter and optimiser value of the run's model, and its learning curve without the
+/// wall-clock column.
+fn fingerprint(cfg: &Config) -> (u64, u64) {
+    let dir = tempfile::tempdir().unwrap();
+    colav_train::train_sync(cfg, dir.path(), false).unwrap();
+    let m = Model::load(&dir.path().join("model.safetensors")).unwrap();
+    let tensors = [&m.online, &m.target, &m.average, &m.adam.m, &m.adam.v]
+        .into_iter()
+        .flat_map(|v| v.iter().flat_map(|x| x.to_bits().to_le_bytes()))
+        .collect::<Vec<u8>>();
+    let curve = std::fs::read_to_string(dir.path().join("eval_curve.csv")).unwrap();
+    let stable: String = curve
+        .lines()
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            [&f[..3], &f[4..]].concat().join(",") + "\n"
+        })
+        .collect();
+    (fnv(tensors), fnv(stable.into_bytes()))
+}
+
+fn tiny(kind: EnvKind) -> Config {
+    let mut c = Config::preset(kind);
+    c.env.setting = Setting::IV;
+    c.env.episode_steps = 40;
+    c.run.episodes = 4;
+    c.run.eval_every = 2;
+    c.run.eval_curve_episodes = 2;
+    c.naf.hidden = vec![32, 32];
+    c.naf.batch_size = 16;
+    c.naf.warmup = 50;
+    c.naf.replay_capacity = 10_000;
+    c
+}
+
+/// The defaults' network, batch and episode length, three episodes and an evaluation.
+fn defaults_short() -> Config {
+    let mut c = Config::default();
+    c.run.episodes = 3;
+    c.run.eval_every = 3;
+    c.run.eval_curve_episodes = 3;
+    c.run.seed = 7;
+    c
+}
+
+#[test]
+fn train_sync_is_bit_identical_to_the_build_before_the_refactor() {
+    let cases = [
+        ("comau tiny", tiny(EnvKind::Comau), (0xef0f77bd9e3e4548, 0xabff69c04bd1affa)),
+        ("pendulum tiny", tiny(EnvKind::Pendulum), (0x360bc63c5b6d9420, 0x7e1c9ad0d6a6232a)),
+        ("comau defaults, 3 episodes", defaults_short(), (0x9c8902bc09b6fc5a, 0xa81a59b757539a4a)),
+    ];
+    let print = std::env::var_os("COLAV_PRINT_FIXTURE").is_some();
+    for (name, cfg, want) in cases {
+        let got = fingerprint(&cfg);
+        if print {
+            println!("{name}: ({:#018x}, {:#018x})", got.0, got.1);
+        } else {
+            assert_eq!(got, want, "{name}: tensors or learning curve differ from the fixture");
+        }
+    }
+}
