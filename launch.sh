@@ -6,9 +6,10 @@
 #               [--set section.key=value ...] [--run DIR] [--max-seconds S] [--no-eval]
 #
 # --episodes counts the episodes of all actors together (default run.episodes = 650, the paper's
-# budget). The run lives in runs/<UTC time>-<pid> unless --run names a directory. Ctrl-C or the
-# end of training stops every process and removes the run's shared-memory files; an actor that
-# dies is restarted; the learner dying ends the run with its exit status.
+# budget). The run lives in runs/<UTC time>-<pid> unless --run names a directory. Ctrl-C or
+# SIGTERM asks the learner to stop: it tells the actors, they send their last batches and say
+# goodbye, the model is saved, and the run exits 130, marked interrupted and not evaluated. An
+# actor that dies is restarted; the learner dying ends the run with its exit status.
 set -euo pipefail
 cd "$(dirname "$0")"
 
@@ -31,20 +32,29 @@ while [ $# -gt 0 ]; do
   esac
 done
 case "$actors" in ''|*[!0-9]*|0) echo "launch.sh: --actors must be a positive number" >&2; exit 2 ;; esac
+for ((k = 0; k < ${#learner_args[@]}; k += 2)); do
+  if [ "${learner_args[$k]}" = --max-seconds ] &&
+    ! [[ "${learner_args[$((k + 1))]}" =~ ^[0-9]*\.?[0-9]+$ && "${learner_args[$((k + 1))]}" =~ [1-9] ]]; then
+    echo "launch.sh: --max-seconds must be a number > 0, not '${learner_args[$((k + 1))]}'" >&2; exit 2
+  fi
+done
 
-cargo build --release --quiet --bin colav
-bin="$PWD/target/release/colav"
+# COLAV_BIN names a colav binary to use as it is (the end-to-end tests pass their own build).
+if [ -n "${COLAV_BIN:-}" ]; then
+  bin="$COLAV_BIN"
+else
+  cargo build --release --quiet --bin colav
+  bin="$PWD/target/release/colav"
+fi
 run_id="$(date -u +%Y%m%d-%H%M%S)-$$"
 run="${run:-runs/$run_id}"
+# One resolved configuration for every process of the run, validated before anything is made.
+resolved="$("$bin" config "${cfg_args[@]}" --set "actors.count=$actors")"
 mkdir -p "$run"
-# One resolved configuration for every process of the run.
-"$bin" config "${cfg_args[@]}" --set "actors.count=$actors" > "$run/config.toml"
+printf '%s\n' "$resolved" > "$run/config.toml"
 echo "run $run_id in $run ($actors actors)"
 
-cleanup_domain() {
-  rm -rf /dev/shm/colav_"${run_id}"_* /tmp/iceoryx2/colav_"${run_id}"_* \
-    /tmp/iceoryx2/nodes/colav_"${run_id}"_* /tmp/iceoryx2/services/colav_"${run_id}"_* 2>/dev/null || true
-}
+cleanup_domain() { "$bin" cleanup --run-id "$run_id" 2>/dev/null || true; }
 
 declare -a pids gens
 start_actor() {
@@ -54,13 +64,20 @@ start_actor() {
   pids[$i]=$!
 }
 
+# Waits up to $2 tenths of a second for process $1 to end.
+wait_gone() { for _ in $(seq 1 "$2"); do kill -0 "$1" 2>/dev/null || return 0; sleep 0.1; done; return 1; }
+
+# The learner tells the actors; they say goodbye and leave. Whatever is still up after that
+# is ended.
 stop_all() {
   [ -n "${learner:-}" ] && kill -TERM "$learner" 2>/dev/null || true
-  for p in "${pids[@]:-}"; do [ -n "$p" ] && kill "$p" 2>/dev/null || true; done
+  [ -n "${learner:-}" ] && wait_gone "$learner" 100
+  for p in "${pids[@]:-}"; do [ -n "$p" ] && { wait_gone "$p" 20 || kill -KILL "$p" 2>/dev/null || true; }; done
+  [ -n "${learner:-}" ] && kill -KILL "$learner" 2>/dev/null || true
   wait 2>/dev/null || true
   cleanup_domain
 }
-trap 'echo "interrupted: stopping the run"; stop_all; exit 130' INT TERM
+trap 'echo "interrupted: stopping the run (the model is saved; $run/learner.json says interrupted)"; stop_all; exit 130' INT TERM
 
 "$bin" learner --run-id "$run_id" --run "$run" --config "$run/config.toml" "${learner_args[@]}" &
 learner=$!

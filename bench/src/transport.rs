@@ -6,12 +6,23 @@
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
-use colav_shm_types::{BATCH, Domain, Limits, TransitionBatch, WeightsHeader};
+use colav_shm_types::{BATCH, Domain, Limits, ShmError, TransitionBatch, WeightsHeader, port_err};
 
 use crate::Summary;
 
-/// Errors of a transport benchmark.
-pub type Error = Box<dyn std::error::Error + Send + Sync>;
+/// Why a transport benchmark failed.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The transport failed.
+    #[error(transparent)]
+    Shm(#[from] ShmError),
+    /// The peer process could not be started.
+    #[error("cannot start the benchmark's peer process")]
+    Spawn(#[source] std::io::Error),
+    /// The peer did not say hello in time.
+    #[error("run `{0}`: the benchmark's peer did not start within 30 s")]
+    NoPeer(String),
+}
 
 /// What the transport benchmark measured.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -25,10 +36,6 @@ pub struct TransportReport {
     pub weights_round_trip_us: Summary,
     /// Parameters in the broadcast.
     pub n_params: usize,
-}
-
-fn shm<E: std::fmt::Debug>(what: &'static str) -> impl FnOnce(E) -> Error {
-    move |e| format!("{what}: {e:?}").into()
 }
 
 /// The learner side: creates the services, starts `peer` (a command that runs
@@ -58,16 +65,16 @@ fn measure(
 ) -> Result<TransportReport, Error> {
     let domain = Domain::join(run_id)?;
     let ports = domain.create_learner(Limits { max_actors: 4, n_params, transition_buffer: 64 })?;
-    let mut child = peer.spawn()?;
+    let mut child = peer.spawn().map_err(Error::Spawn)?;
     let result = (|| {
         // The peer says hello with seq 0 once its ports are up.
         let deadline = Instant::now() + Duration::from_secs(30);
         loop {
-            if ports.transitions.receive().map_err(shm("receive"))?.is_some() {
+            if ports.transitions.receive().map_err(port_err(run_id, "receive"))?.is_some() {
                 break;
             }
             if Instant::now() > deadline {
-                return Err::<TransportReport, Error>("the peer did not start".into());
+                return Err::<TransportReport, Error>(Error::NoPeer(run_id.to_string()));
             }
             std::thread::sleep(Duration::from_millis(1));
         }
@@ -75,13 +82,13 @@ fn measure(
         let mut rtts = Vec::with_capacity(echoes as usize);
         for v in 1..=echoes as u64 {
             let t = Instant::now();
-            let s = ports.weights.loan_slice_uninit(n_params).map_err(shm("loan"))?;
+            let s = ports.weights.loan_slice_uninit(n_params).map_err(port_err(run_id, "loan"))?;
             let mut s = s.write_from_slice(&params);
             *s.user_header_mut() =
                 WeightsHeader { epoch: 0, version: v, step: 0, len: n_params as u64 };
-            s.send().map_err(shm("send weights"))?;
+            s.send().map_err(port_err(run_id, "send weights"))?;
             loop {
-                if let Some(b) = ports.transitions.receive().map_err(shm("receive"))?
+                if let Some(b) = ports.transitions.receive().map_err(port_err(run_id, "receive"))?
                     && b.payload().seq == v
                 {
                     break;
@@ -94,7 +101,7 @@ fn measure(
         for _ in 0..repeats {
             let (mut got, mut first) = (0u64, None);
             while got < batches {
-                if let Some(b) = ports.transitions.receive().map_err(shm("receive"))? {
+                if let Some(b) = ports.transitions.receive().map_err(port_err(run_id, "receive"))? {
                     first.get_or_insert_with(Instant::now);
                     black_box(b.payload().transitions[0].reward);
                     got += 1;
@@ -124,7 +131,7 @@ pub fn transport_peer(run_id: &str, batches: u64, repeats: u32, echoes: u32) -> 
     let mut batch = Box::new(TransitionBatch { count: BATCH as u32, ..TransitionBatch::default() });
     let send = |b: &TransitionBatch| -> Result<(), Error> {
         loop {
-            let s = ports.transitions.loan_uninit().map_err(shm("loan"))?;
+            let s = ports.transitions.loan_uninit().map_err(port_err(run_id, "loan"))?;
             if s.write_payload(*b).send().is_ok() {
                 return Ok(());
             }
@@ -134,7 +141,7 @@ pub fn transport_peer(run_id: &str, batches: u64, repeats: u32, echoes: u32) -> 
     let mut copy = Vec::new();
     let mut answered = 0u64;
     while answered < echoes as u64 {
-        if let Some(w) = ports.weights.receive().map_err(shm("receive weights"))? {
+        if let Some(w) = ports.weights.receive().map_err(port_err(run_id, "receive weights"))? {
             copy.clear();
             copy.extend_from_slice(w.payload());
             batch.seq = w.user_header().version;

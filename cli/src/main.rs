@@ -33,6 +33,12 @@ enum Command {
     Learner(LearnerArgs),
     /// An actor process of the actor-learner system (launch.sh starts them).
     Actor(ActorArgs),
+    /// Remove the shared-memory and iceoryx2 files a run left behind (launch.sh calls it).
+    Cleanup {
+        /// Id of the run.
+        #[arg(long)]
+        run_id: String,
+    },
     /// Measure the speed of a component.
     Bench {
         #[command(subcommand)]
@@ -78,10 +84,7 @@ impl ConfigArgs {
         if self.no_obstacle {
             cfg.obstacle.enabled = false;
         }
-        match cfg.env.kind {
-            EnvKind::Comau => colav_env::validate(&cfg)?,
-            EnvKind::Pendulum => cfg.validate()?,
-        }
+        colav_episode::validate(&cfg)?;
         Ok(cfg)
     }
 }
@@ -329,6 +332,7 @@ fn main() {
                 .unwrap_or_else(|_| "info".into()),
         )
         .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .init();
     if let Err(e) = run(Cli::parse()) {
         eprintln!("error: {e:#}");
@@ -352,8 +356,12 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Bench {
             what: BenchCommand::TransportPeer { run_id, batches, repeats, echoes },
-        } => colav_bench::transport::transport_peer(&run_id, batches, repeats, echoes)
-            .map_err(|e| anyhow::anyhow!(e))?,
+        } => colav_bench::transport::transport_peer(&run_id, batches, repeats, echoes)?,
+        Command::Cleanup { run_id } => {
+            colav_shm_types::check_run_id(&run_id)?;
+            let n = colav_shm_types::remove_domain_files(&run_id);
+            tracing::info!(run_id, removed = n, "removed the run's shared-memory files");
+        }
         Command::Bench { what: BenchCommand::Env { episodes, repeats, json, cfg } } => {
             let cfg = cfg.resolve()?;
             anyhow::ensure!(episodes >= 1 && repeats >= 1, "--episodes and --repeats must be >= 1");
@@ -376,10 +384,9 @@ fn baseline(args: BaselineArgs) -> Result<()> {
     let (episodes, seed) = args.eval.episodes_and_seed(&cfg)?;
     let mut trace = args.eval.trace()?;
     let controller = args.controller;
-    let mut policy = |env: &colav_env::ComauEnv| controller.act(env);
+    let mut actor = colav_eval::StateFeedback(|env: &colav_env::ComauEnv| controller.act(env));
     let report =
-        colav_eval::evaluate(&cfg, controller.name(), episodes, seed, &mut policy, trace.as_mut())
-            .map_err(|e| anyhow::anyhow!(e))?;
+        colav_eval::evaluate(&cfg, controller.name(), episodes, seed, &mut actor, trace.as_mut())?;
     args.eval.print(report);
     Ok(())
 }
@@ -445,7 +452,8 @@ fn train_sync(args: TrainSyncArgs) -> Result<()> {
     }
     cfg.validate()?;
     let dir = args.run.unwrap_or_else(|| {
-        PathBuf::from("runs").join(format!("{}-sync-{}", colav_train::timestamp(), cfg.env.kind))
+        let now = chrono::Utc::now().format("%Y%m%d-%H%M%S");
+        PathBuf::from("runs").join(format!("{now}-sync-{}", cfg.env.kind))
     });
     tracing::info!(
         "training {} (setting {}) for {} episodes, seed {}, in {}",
@@ -478,7 +486,7 @@ fn train_sync(args: TrainSyncArgs) -> Result<()> {
 
 fn eval(args: EvalArgs) -> Result<()> {
     let model = colav_naf::model::Model::load(&args.model)?;
-    let base = match colav_train::config_of(&model) {
+    let base = match model.config() {
         Some(c) => c?,
         None => Config::default(),
     };
@@ -493,7 +501,7 @@ fn eval(args: EvalArgs) -> Result<()> {
     match cfg.env.kind {
         EnvKind::Comau => {
             let mut trace = args.eval.trace()?;
-            let r = colav_train::evaluate_comau(
+            let r = colav_eval::evaluate_policy(
                 &cfg,
                 &mut policy,
                 &name,
@@ -505,7 +513,7 @@ fn eval(args: EvalArgs) -> Result<()> {
         }
         EnvKind::Pendulum => {
             anyhow::ensure!(args.eval.trace.is_none(), "--trace is for the comau task");
-            let r = colav_train::evaluate_returns(&cfg, &mut policy, episodes, seed)?;
+            let r = colav_eval::evaluate_returns(&cfg, &mut policy, episodes, seed)?;
             if args.eval.json {
                 println!("{}", serde_json::to_string_pretty(&r)?);
             } else {
@@ -531,11 +539,11 @@ fn evaluate_model(
     let path = dir.join("eval.json");
     let (text, json) = match cfg.env.kind {
         EnvKind::Comau => {
-            let r = colav_train::evaluate_comau(cfg, &mut policy, "model", episodes, seed, None)?;
+            let r = colav_eval::evaluate_policy(cfg, &mut policy, "model", episodes, seed, None)?;
             (r.to_text(), r.to_json())
         }
         EnvKind::Pendulum => {
-            let r = colav_train::evaluate_returns(cfg, &mut policy, episodes, seed)?;
+            let r = colav_eval::evaluate_returns(cfg, &mut policy, episodes, seed)?;
             let text = format!(
                 "greedy evaluation, {} episodes (seed {}): mean return {:.1}\n",
                 r.episodes, r.seed, r.mean_return
@@ -558,14 +566,20 @@ fn learner(args: LearnerArgs) -> Result<()> {
     if let Some(s) = args.seed {
         cfg.run.seed = s;
     }
-    colav_env::validate(&cfg)?;
+    colav_episode::validate(&cfg)?;
+    if let Some(m) = args.max_seconds {
+        anyhow::ensure!(
+            m.is_finite() && m > 0.0,
+            "--max-seconds must be a finite number > 0, not {m}"
+        );
+    }
     tracing::info!(
-        "learner of run {} (setting {}, {} actors, {} episodes) in {}",
-        args.run_id,
-        cfg.env.setting,
-        cfg.actors.count,
-        cfg.run.episodes,
-        args.run.display()
+        run_id = args.run_id,
+        setting = %cfg.env.setting,
+        actors = cfg.actors.count,
+        episodes = cfg.run.episodes,
+        dir = %args.run.display(),
+        "learner starts"
     );
     let opts = colav_learner::LearnerOptions {
         run_id: args.run_id,
@@ -574,18 +588,25 @@ fn learner(args: LearnerArgs) -> Result<()> {
         max_seconds: args.max_seconds,
         progress: !args.quiet,
     };
-    let s = colav_learner::run_learner(&opts).map_err(|e| anyhow::anyhow!(e))?;
+    let s = colav_learner::run_learner(&opts)?;
     tracing::info!(
-        "learner stopped ({}): {} updates, {} transitions, {} episodes, {} broadcasts in {:.1} s (replay ratio {:.1})",
-        s.stop,
-        s.updates,
-        s.inserted,
-        s.episodes,
-        s.versions,
-        s.seconds,
-        s.replay_ratio
+        stop = ?s.stop,
+        updates = s.updates,
+        transitions = s.inserted,
+        episodes = s.episodes,
+        broadcasts = s.versions,
+        seconds = s.seconds,
+        replay_ratio = s.replay_ratio,
+        "learner stopped"
     );
-    Ok(())
+    match s.stop {
+        colav_learner::StopReason::Interrupted => std::process::exit(130),
+        colav_learner::StopReason::NoActors => anyhow::bail!(
+            "no actor process was alive for {} s (learner.no_actor_seconds); the run ended unfinished",
+            opts.cfg.learner.no_actor_seconds
+        ),
+        _ => Ok(()),
+    }
 }
 
 fn actor(args: ActorArgs) -> Result<()> {
@@ -600,8 +621,8 @@ fn actor(args: ActorArgs) -> Result<()> {
         cfg,
         max_episodes: args.max_episodes,
     };
-    let r = colav_actor::run_actor(&opts).map_err(|e| anyhow::anyhow!(e))?;
-    tracing::info!(actor = opts.actor_id, "stopped ({:?}) after {} episodes", r.reason, r.episodes);
+    let r = colav_actor::run_actor(&opts)?;
+    tracing::info!(actor = opts.actor_id, reason = ?r.reason, episodes = r.episodes, "actor stopped");
     println!(
         "{}",
         serde_json::json!({
@@ -609,7 +630,13 @@ fn actor(args: ActorArgs) -> Result<()> {
             "transitions": r.transitions, "last_version": r.last_version, "reason": format!("{:?}", r.reason),
         })
     );
-    Ok(())
+    // launch.sh restarts an actor that exits non-zero while the learner lives: one that left
+    // a silent learner comes back to wait again; one told to stop, or done, stays stopped.
+    match r.reason {
+        colav_actor::StopReason::Signal => std::process::exit(130),
+        colav_actor::StopReason::LearnerGone => std::process::exit(3),
+        colav_actor::StopReason::Stopped | colav_actor::StopReason::Done => Ok(()),
+    }
 }
 
 fn bench_transport(batches: u64, repeats: u32, echoes: u32, json: bool) -> Result<()> {
@@ -628,8 +655,7 @@ fn bench_transport(batches: u64, repeats: u32, echoes: u32, json: bool) -> Resul
         "--echoes",
         &echoes.to_string(),
     ]);
-    let r = colav_bench::transport::transport(&run_id, n_params, batches, repeats, echoes, peer)
-        .map_err(|e| anyhow::anyhow!(e))?;
+    let r = colav_bench::transport::transport(&run_id, n_params, batches, repeats, echoes, peer)?;
     if json {
         println!("{}", serde_json::to_string_pretty(&r)?);
     } else {

@@ -51,11 +51,21 @@ pub struct ActorsConfig {
     /// fresh when the replay ratio holds inserts back (at 8, actors acted with weights ~1,000
     /// updates old); large lets a free-running learner (ratio 0) take more steps per second.
     pub queue_batches: u32,
+    /// How long an actor waits for a learner that is alive but silent (stopped, or stalled by
+    /// a long checkpoint or a busy machine) before it leaves, seconds. A learner whose process
+    /// is gone is left within 2 s whatever this says.
+    pub learner_patience_seconds: f64,
 }
 
 impl Default for ActorsConfig {
     fn default() -> Self {
-        Self { count: 2, noise_scales: Vec::new(), send_wait_ms: 200, queue_batches: 2 }
+        Self {
+            count: 2,
+            noise_scales: Vec::new(),
+            send_wait_ms: 200,
+            queue_batches: 2,
+            learner_patience_seconds: 120.0,
+        }
     }
 }
 
@@ -73,6 +83,9 @@ pub struct LearnerConfig {
     pub checkpoint_seconds: f64,
     /// Write a learner row to metrics.csv every this many seconds.
     pub metrics_seconds: f64,
+    /// End the run (non-zero) when no actor process has been alive for this many seconds
+    /// while episodes remain.
+    pub no_actor_seconds: f64,
 }
 
 impl Default for LearnerConfig {
@@ -86,6 +99,7 @@ impl Default for LearnerConfig {
             publish_every: 10,
             checkpoint_seconds: 30.0,
             metrics_seconds: 1.0,
+            no_actor_seconds: 30.0,
         }
     }
 }

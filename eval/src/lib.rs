@@ -7,40 +7,22 @@ pub mod trace;
 
 use colav_config::Config;
 use colav_env::{ACT_DIM, ComauEnv, derive_seed};
+use colav_episode::{Actor, EpisodeStats, Observer, Outcome, run_episode};
+use colav_naf::Policy;
 use serde::Serialize;
 
 pub use trace::Trace;
 
-/// What one episode measured.
+/// One evaluation episode: which it was and what it measured.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct EpisodeResult {
     /// Index within the evaluation.
     pub index: u32,
     /// Seed the environment was reset with.
     pub seed: u64,
-    /// Steps taken.
-    pub steps: u32,
-    /// Sum of rewards.
-    pub ret: f64,
-    /// Tip-target distance at the end, metres.
-    pub final_distance: f64,
-    /// Smallest tip-target distance, metres.
-    pub min_distance: f64,
-    /// Smallest arm-obstacle clearance, metres (negative when overlapping).
-    pub min_clearance: f64,
-    /// The arm touched the obstacle.
-    pub hit_obstacle: bool,
-    /// The arm touched the floor.
-    pub hit_floor: bool,
-    /// Share of steps with the tip within the reach radius.
-    pub time_on_target: f64,
-}
-
-impl EpisodeResult {
-    /// Any collision, obstacle or floor.
-    pub fn collided(&self) -> bool {
-        self.hit_obstacle || self.hit_floor
-    }
+    /// What it measured.
+    #[serde(flatten)]
+    pub stats: EpisodeStats,
 }
 
 /// A distribution summarised by its order statistics.
@@ -120,11 +102,13 @@ impl Report {
         results: Vec<EpisodeResult>,
     ) -> Self {
         let n = results.len().max(1) as f64;
-        let share =
-            |f: &dyn Fn(&EpisodeResult) -> bool| results.iter().filter(|r| f(r)).count() as f64 / n;
-        let mean = |f: &dyn Fn(&EpisodeResult) -> f64| results.iter().map(f).sum::<f64>() / n;
+        let share = |f: &dyn Fn(&EpisodeStats) -> bool| {
+            results.iter().filter(|r| f(&r.stats)).count() as f64 / n
+        };
+        let mean =
+            |f: &dyn Fn(&EpisodeStats) -> f64| results.iter().map(|r| f(&r.stats)).sum::<f64>() / n;
         let radius = cfg.target.reach_radius;
-        let clearances: Vec<f64> = results.iter().map(|r| r.min_clearance).collect();
+        let clearances: Vec<f64> = results.iter().map(|r| r.stats.min_clearance).collect();
         Self {
             policy: policy.to_string(),
             setting: cfg.env.setting.to_string(),
@@ -180,76 +164,143 @@ impl Report {
     }
 }
 
-/// Runs one episode from `seed` with `policy`, optionally tracing every step.
-pub fn run_episode(
-    env: &mut ComauEnv,
-    index: u32,
-    seed: u64,
-    policy: &mut dyn FnMut(&ComauEnv) -> [f64; ACT_DIM],
-    mut trace: Option<&mut Trace>,
-) -> std::io::Result<EpisodeResult> {
-    env.reset(seed);
-    let radius = env.config().target.reach_radius;
-    let start = *env.last();
-    let mut r = EpisodeResult {
-        index,
-        seed,
-        steps: 0,
-        ret: 0.0,
-        final_distance: start.d_target,
-        min_distance: start.d_target,
-        min_clearance: start.d_obstacle,
-        hit_obstacle: start.d_obstacle <= 0.0,
-        hit_floor: start.d_floor <= 0.0,
-        time_on_target: 0.0,
-    };
-    let mut on_target = 0u32;
-    loop {
-        let action = policy(env);
-        let info = env.step(&action);
-        if let Some(t) = trace.as_deref_mut() {
-            t.row(index, env, &action, &info)?;
-        }
-        r.steps += 1;
-        r.ret += info.reward;
-        r.final_distance = info.d_target;
-        r.min_distance = r.min_distance.min(info.d_target);
-        r.min_clearance = r.min_clearance.min(info.d_obstacle);
-        r.hit_obstacle |= info.d_obstacle <= 0.0;
-        r.hit_floor |= info.d_floor <= 0.0;
-        on_target += (info.d_target <= radius) as u32;
-        if info.done() {
-            break;
-        }
-    }
-    r.time_on_target = on_target as f64 / r.steps as f64;
-    Ok(r)
+/// Why an evaluation failed.
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    /// The configuration is invalid.
+    #[error(transparent)]
+    Config(#[from] colav_config::ConfigError),
+    /// A trace could not be written (the message names the file).
+    #[error(transparent)]
+    Trace(#[from] std::io::Error),
+    /// The model does not fit the task.
+    #[error(transparent)]
+    Model(#[from] colav_naf::model::ModelError),
 }
 
-/// Runs `episodes` seeded episodes (episode k from `derive_seed(seed, k)`) and reports.
-pub fn evaluate(
+/// The greedy policy of a network: mu(s), no noise.
+pub struct Greedy<'a> {
+    policy: &'a mut Policy,
+    mu: Vec<f32>,
+}
+
+impl<'a> Greedy<'a> {
+    /// Acts with `policy`.
+    pub fn new(policy: &'a mut Policy) -> Self {
+        let act = policy.layout().act_dim;
+        Self { policy, mu: vec![0.0; act] }
+    }
+}
+
+impl<T: ?Sized> Actor<T> for Greedy<'_> {
+    type Error = std::io::Error;
+    fn select_action(&mut self, _: &T, obs: &[f32], action: &mut [f64]) -> std::io::Result<()> {
+        self.policy.mu(obs, &mut self.mu);
+        for (a, &m) in action.iter_mut().zip(&self.mu) {
+            *a = m as f64;
+        }
+        Ok(())
+    }
+}
+
+/// A controller that acts on the simulator's full state (the classic baselines), as an actor.
+pub struct StateFeedback<F>(pub F);
+
+impl<F: FnMut(&ComauEnv) -> [f64; ACT_DIM]> Actor<ComauEnv> for StateFeedback<F> {
+    type Error = std::io::Error;
+    fn select_action(
+        &mut self,
+        env: &ComauEnv,
+        _: &[f32],
+        action: &mut [f64],
+    ) -> std::io::Result<()> {
+        action.copy_from_slice(&(self.0)(env));
+        Ok(())
+    }
+}
+
+/// Runs `episodes` seeded episodes (episode k from `derive_seed(seed, k)`) with `actor` and
+/// reports.
+pub fn evaluate<A: Actor<ComauEnv, Error = std::io::Error>>(
     cfg: &Config,
     name: &str,
     episodes: u32,
     seed: u64,
-    policy: &mut dyn FnMut(&ComauEnv) -> [f64; ACT_DIM],
+    actor: &mut A,
     mut trace: Option<&mut Trace>,
-) -> Result<Report, Box<dyn std::error::Error + Send + Sync>> {
+) -> Result<Report, EvalError> {
     let mut env = ComauEnv::new(cfg)?;
+    let radius = cfg.target.reach_radius;
     let mut results = Vec::with_capacity(episodes as usize);
     for k in 0..episodes {
-        results.push(run_episode(
-            &mut env,
-            k,
-            derive_seed(seed, k as u64),
-            policy,
-            trace.as_deref_mut(),
-        )?);
+        let s = derive_seed(seed, k as u64);
+        let mut observers: Vec<&mut dyn Observer<ComauEnv>> = Vec::new();
+        if let Some(t) = trace.as_deref_mut() {
+            observers.push(t);
+        }
+        let stats = match run_episode(&mut env, k as u64, s, radius, actor, &mut observers)? {
+            Outcome::Finished(s) | Outcome::Stopped(s) => s,
+        };
+        results.push(EpisodeResult { index: k, seed: s, stats });
     }
     if let Some(t) = trace {
         t.flush()?;
     }
     Ok(Report::from_episodes(name, cfg, seed, results))
+}
+
+/// Greedy COMAU evaluation of a network's policy on the fixed episodes.
+pub fn evaluate_policy(
+    cfg: &Config,
+    policy: &mut Policy,
+    name: &str,
+    episodes: u32,
+    seed: u64,
+    trace: Option<&mut Trace>,
+) -> Result<Report, EvalError> {
+    evaluate(cfg, name, episodes, seed, &mut Greedy::new(policy), trace)
+}
+
+/// Result of a greedy evaluation on a task without arm metrics (the pendulum).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ReturnReport {
+    /// Task.
+    pub env: String,
+    /// Seed of the episode set.
+    pub seed: u64,
+    /// Episodes run.
+    pub episodes: u32,
+    /// Mean episode return.
+    pub mean_return: f64,
+    /// Each episode's return.
+    pub returns: Vec<f64>,
+}
+
+/// Greedy evaluation by episode return on any task: episode k starts from
+/// `derive_seed(seed, k)`.
+pub fn evaluate_returns(
+    cfg: &Config,
+    policy: &mut Policy,
+    episodes: u32,
+    seed: u64,
+) -> Result<ReturnReport, EvalError> {
+    let mut task = colav_episode::task::make(cfg)?;
+    let mut actor = Greedy::new(policy);
+    let mut returns = Vec::with_capacity(episodes as usize);
+    for k in 0..episodes {
+        let s = derive_seed(seed, k as u64);
+        let stats = match run_episode(&mut *task, k as u64, s, f64::NAN, &mut actor, &mut [])? {
+            Outcome::Finished(s) | Outcome::Stopped(s) => s,
+        };
+        returns.push(stats.ret);
+    }
+    Ok(ReturnReport {
+        env: cfg.env.kind.to_string(),
+        seed,
+        episodes,
+        mean_return: returns.iter().sum::<f64>() / returns.len().max(1) as f64,
+        returns,
+    })
 }
 
 #[cfg(test)]
@@ -269,19 +320,19 @@ mod tests {
     fn same_seed_same_report_and_metrics_are_consistent() {
         let mut cfg = Config::default();
         cfg.env.setting = Setting::IV;
-        let mut p = |e: &ComauEnv| Controller::Straight.act(e);
+        let mut p = StateFeedback(|e: &ComauEnv| Controller::Straight.act(e));
         let a = evaluate(&cfg, "straight", 8, 42, &mut p, None).unwrap();
         let b = evaluate(&cfg, "straight", 8, 42, &mut p, None).unwrap();
         assert_eq!(a, b);
         let c = evaluate(&cfg, "straight", 8, 43, &mut p, None).unwrap();
         assert_ne!(a.per_episode, c.per_episode);
-        for r in &a.per_episode {
+        for r in a.per_episode.iter().map(|r| &r.stats) {
             assert_eq!(r.steps, 360);
             assert!(r.min_distance <= r.final_distance);
             assert_eq!(r.hit_obstacle, r.min_clearance <= 0.0);
             assert!((0.0..=1.0).contains(&r.time_on_target));
         }
-        let reached = a.per_episode.iter().filter(|r| r.final_distance <= 0.05).count();
+        let reached = a.per_episode.iter().filter(|r| r.stats.final_distance <= 0.05).count();
         assert_eq!(a.reach_rate, reached as f64 / 8.0);
         let json: serde_json::Value = serde_json::from_str(&a.to_json()).unwrap();
         for key in [

@@ -3,6 +3,7 @@
 use std::io::{BufWriter, Write};
 
 use colav_env::{ACT_DIM, ComauEnv, StepInfo};
+use colav_episode::Observer;
 
 /// The columns of a trace, in order.
 pub const COLUMNS: [&str; 39] = [
@@ -47,9 +48,11 @@ pub const COLUMNS: [&str; 39] = [
     "collided",
 ];
 
-/// A CSV trace being written.
+/// A CSV trace being written; as an episode [`Observer`] it writes a row per step.
 pub struct Trace {
     out: BufWriter<Box<dyn Write + Send>>,
+    origin: String,
+    episode: u32,
 }
 
 impl Trace {
@@ -57,12 +60,21 @@ impl Trace {
     pub fn new(out: Box<dyn Write + Send>) -> std::io::Result<Self> {
         let mut out = BufWriter::new(out);
         writeln!(out, "{}", COLUMNS.join(","))?;
-        Ok(Self { out })
+        Ok(Self { out, origin: "trace".into(), episode: 0 })
     }
 
-    /// Creates (or truncates) a trace file.
+    /// Creates (or truncates) a trace file; its errors name it.
     pub fn create(path: &std::path::Path) -> std::io::Result<Self> {
-        Self::new(Box::new(std::fs::File::create(path)?))
+        let origin = format!("trace {}", path.display());
+        let named = |e: std::io::Error| std::io::Error::new(e.kind(), format!("{origin}: {e}"));
+        let mut t =
+            Self::new(Box::new(std::fs::File::create(path).map_err(named)?)).map_err(named)?;
+        t.origin = origin;
+        Ok(t)
+    }
+
+    fn named(&self, e: std::io::Error) -> std::io::Error {
+        std::io::Error::new(e.kind(), format!("{}: {e}", self.origin))
     }
 
     /// Writes the row of the step that just ended in `env` after `action`.
@@ -98,7 +110,19 @@ impl Trace {
 
     /// Flushes buffered rows.
     pub fn flush(&mut self) -> std::io::Result<()> {
-        self.out.flush()
+        self.out.flush().map_err(|e| self.named(e))
+    }
+}
+
+impl Observer<ComauEnv> for Trace {
+    fn on_reset(&mut self, episode: u64, _: &ComauEnv) -> std::io::Result<()> {
+        self.episode = episode as u32;
+        Ok(())
+    }
+
+    fn on_step(&mut self, env: &ComauEnv, action: &[f64], info: &StepInfo) -> std::io::Result<()> {
+        let a: [f64; ACT_DIM] = std::array::from_fn(|i| action[i]);
+        self.row(self.episode, env, &a, info).map_err(|e| self.named(e))
     }
 }
 

@@ -26,6 +26,9 @@ pub enum ModelError {
         /// The cause.
         source: std::io::Error,
     },
+    /// The model does not fit the task it is asked to act in.
+    #[error("{0}")]
+    Mismatch(String),
     /// The file is not a valid colav model.
     #[error("{path}: not a valid colav model file: {message}")]
     Invalid {
@@ -66,6 +69,30 @@ const GROUPS: [&str; 5] = ["online", "target", "average", "adam.m", "adam.v"];
 
 fn le_bytes(x: &[f32]) -> Vec<u8> {
     x.iter().flat_map(|v| v.to_le_bytes()).collect()
+}
+
+/// `safetensors::serialize` with the metadata in key order: the crate writes its metadata from
+/// a `HashMap`, so the same tensors and metadata gave different bytes from run to run. The
+/// header is parsed back and written again with sorted keys (serde_json's map is ordered),
+/// padded with spaces to 8 bytes as the format asks; the tensor offsets do not change.
+pub fn serialize_sorted<'a>(
+    views: impl IntoIterator<Item = (String, TensorView<'a>)>,
+    meta: BTreeMap<String, String>,
+) -> Result<Vec<u8>, safetensors::SafeTensorError> {
+    let meta: HashMap<String, String> = meta.into_iter().collect();
+    let bytes = safetensors::serialize(views, Some(meta))?;
+    let n = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes")) as usize;
+    let header: serde_json::Value =
+        serde_json::from_slice(&bytes[8..8 + n]).expect("safetensors writes a JSON header");
+    let mut text = serde_json::to_vec(&header).expect("a JSON value serialises");
+    while !text.len().is_multiple_of(8) {
+        text.push(b' ');
+    }
+    let mut out = Vec::with_capacity(8 + text.len() + bytes.len() - 8 - n);
+    out.extend_from_slice(&(text.len() as u64).to_le_bytes());
+    out.extend_from_slice(&text);
+    out.extend_from_slice(&bytes[8 + n..]);
+    Ok(out)
 }
 
 impl Model {
@@ -111,7 +138,7 @@ impl Model {
                 )
             })
             .collect();
-        let mut meta: HashMap<String, String> = self.extra.clone().into_iter().collect();
+        let mut meta = self.extra.clone();
         meta.insert("format".into(), FORMAT.into());
         meta.insert("format_version".into(), FORMAT_VERSION.into());
         meta.insert("obs_dim".into(), self.layout.obs_dim.to_string());
@@ -121,7 +148,54 @@ impl Model {
             self.layout.hidden.iter().map(|h| h.to_string()).collect::<Vec<_>>().join(","),
         );
         meta.insert("adam_step".into(), self.adam.step.to_string());
-        safetensors::serialize(views, Some(meta))
+        serialize_sorted(views, meta)
+    }
+
+    /// An agent's model with a run's metadata: the task, the state layout its observations
+    /// follow, the setting, the whole configuration and the given counters.
+    pub fn for_run(
+        agent: &crate::Naf<f32>,
+        cfg: &colav_config::Config,
+        state: &str,
+        counters: &[(&str, String)],
+    ) -> Self {
+        let mut extra = BTreeMap::new();
+        extra.insert("env".to_string(), cfg.env.kind.to_string());
+        extra.insert("state".to_string(), state.to_string());
+        extra.insert("setting".to_string(), cfg.env.setting.to_string());
+        extra.insert("config".to_string(), cfg.to_toml());
+        for (k, v) in counters {
+            extra.insert(k.to_string(), v.clone());
+        }
+        Self::from_agent(agent, extra)
+    }
+
+    /// The configuration the model was trained with, if its metadata holds one.
+    pub fn config(&self) -> Option<Result<colav_config::Config, colav_config::ConfigError>> {
+        self.extra
+            .get("config")
+            .map(|t| colav_config::Config::from_toml_str(t, "the model's metadata"))
+    }
+
+    /// Checks that the model fits a task `env` of network `layout` whose states follow
+    /// `state`.
+    pub fn check_fits(&self, layout: &Layout, env: &str, state: &str) -> Result<(), ModelError> {
+        let m = &self.layout;
+        if m.obs_dim != layout.obs_dim || m.act_dim != layout.act_dim {
+            return Err(ModelError::Mismatch(format!(
+                "the model maps {} states to {} actions, but env `{env}` has {} and {}",
+                m.obs_dim, m.act_dim, layout.obs_dim, layout.act_dim
+            )));
+        }
+        match self.extra.get("state") {
+            Some(s) if s == state => Ok(()),
+            Some(s) => Err(ModelError::Mismatch(format!(
+                "the model was trained on the state `{s}`, but env `{env}` now gives `{state}`: retrain it"
+            ))),
+            None => Err(ModelError::Mismatch(format!(
+                "the model names no state layout: it predates `{state}`; retrain it"
+            ))),
+        }
     }
 
     /// Writes the file atomically: to a temporary file beside it, then renamed over it, so a

@@ -9,6 +9,7 @@
 use std::time::{Duration, Instant};
 
 use iceoryx2::config::Config as IoxConfig;
+use iceoryx2::node::NodeView;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
@@ -85,11 +86,10 @@ impl Default for TransitionBatch {
 pub struct EpisodeSummary {
     /// Actor.
     pub actor_id: u32,
-    /// 1 if the arm collided.
-    pub collided: u32,
-    /// 1: not an episode but the actor's last word after the stop flag; everything it sent
-    /// is in the learner's queue before this.
-    pub bye: u32,
+    /// 1 if the arm touched the obstacle.
+    pub hit_obstacle: u32,
+    /// 1 if the arm touched the floor.
+    pub hit_floor: u32,
     /// The actor's process generation.
     pub generation: u32,
     /// Episode index within the actor.
@@ -108,6 +108,24 @@ pub struct EpisodeSummary {
     pub policy_version: u64,
     /// Transitions the actor has published so far, this episode's included.
     pub transitions_sent: u64,
+}
+
+/// An actor's last word, sent after all its batches and episodes: the learner drains until
+/// every actor has said it (or is known dead).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("colav::Goodbye")]
+#[repr(C)]
+pub struct Goodbye {
+    /// Actor.
+    pub actor_id: u32,
+    /// The actor's process generation.
+    pub generation: u32,
+    /// Transitions it published.
+    pub transitions_sent: u64,
+    /// Episodes it finished.
+    pub episodes: u64,
+    /// Newest policy version it acted with.
+    pub last_version: u64,
 }
 
 /// The header of a weight broadcast; the payload is the flat `[f32]` parameter vector.
@@ -167,25 +185,56 @@ impl Limits {
     }
 }
 
-/// A failure of the shared-memory transport, with what was being done.
-#[derive(Debug)]
-pub struct ShmError(pub String);
-
-impl std::fmt::Display for ShmError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(&self.0)
-    }
+/// A failure of the shared-memory transport: which run, what was being done, and iceoryx2's
+/// word for it.
+#[derive(Debug, thiserror::Error)]
+pub enum ShmError {
+    /// An iceoryx2 call failed.
+    #[error("run `{run_id}`: {what} failed: {message}")]
+    Port {
+        /// The run.
+        run_id: String,
+        /// What was being done.
+        what: String,
+        /// iceoryx2's error.
+        message: String,
+    },
+    /// The run id cannot name files and services.
+    #[error("run id `{0}` must be 1 to 40 characters of letters, digits and '-'")]
+    RunId(String),
+    /// SIGINT or SIGTERM arrived while waiting for the learner.
+    #[error("run `{0}`: interrupted while waiting for the learner")]
+    Interrupted(String),
+    /// An actor found no learner.
+    #[error(
+        "run `{run_id}`: the learner's services did not appear within {seconds} s (last: {last})"
+    )]
+    NoLearner {
+        /// The run.
+        run_id: String,
+        /// How long it waited.
+        seconds: u64,
+        /// The last failure.
+        last: String,
+    },
 }
 
-impl std::error::Error for ShmError {}
-
-fn err<E: std::fmt::Debug>(what: &str) -> impl FnOnce(E) -> ShmError + '_ {
-    move |e| ShmError(format!("{what}: {e:?}"))
+/// The error of iceoryx2 call `what` in run `run_id`; allocates only when there is one.
+pub fn port_err<'a, E: std::fmt::Debug>(
+    run_id: &'a str,
+    what: &'static str,
+) -> impl FnOnce(E) -> ShmError + 'a {
+    move |e| ShmError::Port {
+        run_id: run_id.to_string(),
+        what: what.to_string(),
+        message: format!("{e:?}"),
+    }
 }
 
 /// A run's iceoryx2 domain: its node and the names of its services.
 pub struct Domain {
     node: Node<ipc::Service>,
+    config: IoxConfig,
     run_id: String,
 }
 
@@ -200,29 +249,47 @@ pub fn remove_domain_files(run_id: &str) -> usize {
     domain_files(run_id)
         .into_iter()
         .filter(|p| {
-            if p.is_dir() { std::fs::remove_dir_all(p) } else { std::fs::remove_file(p) }.is_ok()
+            let gone =
+                if p.is_dir() { std::fs::remove_dir_all(p) } else { std::fs::remove_file(p) }
+                    .is_ok();
+            // A node's folder (`nodes/<node id>/`) holds only that node's files: once they are
+            // gone, so is it (remove_dir fails, harmlessly, on a folder that still holds some).
+            if gone
+                && let Some(parent) = p.parent()
+                && parent.parent().is_some_and(|g| g.ends_with("nodes"))
+            {
+                let _ = std::fs::remove_dir(parent);
+            }
+            gone
         })
         .count()
 }
 
-/// Folders where iceoryx2 keeps a domain's files.
-const DOMAIN_DIRS: [&str; 4] =
-    ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/nodes", "/tmp/iceoryx2/services"];
+/// Folders where iceoryx2 keeps a domain's files: the shared-memory segments, and its own
+/// tree (nodes keep theirs in `nodes/<node id>/`, services in `services/`).
+const DOMAIN_DIRS: [&str; 2] = ["/dev/shm", "/tmp/iceoryx2"];
 
-/// Files of a run's domain that exist now (for tests and the launcher).
+/// Files of a run's domain that exist now, at any depth below iceoryx2's folders (for tests
+/// and the launcher); a folder named with the prefix counts as one.
 pub fn domain_files(run_id: &str) -> Vec<std::path::PathBuf> {
     let prefix = domain_prefix(run_id);
     let mut found = Vec::new();
     for dir in DOMAIN_DIRS {
-        let Ok(entries) = std::fs::read_dir(dir) else { continue };
-        found.extend(
-            entries
-                .flatten()
-                .filter(|e| e.file_name().to_string_lossy().starts_with(&prefix))
-                .map(|e| e.path()),
-        );
+        collect(std::path::Path::new(dir), &prefix, 0, &mut found);
     }
     found
+}
+
+fn collect(dir: &std::path::Path, prefix: &str, depth: u32, found: &mut Vec<std::path::PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else { return };
+    for e in entries.flatten() {
+        let path = e.path();
+        if e.file_name().to_string_lossy().starts_with(prefix) {
+            found.push(path);
+        } else if depth < 4 && e.file_type().is_ok_and(|t| t.is_dir()) {
+            collect(&path, prefix, depth + 1, found);
+        }
+    }
 }
 
 /// Checks that a run id is usable in file and service names.
@@ -231,15 +298,17 @@ pub fn check_run_id(run_id: &str) -> Result<(), ShmError> {
         || run_id.len() > 40
         || !run_id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-')
     {
-        return Err(ShmError(format!(
-            "run id `{run_id}` must be 1 to 40 characters of letters, digits and '-'"
-        )));
+        return Err(ShmError::RunId(run_id.to_string()));
     }
     Ok(())
 }
 
 /// The services of a run as the learner holds them.
 pub struct LearnerPorts {
+    /// The run, for error messages.
+    pub run_id: String,
+    /// Actors' last words.
+    pub goodbyes: Subscriber<ipc::Service, Goodbye, ()>,
     /// Transition batches from every actor.
     pub transitions: Subscriber<ipc::Service, TransitionBatch, ()>,
     /// Woken by an actor after each batch or episode.
@@ -254,6 +323,10 @@ pub struct LearnerPorts {
 
 /// The services of a run as an actor holds them.
 pub struct ActorPorts {
+    /// The run, for error messages.
+    pub run_id: String,
+    /// Where the last word goes.
+    pub goodbyes: Publisher<ipc::Service, Goodbye, ()>,
     /// Where transition batches go.
     pub transitions: Publisher<ipc::Service, TransitionBatch, ()>,
     /// Wakes the learner.
@@ -267,18 +340,39 @@ pub struct ActorPorts {
 }
 
 impl Domain {
-    /// Joins (or starts) the domain of run `run_id`.
+    /// Joins (or starts) the domain of run `run_id`. The node catches SIGINT and SIGTERM, so
+    /// that the process can say goodbye before it goes ([`Domain::termination_requested`]).
     pub fn join(run_id: &str) -> Result<Self, ShmError> {
         check_run_id(run_id)?;
         let mut config = IoxConfig::default();
         config.global.prefix = iceoryx2::prelude::FileName::new(domain_prefix(run_id).as_bytes())
-            .map_err(err("domain prefix"))?;
+            .map_err(port_err(run_id, "naming the domain"))?;
         let node = NodeBuilder::new()
             .config(&config)
-            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
             .create::<ipc::Service>()
-            .map_err(err("creating the iceoryx2 node"))?;
-        Ok(Self { node, run_id: run_id.to_string() })
+            .map_err(port_err(run_id, "creating the iceoryx2 node"))?;
+        Ok(Self { node, config, run_id: run_id.to_string() })
+    }
+
+    /// Whether SIGINT or SIGTERM has arrived.
+    pub fn termination_requested(&self) -> bool {
+        self.node.wait(Duration::ZERO).is_err()
+    }
+
+    /// Other live processes in the domain (actors, as the learner sees them).
+    pub fn alive_peers(&self) -> usize {
+        let me = self.node.id();
+        let mut n = 0;
+        let _ = Node::<ipc::Service>::list(&self.config, |state| {
+            if let NodeState::Alive(view) = &state
+                && view.id() != me
+            {
+                n += 1;
+            }
+            CallbackProgression::Continue
+        });
+        n
     }
 
     /// The node (for cleanup of dead peers).
@@ -292,12 +386,15 @@ impl Domain {
     }
 
     fn name(&self, service: &str) -> Result<ServiceName, ShmError> {
-        format!("colav/{}/{service}", self.run_id).as_str().try_into().map_err(err("service name"))
+        format!("colav/{}/{service}", self.run_id)
+            .as_str()
+            .try_into()
+            .map_err(port_err(&self.run_id, "service name"))
     }
 
-    /// Removes what dead peers (e.g. a SIGKILLed actor) left behind.
-    pub fn cleanup_dead(&self) {
-        let _ = self.node.try_cleanup_dead_nodes();
+    /// Removes what dead peers (e.g. a SIGKILLed actor) left behind; how many it removed.
+    pub fn cleanup_dead(&self) -> u64 {
+        self.node.try_cleanup_dead_nodes().cleanups
     }
 
     /// Creates every service of the run with its limits and the learner's ports.
@@ -315,7 +412,7 @@ impl Domain {
             .history_size(0)
             .max_nodes(n + 2)
             .create()
-            .map_err(err("creating the transitions service"))?;
+            .map_err(port_err(&self.run_id, "creating the transitions service"))?;
         let episodes = self
             .node
             .service_builder(&self.name("episodes")?)
@@ -327,7 +424,19 @@ impl Domain {
             .history_size(0)
             .max_nodes(n + 2)
             .create()
-            .map_err(err("creating the episodes service"))?;
+            .map_err(port_err(&self.run_id, "creating the episodes service"))?;
+        let goodbyes = self
+            .node
+            .service_builder(&self.name("goodbyes")?)
+            .publish_subscribe::<Goodbye>()
+            .max_publishers(n)
+            .max_subscribers(1)
+            .subscriber_max_buffer_size(256)
+            .enable_safe_overflow(false)
+            .history_size(0)
+            .max_nodes(n + 2)
+            .create()
+            .map_err(port_err(&self.run_id, "creating the goodbyes service"))?;
         let weights = self
             .node
             .service_builder(&self.name("weights")?)
@@ -340,7 +449,7 @@ impl Domain {
             .enable_safe_overflow(true)
             .max_nodes(n + 2)
             .create()
-            .map_err(err("creating the weights service"))?;
+            .map_err(port_err(&self.run_id, "creating the weights service"))?;
         let control = self
             .node
             .service_builder(&self.name("control")?)
@@ -352,7 +461,7 @@ impl Domain {
             .enable_safe_overflow(true)
             .max_nodes(n + 2)
             .create()
-            .map_err(err("creating the control service"))?;
+            .map_err(port_err(&self.run_id, "creating the control service"))?;
         let wakeup = self
             .node
             .service_builder(&self.name("wakeup")?)
@@ -361,26 +470,38 @@ impl Domain {
             .max_listeners(1)
             .max_nodes(n + 2)
             .create()
-            .map_err(err("creating the wakeup event"))?;
+            .map_err(port_err(&self.run_id, "creating the wakeup event"))?;
         Ok(LearnerPorts {
+            run_id: self.run_id.clone(),
+            goodbyes: goodbyes
+                .subscriber_builder()
+                .buffer_size(256)
+                .create()
+                .map_err(port_err(&self.run_id, "goodbyes subscriber"))?,
             transitions: transitions
                 .subscriber_builder()
                 .buffer_size(limits.transition_buffer)
                 .create()
-                .map_err(err("transitions subscriber"))?,
+                .map_err(port_err(&self.run_id, "transitions subscriber"))?,
             episodes: episodes
                 .subscriber_builder()
                 .buffer_size(1024)
                 .create()
-                .map_err(err("episodes subscriber"))?,
+                .map_err(port_err(&self.run_id, "episodes subscriber"))?,
             weights: weights
                 .publisher_builder()
                 .initial_max_slice_len(limits.n_params)
                 .max_loaned_samples(2)
                 .create()
-                .map_err(err("weights publisher"))?,
-            control: control.publisher_builder().create().map_err(err("control publisher"))?,
-            wakeup: wakeup.listener_builder().create().map_err(err("wakeup listener"))?,
+                .map_err(port_err(&self.run_id, "weights publisher"))?,
+            control: control
+                .publisher_builder()
+                .create()
+                .map_err(port_err(&self.run_id, "control publisher"))?,
+            wakeup: wakeup
+                .listener_builder()
+                .create()
+                .map_err(port_err(&self.run_id, "wakeup listener"))?,
         })
     }
 
@@ -397,9 +518,14 @@ impl Domain {
             match self.try_open_actor(send_wait) {
                 Ok(p) => return Ok(p),
                 Err(e) if start.elapsed() >= timeout => {
-                    return Err(ShmError(format!(
-                        "the learner's services did not appear within {timeout:?}: {e}"
-                    )));
+                    return Err(ShmError::NoLearner {
+                        run_id: self.run_id.clone(),
+                        seconds: timeout.as_secs(),
+                        last: e.to_string(),
+                    });
+                }
+                Err(_) if self.termination_requested() => {
+                    return Err(ShmError::Interrupted(self.run_id.clone()));
                 }
                 Err(_) => std::thread::sleep(Duration::from_millis(20)),
             }
@@ -412,32 +538,38 @@ impl Domain {
             .service_builder(&self.name("transitions")?)
             .publish_subscribe::<TransitionBatch>()
             .open()
-            .map_err(err("opening the transitions service"))?;
+            .map_err(port_err(&self.run_id, "opening the transitions service"))?;
         let episodes = self
             .node
             .service_builder(&self.name("episodes")?)
             .publish_subscribe::<EpisodeSummary>()
             .open()
-            .map_err(err("opening the episodes service"))?;
+            .map_err(port_err(&self.run_id, "opening the episodes service"))?;
+        let goodbyes = self
+            .node
+            .service_builder(&self.name("goodbyes")?)
+            .publish_subscribe::<Goodbye>()
+            .open()
+            .map_err(port_err(&self.run_id, "opening the goodbyes service"))?;
         let weights = self
             .node
             .service_builder(&self.name("weights")?)
             .publish_subscribe::<[f32]>()
             .user_header::<WeightsHeader>()
             .open()
-            .map_err(err("opening the weights service"))?;
+            .map_err(port_err(&self.run_id, "opening the weights service"))?;
         let control = self
             .node
             .service_builder(&self.name("control")?)
             .publish_subscribe::<Control>()
             .open()
-            .map_err(err("opening the control service"))?;
+            .map_err(port_err(&self.run_id, "opening the control service"))?;
         let wakeup = self
             .node
             .service_builder(&self.name("wakeup")?)
             .event()
             .open()
-            .map_err(err("opening the wakeup event"))?;
+            .map_err(port_err(&self.run_id, "opening the wakeup event"))?;
         let bounded = move |info: &iceoryx2::port::BackpressureInfo| {
             if info.elapsed_time < send_wait {
                 iceoryx2::port::BackpressureAction::Retry
@@ -446,21 +578,28 @@ impl Domain {
             }
         };
         Ok(ActorPorts {
+            run_id: self.run_id.clone(),
+            goodbyes: goodbyes
+                .publisher_builder()
+                .backpressure_strategy(iceoryx2::port::backpressure_strategy::BackpressureStrategy::RetryUntilDelivered)
+                .set_backpressure_handler(bounded)
+                .create()
+                .map_err(port_err(&self.run_id, "goodbyes publisher"))?,
             transitions: transitions
                 .publisher_builder()
                 .backpressure_strategy(iceoryx2::port::backpressure_strategy::BackpressureStrategy::RetryUntilDelivered)
                 .set_backpressure_handler(bounded)
                 .create()
-                .map_err(err("transitions publisher"))?,
+                .map_err(port_err(&self.run_id, "transitions publisher"))?,
             episodes: episodes
                 .publisher_builder()
                 .backpressure_strategy(iceoryx2::port::backpressure_strategy::BackpressureStrategy::RetryUntilDelivered)
                 .set_backpressure_handler(bounded)
                 .create()
-                .map_err(err("episodes publisher"))?,
-            weights: weights.subscriber_builder().create().map_err(err("weights subscriber"))?,
-            control: control.subscriber_builder().create().map_err(err("control subscriber"))?,
-            wakeup: wakeup.notifier_builder().create().map_err(err("wakeup notifier"))?,
+                .map_err(port_err(&self.run_id, "episodes publisher"))?,
+            weights: weights.subscriber_builder().create().map_err(port_err(&self.run_id, "weights subscriber"))?,
+            control: control.subscriber_builder().create().map_err(port_err(&self.run_id, "control subscriber"))?,
+            wakeup: wakeup.notifier_builder().create().map_err(port_err(&self.run_id, "wakeup notifier"))?,
         })
     }
 }
@@ -490,7 +629,9 @@ mod tests {
         assert_eq!(offset_of!(TransitionBatch, generation), 32);
         assert_eq!(offset_of!(TransitionBatch, transitions), 40);
         assert_eq!(size_of::<EpisodeSummary>(), 80);
-        assert_eq!(offset_of!(EpisodeSummary, bye), 8);
+        assert_eq!(offset_of!(EpisodeSummary, hit_floor), 8);
+        assert_eq!(size_of::<Goodbye>(), 32);
+        assert_eq!(offset_of!(Goodbye, transitions_sent), 8);
         assert_eq!(offset_of!(EpisodeSummary, generation), 12);
         assert_eq!(offset_of!(EpisodeSummary, ret), 32);
         assert_eq!(offset_of!(EpisodeSummary, transitions_sent), 72);

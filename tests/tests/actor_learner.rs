@@ -70,6 +70,8 @@ fn every_transition_arrives_exactly_once_with_rising_policy_versions() {
     assert_eq!(d["duplicates"], 0);
     assert_eq!(d["gaps"], 0);
     assert!(r["transitions"].as_u64().unwrap() >= 12 * 60);
+    assert_eq!(s["episodes"], 12, "a run asked for 12 episodes records 12");
+    assert_eq!(metrics_episodes(&dir), 12);
     let (lo, hi) = (d["versions"][0].as_u64().unwrap(), d["versions"][1].as_u64().unwrap());
     // How many broadcasts the actor saw depends on scheduling; that it saw them rise does not.
     assert!(lo >= 1 && hi > lo, "the actor acted with rising versions: {lo}..{hi}");
@@ -127,10 +129,20 @@ fn two_actors_held_back_by_the_replay_ratio_both_get_through() {
     }
     let (ea, eb) = (ra["episodes"].as_u64().unwrap(), rb["episodes"].as_u64().unwrap());
     assert!(ea >= 12 && eb >= 12, "both actors take turns: {ea} and {eb} of 48 episodes");
-    assert_eq!(s["episodes"].as_u64(), Some(ea + eb), "episodes counted once, goodbyes not");
-    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
-    let rows = metrics.lines().filter(|l| l.starts_with("episode,")).count() as u64;
-    assert_eq!(rows, ea + eb, "one metrics row per finished episode");
+    assert!(ea + eb >= 48, "the actors ran the budget: {ea} + {eb}");
+    assert_eq!(s["episodes"].as_u64(), Some(48), "the run records the 48 episodes asked for");
+    assert_eq!(metrics_episodes(&dir), 48, "one metrics row per recorded episode");
+    let reported: u64 =
+        ["0.0", "1.0"].iter().map(|k| s["delivery"][k]["episodes"].as_u64().unwrap()).sum();
+    assert_eq!(
+        reported,
+        ea + eb,
+        "every finished episode reported once, goodbyes not: {s} {ra} {rb}"
+    );
+    assert_eq!(
+        (s["delivery"]["0.0"]["goodbye"].as_bool(), s["delivery"]["1.0"]["goodbye"].as_bool()),
+        (Some(true), Some(true))
+    );
 }
 
 #[test]
@@ -153,8 +165,8 @@ fn a_killed_actor_is_replaced_and_gets_the_latest_weights_at_once() {
     // Ctrl-C: the learner stops cleanly, taking in everything already sent.
     l.interrupt();
     let (code, _) = l.wait_for(Duration::from_secs(60)).expect("the learner ends on SIGINT");
-    assert_eq!(code, 0);
-    assert_eq!(learner_summary(&dir)["stop"], "signal");
+    assert_eq!(code, 130, "an interrupted run says so");
+    assert_eq!(learner_summary(&dir)["stop"], "interrupted");
     let s = learner_summary(&dir);
     let first = &s["delivery"]["0.0"];
     let second = &s["delivery"]["0.1"];
@@ -190,7 +202,7 @@ fn an_actor_exits_by_itself_within_two_seconds_of_the_learner_dying() {
     let t = Instant::now();
     let (code, out) = a.wait_for(Duration::from_secs(5)).expect("the actor exits by itself");
     let waited = t.elapsed();
-    assert_eq!(code, 0);
+    assert_eq!(code, 3, "an actor that lost its learner exits non-zero, so launch.sh restarts it");
     assert_eq!(report(&out)["reason"], "LearnerGone");
     assert!(waited < Duration::from_secs(2), "took {waited:?}");
 }

@@ -1,24 +1,27 @@
-//! Training NAF: the replay buffer, exploration noise, the tasks, and the synchronous
-//! single-process loop of the paper's Algorithm 1 (one environment, one update per step after a
-//! warm-up), bit-for-bit reproducible from its seed.
+//! Training NAF: the replay buffer, exploration noise, the acting side that train-sync and the
+//! actor processes share (explorer, adder, variable client), the minibatch learner step, and
+//! the synchronous single-process loop of the paper's Algorithm 1 (one environment, one update
+//! per step after a warm-up), bit-for-bit reproducible from its seed.
 
+pub mod acting;
 pub mod metrics;
 pub mod noise;
 pub mod progress;
 pub mod replay;
+pub mod seeds;
 pub mod sync;
-pub mod task;
 
-use std::collections::BTreeMap;
 use std::path::Path;
 
-use colav_config::{Config, EnvKind};
-use colav_naf::model::Model;
-use colav_naf::{Layout, Naf, Policy};
+use colav_config::Config;
+use colav_naf::{Batch, Layout, Naf, UpdateStats};
+use rand::SeedableRng;
+
+use replay::Replay;
 
 pub use sync::{TrainSummary, train_sync};
 
-/// Why training or evaluation failed.
+/// Why training failed.
 #[derive(Debug, thiserror::Error)]
 pub enum TrainError {
     /// The configuration is invalid.
@@ -27,171 +30,81 @@ pub enum TrainError {
     /// A model file could not be read or written.
     #[error(transparent)]
     Model(#[from] colav_naf::model::ModelError),
+    /// An evaluation failed.
+    #[error(transparent)]
+    Eval(#[from] colav_eval::EvalError),
+    /// A replay file could not be read or written.
+    #[error(transparent)]
+    Replay(#[from] replay::file::ReplayFileError),
     /// A run file could not be written.
-    #[error("{what}: {source}")]
+    #[error("cannot write {path}")]
     Io {
         /// Which file.
-        what: String,
+        path: String,
         /// The cause.
         source: std::io::Error,
     },
-    /// A model does not fit the task it is asked to act in.
-    #[error("{0}")]
-    Mismatch(String),
+    /// An observer failed (its message names the file).
+    #[error(transparent)]
+    Observer(#[from] std::io::Error),
 }
 
 /// Wraps an I/O error with the file it concerns.
-pub fn io_err(what: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
-    move |source| TrainError::Io { what: what.display().to_string(), source }
+pub fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
+    move |source| TrainError::Io { path: path.display().to_string(), source }
 }
 
 /// The network layout a configuration trains.
 pub fn layout_for(cfg: &Config) -> Layout {
-    let (obs, act) = match cfg.env.kind {
-        EnvKind::Comau => (colav_env::OBS_DIM, colav_env::ACT_DIM),
-        EnvKind::Pendulum => (3, 1),
-    };
+    let (obs, act) = colav_episode::task::dims(cfg.env.kind);
     Layout::new(obs, act, &cfg.naf.hidden)
 }
 
-/// What the state of a task's observations means (the model metadata's `state`).
-pub fn state_layout(kind: EnvKind) -> &'static str {
-    match kind {
-        EnvKind::Comau => colav_env::STATE_LAYOUT,
-        EnvKind::Pendulum => "pendulum-1: cos theta, sin theta, theta dot",
-    }
-}
-
-/// The model file contents of an agent, with the configuration and counters as metadata.
-pub fn model_of(agent: &Naf<f32>, cfg: &Config, counters: &[(&str, String)]) -> Model {
-    let mut extra = BTreeMap::new();
-    extra.insert("env".to_string(), cfg.env.kind.to_string());
-    extra.insert("state".to_string(), state_layout(cfg.env.kind).to_string());
-    extra.insert("setting".to_string(), cfg.env.setting.to_string());
-    extra.insert("config".to_string(), cfg.to_toml());
-    for (k, v) in counters {
-        extra.insert(k.to_string(), v.clone());
-    }
-    Model::from_agent(agent, extra)
-}
-
-/// The configuration a model was trained with, if its metadata holds one.
-pub fn config_of(model: &Model) -> Option<Result<Config, colav_config::ConfigError>> {
-    model.extra.get("config").map(|t| Config::from_toml_str(t, "the model's metadata"))
-}
-
-/// Checks that a model's layout fits the task of `cfg`.
-pub fn check_fits(model: &Model, cfg: &Config) -> Result<(), TrainError> {
-    let want = layout_for(cfg);
-    if model.layout.obs_dim != want.obs_dim || model.layout.act_dim != want.act_dim {
-        return Err(TrainError::Mismatch(format!(
-            "the model maps {} states to {} actions, but env `{}` has {} and {}",
-            model.layout.obs_dim, model.layout.act_dim, cfg.env.kind, want.obs_dim, want.act_dim
-        )));
-    }
-    let state = state_layout(cfg.env.kind);
-    match model.extra.get("state") {
-        Some(s) if s == state => Ok(()),
-        Some(s) => Err(TrainError::Mismatch(format!(
-            "the model was trained on the state `{s}`, but env `{}` now gives `{state}`: retrain it",
-            cfg.env.kind
-        ))),
-        None => Err(TrainError::Mismatch(format!(
-            "the model names no state layout: it predates `{state}` (the target entered the \
-             state as p_t until 2026-12-13); retrain it"
-        ))),
-    }
-}
-
-/// Greedy COMAU evaluation of a policy on the fixed episodes (DESIGN.md §7).
-pub fn evaluate_comau(
+/// The model file contents of an agent trained under `cfg`, with counters as metadata.
+pub fn model_of(
+    agent: &Naf<f32>,
     cfg: &Config,
-    policy: &mut Policy,
-    name: &str,
-    episodes: u32,
-    seed: u64,
-    trace: Option<&mut colav_eval::Trace>,
-) -> Result<colav_eval::Report, TrainError> {
-    let mut obs = [0.0f32; colav_env::OBS_DIM];
-    let mut mu = [0.0f32; colav_env::ACT_DIM];
-    let mut act = |env: &colav_env::ComauEnv| {
-        env.observe(&mut obs);
-        policy.mu(&obs, &mut mu);
-        mu.map(|x| x as f64)
-    };
-    colav_eval::evaluate(cfg, name, episodes, seed, &mut act, trace).map_err(|e| {
-        match e.downcast::<colav_config::ConfigError>() {
-            Ok(c) => TrainError::Config(*c),
-            Err(e) => TrainError::Mismatch(e.to_string()),
-        }
-    })
+    counters: &[(&str, String)],
+) -> colav_naf::model::Model {
+    let state = colav_episode::task::state_layout(cfg.env.kind);
+    colav_naf::model::Model::for_run(agent, cfg, state, counters)
 }
 
-/// Result of a greedy evaluation on a task without arm metrics (the pendulum).
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct ReturnReport {
-    /// Task.
-    pub env: String,
-    /// Seed of the episode set.
-    pub seed: u64,
-    /// Episodes run.
-    pub episodes: u32,
-    /// Mean episode return.
-    pub mean_return: f64,
-    /// Each episode's return.
-    pub returns: Vec<f64>,
-}
-
-/// Greedy evaluation by episode return: episode k starts from `derive_seed(seed, k)`.
-pub fn evaluate_returns(
+/// Checks that a model fits the task of `cfg`.
+pub fn check_fits(
+    model: &colav_naf::model::Model,
     cfg: &Config,
-    policy: &mut Policy,
-    episodes: u32,
-    seed: u64,
-) -> Result<ReturnReport, TrainError> {
-    let mut task = task::make(cfg)?;
-    let mut obs = vec![0.0f32; task.obs_dim()];
-    let mut act = vec![0.0f32; task.act_dim()];
-    let mut returns = Vec::with_capacity(episodes as usize);
-    for k in 0..episodes {
-        task.reset(colav_env::derive_seed(seed, k as u64));
-        let mut ret = 0.0;
-        loop {
-            task.observe(&mut obs);
-            policy.mu(&obs, &mut act);
-            let s = task.step(&act);
-            ret += s.reward;
-            if s.terminal || s.truncated {
-                break;
-            }
-        }
-        returns.push(ret);
-    }
-    Ok(ReturnReport {
-        env: cfg.env.kind.to_string(),
-        seed,
-        episodes,
-        mean_return: returns.iter().sum::<f64>() / returns.len().max(1) as f64,
-        returns,
-    })
+) -> Result<(), colav_naf::model::ModelError> {
+    let state = colav_episode::task::state_layout(cfg.env.kind);
+    model.check_fits(&layout_for(cfg), &cfg.env.kind.to_string(), state)
 }
 
-/// A run directory name from the current UTC time, `YYYYmmdd-HHMMSS`.
-pub fn timestamp() -> String {
-    let secs = std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_secs())
-        .unwrap_or(0);
-    let (days, rem) = ((secs / 86_400) as i64, secs % 86_400);
-    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + (month <= 2) as i64;
-    format!("{year:04}{month:02}{day:02}-{:02}{:02}{:02}", rem / 3600, rem % 3600 / 60, rem % 60)
+/// The learner's step: a minibatch sampled uniformly from the replay buffer, one NAF update.
+pub struct Sgd {
+    batch: Batch<f32>,
+    rng: rand_pcg::Pcg64Mcg,
+    updates: u64,
+}
+
+impl Sgd {
+    /// Minibatches of `batch_size` for `layout`, sampled from `seed`.
+    pub fn new(layout: &Layout, batch_size: usize, seed: u64) -> Self {
+        Self {
+            batch: Batch::new(layout, batch_size),
+            rng: rand_pcg::Pcg64Mcg::seed_from_u64(seed),
+            updates: 0,
+        }
+    }
+
+    /// One update of `agent` from `replay`.
+    pub fn step(&mut self, agent: &mut Naf<f32>, replay: &Replay) -> UpdateStats {
+        replay.sample(&mut self.rng, &mut self.batch);
+        self.updates += 1;
+        agent.update(&self.batch)
+    }
+
+    /// Updates so far.
+    pub fn updates(&self) -> u64 {
+        self.updates
+    }
 }

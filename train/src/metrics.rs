@@ -30,6 +30,23 @@ pub struct EpisodeRow {
     pub policy_version: u64,
 }
 
+impl EpisodeRow {
+    /// The row of episode `episode` of `actor`, begun with weights of version `version`.
+    pub fn new(actor: u32, episode: u64, s: &colav_episode::EpisodeStats, version: u64) -> Self {
+        Self {
+            actor,
+            episode,
+            steps: s.steps,
+            ret: s.ret,
+            final_distance: s.final_distance,
+            min_distance: s.min_distance,
+            min_clearance: s.min_clearance,
+            collided: s.collided(),
+            policy_version: version,
+        }
+    }
+}
+
 /// The learner's state at one moment.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct LearnerRow {

@@ -170,20 +170,62 @@ mod tests {
         assert_eq!(back.get(0).2, 2.0, "oldest first");
         let bytes = std::fs::read(&path).unwrap();
         std::fs::write(&path, &bytes[..bytes.len() - 3]).unwrap();
-        assert!(file::load(&path, 10).unwrap_err().contains("truncated"));
+        assert!(file::load(&path, 10).unwrap_err().to_string().contains("truncated"));
     }
 }
 
 /// `replay.safetensors` (DESIGN.md §6): the held transitions, oldest first, as tensors `obs`
 /// `[n, obs_dim]`, `action` `[n, act_dim]`, `reward` `[n]` (as inserted: scaled), `next_obs`
 /// `[n, obs_dim]`, `terminal` `[n]` (u8), with sizes and `extra` (e.g. the setting) as metadata.
+/// The in-process adder: transitions go straight into a replay buffer, rewards scaled by the
+/// learner's factor.
+pub struct ReplayAdder {
+    /// The buffer.
+    pub replay: Replay,
+    /// `reward.scale`.
+    pub scale: f32,
+}
+
+impl crate::acting::Adder for ReplayAdder {
+    type Error = crate::TrainError;
+    fn add(
+        &mut self,
+        t: &colav_episode::Transition<'_>,
+        _version: u64,
+    ) -> Result<colav_episode::Flow, Self::Error> {
+        self.replay.push(t.obs, t.action, t.reward as f32 * self.scale, t.next_obs, t.terminal);
+        Ok(colav_episode::Flow::Continue)
+    }
+}
+
 pub mod file {
-    use std::collections::HashMap;
+    use std::collections::BTreeMap;
     use std::path::Path;
 
     use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 
     use super::Replay;
+
+    /// Why a replay file could not be written or read.
+    #[derive(Debug, thiserror::Error)]
+    pub enum ReplayFileError {
+        /// Reading or writing failed.
+        #[error("replay file {path}")]
+        Io {
+            /// The file.
+            path: String,
+            /// The cause.
+            source: std::io::Error,
+        },
+        /// The file is not a valid replay file.
+        #[error("{path}: not a valid replay file: {message}")]
+        Invalid {
+            /// The file.
+            path: String,
+            /// What is wrong.
+            message: String,
+        },
+    }
 
     /// Value of the `format` metadata key.
     pub const FORMAT: &str = "colav-replay";
@@ -193,7 +235,11 @@ pub mod file {
     }
 
     /// Writes the buffer atomically (temporary file, then rename).
-    pub fn save(replay: &Replay, path: &Path, extra: &[(&str, String)]) -> Result<(), String> {
+    pub fn save(
+        replay: &Replay,
+        path: &Path,
+        extra: &[(&str, String)],
+    ) -> Result<(), ReplayFileError> {
         let n = replay.len();
         let obs = f32_bytes((0..n).map(|i| replay.get(i).0));
         let act = f32_bytes((0..n).map(|i| replay.get(i).1));
@@ -201,7 +247,10 @@ pub mod file {
         let next = f32_bytes((0..n).map(|i| replay.get(i).3));
         let term: Vec<u8> = (0..n).map(|i| replay.get(i).4 as u8).collect();
         let (o, a) = (replay.obs_dim(), replay.act_dim());
-        let err = |e: safetensors::SafeTensorError| e.to_string();
+        let err = |e: safetensors::SafeTensorError| ReplayFileError::Invalid {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        };
         let views = vec![
             ("obs", TensorView::new(Dtype::F32, vec![n, o], &obs).map_err(err)?),
             ("action", TensorView::new(Dtype::F32, vec![n, a], &act).map_err(err)?),
@@ -209,23 +258,32 @@ pub mod file {
             ("next_obs", TensorView::new(Dtype::F32, vec![n, o], &next).map_err(err)?),
             ("terminal", TensorView::new(Dtype::U8, vec![n], &term).map_err(err)?),
         ];
-        let mut meta: HashMap<String, String> =
+        let views = views.into_iter().map(|(k, v)| (k.to_string(), v));
+        let mut meta: BTreeMap<String, String> =
             extra.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
         meta.insert("format".into(), FORMAT.into());
         meta.insert("obs_dim".into(), o.to_string());
         meta.insert("act_dim".into(), a.to_string());
         meta.insert("count".into(), n.to_string());
-        let bytes = safetensors::serialize(views, Some(meta)).map_err(err)?;
+        let bytes = colav_naf::model::serialize_sorted(views, meta).map_err(err)?;
         let tmp = path.with_extension("safetensors.tmp");
-        std::fs::write(&tmp, bytes).map_err(|e| format!("{}: {e}", tmp.display()))?;
-        std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
+        let io = |p: &Path| {
+            let path = p.display().to_string();
+            move |source| ReplayFileError::Io { path, source }
+        };
+        std::fs::write(&tmp, bytes).map_err(io(&tmp))?;
+        std::fs::rename(&tmp, path).map_err(io(path))
     }
 
     /// Reads a replay file into a buffer of at least `capacity` transitions (experience
     /// transfer), checking every tensor's shape and type.
-    pub fn load(path: &Path, capacity: usize) -> Result<Replay, String> {
-        let bytes = std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))?;
-        let bad = |m: String| format!("{}: not a valid replay file: {m}", path.display());
+    pub fn load(path: &Path, capacity: usize) -> Result<Replay, ReplayFileError> {
+        let bytes = std::fs::read(path)
+            .map_err(|source| ReplayFileError::Io { path: path.display().to_string(), source })?;
+        let bad = |message: String| ReplayFileError::Invalid {
+            path: path.display().to_string(),
+            message,
+        };
         let (_, header) = SafeTensors::read_metadata(&bytes)
             .map_err(|e| bad(format!("truncated or corrupt ({e})")))?;
         let st = SafeTensors::deserialize(&bytes)
@@ -234,23 +292,24 @@ pub mod file {
         if meta.get("format").map(String::as_str) != Some(FORMAT) {
             return Err(bad(format!("metadata `format` is not `{FORMAT}`")));
         }
-        let num = |k: &str| -> Result<usize, String> {
+        let num = |k: &str| -> Result<usize, ReplayFileError> {
             meta.get(k)
                 .and_then(|v| v.parse().ok())
                 .ok_or_else(|| bad(format!("metadata `{k}` is missing")))
         };
         let (o, a, n) = (num("obs_dim")?, num("act_dim")?, num("count")?);
-        let tensor = |name: &str, dtype: Dtype, shape: Vec<usize>| -> Result<Vec<u8>, String> {
-            let t = st.tensor(name).map_err(|_| bad(format!("tensor `{name}` is missing")))?;
-            if t.dtype() != dtype || t.shape() != shape.as_slice() {
-                return Err(bad(format!(
-                    "tensor `{name}` is {:?} {:?}, expected {dtype:?} {shape:?}",
-                    t.dtype(),
-                    t.shape()
-                )));
-            }
-            Ok(t.data().to_vec())
-        };
+        let tensor =
+            |name: &str, dtype: Dtype, shape: Vec<usize>| -> Result<Vec<u8>, ReplayFileError> {
+                let t = st.tensor(name).map_err(|_| bad(format!("tensor `{name}` is missing")))?;
+                if t.dtype() != dtype || t.shape() != shape.as_slice() {
+                    return Err(bad(format!(
+                        "tensor `{name}` is {:?} {:?}, expected {dtype:?} {shape:?}",
+                        t.dtype(),
+                        t.shape()
+                    )));
+                }
+                Ok(t.data().to_vec())
+            };
         let floats = |b: Vec<u8>| -> Vec<f32> {
             b.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()
         };

@@ -1,32 +1,23 @@
 //! Synchronous training, the paper's Algorithm 1: one environment, act with mu(s) + noise,
-//! store the transition, and after the warm-up do `updates_per_step` NAF updates per step.
+//! store the transition, and after the warm-up do `updates_per_step` NAF updates per step. It
+//! is the episode loop with the in-process adapters: the replay buffer as the adder and the
+//! learner, acting with its own online weights, as the variable client.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use colav_config::{Config, EnvKind};
-use colav_env::derive_seed;
-use colav_naf::{Batch, Hyper, Naf};
+use colav_episode::{EpisodeStats, Flow, Outcome, run_episode};
+use colav_naf::{Hyper, Naf};
 use rand::SeedableRng;
 
+use crate::acting::{Explorer, NafActor, VariableClient};
 use crate::metrics::{EpisodeRow, LearnerRow, Metrics};
-use crate::noise::Noise;
 use crate::progress::Progress;
-use crate::replay::Replay;
-use crate::{TrainError, io_err, layout_for, model_of, task};
-
-/// Streams of one run's seed, so that each random choice has its own generator.
-pub mod streams {
-    /// Network initialisation.
-    pub const INIT: u64 = 0;
-    /// Minibatch sampling.
-    pub const SAMPLE: u64 = 1;
-    /// Exploration noise.
-    pub const NOISE: u64 = 2;
-    /// Training episodes' environment seeds.
-    pub const EPISODES: u64 = 3;
-}
+use crate::replay::{Replay, ReplayAdder};
+use crate::seeds::{self, ActingSeeds};
+use crate::{Sgd, TrainError, io_err, layout_for, model_of};
 
 /// What a training run did.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -45,162 +36,120 @@ pub struct TrainSummary {
     pub last_returns: f64,
 }
 
+/// The learner in the same process as its actor: after each step it learns from the replay
+/// buffer once the warm-up is full, and the actor then acts with the new online weights.
+pub struct InProcessLearner {
+    sgd: Sgd,
+    start: usize,
+    per_step: usize,
+    loss_sum: f64,
+    q_sum: f64,
+}
+
+impl InProcessLearner {
+    /// Mean loss and Q since the last call, and the updates they cover.
+    fn take_means(&mut self, since: u64) -> (f64, f64) {
+        let n = (self.sgd.updates() - since).max(1) as f64;
+        let means = (self.loss_sum / n, self.q_sum / n);
+        (self.loss_sum, self.q_sum) = (0.0, 0.0);
+        means
+    }
+}
+
+impl VariableClient<Naf<f32>, ReplayAdder> for InProcessLearner {
+    fn version(&self) -> u64 {
+        self.sgd.updates()
+    }
+
+    fn update(
+        &mut self,
+        agent: &mut Naf<f32>,
+        adder: &mut ReplayAdder,
+    ) -> Result<Flow, TrainError> {
+        if adder.replay.len() >= self.start {
+            for _ in 0..self.per_step {
+                let u = self.sgd.step(agent, &adder.replay);
+                self.loss_sum += u.loss;
+                self.q_sum += u.mean_q;
+            }
+        }
+        Ok(Flow::Continue)
+    }
+}
+
+/// train-sync's actor: the exploring NAF policy, the replay buffer, the in-process learner.
+pub type SyncActor = NafActor<Naf<f32>, ReplayAdder, InProcessLearner>;
+
+/// The actor of a synchronous run of `cfg`, freshly initialised from the run's seed.
+pub fn sync_actor(cfg: &Config) -> SyncActor {
+    let (seed, n) = (cfg.run.seed, &cfg.naf);
+    let layout = layout_for(cfg);
+    let mut init_rng = rand_pcg::Pcg64Mcg::seed_from_u64(colav_env::derive_seed(seed, seeds::INIT));
+    let agent = Naf::<f32>::new(layout.clone(), Hyper::from_config(n), n.batch_size, &mut init_rng);
+    let learner = InProcessLearner {
+        sgd: Sgd::new(&layout, n.batch_size, colav_env::derive_seed(seed, seeds::SAMPLE)),
+        start: n.warmup.max(n.batch_size),
+        per_step: n.updates_per_step,
+        loss_sum: 0.0,
+        q_sum: 0.0,
+    };
+    let adder = ReplayAdder {
+        replay: Replay::new(n.replay_capacity, layout.obs_dim, layout.act_dim),
+        scale: cfg.reward.scale as f32,
+    };
+    let explorer = Explorer::new(&cfg.noise, layout.act_dim, ActingSeeds::sync(seed).noise);
+    NafActor::new(agent, explorer, adder, learner, layout.act_dim)
+}
+
 /// Trains with `cfg` into `run_dir` (created if needed): `config.toml`, `metrics.csv`,
-/// `model.safetensors`.
+/// `eval_curve.csv`, `model.safetensors`, `replay.safetensors`.
 pub fn train_sync(
     cfg: &Config,
     run_dir: &Path,
     show_progress: bool,
 ) -> Result<TrainSummary, TrainError> {
-    if cfg.env.kind == EnvKind::Comau {
-        colav_env::validate(cfg)?;
-    } else {
-        cfg.validate()?;
-    }
-    std::fs::create_dir_all(run_dir).map_err(io_err(run_dir))?;
-    let cfg_path = run_dir.join("config.toml");
-    std::fs::write(&cfg_path, cfg.to_toml()).map_err(io_err(&cfg_path))?;
-    let metrics_path = run_dir.join("metrics.csv");
-    let mut metrics = Metrics::create(&metrics_path).map_err(io_err(&metrics_path))?;
-
-    let seed = cfg.run.seed;
-    let layout = layout_for(cfg);
-    let mut init_rng = rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(seed, streams::INIT));
-    let mut sample_rng = rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(seed, streams::SAMPLE));
-    let mut noise_rng = rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(seed, streams::NOISE));
-    let episode_base = derive_seed(seed, streams::EPISODES);
-    let n = &cfg.naf;
-    let mut agent =
-        Naf::<f32>::new(layout.clone(), Hyper::from_config(n), n.batch_size, &mut init_rng);
-    let mut batch = Batch::<f32>::new(&layout, n.batch_size);
-    let mut replay = Replay::new(n.replay_capacity, layout.obs_dim, layout.act_dim);
-    let mut task = task::make(cfg)?;
-    let mut noise = Noise::new(&cfg.noise, layout.act_dim);
-    let (mut obs, mut next_obs) = (vec![0.0f32; layout.obs_dim], vec![0.0f32; layout.obs_dim]);
-    let (mut mu, mut act) = (vec![0.0f32; layout.act_dim], vec![0.0f32; layout.act_dim]);
-    let scale = cfg.reward.scale as f32;
-    let start_updates = n.warmup.max(n.batch_size);
-
-    let curve_path = run_dir.join("eval_curve.csv");
-    let mut curve = std::fs::File::create(&curve_path).map_err(io_err(&curve_path))?;
-    writeln!(curve, "episode,steps,updates,train_seconds,mean_return,collision_rate,reach_rate,mean_final_distance")
-        .map_err(io_err(&curve_path))?;
-    let mut eval_seconds = 0.0;
-
+    colav_episode::validate(cfg)?;
+    let mut files = RunFiles::create(run_dir, cfg)?;
+    let mut actor = sync_actor(cfg);
+    let mut task = colav_episode::task::make(cfg)?;
+    let seeds = ActingSeeds::sync(cfg.run.seed);
     let mut progress = Progress::new(cfg.run.episodes as u64, show_progress);
     let start = Instant::now();
-    let (mut steps, mut updates) = (0u64, 0u64);
+    let mut eval_seconds = 0.0;
+    let mut steps = 0u64;
     let mut recent = std::collections::VecDeque::new();
-    for episode in 0..cfg.run.episodes {
-        let t_ep = Instant::now();
-        let updates_before = updates;
-        task.reset(derive_seed(episode_base, episode as u64));
-        noise.reset();
-        let sigma = noise.scale_at(episode as u64);
-        let mut row = EpisodeRow {
-            episode: episode as u64,
-            min_distance: f64::INFINITY,
-            min_clearance: f64::INFINITY,
-            policy_version: updates,
-            ..EpisodeRow::default()
-        };
-        let (mut loss_sum, mut q_sum) = (0.0, 0.0);
-        task.observe(&mut obs);
-        loop {
-            agent.mu(&obs, &mut mu);
-            let eps = noise.sample(&mut noise_rng);
-            for i in 0..act.len() {
-                act[i] = (mu[i] + (sigma * eps[i]) as f32).clamp(-1.0, 1.0);
-            }
-            let s = task.step(&act);
-            task.observe(&mut next_obs);
-            replay.push(&obs, &act, s.reward as f32 * scale, &next_obs, s.terminal);
-            steps += 1;
-            row.steps += 1;
-            row.ret += s.reward;
-            row.final_distance = s.d_target;
-            row.min_distance = row.min_distance.min(s.d_target);
-            row.min_clearance = row.min_clearance.min(s.d_obstacle);
-            row.collided |= s.collided;
-            if replay.len() >= start_updates {
-                for _ in 0..n.updates_per_step {
-                    replay.sample(&mut sample_rng, &mut batch);
-                    let u = agent.update(&batch);
-                    loss_sum += u.loss;
-                    q_sum += u.mean_q;
-                    updates += 1;
-                }
-            }
-            std::mem::swap(&mut obs, &mut next_obs);
-            if s.terminal || s.truncated {
-                break;
-            }
-        }
-        metrics.episode(&row).map_err(io_err(&metrics_path))?;
-        let done_updates = (updates - updates_before).max(1) as f64;
-        let secs = t_ep.elapsed().as_secs_f64();
-        let ups = (updates - updates_before) as f64 / secs;
-        metrics
-            .learner(&LearnerRow {
-                updates,
-                loss: loss_sum / done_updates,
-                mean_q: q_sum / done_updates,
-                updates_per_s: ups,
-                replay_size: replay.len() as u64,
-                inserts_per_s: row.steps as f64 / secs,
-                policy_lag: 0.0,
-            })
-            .map_err(io_err(&metrics_path))?;
-        recent.push_back(row.ret);
+    for episode in 0..cfg.run.episodes as u64 {
+        let (t_ep, updates_before) = (Instant::now(), actor.variables.version());
+        let outcome = run_episode(
+            &mut *task,
+            episode,
+            seeds.episode(episode),
+            cfg.target.reach_radius,
+            &mut actor,
+            &mut [],
+        )?;
+        let (Outcome::Finished(stats) | Outcome::Stopped(stats)) = outcome;
+        steps += stats.steps as u64;
+        let ups = files.episode(&mut actor, episode, &stats, updates_before, t_ep)?;
+        recent.push_back(stats.ret);
         if recent.len() > 10 {
             recent.pop_front();
         }
-        let status = if cfg.env.kind == EnvKind::Comau {
-            format!(
-                "return {:.0} | d_T {:.3} m | clearance {:.3} m{} | {ups:.0} upd/s",
-                row.ret,
-                row.final_distance,
-                row.min_clearance,
-                if row.collided { " HIT" } else { "" }
-            )
-        } else {
-            format!("return {:.1} | {ups:.0} upd/s", row.ret)
-        };
-        progress.update(episode as u64 + 1, &status);
-        let finished = episode + 1;
+        progress.update(episode + 1, &status(cfg.env.kind, &stats, ups, actor.adder.replay.len()));
+        let finished = episode as u32 + 1;
         let every = cfg.run.eval_every;
-        if every > 0 && (finished % every == 0 || finished == cfg.run.episodes) {
+        if every > 0 && (finished.is_multiple_of(every) || finished == cfg.run.episodes) {
             let t = Instant::now();
-            let mut policy = agent.average_policy();
-            let c = curve_point(cfg, &mut policy)?;
+            let c = curve_point(cfg, &mut actor.policy.average_policy())?;
             eval_seconds += t.elapsed().as_secs_f64();
-            writeln!(
-                curve,
-                "{finished},{steps},{updates},{:.3},{},{},{},{}",
-                start.elapsed().as_secs_f64() - eval_seconds,
-                c.0,
-                c.1,
-                c.2,
-                c.3
-            )
-            .map_err(io_err(&curve_path))?;
+            let train_s = start.elapsed().as_secs_f64() - eval_seconds;
+            files.curve(finished, steps, actor.variables.version(), train_s, c)?;
         }
     }
     progress.finish();
-    metrics.flush().map_err(io_err(&metrics_path))?;
     let train_seconds = start.elapsed().as_secs_f64() - eval_seconds;
-    let model = model_of(
-        &agent,
-        cfg,
-        &[
-            ("updates", updates.to_string()),
-            ("steps", steps.to_string()),
-            ("episodes", cfg.run.episodes.to_string()),
-        ],
-    );
-    model.save(&run_dir.join("model.safetensors"))?;
-    crate::replay::file::save(&replay, &run_dir.join("replay.safetensors"), &replay_metadata(cfg))
-        .map_err(TrainError::Mismatch)?;
+    let updates = actor.variables.version();
+    files.finish(&actor, cfg, steps)?;
     Ok(TrainSummary {
         run_dir: run_dir.to_path_buf(),
         episodes: cfg.run.episodes,
@@ -209,6 +158,102 @@ pub fn train_sync(
         train_seconds,
         last_returns: recent.iter().sum::<f64>() / recent.len().max(1) as f64,
     })
+}
+
+/// The progress line after an episode.
+fn status(kind: EnvKind, s: &EpisodeStats, ups: f64, replay: usize) -> String {
+    match kind {
+        EnvKind::Comau => format!(
+            "return {:.0} | d_T {:.3} m | clearance {:.3} m{} | {ups:.0} upd/s | replay {replay}",
+            s.ret,
+            s.final_distance,
+            s.min_clearance,
+            if s.collided() { " HIT" } else { "" }
+        ),
+        EnvKind::Pendulum => format!("return {:.1} | {ups:.0} upd/s | replay {replay}", s.ret),
+    }
+}
+
+/// The files a synchronous run writes as it goes.
+struct RunFiles {
+    dir: PathBuf,
+    metrics: Metrics,
+    metrics_path: PathBuf,
+    curve: std::fs::File,
+    curve_path: PathBuf,
+}
+
+impl RunFiles {
+    fn create(dir: &Path, cfg: &Config) -> Result<Self, TrainError> {
+        std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+        let cfg_path = dir.join("config.toml");
+        std::fs::write(&cfg_path, cfg.to_toml()).map_err(io_err(&cfg_path))?;
+        let metrics_path = dir.join("metrics.csv");
+        let metrics = Metrics::create(&metrics_path).map_err(io_err(&metrics_path))?;
+        let curve_path = dir.join("eval_curve.csv");
+        let mut curve = std::fs::File::create(&curve_path).map_err(io_err(&curve_path))?;
+        writeln!(curve, "episode,steps,updates,train_seconds,mean_return,collision_rate,reach_rate,mean_final_distance")
+            .map_err(io_err(&curve_path))?;
+        Ok(Self { dir: dir.to_path_buf(), metrics, metrics_path, curve, curve_path })
+    }
+
+    /// The episode's row and a learner row for it; returns its updates per second.
+    fn episode(
+        &mut self,
+        actor: &mut SyncActor,
+        episode: u64,
+        stats: &EpisodeStats,
+        updates_before: u64,
+        started: Instant,
+    ) -> Result<f64, TrainError> {
+        let updates = actor.variables.version();
+        let row = EpisodeRow::new(0, episode, stats, updates_before);
+        self.metrics.episode(&row).map_err(io_err(&self.metrics_path))?;
+        let secs = started.elapsed().as_secs_f64();
+        let ups = (updates - updates_before) as f64 / secs;
+        let (loss, mean_q) = actor.variables.take_means(updates_before);
+        let learner = LearnerRow {
+            updates,
+            loss,
+            mean_q,
+            updates_per_s: ups,
+            replay_size: actor.adder.replay.len() as u64,
+            inserts_per_s: stats.steps as f64 / secs,
+            policy_lag: 0.0,
+        };
+        self.metrics.learner(&learner).map_err(io_err(&self.metrics_path))?;
+        Ok(ups)
+    }
+
+    fn curve(
+        &mut self,
+        episode: u32,
+        steps: u64,
+        updates: u64,
+        train_seconds: f64,
+        c: (f64, f64, f64, f64),
+    ) -> Result<(), TrainError> {
+        writeln!(
+            self.curve,
+            "{episode},{steps},{updates},{train_seconds:.3},{},{},{},{}",
+            c.0, c.1, c.2, c.3
+        )
+        .map_err(io_err(&self.curve_path))
+    }
+
+    /// Flushes the metrics and writes the model and the replay buffer.
+    fn finish(mut self, actor: &SyncActor, cfg: &Config, steps: u64) -> Result<(), TrainError> {
+        self.metrics.flush().map_err(io_err(&self.metrics_path))?;
+        let counters = [
+            ("updates", actor.variables.version().to_string()),
+            ("steps", steps.to_string()),
+            ("episodes", cfg.run.episodes.to_string()),
+        ];
+        model_of(&actor.policy, cfg, &counters).save(&self.dir.join("model.safetensors"))?;
+        let replay_path = self.dir.join("replay.safetensors");
+        crate::replay::file::save(&actor.adder.replay, &replay_path, &replay_metadata(cfg))?;
+        Ok(())
+    }
 }
 
 /// Metadata of a replay file: where the experience came from.
@@ -230,11 +275,11 @@ fn curve_point(
     let (n, seed) = (cfg.run.eval_curve_episodes, cfg.run.eval_seed);
     Ok(match cfg.env.kind {
         EnvKind::Comau => {
-            let r = crate::evaluate_comau(cfg, policy, "curve", n, seed, None)?;
+            let r = colav_eval::evaluate_policy(cfg, policy, "curve", n, seed, None)?;
             (r.mean_return, r.collision_rate, r.reach_rate, r.mean_final_distance)
         }
         EnvKind::Pendulum => {
-            let r = crate::evaluate_returns(cfg, policy, n, seed)?;
+            let r = colav_eval::evaluate_returns(cfg, policy, n, seed)?;
             (r.mean_return, f64::NAN, f64::NAN, f64::NAN)
         }
     })

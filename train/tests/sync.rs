@@ -29,7 +29,7 @@ fn a_run_writes_its_files_and_the_model_loads() {
     let m = Model::load(&dir.path().join("model.safetensors")).unwrap();
     assert_eq!(m.layout, colav_train::layout_for(&cfg));
     assert_eq!(m.adam.step, s.updates);
-    assert_eq!(colav_train::config_of(&m).unwrap().unwrap(), cfg);
+    assert_eq!(m.config().unwrap().unwrap(), cfg);
     colav_train::check_fits(&m, &cfg).unwrap();
     for state in [None, Some("comau-1: q, qdot, tip, target, obstacle, obstacle velocity")] {
         let mut other = m.clone();

@@ -2,75 +2,64 @@
 //! the learner on a known benchmark, gymnasium's Pendulum-v1.
 
 use colav_config::{Config, ConfigError, EnvKind};
-use colav_env::ComauEnv;
+use colav_env::{ComauEnv, StepInfo};
 use rand::{RngExt, SeedableRng};
 
-/// What one step returned.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Step {
-    /// Reward (unscaled).
-    pub reward: f64,
-    /// A true terminal: do not bootstrap.
-    pub terminal: bool,
-    /// The time limit ended the episode.
-    pub truncated: bool,
-    /// Tip-target distance (NaN where the task has none).
-    pub d_target: f64,
-    /// Arm-obstacle clearance (NaN where the task has none).
-    pub d_obstacle: f64,
-    /// A collision happened in this step.
-    pub collided: bool,
-}
-
-/// An environment NAF can train on.
+/// An environment an agent can act in.
 pub trait Task {
     /// State size.
     fn obs_dim(&self) -> usize;
     /// Action size.
     fn act_dim(&self) -> usize;
-    /// Starts an episode drawn from `seed`.
-    fn reset(&mut self, seed: u64);
+    /// Starts an episode drawn from `seed`; returns what the start state measures.
+    fn reset(&mut self, seed: u64) -> StepInfo;
     /// The current state, scaled for the network.
     fn observe(&self, out: &mut [f32]);
     /// Applies a normalised action in [-1, 1]^act_dim.
-    fn step(&mut self, action: &[f32]) -> Step;
+    fn step(&mut self, action: &[f64]) -> StepInfo;
 }
 
 /// The task a configuration names.
 pub fn make(cfg: &Config) -> Result<Box<dyn Task + Send>, ConfigError> {
     Ok(match cfg.env.kind {
-        EnvKind::Comau => Box::new(Comau(ComauEnv::new(cfg)?)),
+        EnvKind::Comau => Box::new(ComauEnv::new(cfg)?),
         EnvKind::Pendulum => Box::new(Pendulum::new(cfg.env.episode_steps)),
     })
 }
 
-/// The COMAU reaching task.
-pub struct Comau(pub ComauEnv);
+/// State and action sizes of a task.
+pub fn dims(kind: EnvKind) -> (usize, usize) {
+    match kind {
+        EnvKind::Comau => (colav_env::OBS_DIM, colav_env::ACT_DIM),
+        EnvKind::Pendulum => (Pendulum::OBS_DIM, Pendulum::ACT_DIM),
+    }
+}
 
-impl Task for Comau {
+/// What the state of a task's observations means (a model's `state` metadata).
+pub fn state_layout(kind: EnvKind) -> &'static str {
+    match kind {
+        EnvKind::Comau => colav_env::STATE_LAYOUT,
+        EnvKind::Pendulum => "pendulum-1: cos theta, sin theta, theta dot",
+    }
+}
+
+impl Task for ComauEnv {
     fn obs_dim(&self) -> usize {
         colav_env::OBS_DIM
     }
     fn act_dim(&self) -> usize {
         colav_env::ACT_DIM
     }
-    fn reset(&mut self, seed: u64) {
-        self.0.reset(seed);
+    fn reset(&mut self, seed: u64) -> StepInfo {
+        ComauEnv::reset(self, seed);
+        *self.last()
     }
     fn observe(&self, out: &mut [f32]) {
-        self.0.observe(out);
+        ComauEnv::observe(self, out);
     }
-    fn step(&mut self, action: &[f32]) -> Step {
-        let a: [f64; colav_env::ACT_DIM] = std::array::from_fn(|i| action[i] as f64);
-        let info = self.0.step(&a);
-        Step {
-            reward: info.reward,
-            terminal: info.terminal,
-            truncated: info.truncated,
-            d_target: info.d_target,
-            d_obstacle: info.d_obstacle,
-            collided: info.collided,
-        }
+    fn step(&mut self, action: &[f64]) -> StepInfo {
+        let a: [f64; colav_env::ACT_DIM] = std::array::from_fn(|i| action[i]);
+        ComauEnv::step(self, &a)
     }
 }
 
@@ -105,6 +94,23 @@ impl Pendulum {
         Self { theta: 0.0, theta_dot: 0.0, steps: 0, max_steps }
     }
 
+    /// State size.
+    pub const OBS_DIM: usize = 3;
+    /// Action size.
+    pub const ACT_DIM: usize = 1;
+
+    /// A step's measurement: the pendulum has no target, obstacle or floor (NaN).
+    fn unmeasured(reward: f64, truncated: bool) -> StepInfo {
+        StepInfo {
+            reward,
+            d_target: f64::NAN,
+            d_obstacle: f64::NAN,
+            d_floor: f64::NAN,
+            truncated,
+            ..StepInfo::default()
+        }
+    }
+
     /// The state (theta, thetadot).
     pub fn state(&self) -> (f64, f64) {
         (self.theta, self.theta_dot)
@@ -125,24 +131,25 @@ pub fn angle_normalize(x: f64) -> f64 {
 
 impl Task for Pendulum {
     fn obs_dim(&self) -> usize {
-        3
+        Self::OBS_DIM
     }
     fn act_dim(&self) -> usize {
-        1
+        Self::ACT_DIM
     }
-    fn reset(&mut self, seed: u64) {
+    fn reset(&mut self, seed: u64) -> StepInfo {
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
         self.theta = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
         self.theta_dot = rng.random_range(-1.0..1.0);
         self.steps = 0;
+        Self::unmeasured(0.0, false)
     }
     fn observe(&self, out: &mut [f32]) {
         out[0] = self.theta.cos() as f32;
         out[1] = self.theta.sin() as f32;
         out[2] = self.theta_dot as f32;
     }
-    fn step(&mut self, action: &[f32]) -> Step {
-        let u = (action[0] as f64 * Self::MAX_TORQUE).clamp(-Self::MAX_TORQUE, Self::MAX_TORQUE);
+    fn step(&mut self, action: &[f64]) -> StepInfo {
+        let u = (action[0] * Self::MAX_TORQUE).clamp(-Self::MAX_TORQUE, Self::MAX_TORQUE);
         let (th, thdot) = (self.theta, self.theta_dot);
         let cost = angle_normalize(th).powi(2) + 0.1 * thdot * thdot + 0.001 * u * u;
         let new_thdot = (thdot
@@ -153,14 +160,7 @@ impl Task for Pendulum {
         self.theta = th + new_thdot * Self::DT;
         self.theta_dot = new_thdot;
         self.steps += 1;
-        Step {
-            reward: -cost,
-            terminal: false,
-            truncated: self.steps >= self.max_steps,
-            d_target: f64::NAN,
-            d_obstacle: f64::NAN,
-            collided: false,
-        }
+        Self::unmeasured(-cost, self.steps >= self.max_steps)
     }
 }
 

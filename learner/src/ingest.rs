@@ -1,0 +1,199 @@
+//! What arrives from the actors: transition batches (each inserted exactly once, in sequence
+//! per actor process), episode summaries (metrics rows, up to the run's episode budget), and
+//! goodbyes (an actor's last word, after all its batches).
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::Path;
+
+use colav_shm_types::{LearnerPorts, ShmError, TransitionBatch, port_err};
+use colav_train::metrics::{EpisodeRow, Metrics};
+use colav_train::replay::Replay;
+
+use crate::LearnerError;
+
+/// What one actor process (an actor id in one generation) delivered.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct Delivery {
+    /// Batches received.
+    pub batches: u64,
+    /// Transitions inserted.
+    pub transitions: u64,
+    /// Batches received twice (dropped).
+    pub duplicates: u64,
+    /// Batches missing in the sequence.
+    pub gaps: u64,
+    /// Episodes reported.
+    pub episodes: u64,
+    /// Lowest and highest policy version seen in its batches.
+    pub versions: (u64, u64),
+    /// It said goodbye.
+    pub goodbye: bool,
+}
+
+/// An actor process: its id and generation.
+type Process = (u32, u64);
+
+fn key((id, generation): Process) -> String {
+    format!("{id}.{generation}")
+}
+
+/// The learner's account of every actor process.
+#[derive(Debug, Default)]
+pub struct Ingest {
+    delivery: BTreeMap<String, Delivery>,
+    next_seq: BTreeMap<Process, u64>,
+    goodbyes: BTreeSet<Process>,
+    /// Episodes recorded (at most the budget).
+    pub episodes: u64,
+    budget: u64,
+    lag_sum: f64,
+    lag_n: u64,
+}
+
+impl Ingest {
+    /// An account that records at most `budget` episodes.
+    pub fn new(budget: u64) -> Self {
+        Self { budget, ..Self::default() }
+    }
+
+    /// Per actor process, what it delivered (`learner.json`).
+    pub fn delivery(&self) -> &BTreeMap<String, Delivery> {
+        &self.delivery
+    }
+
+    /// Mean policy lag of the batches since the last call, in versions.
+    pub fn take_lag(&mut self) -> f64 {
+        let lag = if self.lag_n > 0 { self.lag_sum / self.lag_n as f64 } else { 0.0 };
+        (self.lag_sum, self.lag_n) = (0.0, 0);
+        lag
+    }
+
+    /// Books batch `b` against its sender's sequence; false for a duplicate, to be dropped.
+    fn book(&mut self, b: &TransitionBatch, version: u64) -> bool {
+        let p = (b.actor_id, b.generation);
+        let d = self.delivery.entry(key(p)).or_default();
+        let expect = self.next_seq.entry(p).or_insert(0);
+        if b.seq < *expect {
+            d.duplicates += 1;
+            tracing::warn!(
+                actor = b.actor_id,
+                generation = b.generation,
+                seq = b.seq,
+                expected = *expect,
+                "duplicate batch dropped"
+            );
+            return false;
+        }
+        if b.seq > *expect {
+            d.gaps += b.seq - *expect;
+            tracing::warn!(
+                actor = b.actor_id,
+                generation = b.generation,
+                seq = b.seq,
+                expected = *expect,
+                "batches missing"
+            );
+        }
+        *expect = b.seq + 1;
+        d.batches += 1;
+        d.transitions += b.count as u64;
+        d.versions = if d.batches == 1 {
+            (b.policy_version, b.policy_version)
+        } else {
+            (d.versions.0.min(b.policy_version), d.versions.1.max(b.policy_version))
+        };
+        self.lag_sum += version.saturating_sub(b.policy_version) as f64;
+        self.lag_n += 1;
+        true
+    }
+
+    /// Inserts every queued batch into `replay`, rewards scaled by `scale`; `version` is the
+    /// learner's newest. Taking the whole queue, not one batch per allowed insert, is what keeps
+    /// actors fair: iceoryx2's `receive` serves the first publisher that has data, so a learner
+    /// that took one batch at a time fed on one actor and left the other blocked for the run.
+    pub fn transitions(
+        &mut self,
+        ports: &LearnerPorts,
+        replay: &mut Replay,
+        scale: f32,
+        version: u64,
+    ) -> Result<u64, ShmError> {
+        let mut got = 0;
+        while let Some(sample) =
+            ports.transitions.receive().map_err(port_err(&ports.run_id, "receiving transitions"))?
+        {
+            let b = sample.payload();
+            if !self.book(b, version) {
+                continue;
+            }
+            for t in &b.transitions[..b.count as usize] {
+                replay.push(&t.obs, &t.act, t.reward * scale, &t.next_obs, t.terminal != 0);
+            }
+            got += b.count as u64;
+        }
+        Ok(got)
+    }
+
+    /// Episode summaries into metrics rows, up to the budget: episodes that actors finish
+    /// while the run is stopping are counted in their delivery, not recorded.
+    pub fn episodes(
+        &mut self,
+        ports: &LearnerPorts,
+        metrics: &mut Metrics,
+        path: &Path,
+    ) -> Result<(), LearnerError> {
+        while let Some(s) =
+            ports.episodes.receive().map_err(port_err(&ports.run_id, "receiving episodes"))?
+        {
+            let e = *s.payload();
+            // Its batches may still wait in their queue, held back by the rate limiter.
+            self.delivery.entry(key((e.actor_id, e.generation as u64))).or_default().episodes += 1;
+            if self.episodes >= self.budget {
+                continue;
+            }
+            self.episodes += 1;
+            let row = EpisodeRow {
+                actor: e.actor_id,
+                episode: e.episode,
+                steps: e.steps as u32,
+                ret: e.ret,
+                final_distance: e.final_distance,
+                min_distance: e.min_distance,
+                min_clearance: e.min_clearance,
+                collided: e.hit_obstacle != 0 || e.hit_floor != 0,
+                policy_version: e.policy_version,
+            };
+            metrics.episode(&row).map_err(crate::io(path))?;
+        }
+        Ok(())
+    }
+
+    /// Actors' goodbyes.
+    pub fn goodbyes(&mut self, ports: &LearnerPorts) -> Result<(), ShmError> {
+        while let Some(s) =
+            ports.goodbyes.receive().map_err(port_err(&ports.run_id, "receiving goodbyes"))?
+        {
+            let g = *s.payload();
+            let p = (g.actor_id, g.generation as u64);
+            self.goodbyes.insert(p);
+            self.delivery.entry(key(p)).or_default().goodbye = true;
+            tracing::info!(
+                actor = g.actor_id,
+                generation = g.generation,
+                transitions = g.transitions_sent,
+                episodes = g.episodes,
+                "actor said goodbye"
+            );
+        }
+        Ok(())
+    }
+
+    /// Every process that delivered anything, and at least `actors` actor ids, said goodbye.
+    pub fn all_said_goodbye(&self, actors: u32) -> bool {
+        let pending = self.next_seq.keys().filter(|k| !self.goodbyes.contains(k)).count();
+        // An actor whose batches are still queued or in flight is not in next_seq yet: wait
+        // for a goodbye from every configured actor id too.
+        let said: BTreeSet<u32> = self.goodbyes.iter().map(|k| k.0).collect();
+        pending == 0 && said.len() >= actors as usize
+    }
+}

@@ -1,0 +1,187 @@
+//! Stopping a run and surviving a slow learner, with real processes: SIGTERM to launch.sh, a
+//! learner that fails early, a learner stopped for 5 s (SIGSTOP) and continued.
+
+use std::path::Path;
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use colav_e2e::{DomainGuard, FAST, Proc, RunDir, colav, eventually, learner_summary, run_id};
+
+fn signal(pid: u32, sig: &str) {
+    let ok = Command::new("kill").args([sig, &pid.to_string()]).status().unwrap().success();
+    assert!(ok, "kill {sig} {pid}");
+}
+
+fn episodes_recorded(dir: &Path) -> usize {
+    std::fs::read_to_string(dir.join("metrics.csv"))
+        .map(|m| m.lines().filter(|l| l.starts_with("episode,")).count())
+        .unwrap_or(0)
+}
+
+/// Processes whose command line holds `needle` (this test's run id).
+fn processes_with(needle: &str) -> Vec<u32> {
+    let mut found = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
+        let cmd = std::fs::read(e.path().join("cmdline")).unwrap_or_default();
+        if String::from_utf8_lossy(&cmd).contains(needle) && pid != std::process::id() {
+            found.push(pid);
+        }
+    }
+    found
+}
+
+fn launch(dir: &Path, extra: &[&str]) -> std::process::Child {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let mut args =
+        vec!["--actors", "2", "--episodes", "100000", "--no-eval", "--run", dir.to_str().unwrap()];
+    args.extend_from_slice(FAST);
+    args.extend_from_slice(extra);
+    Command::new(root.join("launch.sh"))
+        .args(&args)
+        .env("COLAV_BIN", colav())
+        .stdout(std::fs::File::create(dir.with_extension("launch.out")).unwrap())
+        .stderr(std::fs::File::create(dir.with_extension("launch.log")).unwrap())
+        .spawn()
+        .expect("launch.sh starts")
+}
+
+/// The run id launch.sh printed ("run <id> in <dir> ...").
+fn launched_run_id(run: &Path) -> String {
+    let out = run.with_extension("launch.out");
+    let mut id = None;
+    let found = eventually(Duration::from_secs(60), || {
+        let text = std::fs::read_to_string(&out).unwrap_or_default();
+        id = text.lines().next().and_then(|l| l.split_whitespace().nth(1)).map(String::from);
+        id.is_some()
+    });
+    assert!(found, "launch.sh printed no run id");
+    id.unwrap()
+}
+
+#[test]
+fn sigterm_to_launch_sh_stops_everything_within_a_second() {
+    let dir = RunDir::new("launch-stop");
+    let run = dir.join("run");
+    let mut launch = launch(&run, &[]);
+    let id = launched_run_id(&run);
+    let _guard = DomainGuard(id.clone());
+    assert!(eventually(Duration::from_secs(60), || episodes_recorded(&run) >= 4), "training runs");
+    assert!(processes_with(&id).len() >= 3, "learner and two actors: {:?}", processes_with(&id));
+    signal(launch.id(), "-TERM");
+    let t = Instant::now();
+    let status = loop {
+        if let Some(s) = launch.try_wait().unwrap() {
+            break s;
+        }
+        assert!(t.elapsed() < Duration::from_secs(10), "launch.sh did not stop");
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    let took = t.elapsed();
+    assert_eq!(status.code(), Some(130));
+    assert!(processes_with(&id).is_empty(), "still running: {:?}", processes_with(&id));
+    assert!(took < Duration::from_secs(1), "took {took:?}");
+    let s = learner_summary(&run);
+    assert_eq!(s["stop"], "interrupted");
+    for key in ["0.0", "1.0"] {
+        assert_eq!(s["delivery"][key]["goodbye"], true, "actor {key} said goodbye");
+    }
+    colav_naf::model::Model::load(&run.join("model.safetensors")).expect("the model is saved");
+    assert!(!run.join("eval.json").exists(), "an interrupted run is not evaluated");
+    assert!(
+        colav_shm_types::domain_files(&id).is_empty(),
+        "left: {:?}",
+        colav_shm_types::domain_files(&id)
+    );
+}
+
+#[test]
+fn a_learner_that_fails_early_leaves_no_iceoryx2_file_at_any_depth() {
+    let dir = RunDir::new("launch-fail");
+    let run = dir.join("run");
+    // metrics.csv as a folder: the learner fails creating it, after the actors have started.
+    std::fs::create_dir_all(run.join("metrics.csv")).unwrap();
+    let mut launch = launch(&run, &[]);
+    let id = launched_run_id(&run);
+    let _guard = DomainGuard(id.clone());
+    let t = Instant::now();
+    let status = loop {
+        if let Some(s) = launch.try_wait().unwrap() {
+            break s;
+        }
+        assert!(t.elapsed() < Duration::from_secs(30), "launch.sh did not end");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert_ne!(status.code(), Some(0), "a failed learner fails the run");
+    let log = std::fs::read_to_string(run.with_extension("launch.log")).unwrap();
+    assert!(log.contains("metrics.csv"), "the error names the file: {log}");
+    assert!(processes_with(&id).is_empty(), "still running: {:?}", processes_with(&id));
+    assert!(
+        colav_shm_types::domain_files(&id).is_empty(),
+        "left: {:?}",
+        colav_shm_types::domain_files(&id)
+    );
+}
+
+#[test]
+fn a_learner_stopped_for_five_seconds_is_waited_for_and_nothing_is_lost() {
+    let dir = RunDir::new("stall");
+    let id = run_id("stall");
+    let _guard = DomainGuard(id.clone());
+    // Four updates per transition: the run lasts seconds, long enough to be stalled mid-way.
+    let episodes = "200";
+    let mut args = vec![
+        "learner",
+        "--run-id",
+        &id,
+        "--run",
+        dir.to_str().unwrap(),
+        "--actors",
+        "2",
+        "--episodes",
+        episodes,
+        "-q",
+    ];
+    args.extend_from_slice(FAST);
+    args.extend_from_slice(&["--set", "learner.replay_ratio=256"]);
+    let mut l = Proc::start(&args, &dir.join("learner.log"));
+    let mut actors: Vec<Proc> = (0..2)
+        .map(|i| {
+            let a = i.to_string();
+            let mut args = vec!["actor", "--run-id", &id, "--actor-id", &a];
+            args.extend_from_slice(FAST);
+            args.extend_from_slice(&["--set", "learner.replay_ratio=256"]);
+            Proc::start(&args, &dir.join(format!("actor-{i}.log")))
+        })
+        .collect();
+    assert!(eventually(Duration::from_secs(60), || episodes_recorded(&dir) >= 4), "training runs");
+    signal(l.child.id(), "-STOP");
+    std::thread::sleep(Duration::from_secs(5));
+    for a in actors.iter_mut() {
+        assert!(
+            a.child.try_wait().unwrap().is_none(),
+            "an actor left a learner that was only slow"
+        );
+    }
+    signal(l.child.id(), "-CONT");
+    let reports: Vec<serde_json::Value> = actors
+        .iter_mut()
+        .map(|a| {
+            let (code, out) = a.wait_for(Duration::from_secs(120)).expect("the actor ends");
+            assert_eq!(code, 0, "told to stop at the end");
+            serde_json::from_str(out.trim()).unwrap()
+        })
+        .collect();
+    let (code, _) = l.wait_for(Duration::from_secs(60)).expect("the learner ends");
+    assert_eq!(code, 0);
+    let s = learner_summary(&dir);
+    assert_eq!(s["stop"], "episodes_done");
+    assert!(episodes_recorded(&dir) == 200, "the run completed after the stall");
+    for (i, r) in reports.iter().enumerate() {
+        let d = &s["delivery"][format!("{i}.0")];
+        assert_eq!(d["transitions"], r["transitions"], "actor {i}: every transition exactly once");
+        assert_eq!((d["duplicates"].as_u64(), d["gaps"].as_u64()), (Some(0), Some(0)));
+    }
+    let actor_logs = std::fs::read_to_string(dir.join("actor-0.log")).unwrap();
+    assert!(actor_logs.contains("alive but silent"), "the wait is logged: {actor_logs}");
+}
