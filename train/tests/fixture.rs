@@ -4,8 +4,11 @@
 //! exploration step, the replay insertion or the update changes them; so would a change to the
 //! maths, which must then say so and renew them.
 
-use colav_config::{Config, EnvKind, Setting};
+mod common;
+
+use colav_config::{Config, EnvKind};
 use colav_naf::model::Model;
+use common::tiny;
 
 /// FNV-1a over bytes: a stable fingerprint, no dependency.
 fn fnv(bytes: impl IntoIterator<Item = u8>) -> u64 {
@@ -33,20 +36,6 @@ fn fingerprint(cfg: &Config) -> (u64, u64) {
         })
         .collect();
     (fnv(tensors), fnv(stable.into_bytes()))
-}
-
-fn tiny(kind: EnvKind) -> Config {
-    let mut c = Config::preset(kind);
-    c.env.setting = Setting::IV;
-    c.env.episode_steps = 40;
-    c.run.episodes = 4;
-    c.run.eval_every = 2;
-    c.run.eval_curve_episodes = 2;
-    c.naf.hidden = vec![32, 32];
-    c.naf.batch_size = 16;
-    c.naf.warmup = 50;
-    c.naf.replay_capacity = 10_000;
-    c
 }
 
 /// The defaults' network, batch and episode length, three episodes and an evaluation.

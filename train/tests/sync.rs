@@ -1,21 +1,10 @@
 //! Synchronous training as a user runs it: files of the run, bit-for-bit reproducibility.
 
-use colav_config::{Config, EnvKind, Setting};
-use colav_naf::model::Model;
+mod common;
 
-fn tiny(kind: EnvKind) -> Config {
-    let mut c = Config::preset(kind);
-    c.env.setting = Setting::IV;
-    c.env.episode_steps = 40;
-    c.run.episodes = 4;
-    c.run.eval_every = 2;
-    c.run.eval_curve_episodes = 2;
-    c.naf.hidden = vec![32, 32];
-    c.naf.batch_size = 16;
-    c.naf.warmup = 50;
-    c.naf.replay_capacity = 10_000;
-    c
-}
+use colav_config::{Config, EnvKind};
+use colav_naf::model::Model;
+use common::tiny;
 
 #[test]
 fn a_run_writes_its_files_and_the_model_loads() {
@@ -51,13 +40,31 @@ fn a_run_writes_its_files_and_the_model_loads() {
     assert_eq!(curve.lines().count(), 3, "header and evaluations after episodes 2 and 4");
 }
 
-/// Every parameter and optimiser value, as bits. (The file's bytes are not compared: the
-/// safetensors crate writes metadata from a HashMap, in no fixed order.)
+/// Every parameter and optimiser value, as bits.
 fn bits(m: &Model) -> Vec<u32> {
     [&m.online, &m.target, &m.average, &m.adam.m, &m.adam.v]
         .iter()
         .flat_map(|v| v.iter().map(|x| x.to_bits()))
         .collect()
+}
+
+/// Two runs of one seed write byte-identical model and replay files (their metadata is written
+/// in key order; the safetensors crate alone writes it from a HashMap, in no fixed order).
+#[test]
+fn same_seed_same_file_bytes() {
+    let cfg = tiny(EnvKind::Comau);
+    let files = || {
+        let dir = tempfile::tempdir().unwrap();
+        colav_train::train_sync(&cfg, dir.path(), false).unwrap();
+        let read = |f: &str| std::fs::read(dir.path().join(f)).unwrap();
+        (read("model.safetensors"), read("replay.safetensors"))
+    };
+    let (a, b) = (files(), files());
+    assert!(a.0 == b.0, "model files differ");
+    assert!(a.1 == b.1, "replay files differ");
+    // And the safetensors reader still takes them.
+    safetensors::SafeTensors::deserialize(&a.0).unwrap();
+    safetensors::SafeTensors::deserialize(&a.1).unwrap();
 }
 
 fn run_bytes(cfg: &Config) -> (Vec<u32>, String) {
