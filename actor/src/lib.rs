@@ -8,7 +8,7 @@
 
 use std::time::{Duration, Instant};
 
-use colav_config::Config;
+use colav_config::{Config, Valid};
 use colav_env::ComauEnv;
 use colav_episode::{EpisodeStats, Flow, Outcome, Transition, run_episode};
 use colav_naf::Policy;
@@ -29,7 +29,7 @@ pub struct ActorOptions {
     /// Incremented by the launcher at each restart of this actor id, so seeds differ.
     pub generation: u64,
     /// The run's configuration.
-    pub cfg: Config,
+    pub cfg: Valid,
     /// Stop after this many episodes (None: until the learner stops).
     pub max_episodes: Option<u64>,
 }
@@ -189,7 +189,6 @@ pub fn noise_scale(cfg: &Config, actor_id: u32) -> f64 {
 
 /// Runs an actor until it is told to stop, the learner is gone, or its episodes are done.
 pub fn run_actor(opts: &ActorOptions) -> Result<ActorReport, ActorError> {
-    colav_episode::validate(&opts.cfg)?;
     let domain = Domain::join(&opts.run_id)?;
     let send_wait = Duration::from_millis(opts.cfg.actors.send_wait_ms);
     let ports = match domain.open_actor(Duration::from_secs(30), send_wait) {
@@ -248,7 +247,7 @@ fn act(
     let explorer = Explorer::new(&noise_cfg, layout.act_dim, seeds.noise);
     let adder = ShmAdder::new(ports, beat, opts.actor_id, opts.generation);
     let mut actor: ShmActor = NafActor::new(policy, explorer, adder, weights, layout.act_dim);
-    let mut env = ComauEnv::new(cfg)?;
+    let mut env = ComauEnv::new(&cfg.scene())?;
     loop {
         let episode = report.episodes;
         let outcome = run_episode(

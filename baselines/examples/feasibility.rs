@@ -26,7 +26,7 @@ fn main() {
         std::env::args().nth(1).map(|s| s.parse().unwrap()).unwrap_or(Setting::IV);
     let mut cfg = Config::default();
     cfg.env.setting = setting;
-    let mut env = ComauEnv::new(&cfg).unwrap();
+    let mut env = ComauEnv::new(&cfg.scene()).unwrap();
     let (lo, hi) = (robot::min_limits(), robot::max_limits());
     let mut rng = colav_env::SimRng::seed_from_u64(0);
     let mut feasible = 0;

@@ -83,7 +83,7 @@ impl StraightReacher {
 
     /// The normalised action.
     pub fn act(&self, env: &ComauEnv) -> [f64; ACT_DIM] {
-        normalise(&self.joint_velocities(env), &env.config().env.velocity_bound)
+        normalise(&self.joint_velocities(env), &env.scene().env.velocity_bound)
     }
 }
 
@@ -118,10 +118,10 @@ impl PotentialField {
     /// Joint velocities (rad/s).
     pub fn joint_velocities(&self, env: &ComauEnv) -> [f64; JOINTS] {
         let mut qd = self.attract.joint_velocities(env);
-        if env.config().obstacle.enabled {
+        if env.scene().obstacle.enabled {
             let (centre, _) = env.obstacle_state();
             let push =
-                self.repulsion(env.frames(), env.capsules(), &centre, env.config().obstacle.radius);
+                self.repulsion(env.frames(), env.capsules(), &centre, env.scene().obstacle.radius);
             for j in 0..JOINTS {
                 qd[j] += push[j];
             }
@@ -159,7 +159,7 @@ impl PotentialField {
 
     /// The normalised action.
     pub fn act(&self, env: &ComauEnv) -> [f64; ACT_DIM] {
-        normalise(&self.joint_velocities(env), &env.config().env.velocity_bound)
+        normalise(&self.joint_velocities(env), &env.scene().env.velocity_bound)
     }
 }
 
@@ -199,7 +199,7 @@ mod tests {
     fn dls_moves_the_tip_along_the_request() {
         let mut cfg = Config::default();
         cfg.env.setting = Setting::I;
-        let env = ComauEnv::new(&cfg).unwrap();
+        let env = ComauEnv::new(&cfg.scene()).unwrap();
         let f = env.frames();
         let jac = f.point_jacobian(JOINTS, &f.tip());
         let v = Vector3::new(0.1, -0.2, -0.3);
@@ -221,7 +221,7 @@ mod tests {
         let mut cfg = Config::default();
         cfg.env.setting = Setting::III;
         cfg.obstacle.enabled = false;
-        let mut env = ComauEnv::new(&cfg).unwrap();
+        let mut env = ComauEnv::new(&cfg.scene()).unwrap();
         for ep in 0..10 {
             env.reset(ep);
             for _ in 0..360 {

@@ -45,7 +45,7 @@ pub fn env_steps_per_second(
     episodes: u32,
     repeats: u32,
 ) -> Result<Summary, colav_config::ConfigError> {
-    let mut env = ComauEnv::new(cfg)?;
+    let mut env = ComauEnv::new(&cfg.scene())?;
     let steps = cfg.env.episode_steps;
     let mut samples = Vec::with_capacity(repeats as usize);
     for r in 0..repeats {

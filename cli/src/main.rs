@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use colav_baselines::Controller;
-use colav_config::{Config, EnvKind, Setting};
+use colav_config::{Config, EnvKind, Setting, Valid};
 
 #[derive(Parser)]
 #[command(
@@ -65,12 +65,13 @@ struct ConfigArgs {
 }
 
 impl ConfigArgs {
-    fn resolve(&self) -> Result<Config> {
-        self.resolve_from(Config::default())
+    fn resolve(&self) -> Result<Valid> {
+        self.resolve_with(Config::default(), |_| {})
     }
 
-    /// `base` (or the --config file instead), then --set, then the flags; validated.
-    fn resolve_from(&self, base: Config) -> Result<Config> {
+    /// `base` (or the --config file instead), then --set, then the flags, then `tweak` (the
+    /// subcommand's own flags); validated for its task.
+    fn resolve_with(&self, base: Config, tweak: impl FnOnce(&mut Config)) -> Result<Valid> {
         let mut cfg = match &self.config {
             Some(path) => Config::from_file(path)?,
             None => base,
@@ -84,8 +85,8 @@ impl ConfigArgs {
         if self.no_obstacle {
             cfg.obstacle.enabled = false;
         }
-        colav_episode::validate(&cfg)?;
-        Ok(cfg)
+        tweak(&mut cfg);
+        Ok(colav_episode::validate(cfg)?)
     }
 }
 
@@ -121,10 +122,7 @@ impl EvalOpts {
     fn trace(&self) -> Result<Option<colav_eval::Trace>> {
         self.trace
             .as_ref()
-            .map(|p| {
-                colav_eval::Trace::create(p)
-                    .with_context(|| format!("cannot write trace {}", p.display()))
-            })
+            .map(|p| colav_eval::Trace::create(p).map_err(anyhow::Error::from))
             .transpose()
     }
 
@@ -349,7 +347,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Learner(args) => learner(args)?,
         Command::Actor(args) => actor(args)?,
         Command::Bench { what: BenchCommand::Learner { updates, repeats, batch, json, cfg } } => {
-            bench_learner(&cfg.resolve()?, updates, repeats, &batch, json)?
+            bench_learner(cfg.resolve()?.config(), updates, repeats, &batch, json)?
         }
         Command::Bench { what: BenchCommand::Transport { batches, repeats, echoes, json } } => {
             bench_transport(batches, repeats, echoes, json)?
@@ -442,15 +440,15 @@ fn bench_learner(
 }
 
 fn train_sync(args: TrainSyncArgs) -> Result<()> {
-    let mut cfg = args.cfg.resolve_from(Config::preset(args.env))?;
-    cfg.env.kind = args.env;
-    if let Some(e) = args.episodes {
-        cfg.run.episodes = e;
-    }
-    if let Some(s) = args.seed {
-        cfg.run.seed = s;
-    }
-    cfg.validate()?;
+    let cfg = args.cfg.resolve_with(Config::preset(args.env), |cfg| {
+        cfg.env.kind = args.env;
+        if let Some(e) = args.episodes {
+            cfg.run.episodes = e;
+        }
+        if let Some(s) = args.seed {
+            cfg.run.seed = s;
+        }
+    })?;
     let dir = args.run.unwrap_or_else(|| {
         let now = chrono::Utc::now().format("%Y%m%d-%H%M%S");
         PathBuf::from("runs").join(format!("{now}-sync-{}", cfg.env.kind))
@@ -490,7 +488,7 @@ fn eval(args: EvalArgs) -> Result<()> {
         Some(c) => c?,
         None => Config::default(),
     };
-    let cfg = args.cfg.resolve_from(base)?;
+    let cfg = args.cfg.resolve_with(base, |_| {})?;
     colav_train::check_fits(&model, &cfg)?;
     let (episodes, seed) = args.eval.episodes_and_seed(&cfg)?;
     let mut name = args.model.display().to_string();
@@ -556,17 +554,17 @@ fn evaluate_model(
 }
 
 fn learner(args: LearnerArgs) -> Result<()> {
-    let mut cfg = args.cfg.resolve()?;
-    if let Some(a) = args.actors {
-        cfg.actors.count = a;
-    }
-    if let Some(e) = args.episodes {
-        cfg.run.episodes = e;
-    }
-    if let Some(s) = args.seed {
-        cfg.run.seed = s;
-    }
-    colav_episode::validate(&cfg)?;
+    let cfg = args.cfg.resolve_with(Config::default(), |cfg| {
+        if let Some(a) = args.actors {
+            cfg.actors.count = a;
+        }
+        if let Some(e) = args.episodes {
+            cfg.run.episodes = e;
+        }
+        if let Some(s) = args.seed {
+            cfg.run.seed = s;
+        }
+    })?;
     if let Some(m) = args.max_seconds {
         anyhow::ensure!(
             m.is_finite() && m > 0.0,
@@ -610,10 +608,11 @@ fn learner(args: LearnerArgs) -> Result<()> {
 }
 
 fn actor(args: ActorArgs) -> Result<()> {
-    let mut cfg = args.cfg.resolve()?;
-    if let Some(s) = args.seed {
-        cfg.run.seed = s;
-    }
+    let cfg = args.cfg.resolve_with(Config::default(), |cfg| {
+        if let Some(s) = args.seed {
+            cfg.run.seed = s;
+        }
+    })?;
     let opts = colav_actor::ActorOptions {
         run_id: args.run_id,
         actor_id: args.actor_id,

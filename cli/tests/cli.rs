@@ -141,3 +141,49 @@ fn eval_acts_with_the_averaged_weights_unless_told_otherwise() {
     assert_eq!(eval_json(&same, "average"), eval_json(&same, "online"));
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn an_absurd_network_is_refused_before_anything_is_made() {
+    let dir = tmp("absurd");
+    let run = dir.join("run");
+    let id = format!("absurd-{}", std::process::id());
+    for cmd in [
+        vec!["learner", "--run-id", &id, "--run", run.to_str().unwrap()],
+        vec!["train-sync", "--run", run.to_str().unwrap()],
+        vec!["actor", "--run-id", &id, "--actor-id", "0"],
+    ] {
+        let mut args = cmd.clone();
+        args.extend_from_slice(&["--set", "naf.hidden=[100000000, 64]"]);
+        let out = colav(&args);
+        assert!(!out.status.success(), "{cmd:?} accepted it");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("naf.hidden") && err.contains("4096"), "{cmd:?}: {err}");
+        assert!(!run.exists(), "{cmd:?} made the run directory");
+        assert!(colav_shm_types::domain_files(&id).is_empty(), "{cmd:?} made shared memory");
+    }
+    let out = colav(&[
+        "learner",
+        "--run-id",
+        &id,
+        "--run",
+        run.to_str().unwrap(),
+        "--max-seconds",
+        "inf",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--max-seconds"));
+    assert!(!run.exists(), "the learner checked --max-seconds after making its directory");
+    std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn errors_name_the_file_and_say_the_os_error_once() {
+    let dir = tmp("oserr");
+    let trace = dir.join("missing").join("t.csv");
+    let out = colav(&["baseline", "--episodes", "1", "--trace", trace.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains(trace.to_str().unwrap()), "{err}");
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+    std::fs::remove_dir_all(dir).unwrap();
+}

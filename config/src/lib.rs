@@ -510,7 +510,7 @@ impl fmt::Display for FieldError {
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     /// The file could not be read.
-    #[error("cannot read config file {path}: {source}")]
+    #[error("cannot read config file {path}")]
     Io {
         /// The file.
         path: String,
@@ -615,261 +615,337 @@ impl Config {
         Ok(())
     }
 
-    /// Checks every range that does not depend on the robot model.
-    pub fn validate(&self) -> Result<(), ConfigError> {
+    /// Validates the whole configuration, each section and then `task_checks` (the checks of
+    /// the task it names, e.g. the robot's reach), and returns it as a [`Valid`] one, the only
+    /// kind the runners take. `colav_episode::validate` is the entry point that picks the
+    /// task's checks.
+    pub fn validated(
+        self,
+        task_checks: impl FnOnce(&Config) -> Vec<FieldError>,
+    ) -> Result<Valid, ConfigError> {
+        let mut errors = self.check();
+        errors.extend(task_checks(&self));
+        if errors.is_empty() { Ok(Valid(self)) } else { Err(ConfigError::Invalid(errors)) }
+    }
+
+    /// The errors of every section and of the rules that span sections.
+    fn check(&self) -> Vec<FieldError> {
         let mut errors = Vec::new();
-        let mut check = |ok: bool, field: &str, value: String, allowed: &str| {
-            if !ok {
-                errors.push(FieldError {
-                    field: field.to_string(),
-                    value,
-                    allowed: allowed.to_string(),
-                });
-            }
-        };
-        let pos = |x: f64| x.is_finite() && x > 0.0;
-        let nonneg = |x: f64| x.is_finite() && x >= 0.0;
-        let unit = |x: f64| x.is_finite() && (0.0..=1.0).contains(&x);
-        let rate = |x: f64| pos(x) && x <= 1.0;
+        self.scene().check(&mut errors);
+        self.naf.check(&mut Checker::new("naf", &mut errors));
+        self.noise.check(&mut Checker::new("noise", &mut errors));
+        self.run.check(&mut Checker::new("run", &mut errors));
+        self.actors.check(&mut Checker::new("actors", &mut errors));
+        self.learner.check(&mut Checker::new("learner", &mut errors));
+        errors
+    }
 
-        let e = &self.env;
-        check(pos(e.dt), "env.dt", e.dt.to_string(), "must be > 0 seconds");
-        check(e.substeps >= 1, "env.substeps", e.substeps.to_string(), "must be >= 1");
-        check(
-            e.episode_steps >= 1,
-            "env.episode_steps",
-            e.episode_steps.to_string(),
-            "must be >= 1",
-        );
-        for (i, &v) in e.velocity_bound.iter().enumerate() {
-            check(pos(v), &format!("env.velocity_bound[{i}]"), v.to_string(), "must be > 0 rad/s");
+    /// The sections the simulator runs on.
+    pub fn scene(&self) -> Scene {
+        Scene {
+            env: self.env.clone(),
+            target: self.target.clone(),
+            obstacle: self.obstacle.clone(),
+            reward: self.reward.clone(),
         }
-        for (i, &v) in e.accel_max.iter().enumerate() {
-            check(pos(v), &format!("env.accel_max[{i}]"), v.to_string(), "must be > 0 rad/s^2");
-        }
+    }
+}
 
-        let t = &self.target;
-        for (name, r) in [("target.random_x", t.random_x), ("target.random_y", t.random_y)] {
-            check(
-                r[0].is_finite() && r[1].is_finite() && r[0] <= r[1],
-                name,
-                format!("{r:?}"),
-                "must be a finite [low, high] with low <= high",
-            );
-        }
-        check(
-            t.fixed.iter().all(|x| x.is_finite()),
-            "target.fixed",
-            format!("{:?}", t.fixed),
-            "must be finite",
-        );
-        check(
-            pos(t.random_z),
-            "target.random_z",
-            t.random_z.to_string(),
-            "must be > 0 m (above the floor)",
-        );
-        check(
-            pos(t.fixed[2]),
-            "target.fixed[2]",
-            t.fixed[2].to_string(),
-            "must be > 0 m (above the floor)",
-        );
-        check(
-            pos(t.reach_radius),
-            "target.reach_radius",
-            t.reach_radius.to_string(),
-            "must be > 0 m",
-        );
+/// A configuration that passed every check of its task; made only by [`Config::validated`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Valid(Config);
 
-        let o = &self.obstacle;
-        check(pos(o.radius), "obstacle.radius", o.radius.to_string(), "must be > 0 m");
-        check(nonneg(o.speed), "obstacle.speed", o.speed.to_string(), "must be >= 0 m/s");
-        check(
-            nonneg(o.path_length),
-            "obstacle.path_length",
-            o.path_length.to_string(),
-            "must be >= 0 m",
-        );
-        check(
-            o.crossing_fraction.is_finite()
-                && o.crossing_fraction > 0.0
-                && o.crossing_fraction < 1.0,
-            "obstacle.crossing_fraction",
-            o.crossing_fraction.to_string(),
-            "must be in (0, 1): the path lies between robot and target",
-        );
-        check(
-            o.height_above_target.is_finite(),
-            "obstacle.height_above_target",
-            o.height_above_target.to_string(),
-            "must be finite",
-        );
+impl Valid {
+    /// The configuration.
+    pub fn config(&self) -> &Config {
+        &self.0
+    }
+
+    /// Back to a plain configuration (to change it, then validate again).
+    pub fn into_inner(self) -> Config {
+        self.0
+    }
+}
+
+impl std::ops::Deref for Valid {
+    type Target = Config;
+    fn deref(&self) -> &Config {
+        &self.0
+    }
+}
+
+/// The sections that describe the task the arm faces: all the simulator needs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    /// Simulation and episode settings.
+    pub env: EnvConfig,
+    /// Where targets are drawn.
+    pub target: TargetConfig,
+    /// The moving sphere.
+    pub obstacle: ObstacleConfig,
+    /// Reward weights.
+    pub reward: RewardConfig,
+}
+
+impl Scene {
+    /// The errors of its sections and of the rules between them (the obstacle above the floor).
+    pub fn check(&self, errors: &mut Vec<FieldError>) {
+        self.env.check(&mut Checker::new("env", errors));
+        self.target.check(&mut Checker::new("target", errors));
+        self.obstacle.check(&mut Checker::new("obstacle", errors));
+        self.reward.check(&mut Checker::new("reward", errors));
+        let (t, o) = (&self.target, &self.obstacle);
         let lowest_target = if self.env.setting.random_target() { t.random_z } else { t.fixed[2] };
         let bottom = lowest_target + o.height_above_target - o.radius;
-        check(
+        Checker::new("obstacle", errors).rule(
+            "height_above_target",
+            o.height_above_target,
             !o.enabled || bottom > 0.0,
-            "obstacle.height_above_target",
-            o.height_above_target.to_string(),
-            &format!(
-                "the obstacle path does not fit: the sphere must stay above the floor, but its bottom would be at z = {bottom:.3} m"
-            ),
+            format!("the obstacle path does not fit: the sphere must stay above the floor, but its bottom would be at z = {bottom:.3} m"),
         );
-        check(
-            nonneg(o.event_rate),
-            "obstacle.event_rate",
-            o.event_rate.to_string(),
-            "must be >= 0 per second",
-        );
-        check(
-            unit(o.reverse_probability),
-            "obstacle.reverse_probability",
-            o.reverse_probability.to_string(),
-            "must be in [0, 1]",
-        );
-        check(nonneg(o.stop_min), "obstacle.stop_min", o.stop_min.to_string(), "must be >= 0 s");
-        check(
-            o.stop_max.is_finite() && o.stop_max >= o.stop_min,
-            "obstacle.stop_max",
-            o.stop_max.to_string(),
-            "must be >= obstacle.stop_min",
-        );
+    }
+}
 
-        let r = &self.reward;
-        for (name, v) in [("reward.c1", r.c1), ("reward.c2", r.c2), ("reward.c3", r.c3)] {
-            check(nonneg(v), name, v.to_string(), "must be >= 0");
+/// Collects the errors of one section; each check names its field once.
+pub struct Checker<'a> {
+    section: &'static str,
+    errors: &'a mut Vec<FieldError>,
+}
+
+/// A check of one value: None when it holds, else what is allowed.
+type Rule<T> = fn(&T) -> Option<String>;
+
+/// `check!(c, section_struct.field, rule)`: checks one field, naming it by its own identifier.
+macro_rules! check {
+    ($c:expr, $s:ident . $f:ident, $rule:expr) => {
+        $c.field(stringify!($f), &$s.$f, $rule)
+    };
+}
+
+impl<'a> Checker<'a> {
+    /// A checker for `section` that adds to `errors`.
+    pub fn new(section: &'static str, errors: &'a mut Vec<FieldError>) -> Self {
+        Self { section, errors }
+    }
+
+    /// `name` = `value` must satisfy `rule`.
+    pub fn field<T: fmt::Debug>(&mut self, name: &str, value: &T, rule: Rule<T>) {
+        if let Some(allowed) = rule(value) {
+            self.push(name, format!("{value:?}"), allowed);
         }
-        check(pos(r.delta), "reward.delta", r.delta.to_string(), "must be > 0 m");
-        check(pos(r.p), "reward.p", r.p.to_string(), "must be > 0");
-        check(pos(r.d_ref), "reward.d_ref", r.d_ref.to_string(), "must be > 0 m");
-        check(pos(r.scale), "reward.scale", r.scale.to_string(), "must be > 0");
+    }
 
-        let n = &self.naf;
-        check(
-            !n.hidden.is_empty() && n.hidden.iter().all(|&h| h >= 1),
-            "naf.hidden",
-            format!("{:?}", n.hidden),
-            "must list at least one layer, each of width >= 1",
+    /// `name` = `value` must satisfy `ok`, else `allowed` says what is.
+    pub fn rule(&mut self, name: &str, value: impl fmt::Debug, ok: bool, allowed: String) {
+        if !ok {
+            self.push(name, format!("{value:?}"), allowed);
+        }
+    }
+
+    /// Each entry of an array field, as `name[i]`.
+    pub fn each(&mut self, name: &str, values: &[f64], rule: Rule<f64>) {
+        for (i, v) in values.iter().enumerate() {
+            if let Some(allowed) = rule(v) {
+                self.push(&format!("{name}[{i}]"), format!("{v:?}"), allowed);
+            }
+        }
+    }
+
+    fn push(&mut self, name: &str, value: String, allowed: String) {
+        let field = format!("{}.{name}", self.section);
+        self.errors.push(FieldError { field, value, allowed });
+    }
+}
+
+/// The rules, each with the message of what is allowed. Non-finite values (inf, NaN) are
+/// named as such, not as out of range.
+mod rules {
+    fn finite(x: f64) -> Option<String> {
+        (!x.is_finite()).then(|| "must be a finite number".to_string())
+    }
+    pub fn positive(x: &f64) -> Option<String> {
+        finite(*x).or_else(|| (*x <= 0.0).then(|| "must be > 0".into()))
+    }
+    pub fn non_negative(x: &f64) -> Option<String> {
+        finite(*x).or_else(|| (*x < 0.0).then(|| "must be >= 0".into()))
+    }
+    pub fn any_finite(x: &f64) -> Option<String> {
+        finite(*x)
+    }
+    pub fn unit(x: &f64) -> Option<String> {
+        finite(*x).or_else(|| (!(0.0..=1.0).contains(x)).then(|| "must be in [0, 1]".into()))
+    }
+    pub fn rate(x: &f64) -> Option<String> {
+        finite(*x).or_else(|| (*x <= 0.0 || *x > 1.0).then(|| "must be in (0, 1]".into()))
+    }
+    pub fn open_unit(x: &f64) -> Option<String> {
+        finite(*x).or_else(|| {
+            (*x <= 0.0 || *x >= 1.0)
+                .then(|| "must be in (0, 1): the path lies between robot and target".into())
+        })
+    }
+    pub fn decay(x: &f64) -> Option<String> {
+        finite(*x).or_else(|| (!(0.0..1.0).contains(x)).then(|| "must be in [0, 1)".into()))
+    }
+    pub fn range(r: &[f64; 2]) -> Option<String> {
+        (!(r[0].is_finite() && r[1].is_finite() && r[0] <= r[1]))
+            .then(|| "must be a finite [low, high] with low <= high".into())
+    }
+    pub fn at_least_one<T: Copy + Into<u64>>(x: &T) -> Option<String> {
+        ((*x).into() < 1).then(|| "must be >= 1".into())
+    }
+    pub fn at_least_one_usize(x: &usize) -> Option<String> {
+        (*x < 1).then(|| "must be >= 1".into())
+    }
+    /// The widest hidden layer and the most layers: beyond these a network is a typo, and
+    /// would allocate gigabytes (and size shared memory) before failing.
+    pub const MAX_WIDTH: usize = 4096;
+    /// See [`MAX_WIDTH`].
+    pub const MAX_LAYERS: usize = 8;
+    // A rule takes `&T` of the field's own type, here `Vec<usize>`.
+    #[allow(clippy::ptr_arg)]
+    pub fn hidden(h: &Vec<usize>) -> Option<String> {
+        (h.is_empty() || h.len() > MAX_LAYERS || h.iter().any(|w| !(1..=MAX_WIDTH).contains(w)))
+            .then(|| format!("must list 1 to {MAX_LAYERS} layers, each of width 1 to {MAX_WIDTH}"))
+    }
+    /// Transitions: 20 M of the COMAU task's take about 4.5 GB.
+    pub const MAX_REPLAY: usize = 20_000_000;
+    pub fn replay_capacity(n: &usize) -> Option<String> {
+        (*n > MAX_REPLAY).then(|| format!("must be at most {MAX_REPLAY} transitions"))
+    }
+    pub fn batch_size(n: &usize) -> Option<String> {
+        (*n < 1 || *n > 65_536).then(|| "must be in 1..=65536".into())
+    }
+}
+
+use rules::*;
+
+impl EnvConfig {
+    fn check(&self, c: &mut Checker) {
+        let e = self;
+        check!(c, e.dt, positive);
+        check!(c, e.substeps, |x| (*x < 1).then(|| "must be >= 1".into()));
+        check!(c, e.episode_steps, |x| (*x < 1).then(|| "must be >= 1".into()));
+        c.each("velocity_bound", &e.velocity_bound, positive);
+        c.each("accel_max", &e.accel_max, positive);
+    }
+}
+
+impl TargetConfig {
+    fn check(&self, c: &mut Checker) {
+        let t = self;
+        check!(c, t.random_x, range);
+        check!(c, t.random_y, range);
+        check!(c, t.fixed, |f| f.iter().any(|x| !x.is_finite()).then(|| "must be finite".into()));
+        c.rule(
+            "fixed[2]",
+            t.fixed[2],
+            t.fixed[2] > 0.0 || !t.fixed[2].is_finite(),
+            "must be > 0 m (above the floor)".into(),
         );
-        check(n.batch_size >= 1, "naf.batch_size", n.batch_size.to_string(), "must be >= 1");
-        check(
-            pos(n.learning_rate),
-            "naf.learning_rate",
-            n.learning_rate.to_string(),
-            "must be > 0",
+        check!(c, t.random_z, |z| positive(z).map(|m| m + " m (above the floor)"));
+        check!(c, t.reach_radius, positive);
+    }
+}
+
+impl ObstacleConfig {
+    fn check(&self, c: &mut Checker) {
+        let o = self;
+        check!(c, o.radius, positive);
+        check!(c, o.speed, non_negative);
+        check!(c, o.path_length, non_negative);
+        check!(c, o.crossing_fraction, open_unit);
+        check!(c, o.height_above_target, any_finite);
+        check!(c, o.event_rate, non_negative);
+        check!(c, o.reverse_probability, unit);
+        check!(c, o.stop_min, non_negative);
+        c.rule(
+            "stop_max",
+            o.stop_max,
+            o.stop_max.is_finite() && o.stop_max >= o.stop_min,
+            "must be >= obstacle.stop_min".into(),
         );
-        check(unit(n.gamma), "naf.gamma", n.gamma.to_string(), "must be in [0, 1]");
-        check(rate(n.tau), "naf.tau", n.tau.to_string(), "must be in (0, 1]");
-        check(
-            rate(n.average_rate),
-            "naf.average_rate",
-            n.average_rate.to_string(),
-            "must be in (0, 1] (1: evaluate the online weights)",
-        );
-        check(
-            nonneg(n.grad_clip),
-            "naf.grad_clip",
-            n.grad_clip.to_string(),
-            "must be >= 0 (0 disables)",
-        );
-        check(
-            pos(n.log_diag_clamp),
-            "naf.log_diag_clamp",
-            n.log_diag_clamp.to_string(),
-            "must be > 0",
-        );
-        check(
+    }
+}
+
+impl RewardConfig {
+    fn check(&self, c: &mut Checker) {
+        let r = self;
+        check!(c, r.c1, non_negative);
+        check!(c, r.c2, non_negative);
+        check!(c, r.c3, non_negative);
+        check!(c, r.delta, positive);
+        check!(c, r.p, positive);
+        check!(c, r.d_ref, positive);
+        check!(c, r.scale, positive);
+    }
+}
+
+impl NafConfig {
+    fn check(&self, c: &mut Checker) {
+        let n = self;
+        check!(c, n.hidden, hidden);
+        check!(c, n.batch_size, batch_size);
+        check!(c, n.learning_rate, positive);
+        check!(c, n.gamma, unit);
+        check!(c, n.tau, rate);
+        check!(c, n.average_rate, |x| rate(x).map(|m| m + " (1: evaluate the online weights)"));
+        check!(c, n.grad_clip, |x| non_negative(x).map(|m| m + " (0 disables)"));
+        check!(c, n.log_diag_clamp, positive);
+        check!(c, n.replay_capacity, replay_capacity);
+        c.rule(
+            "replay_capacity",
+            n.replay_capacity,
             n.replay_capacity >= n.batch_size,
-            "naf.replay_capacity",
-            n.replay_capacity.to_string(),
-            "must be >= naf.batch_size",
+            "must be >= naf.batch_size".into(),
         );
-        check(
-            n.updates_per_step >= 1,
-            "naf.updates_per_step",
-            n.updates_per_step.to_string(),
-            "must be >= 1",
-        );
+        check!(c, n.updates_per_step, at_least_one_usize);
+    }
+}
 
-        let z = &self.noise;
-        check(nonneg(z.scale), "noise.scale", z.scale.to_string(), "must be >= 0");
-        check(
-            z.decay.is_finite() && (0.0..1.0).contains(&z.decay),
-            "noise.decay",
-            z.decay.to_string(),
-            "must be in [0, 1)",
-        );
-        check(nonneg(z.min_scale), "noise.min_scale", z.min_scale.to_string(), "must be >= 0");
-        check(nonneg(z.theta), "noise.theta", z.theta.to_string(), "must be >= 0");
-        check(nonneg(z.sigma), "noise.sigma", z.sigma.to_string(), "must be >= 0");
+impl NoiseConfig {
+    fn check(&self, c: &mut Checker) {
+        let z = self;
+        check!(c, z.scale, non_negative);
+        check!(c, z.decay, decay);
+        check!(c, z.min_scale, non_negative);
+        check!(c, z.theta, non_negative);
+        check!(c, z.sigma, non_negative);
+    }
+}
 
-        let u = &self.run;
-        check(u.episodes >= 1, "run.episodes", u.episodes.to_string(), "must be >= 1");
-        check(
-            u.eval_episodes >= 1,
-            "run.eval_episodes",
-            u.eval_episodes.to_string(),
-            "must be >= 1",
-        );
+impl RunConfig {
+    fn check(&self, c: &mut Checker) {
+        let u = self;
+        check!(c, u.episodes, at_least_one);
+        check!(c, u.eval_episodes, at_least_one);
+    }
+}
 
-        let a = &self.actors;
-        check(
-            a.count >= 1 && a.count <= 64,
-            "actors.count",
-            a.count.to_string(),
-            "must be in 1..=64",
-        );
-        check(
-            a.noise_scales.iter().all(|&x| nonneg(x)),
-            "actors.noise_scales",
-            format!("{:?}", a.noise_scales),
-            "must all be >= 0",
-        );
-        check(
-            a.send_wait_ms >= 1,
-            "actors.send_wait_ms",
-            a.send_wait_ms.to_string(),
-            "must be >= 1",
-        );
-        check(
-            (1..=1024).contains(&a.queue_batches),
-            "actors.queue_batches",
-            a.queue_batches.to_string(),
-            "must be in 1..=1024",
-        );
-        let l = &self.learner;
-        check(
-            nonneg(l.replay_ratio),
-            "learner.replay_ratio",
-            l.replay_ratio.to_string(),
-            "must be >= 0 (0 runs free)",
-        );
-        check(
-            pos(l.ratio_tolerance),
-            "learner.ratio_tolerance",
-            l.ratio_tolerance.to_string(),
-            "must be > 0",
-        );
-        check(
-            l.publish_every >= 1,
-            "learner.publish_every",
-            l.publish_every.to_string(),
-            "must be >= 1",
-        );
-        check(
-            pos(l.checkpoint_seconds),
-            "learner.checkpoint_seconds",
-            l.checkpoint_seconds.to_string(),
-            "must be > 0",
-        );
-        check(
-            pos(l.metrics_seconds),
-            "learner.metrics_seconds",
-            l.metrics_seconds.to_string(),
-            "must be > 0",
-        );
+impl ActorsConfig {
+    fn check(&self, c: &mut Checker) {
+        let a = self;
+        check!(c, a.count, |n| (!(1..=64).contains(n)).then(|| "must be in 1..=64".into()));
+        check!(c, a.noise_scales, |v| v
+            .iter()
+            .any(|x| non_negative(x).is_some())
+            .then(|| "must all be finite and >= 0".into()));
+        check!(c, a.send_wait_ms, at_least_one);
+        check!(c, a.queue_batches, |n| (!(1..=1024).contains(n))
+            .then(|| "must be in 1..=1024".into()));
+        check!(c, a.learner_patience_seconds, positive);
+    }
+}
 
-        if errors.is_empty() { Ok(()) } else { Err(ConfigError::Invalid(errors)) }
+impl LearnerConfig {
+    fn check(&self, c: &mut Checker) {
+        let l = self;
+        check!(c, l.replay_ratio, |x| non_negative(x).map(|m| m + " (0 runs free)"));
+        check!(c, l.ratio_tolerance, positive);
+        check!(c, l.publish_every, at_least_one);
+        check!(c, l.checkpoint_seconds, positive);
+        check!(c, l.metrics_seconds, positive);
+        check!(c, l.no_actor_seconds, positive);
     }
 }
 
@@ -886,18 +962,23 @@ fn parse_toml_value(raw: &str) -> toml::Value {
 mod tests {
     use super::*;
 
+    /// The section checks alone (the robot's come from colav-env).
+    fn validate(cfg: &Config) -> Result<Valid, ConfigError> {
+        cfg.clone().validated(|_| Vec::new())
+    }
+
     fn invalid_fields(cfg: &Config) -> Vec<String> {
-        match cfg.validate() {
+        match validate(cfg) {
             Err(ConfigError::Invalid(v)) => v.into_iter().map(|e| e.field).collect(),
             Err(e) => panic!("unexpected error {e}"),
-            Ok(()) => vec![],
+            Ok(_) => vec![],
         }
     }
 
     #[test]
     fn defaults_are_table_one_and_valid() {
         let c = Config::default();
-        c.validate().unwrap();
+        validate(&c).unwrap();
         assert_eq!((c.reward.c1, c.reward.c3), (1000.0, 60.0));
         assert_eq!((c.reward.delta, c.reward.p), (0.1, 8.0));
         assert_eq!(c.naf.gamma, 0.99);
@@ -908,7 +989,7 @@ mod tests {
     #[test]
     fn table1_file_restores_the_paper_where_defaults_depart() {
         let c = Config::from_toml_str(include_str!("../table1.toml"), "table1.toml").unwrap();
-        c.validate().unwrap();
+        validate(&c).unwrap();
         assert_eq!((c.reward.c2, c.reward.d_ref, c.reward.scale), (100.0, 0.2, 1e-3));
         assert_eq!((c.naf.learning_rate, c.naf.tau, c.naf.huber_loss), (1e-3, 1e-3, false));
         assert_eq!(c.naf.average_rate, 1.0, "the paper acts with the online weights");
@@ -1003,9 +1084,42 @@ mod tests {
             c.apply_override(ov).unwrap();
             let fields = invalid_fields(&c);
             assert_eq!(fields, vec![field.to_string()], "override {ov}");
-            let msg = c.validate().unwrap_err().to_string();
+            let msg = validate(&c).unwrap_err().to_string();
             assert!(msg.contains(field) && msg.contains("must"), "{msg}");
         }
+    }
+
+    #[test]
+    fn the_new_bounds_are_refused_naming_the_field() {
+        let cases: &[(&str, &str, &str)] = &[
+            ("naf.hidden=[100000]", "naf.hidden", "width 1 to 4096"),
+            ("naf.hidden=[8, 8, 8, 8, 8, 8, 8, 8, 8]", "naf.hidden", "1 to 8 layers"),
+            ("naf.hidden=[0, 8]", "naf.hidden", "width 1 to 4096"),
+            ("naf.replay_capacity=1000000000", "naf.replay_capacity", "at most"),
+            ("naf.batch_size=1000000", "naf.batch_size", "1..=65536"),
+            ("env.dt=inf", "env.dt", "finite"),
+            ("naf.learning_rate=nan", "naf.learning_rate", "finite"),
+            ("obstacle.speed=-inf", "obstacle.speed", "finite"),
+            ("reward.c1=inf", "reward.c1", "finite"),
+            ("actors.learner_patience_seconds=0", "actors.learner_patience_seconds", "> 0"),
+            ("learner.no_actor_seconds=-1", "learner.no_actor_seconds", "> 0"),
+        ];
+        for (ov, field, says) in cases {
+            let mut c = Config::default();
+            c.apply_override(ov).unwrap();
+            assert_eq!(invalid_fields(&c), vec![field.to_string()], "override {ov}");
+            let msg = validate(&c).unwrap_err().to_string();
+            assert!(msg.contains(field) && msg.contains(says), "{ov}: {msg}");
+        }
+    }
+
+    #[test]
+    fn every_error_is_listed_at_once() {
+        let mut c = Config::default();
+        for ov in ["naf.gamma=2", "env.dt=0", "actors.count=0"] {
+            c.apply_override(ov).unwrap();
+        }
+        assert_eq!(invalid_fields(&c), vec!["env.dt", "naf.gamma", "actors.count"]);
     }
 
     #[test]

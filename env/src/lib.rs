@@ -10,7 +10,7 @@ pub mod reward;
 pub mod robot;
 pub mod scenario;
 
-use colav_config::{Config, ConfigError, FieldError};
+use colav_config::{ConfigError, FieldError, Scene};
 use nalgebra::Vector3;
 use rand::SeedableRng;
 
@@ -77,19 +77,16 @@ impl StepInfo {
     }
 }
 
-/// Checks a configuration fully: its own ranges and the ones that depend on the robot.
-pub fn validate(cfg: &Config) -> Result<(), ConfigError> {
-    let mut errors = match cfg.validate() {
-        Ok(()) => Vec::new(),
-        Err(ConfigError::Invalid(v)) => v,
-        Err(e) => return Err(e),
-    };
+/// The checks that depend on the robot model: velocity bounds within the joints' speeds,
+/// targets within reach, an obstacle path clear of the column.
+pub fn check_robot(scene: &Scene) -> Vec<FieldError> {
+    let mut errors = Vec::new();
     let max = robot::max_speeds();
-    for (i, &v) in cfg.env.velocity_bound.iter().enumerate() {
+    for (i, &v) in scene.env.velocity_bound.iter().enumerate() {
         if v > max[i] {
             errors.push(FieldError {
                 field: format!("env.velocity_bound[{i}]"),
-                value: v.to_string(),
+                value: format!("{v:?}"),
                 allowed: format!(
                     "must not exceed joint {}'s max speed, {:.4} rad/s",
                     i + 1,
@@ -98,14 +95,22 @@ pub fn validate(cfg: &Config) -> Result<(), ConfigError> {
             });
         }
     }
-    errors.extend(scenario::check(cfg));
+    errors.extend(scenario::check(scene));
+    errors
+}
+
+/// A scene's every check: its sections' ranges and the robot's.
+pub fn validate(scene: &Scene) -> Result<(), ConfigError> {
+    let mut errors = Vec::new();
+    scene.check(&mut errors);
+    errors.extend(check_robot(scene));
     if errors.is_empty() { Ok(()) } else { Err(ConfigError::Invalid(errors)) }
 }
 
 /// The environment: one arm, one target, one obstacle.
 #[derive(Debug, Clone)]
 pub struct ComauEnv {
-    cfg: Config,
+    cfg: Scene,
     rng: SimRng,
     lo: [f64; JOINTS],
     hi: [f64; JOINTS],
@@ -120,8 +125,9 @@ pub struct ComauEnv {
 }
 
 impl ComauEnv {
-    /// An environment for `cfg`, reset with episode seed 0.
-    pub fn new(cfg: &Config) -> Result<Self, ConfigError> {
+    /// An environment for the scene `cfg` (a configuration's [`colav_config::Config::scene`]),
+    /// checked first, reset with episode seed 0.
+    pub fn new(cfg: &Scene) -> Result<Self, ConfigError> {
         validate(cfg)?;
         let mut rng = SimRng::seed_from_u64(0);
         let target = scenario::draw_target(cfg, &mut rng);
@@ -299,8 +305,8 @@ impl ComauEnv {
     pub fn last(&self) -> &StepInfo {
         &self.last
     }
-    /// The configuration it runs.
-    pub fn config(&self) -> &Config {
+    /// The scene it runs.
+    pub fn scene(&self) -> &Scene {
         &self.cfg
     }
 }

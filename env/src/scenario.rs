@@ -1,7 +1,7 @@
 //! Targets and the moving obstacle of settings (i)-(v) (DESIGN.md §2).
 
 use crate::SimRng;
-use colav_config::{Config, ObstacleMotion};
+use colav_config::{ObstacleMotion, Scene};
 use nalgebra::Vector3;
 use rand::RngExt;
 
@@ -9,7 +9,7 @@ use crate::geometry::capsule_sphere;
 use crate::robot::{CAPSULES, Capsule, FIRST_FLOOR_CAPSULE};
 
 /// Draws the target of an episode: the fixed point, or uniform on the configured region.
-pub fn draw_target(cfg: &Config, rng: &mut SimRng) -> Vector3<f64> {
+pub fn draw_target(cfg: &Scene, rng: &mut SimRng) -> Vector3<f64> {
     let t = &cfg.target;
     if cfg.env.setting.random_target() {
         let x = uniform(rng, t.random_x[0], t.random_x[1]);
@@ -38,7 +38,7 @@ pub struct Path {
 
 impl Path {
     /// The path for a target.
-    pub fn for_target(cfg: &Config, target: &Vector3<f64>) -> Self {
+    pub fn for_target(cfg: &Scene, target: &Vector3<f64>) -> Self {
         let o = &cfg.obstacle;
         let horizontal = Vector3::new(target.x, target.y, 0.0);
         let h = horizontal.norm();
@@ -83,7 +83,7 @@ pub struct Obstacle {
 impl Obstacle {
     /// The obstacle at the start of an episode: at a random point of its path heading either
     /// way (or at the start heading forward when `random_start` is off).
-    pub fn reset(cfg: &Config, path: Path, rng: &mut SimRng) -> Self {
+    pub fn reset(cfg: &Scene, path: Path, rng: &mut SimRng) -> Self {
         let (s, heading) = if cfg.obstacle.random_start {
             let s = path.length * rng.random::<f64>();
             (s, if rng.random::<bool>() { 1.0 } else { -1.0 })
@@ -116,13 +116,7 @@ impl Obstacle {
     }
 
     /// Advances one control step of `dt` seconds; the adversary needs the arm's capsules.
-    pub fn step(
-        &mut self,
-        cfg: &Config,
-        dt: f64,
-        capsules: &[Capsule; CAPSULES],
-        rng: &mut SimRng,
-    ) {
+    pub fn step(&mut self, cfg: &Scene, dt: f64, capsules: &[Capsule; CAPSULES], rng: &mut SimRng) {
         let o = &cfg.obstacle;
         match self.motion {
             ObstacleMotion::Deterministic => self.advance_on_path(o.speed * dt),
@@ -211,7 +205,7 @@ pub fn closest_arm_point(
 }
 
 /// Checks the scenario against the robot: targets within reach and a path clear of the column.
-pub fn check(cfg: &Config) -> Vec<colav_config::FieldError> {
+pub fn check(cfg: &Scene) -> Vec<colav_config::FieldError> {
     use crate::robot::{CAPSULE_RADII, COMAU_SMART3_S2, reach_from_shoulder};
     let mut errors = Vec::new();
     let t = &cfg.target;

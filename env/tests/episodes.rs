@@ -54,7 +54,7 @@ fn actuator_respects_velocity_acceleration_and_position_limits() {
 fn env_velocities_never_exceed_the_commanded_bound() {
     let mut cfg = config(Setting::IV);
     cfg.env.velocity_bound = [0.5, 0.8, 1.0, 1.2, 0.3, 2.0];
-    let mut env = ComauEnv::new(&cfg).unwrap();
+    let mut env = ComauEnv::new(&cfg.scene()).unwrap();
     let mut rng = SimRng::seed_from_u64(11);
     for ep in 0..5 {
         env.reset(ep);
@@ -68,7 +68,7 @@ fn env_velocities_never_exceed_the_commanded_bound() {
 }
 
 fn trajectory(cfg: &Config, seed: u64) -> Vec<u64> {
-    let mut env = ComauEnv::new(cfg).unwrap();
+    let mut env = ComauEnv::new(&cfg.scene()).unwrap();
     env.reset(seed);
     let mut rng = SimRng::seed_from_u64(99);
     let mut bits = Vec::new();
@@ -94,7 +94,7 @@ fn same_seed_is_bit_identical_and_different_seeds_differ() {
 fn obstacle_stays_on_its_path_in_settings_one_to_four() {
     for s in [Setting::I, Setting::II, Setting::III, Setting::IV] {
         let cfg = config(s);
-        let mut env = ComauEnv::new(&cfg).unwrap();
+        let mut env = ComauEnv::new(&cfg.scene()).unwrap();
         let mut rng = SimRng::seed_from_u64(1);
         let mut stops = 0;
         let mut reversals = 0;
@@ -142,7 +142,7 @@ fn obstacle_stays_on_its_path_in_settings_one_to_four() {
 #[test]
 fn adversary_closes_in_on_a_still_arm() {
     let cfg = config(Setting::V);
-    let mut env = ComauEnv::new(&cfg).unwrap();
+    let mut env = ComauEnv::new(&cfg.scene()).unwrap();
     env.reset(3);
     let start = env.last().d_obstacle;
     let mut collided = false;
@@ -158,7 +158,7 @@ fn adversary_closes_in_on_a_still_arm() {
 #[test]
 fn random_targets_stay_in_their_region_and_fixed_ones_fixed() {
     let cfg = config(Setting::III);
-    let mut env = ComauEnv::new(&cfg).unwrap();
+    let mut env = ComauEnv::new(&cfg.scene()).unwrap();
     let mut xs = Vec::new();
     for ep in 0..500 {
         env.reset(ep);
@@ -169,7 +169,7 @@ fn random_targets_stay_in_their_region_and_fixed_ones_fixed() {
     let spread =
         xs.iter().cloned().fold(f64::MIN, f64::max) - xs.iter().cloned().fold(f64::MAX, f64::min);
     assert!(spread > 0.4, "targets cover the region");
-    let mut env = ComauEnv::new(&config(Setting::II)).unwrap();
+    let mut env = ComauEnv::new(&config(Setting::II).scene()).unwrap();
     for ep in 0..10 {
         env.reset(ep);
         assert_eq!(env.target(), nalgebra::Vector3::new(1.2, 0.0, 1.0));
@@ -179,7 +179,7 @@ fn random_targets_stay_in_their_region_and_fixed_ones_fixed() {
 #[test]
 fn episode_starts_at_home_at_rest_and_ends_by_time_limit() {
     let cfg = config(Setting::I);
-    let mut env = ComauEnv::new(&cfg).unwrap();
+    let mut env = ComauEnv::new(&cfg.scene()).unwrap();
     env.reset(1);
     assert_eq!(env.q(), &robot::HOME);
     assert_eq!(env.qd(), &[0.0; 6]);
@@ -205,7 +205,7 @@ fn episode_starts_at_home_at_rest_and_ends_by_time_limit() {
 fn collision_ends_the_episode_only_when_configured() {
     let mut cfg = config(Setting::V);
     cfg.env.end_on_collision = true;
-    let mut env = ComauEnv::new(&cfg).unwrap();
+    let mut env = ComauEnv::new(&cfg.scene()).unwrap();
     env.reset(3);
     let mut ended = None;
     for k in 0..360 {
@@ -223,14 +223,14 @@ fn collision_ends_the_episode_only_when_configured() {
 fn robot_dependent_validation_names_fields() {
     let mut cfg = Config::default();
     cfg.env.velocity_bound[0] = 5.0;
-    let e = ComauEnv::new(&cfg).unwrap_err().to_string();
+    let e = ComauEnv::new(&cfg.scene()).unwrap_err().to_string();
     assert!(e.contains("env.velocity_bound[0]") && e.contains("max speed"), "{e}");
     let mut cfg = Config::default();
     cfg.target.random_x = [2.5, 3.0];
-    let e = ComauEnv::new(&cfg).unwrap_err().to_string();
+    let e = ComauEnv::new(&cfg.scene()).unwrap_err().to_string();
     assert!(e.contains("target.random_x") && e.contains("reach"), "{e}");
     let mut cfg = Config::default();
     cfg.obstacle.crossing_fraction = 0.2;
-    let e = ComauEnv::new(&cfg).unwrap_err().to_string();
+    let e = ComauEnv::new(&cfg.scene()).unwrap_err().to_string();
     assert!(e.contains("obstacle.crossing_fraction") && e.contains("column"), "{e}");
 }

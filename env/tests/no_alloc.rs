@@ -11,7 +11,7 @@ fn steps_and_resets_do_not_allocate() {
     for s in Setting::ALL {
         let mut cfg = Config::default();
         cfg.env.setting = s;
-        let mut env = ComauEnv::new(&cfg).unwrap();
+        let mut env = ComauEnv::new(&cfg.scene()).unwrap();
         let (allocs, sum) = colav_alloc_count::count(|| {
             let mut sum = 0.0;
             for ep in 0..3 {

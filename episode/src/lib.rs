@@ -7,17 +7,20 @@
 pub mod stats;
 pub mod task;
 
+use colav_config::Valid;
 use colav_env::StepInfo;
 
 pub use stats::EpisodeStats;
 pub use task::{Pendulum, Task};
 
-/// Checks a configuration fully for its task: its own ranges and, for the COMAU arm, those
-/// that depend on the robot model.
-pub fn validate(cfg: &colav_config::Config) -> Result<(), colav_config::ConfigError> {
+/// The one validation entry point: checks a configuration fully for the task it names (every
+/// section's ranges and, for the COMAU arm, those that depend on the robot model) and returns
+/// the [`Valid`] configuration that the runners take. Every error is listed, each naming its
+/// field.
+pub fn validate(cfg: colav_config::Config) -> Result<Valid, colav_config::ConfigError> {
     match cfg.env.kind {
-        colav_config::EnvKind::Comau => colav_env::validate(cfg),
-        colav_config::EnvKind::Pendulum => cfg.validate(),
+        colav_config::EnvKind::Comau => cfg.validated(|c| colav_env::check_robot(&c.scene())),
+        colav_config::EnvKind::Pendulum => cfg.validated(|_| Vec::new()),
     }
 }
 

@@ -22,7 +22,7 @@ pub trait Task {
 /// The task a configuration names.
 pub fn make(cfg: &Config) -> Result<Box<dyn Task + Send>, ConfigError> {
     Ok(match cfg.env.kind {
-        EnvKind::Comau => Box::new(ComauEnv::new(cfg)?),
+        EnvKind::Comau => Box::new(ComauEnv::new(&cfg.scene())?),
         EnvKind::Pendulum => Box::new(Pendulum::new(cfg.env.episode_steps)),
     })
 }

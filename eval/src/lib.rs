@@ -229,7 +229,7 @@ pub fn evaluate<A: Actor<ComauEnv, Error = std::io::Error>>(
     actor: &mut A,
     mut trace: Option<&mut Trace>,
 ) -> Result<Report, EvalError> {
-    let mut env = ComauEnv::new(cfg)?;
+    let mut env = ComauEnv::new(&cfg.scene())?;
     let radius = cfg.target.reach_radius;
     let mut results = Vec::with_capacity(episodes as usize);
     for k in 0..episodes {

@@ -147,7 +147,7 @@ mod tests {
     fn rows_have_one_field_per_column_and_match_the_step() {
         let buf = Shared::default();
         let mut t = Trace::new(Box::new(buf.clone())).unwrap();
-        let mut env = ComauEnv::new(&colav_config::Config::default()).unwrap();
+        let mut env = ComauEnv::new(&colav_config::Config::default().scene()).unwrap();
         env.reset(9);
         let a = [0.5, -0.25, 0.0, 0.125, 0.0, -1.0];
         let mut infos = Vec::new();

@@ -11,7 +11,7 @@ pub mod limiter;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use colav_config::{Config, EnvKind};
+use colav_config::{Config, EnvKind, Valid};
 use colav_env::derive_seed;
 use colav_naf::{Hyper, Naf};
 use colav_shm_types::{
@@ -36,7 +36,7 @@ pub struct LearnerOptions {
     /// The run's id (its iceoryx2 domain).
     pub run_id: String,
     /// The run's configuration.
-    pub cfg: Config,
+    pub cfg: Valid,
     /// Where the run's files go.
     pub run_dir: PathBuf,
     /// Stop after this many seconds even if episodes remain (for fixed-time experiments).
@@ -242,7 +242,6 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, LearnerError> {
     if cfg.env.kind != EnvKind::Comau {
         return Err(LearnerError::NotComau);
     }
-    colav_episode::validate(cfg)?;
     let mut files = RunFiles::create(&opts.run_dir, cfg)?;
     let domain = Domain::join(&opts.run_id)?;
     let mut l = Learner::new(cfg);

@@ -19,7 +19,7 @@ pub const FORMAT: &str = "colav-naf";
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
     /// Reading or writing failed.
-    #[error("{path}: {source}")]
+    #[error("model file {path}")]
     Io {
         /// The file.
         path: String,

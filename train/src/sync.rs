@@ -7,7 +7,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use colav_config::{Config, EnvKind};
+use colav_config::{Config, EnvKind, Valid};
 use colav_episode::{EpisodeStats, Flow, Outcome, run_episode};
 use colav_naf::{Hyper, Naf};
 use rand::SeedableRng;
@@ -104,11 +104,10 @@ pub fn sync_actor(cfg: &Config) -> SyncActor {
 /// Trains with `cfg` into `run_dir` (created if needed): `config.toml`, `metrics.csv`,
 /// `eval_curve.csv`, `model.safetensors`, `replay.safetensors`.
 pub fn train_sync(
-    cfg: &Config,
+    cfg: &Valid,
     run_dir: &Path,
     show_progress: bool,
 ) -> Result<TrainSummary, TrainError> {
-    colav_episode::validate(cfg)?;
     let mut files = RunFiles::create(run_dir, cfg)?;
     let mut actor = sync_actor(cfg);
     let mut task = colav_episode::task::make(cfg)?;
