@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The COMAU result of issue 3: trains settings i-iv with `colav train-sync` (650 episodes of 360
+# The README's COMAU table: trains settings i-iv with `colav train-sync` (650 episodes of 360
 # steps, the paper's budget, defaults unless --config/--set are given), evaluates each final
 # policy on the 100 evaluation episodes, runs both baselines on the same episodes, and writes
 # results/comau/results.csv (one row per setting and controller, with each training's

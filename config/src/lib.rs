@@ -48,7 +48,7 @@ pub struct ActorsConfig {
     /// Longest wait for room in the learner's buffer before a send is retried, milliseconds.
     pub send_wait_ms: u64,
     /// Transition batches (of 64) the learner's queue holds per actor. Small keeps the data
-    /// fresh when the replay ratio holds inserts back (at 8, actors acted with weights ~1,000
+    /// fresh when the replay ratio holds inserts back (README has the policy lag at 2 and 8
     /// updates old); large lets a free-running learner (ratio 0) take more steps per second.
     pub queue_batches: u32,
     /// How long an actor waits for a learner that is alive but silent (stopped, or stalled by
@@ -91,9 +91,8 @@ pub struct LearnerConfig {
 impl Default for LearnerConfig {
     fn default() -> Self {
         Self {
-            // One update per transition, as train-sync does (Algorithm 1): at 32 the learner
-            // did half the updates and, at the default learning rate, ended at reach 0.11
-            // against 0.88 (setting iv, `./launch.sh --actors 2`, while one actor starved).
+            // One update per transition, as train-sync does (Algorithm 1); README, "Actor-
+            // learner against train-sync", says what half of that did.
             replay_ratio: 64.0,
             ratio_tolerance: 4096.0,
             publish_every: 10,
@@ -397,8 +396,9 @@ impl Default for NafConfig {
             learning_rate: 2.5e-4,
             gamma: 0.99,
             tau: 0.005,
-            // Not in the paper: over ~10,000 updates (28 episodes) the average's greedy policy
-            // reaches more targets than the last online weights (README, COMAU section).
+            // Not in the paper: the last update's greedy policy is one noisy sample; an
+            // average over about the last 10,000 updates is a steadier one to evaluate
+            // (README, COMAU section, has the comparison).
             average_rate: 1e-4,
             grad_clip: 1.0,
             log_diag_clamp: 5.0,
@@ -447,9 +447,9 @@ impl Default for NoiseConfig {
             kind: NoiseKind::Ou,
             scale: 1.0,
             decay: 0.01,
-            // Not in Table I: with the averaged weights, a floor of 0.1 (reached at episode
-            // ~230) raised setting iv's reach at seeds 0-5 from 0.94 to 0.96 on average, and
-            // from 0.93 to 0.96 on held-out episodes (README, COMAU section).
+            // Not in Table I: a floor keeps some exploration once the decay (1 % per episode)
+            // would have all but stopped it, from about episode 230 (README, COMAU section,
+            // has the seeds with and without it).
             min_scale: 0.1,
             theta: 0.15,
             sigma: 0.2,

@@ -40,8 +40,8 @@ pub const POS_CENTRE: [f64; 3] = [0.8, 0.0, 1.0];
 pub const POS_SCALE: f64 = 0.8;
 /// The target enters the state as its offset from the tip, (p_t - p_e) / TARGET_OFFSET_SCALE,
 /// metres: the same information as p_t, but the quantity the policy must drive to zero, at a
-/// resolution where the last centimetres matter (5 cm is 0.2). In setting iv it took one
-/// training from collision 0.18 / reach 0.24 with p_t to 0.02 / 0.66 (README, COMAU section).
+/// resolution where the last centimetres matter (5 cm is 0.2); README, COMAU section, has
+/// what it changed.
 pub const TARGET_OFFSET_SCALE: f64 = 0.25;
 /// Obstacle velocities enter the state divided by this, m/s (twice the default speed).
 pub const OBST_VEL_SCALE: f64 = 0.5;

@@ -213,11 +213,8 @@ struct RunFiles {
 
 impl RunFiles {
     fn create(dir: &Path, cfg: &Config) -> Result<Self, LearnerError> {
-        std::fs::create_dir_all(dir).map_err(io(dir))?;
-        let cfg_path = dir.join("config.toml");
-        std::fs::write(&cfg_path, cfg.to_toml()).map_err(io(&cfg_path))?;
-        let metrics_path = dir.join("metrics.csv");
-        let metrics = Metrics::create(&metrics_path).map_err(io(&metrics_path))?;
+        let (metrics, metrics_path) = colav_train::metrics::create_run(dir, cfg)
+            .map_err(|(p, source)| LearnerError::Io { path: p.display().to_string(), source })?;
         Ok(Self { dir: dir.to_path_buf(), metrics, metrics_path })
     }
 

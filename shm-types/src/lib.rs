@@ -222,7 +222,7 @@ pub enum ShmError {
 /// The error of iceoryx2 call `what` in run `run_id`; allocates only when there is one.
 pub fn port_err<'a, E: std::fmt::Debug>(
     run_id: &'a str,
-    what: &'static str,
+    what: &'a str,
 ) -> impl FnOnce(E) -> ShmError + 'a {
     move |e| ShmError::Port {
         run_id: run_id.to_string(),
@@ -397,46 +397,64 @@ impl Domain {
         self.node.try_cleanup_dead_nodes().cleanups
     }
 
+    /// A many-to-one queue that never loses a sample: a full buffer makes the sender wait
+    /// (bounded) instead of overwriting. Creates the service and the learner's subscriber.
+    fn lossless_queue<T: std::fmt::Debug + ZeroCopySend + 'static>(
+        &self,
+        service: &str,
+        senders: usize,
+        buffer: usize,
+    ) -> Result<Subscriber<ipc::Service, T, ()>, ShmError> {
+        let what = format!("the {service} queue");
+        self.node
+            .service_builder(&self.name(service)?)
+            .publish_subscribe::<T>()
+            .max_publishers(senders)
+            .max_subscribers(1)
+            .subscriber_max_buffer_size(buffer)
+            .enable_safe_overflow(false)
+            .history_size(0)
+            .max_nodes(senders + 2)
+            .create()
+            .map_err(port_err(&self.run_id, &what))?
+            .subscriber_builder()
+            .buffer_size(buffer)
+            .create()
+            .map_err(port_err(&self.run_id, &what))
+    }
+
+    /// An actor's sender on a [`Domain::lossless_queue`]: a send that finds the queue full
+    /// waits up to `send_wait`, then fails and is retried by the caller.
+    fn lossless_sender<T: std::fmt::Debug + ZeroCopySend + 'static>(
+        &self,
+        service: &str,
+        send_wait: Duration,
+    ) -> Result<Publisher<ipc::Service, T, ()>, ShmError> {
+        use iceoryx2::port::BackpressureAction;
+        use iceoryx2::port::backpressure_strategy::BackpressureStrategy;
+        let what = format!("opening the {service} queue");
+        let bounded = move |info: &iceoryx2::port::BackpressureInfo| {
+            if info.elapsed_time < send_wait {
+                BackpressureAction::Retry
+            } else {
+                BackpressureAction::DiscardDataAndFail
+            }
+        };
+        self.node
+            .service_builder(&self.name(service)?)
+            .publish_subscribe::<T>()
+            .open()
+            .map_err(port_err(&self.run_id, &what))?
+            .publisher_builder()
+            .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+            .set_backpressure_handler(bounded)
+            .create()
+            .map_err(port_err(&self.run_id, &what))
+    }
+
     /// Creates every service of the run with its limits and the learner's ports.
     pub fn create_learner(&self, limits: Limits) -> Result<LearnerPorts, ShmError> {
         let n = limits.max_actors;
-        let transitions = self
-            .node
-            .service_builder(&self.name("transitions")?)
-            .publish_subscribe::<TransitionBatch>()
-            .max_publishers(n)
-            .max_subscribers(1)
-            .subscriber_max_buffer_size(limits.transition_buffer)
-            // Lossless: a full buffer makes the sender wait (bounded) instead of overwriting.
-            .enable_safe_overflow(false)
-            .history_size(0)
-            .max_nodes(n + 2)
-            .create()
-            .map_err(port_err(&self.run_id, "creating the transitions service"))?;
-        let episodes = self
-            .node
-            .service_builder(&self.name("episodes")?)
-            .publish_subscribe::<EpisodeSummary>()
-            .max_publishers(n)
-            .max_subscribers(1)
-            .subscriber_max_buffer_size(1024)
-            .enable_safe_overflow(false)
-            .history_size(0)
-            .max_nodes(n + 2)
-            .create()
-            .map_err(port_err(&self.run_id, "creating the episodes service"))?;
-        let goodbyes = self
-            .node
-            .service_builder(&self.name("goodbyes")?)
-            .publish_subscribe::<Goodbye>()
-            .max_publishers(n)
-            .max_subscribers(1)
-            .subscriber_max_buffer_size(256)
-            .enable_safe_overflow(false)
-            .history_size(0)
-            .max_nodes(n + 2)
-            .create()
-            .map_err(port_err(&self.run_id, "creating the goodbyes service"))?;
         let weights = self
             .node
             .service_builder(&self.name("weights")?)
@@ -473,21 +491,9 @@ impl Domain {
             .map_err(port_err(&self.run_id, "creating the wakeup event"))?;
         Ok(LearnerPorts {
             run_id: self.run_id.clone(),
-            goodbyes: goodbyes
-                .subscriber_builder()
-                .buffer_size(256)
-                .create()
-                .map_err(port_err(&self.run_id, "goodbyes subscriber"))?,
-            transitions: transitions
-                .subscriber_builder()
-                .buffer_size(limits.transition_buffer)
-                .create()
-                .map_err(port_err(&self.run_id, "transitions subscriber"))?,
-            episodes: episodes
-                .subscriber_builder()
-                .buffer_size(1024)
-                .create()
-                .map_err(port_err(&self.run_id, "episodes subscriber"))?,
+            transitions: self.lossless_queue("transitions", n, limits.transition_buffer)?,
+            episodes: self.lossless_queue("episodes", n, 1024)?,
+            goodbyes: self.lossless_queue("goodbyes", n, 256)?,
             weights: weights
                 .publisher_builder()
                 .initial_max_slice_len(limits.n_params)
@@ -533,24 +539,6 @@ impl Domain {
     }
 
     fn try_open_actor(&self, send_wait: Duration) -> Result<ActorPorts, ShmError> {
-        let transitions = self
-            .node
-            .service_builder(&self.name("transitions")?)
-            .publish_subscribe::<TransitionBatch>()
-            .open()
-            .map_err(port_err(&self.run_id, "opening the transitions service"))?;
-        let episodes = self
-            .node
-            .service_builder(&self.name("episodes")?)
-            .publish_subscribe::<EpisodeSummary>()
-            .open()
-            .map_err(port_err(&self.run_id, "opening the episodes service"))?;
-        let goodbyes = self
-            .node
-            .service_builder(&self.name("goodbyes")?)
-            .publish_subscribe::<Goodbye>()
-            .open()
-            .map_err(port_err(&self.run_id, "opening the goodbyes service"))?;
         let weights = self
             .node
             .service_builder(&self.name("weights")?)
@@ -570,36 +558,23 @@ impl Domain {
             .event()
             .open()
             .map_err(port_err(&self.run_id, "opening the wakeup event"))?;
-        let bounded = move |info: &iceoryx2::port::BackpressureInfo| {
-            if info.elapsed_time < send_wait {
-                iceoryx2::port::BackpressureAction::Retry
-            } else {
-                iceoryx2::port::BackpressureAction::DiscardDataAndFail
-            }
-        };
         Ok(ActorPorts {
             run_id: self.run_id.clone(),
-            goodbyes: goodbyes
-                .publisher_builder()
-                .backpressure_strategy(iceoryx2::port::backpressure_strategy::BackpressureStrategy::RetryUntilDelivered)
-                .set_backpressure_handler(bounded)
+            transitions: self.lossless_sender("transitions", send_wait)?,
+            episodes: self.lossless_sender("episodes", send_wait)?,
+            goodbyes: self.lossless_sender("goodbyes", send_wait)?,
+            weights: weights
+                .subscriber_builder()
                 .create()
-                .map_err(port_err(&self.run_id, "goodbyes publisher"))?,
-            transitions: transitions
-                .publisher_builder()
-                .backpressure_strategy(iceoryx2::port::backpressure_strategy::BackpressureStrategy::RetryUntilDelivered)
-                .set_backpressure_handler(bounded)
+                .map_err(port_err(&self.run_id, "weights subscriber"))?,
+            control: control
+                .subscriber_builder()
                 .create()
-                .map_err(port_err(&self.run_id, "transitions publisher"))?,
-            episodes: episodes
-                .publisher_builder()
-                .backpressure_strategy(iceoryx2::port::backpressure_strategy::BackpressureStrategy::RetryUntilDelivered)
-                .set_backpressure_handler(bounded)
+                .map_err(port_err(&self.run_id, "control subscriber"))?,
+            wakeup: wakeup
+                .notifier_builder()
                 .create()
-                .map_err(port_err(&self.run_id, "episodes publisher"))?,
-            weights: weights.subscriber_builder().create().map_err(port_err(&self.run_id, "weights subscriber"))?,
-            control: control.subscriber_builder().create().map_err(port_err(&self.run_id, "control subscriber"))?,
-            wakeup: wakeup.notifier_builder().create().map_err(port_err(&self.run_id, "wakeup notifier"))?,
+                .map_err(port_err(&self.run_id, "wakeup notifier"))?,
         })
     }
 }

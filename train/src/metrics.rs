@@ -66,6 +66,24 @@ pub struct LearnerRow {
     pub policy_lag: f64,
 }
 
+/// Starts a run directory as every training does: the folder, its `config.toml` and an empty
+/// `metrics.csv`; an error names the path it is about.
+pub fn create_run(
+    dir: &Path,
+    cfg: &colav_config::Config,
+) -> Result<(Metrics, std::path::PathBuf), (std::path::PathBuf, std::io::Error)> {
+    let at = |p: &Path| {
+        let p = p.to_path_buf();
+        move |e| (p, e)
+    };
+    std::fs::create_dir_all(dir).map_err(at(dir))?;
+    let cfg_path = dir.join("config.toml");
+    std::fs::write(&cfg_path, cfg.to_toml()).map_err(at(&cfg_path))?;
+    let metrics_path = dir.join("metrics.csv");
+    let metrics = Metrics::create(&metrics_path).map_err(at(&metrics_path))?;
+    Ok((metrics, metrics_path))
+}
+
 /// Writes `metrics.csv`.
 pub struct Metrics {
     out: BufWriter<std::fs::File>,

@@ -184,11 +184,8 @@ struct RunFiles {
 
 impl RunFiles {
     fn create(dir: &Path, cfg: &Config) -> Result<Self, TrainError> {
-        std::fs::create_dir_all(dir).map_err(io_err(dir))?;
-        let cfg_path = dir.join("config.toml");
-        std::fs::write(&cfg_path, cfg.to_toml()).map_err(io_err(&cfg_path))?;
-        let metrics_path = dir.join("metrics.csv");
-        let metrics = Metrics::create(&metrics_path).map_err(io_err(&metrics_path))?;
+        let (metrics, metrics_path) = crate::metrics::create_run(dir, cfg)
+            .map_err(|(p, source)| TrainError::Io { path: p.display().to_string(), source })?;
         let curve_path = dir.join("eval_curve.csv");
         let mut curve = std::fs::File::create(&curve_path).map_err(io_err(&curve_path))?;
         writeln!(curve, "episode,steps,updates,train_seconds,mean_return,collision_rate,reach_rate,mean_final_distance")
