@@ -292,7 +292,7 @@ impl Beat {
     }
 }
 
-/// The training loop: ingest, learn at the allowed rate, beat, write rows and checkpoints.
+/// The training loop: ingest, learn at the allowed rate, then the periodic work.
 fn train(
     opts: &LearnerOptions,
     domain: &Domain,
@@ -310,14 +310,10 @@ fn train(
     let guard = waitset
         .attach_notification(&ports.wakeup)
         .map_err(port_err(&ports.run_id, "attaching the wakeup event"))?;
-    let mut progress = Progress::new(cfg.run.episodes as u64, opts.progress);
-    let mut rows = RowStats::new();
-    let mut beat = Beat { n: 0, pid: std::process::id() };
-    let start = Instant::now();
-    let (mut last_beat, mut last_ckpt, mut last_peer) = (start, start, start);
+    let mut clock = Clock::new(cfg, opts.progress);
     loop {
-        let busy = limiter.can_update(l.replay.inserted(), l.sgd.updates());
         // Block for events only when there is nothing to compute; never poll in a loop.
+        let busy = limiter.can_update(l.replay.inserted(), l.sgd.updates());
         let timeout = if busy { Duration::ZERO } else { HEARTBEAT };
         let woke = waitset
             .wait_and_process_once_with_timeout(
@@ -338,51 +334,91 @@ fn train(
         }
         ingest.episodes(ports, &mut files.metrics, &files.metrics_path)?;
         ingest.goodbyes(ports)?;
-        learn_some(cfg, &limiter, ports, l, &mut rows)?;
+        learn_some(cfg, &limiter, ports, l, &mut clock.rows)?;
+        clock.tick(cfg, domain, ports, l, ingest, files)?;
+        if let Some(stop) = clock.should_stop(opts, ingest) {
+            clock.progress.finish();
+            return Ok(stop);
+        }
+    }
+}
+
+/// The learner's periodic work: heartbeat and progress, metrics rows and the check for live
+/// actors, checkpoints.
+struct Clock {
+    start: Instant,
+    last_beat: Instant,
+    last_checkpoint: Instant,
+    last_peer: Instant,
+    beat: Beat,
+    rows: RowStats,
+    progress: Progress,
+}
+
+impl Clock {
+    fn new(cfg: &Config, progress: bool) -> Self {
         let now = Instant::now();
-        if now - last_beat >= HEARTBEAT {
-            beat.send(ports, false, l.sgd.updates())?;
-            last_beat = now;
+        Self {
+            start: now,
+            last_beat: now,
+            last_checkpoint: now,
+            last_peer: now,
+            beat: Beat { n: 0, pid: std::process::id() },
+            rows: RowStats::new(),
+            progress: Progress::new(cfg.run.episodes as u64, progress),
+        }
+    }
+
+    fn tick(
+        &mut self,
+        cfg: &Config,
+        domain: &Domain,
+        ports: &LearnerPorts,
+        l: &Learner,
+        ingest: &mut ingest::Ingest,
+        files: &mut RunFiles,
+    ) -> Result<(), LearnerError> {
+        let now = Instant::now();
+        if now - self.last_beat >= HEARTBEAT {
+            self.beat.send(ports, false, l.sgd.updates())?;
+            self.last_beat = now;
             // History reaches a late subscriber (a new or restarted actor) only on the next
             // send or connection update, and broadcasts may be far apart before training starts.
             let _ = ports.weights.update_connections();
-            let status = format!(
-                "{} updates | {:.0} upd/s | replay {} | v{}",
-                l.sgd.updates(),
-                l.sgd.updates() as f64 / start.elapsed().as_secs_f64(),
-                l.replay.len(),
-                l.version
-            );
-            progress.update(ingest.episodes, &status);
+            let ups = l.sgd.updates() as f64 / self.start.elapsed().as_secs_f64();
+            let (u, r, v) = (l.sgd.updates(), l.replay.len(), l.version);
+            let status = format!("{u} updates | {ups:.0} upd/s | replay {r} | v{v}");
+            self.progress.update(ingest.episodes, &status);
         }
-        if (now - rows.at).as_secs_f64() >= cfg.learner.metrics_seconds {
-            files.learner_row(&rows.row(l, ingest.take_lag()))?;
+        if (now - self.rows.at).as_secs_f64() >= cfg.learner.metrics_seconds {
+            files.learner_row(&self.rows.row(l, ingest.take_lag()))?;
             // A SIGKILLed actor leaves its ports behind; freeing them lets a restarted one in.
             clean_dead(domain);
             if domain.alive_peers() > 0 {
-                last_peer = now;
+                self.last_peer = now;
             }
         }
-        if (now - last_ckpt).as_secs_f64() >= cfg.learner.checkpoint_seconds {
+        if (now - self.last_checkpoint).as_secs_f64() >= cfg.learner.checkpoint_seconds {
             l.save(cfg, &files.dir)?;
-            last_ckpt = now;
+            self.last_checkpoint = now;
         }
+        Ok(())
+    }
+
+    fn should_stop(&self, opts: &LearnerOptions, ingest: &ingest::Ingest) -> Option<StopReason> {
+        let cfg = &opts.cfg;
         if ingest.episodes >= cfg.run.episodes as u64 {
-            progress.finish();
-            return Ok(StopReason::EpisodesDone);
+            return Some(StopReason::EpisodesDone);
         }
-        if opts.max_seconds.is_some_and(|m| start.elapsed().as_secs_f64() >= m) {
-            progress.finish();
-            return Ok(StopReason::TimeLimit);
+        if opts.max_seconds.is_some_and(|m| self.start.elapsed().as_secs_f64() >= m) {
+            return Some(StopReason::TimeLimit);
         }
-        if (now - last_peer).as_secs_f64() >= cfg.learner.no_actor_seconds {
-            progress.finish();
-            tracing::error!(
-                seconds = cfg.learner.no_actor_seconds,
-                "no actor process alive; ending the run"
-            );
-            return Ok(StopReason::NoActors);
+        if self.last_peer.elapsed().as_secs_f64() >= cfg.learner.no_actor_seconds {
+            let seconds = cfg.learner.no_actor_seconds;
+            tracing::error!(seconds, "no actor process alive; ending the run");
+            return Some(StopReason::NoActors);
         }
+        None
     }
 }
 

@@ -185,3 +185,19 @@ fn a_learner_stopped_for_five_seconds_is_waited_for_and_nothing_is_lost() {
     let actor_logs = std::fs::read_to_string(dir.join("actor-0.log")).unwrap();
     assert!(actor_logs.contains("alive but silent"), "the wait is logged: {actor_logs}");
 }
+
+#[test]
+fn a_learner_left_without_actors_ends_the_run_non_zero() {
+    let dir = RunDir::new("no-actors");
+    let id = run_id("noactors");
+    let _guard = DomainGuard(id.clone());
+    let mut args = vec!["learner", "--run-id", &id, "--run", dir.to_str().unwrap(), "-q"];
+    args.extend_from_slice(FAST);
+    args.extend_from_slice(&["--set", "learner.no_actor_seconds=1"]);
+    let mut l = Proc::start(&args, &dir.join("learner.log"));
+    let (code, _) = l.wait_for(Duration::from_secs(30)).expect("the learner gives up");
+    assert_ne!(code, 0, "a run that no actor serves must not look finished");
+    assert_eq!(learner_summary(&dir)["stop"], "no_actors");
+    let log = std::fs::read_to_string(dir.join("learner.log")).unwrap();
+    assert!(log.contains("no actor process"), "{log}");
+}
