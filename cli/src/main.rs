@@ -137,7 +137,7 @@ impl EvalOpts {
             print!("{}", report.to_text());
         }
         if let Some(p) = &self.trace {
-            tracing::info!("trace written to {}", p.display());
+            tracing::info!(file = %p.display(), "trace written");
         }
     }
 }
@@ -454,21 +454,21 @@ fn train_sync(args: TrainSyncArgs) -> Result<()> {
         PathBuf::from("runs").join(format!("{now}-sync-{}", cfg.env.kind))
     });
     tracing::info!(
-        "training {} (setting {}) for {} episodes, seed {}, in {}",
-        cfg.env.kind,
-        cfg.env.setting,
-        cfg.run.episodes,
-        cfg.run.seed,
-        dir.display()
+        env = %cfg.env.kind,
+        setting = %cfg.env.setting,
+        episodes = cfg.run.episodes,
+        seed = cfg.run.seed,
+        dir = %dir.display(),
+        "train-sync starts"
     );
     let summary = colav_train::train_sync(&cfg, &dir, !args.quiet)?;
     tracing::info!(
-        "trained {} episodes, {} steps, {} updates in {:.1} s; mean return of the last 10 episodes {:.1}",
-        summary.episodes,
-        summary.steps,
-        summary.updates,
-        summary.train_seconds,
-        summary.last_returns
+        episodes = summary.episodes,
+        steps = summary.steps,
+        updates = summary.updates,
+        train_seconds = summary.train_seconds,
+        last_10_return = summary.last_returns,
+        "train-sync done"
     );
     let summary_path = dir.join("train.json");
     std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)?)

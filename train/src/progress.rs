@@ -49,7 +49,8 @@ impl Progress {
             );
             let _ = std::io::stderr().flush();
         } else if done >= self.next_log || done == self.total {
-            tracing::info!("{done}/{} {status} ({:.0}s, eta {:.0}s)", self.total, elapsed, eta);
+            let (total, elapsed_s, eta_s) = (self.total, elapsed.round(), eta.round());
+            tracing::info!(done, total, elapsed_s, eta_s, "{status}");
             self.next_log = done + (self.total / 10).max(1);
         }
     }
