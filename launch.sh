@@ -15,7 +15,7 @@ cd "$(dirname "$0")"
 
 actors=2 run="" evaluate=1
 cfg_args=() learner_args=()
-usage() { sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --actors) actors="$2"; shift 2 ;;
