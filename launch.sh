@@ -50,6 +50,12 @@ run_id="$(date -u +%Y%m%d-%H%M%S)-$$"
 run="${run:-runs/$run_id}"
 # One resolved configuration for every process of the run, validated before anything is made.
 resolved="$("$bin" config "${cfg_args[@]}" --set "actors.count=$actors")"
+for f in metrics.csv model.safetensors replay.safetensors learner.json; do
+  if [ -e "$run/$f" ]; then
+    echo "launch.sh: $run already holds a run ($f exists); nothing in it was changed: choose another --run" >&2
+    exit 2
+  fi
+done
 mkdir -p "$run"
 printf '%s\n' "$resolved" > "$run/config.toml"
 echo "run $run_id in $run ($actors actors)"

@@ -14,6 +14,7 @@ echo "seed,episode,steps,updates,train_seconds,mean_return" > "$out/curves.csv"
 echo "seed,final_mean_return,train_seconds,solved" > "$out/final.csv"
 for s in "${seeds[@]}"; do
   run="runs/pendulum-seed$s"
+  rm -rf "$run"
   ./target/release/colav train-sync --env pendulum --seed "$s" --run "$run" --quiet > "$run.log" 2>&1 || { cat "$run.log"; exit 1; }
   tail -n +2 "$run/eval_curve.csv" | cut -d, -f1-5 | sed "s/^/$s,/" >> "$out/curves.csv"
   python3 - "$run" "$s" >> "$out/final.csv" <<'PY'

@@ -98,6 +98,9 @@ pub enum LearnerError {
     /// A replay file could not be written.
     #[error(transparent)]
     Replay(#[from] colav_train::replay::file::ReplayFileError),
+    /// The run directory could not be started.
+    #[error(transparent)]
+    RunDir(#[from] colav_train::metrics::RunDirError),
     /// A run file could not be written.
     #[error("cannot write {path}")]
     Io {
@@ -213,8 +216,7 @@ struct RunFiles {
 
 impl RunFiles {
     fn create(dir: &Path, cfg: &Config) -> Result<Self, LearnerError> {
-        let (metrics, metrics_path) = colav_train::metrics::create_run(dir, cfg)
-            .map_err(|(p, source)| LearnerError::Io { path: p.display().to_string(), source })?;
+        let (metrics, metrics_path) = colav_train::metrics::create_run(dir, cfg)?;
         Ok(Self { dir: dir.to_path_buf(), metrics, metrics_path })
     }
 

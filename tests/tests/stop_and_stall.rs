@@ -99,8 +99,11 @@ fn sigterm_to_launch_sh_stops_everything_within_a_second() {
 fn a_learner_that_fails_early_leaves_no_iceoryx2_file_at_any_depth() {
     let dir = RunDir::new("launch-fail");
     let run = dir.join("run");
-    // metrics.csv as a folder: the learner fails creating it, after the actors have started.
-    std::fs::create_dir_all(run.join("metrics.csv")).unwrap();
+    // metrics.csv a link into a folder that does not exist: launch.sh sees no run there, the
+    // learner fails creating the file, after the actors have started.
+    std::fs::create_dir_all(&run).unwrap();
+    std::os::unix::fs::symlink("/nonexistent-colav-test/metrics.csv", run.join("metrics.csv"))
+        .unwrap();
     let mut launch = launch(&run, &[]);
     let id = launched_run_id(&run);
     let _guard = DomainGuard(id.clone());
@@ -200,4 +203,30 @@ fn a_learner_left_without_actors_ends_the_run_non_zero() {
     assert_eq!(learner_summary(&dir)["stop"], "no_actors");
     let log = std::fs::read_to_string(dir.join("learner.log")).unwrap();
     assert!(log.contains("no actor process"), "{log}");
+}
+
+#[test]
+fn launch_sh_refuses_a_directory_that_holds_a_run_and_changes_nothing() {
+    let dir = RunDir::new("launch-exists");
+    let run = dir.join("run");
+    std::fs::create_dir_all(&run).unwrap();
+    for (f, text) in [
+        ("config.toml", "[naf]\ngamma = 0.5\n"),
+        ("metrics.csv", "kind\n"),
+        ("model.safetensors", "x"),
+    ] {
+        std::fs::write(run.join(f), text).unwrap();
+    }
+    let before: Vec<(String, Vec<u8>)> = ["config.toml", "metrics.csv", "model.safetensors"]
+        .iter()
+        .map(|f| (f.to_string(), std::fs::read(run.join(f)).unwrap()))
+        .collect();
+    let status = launch(&run, &[]).wait().unwrap();
+    assert_eq!(status.code(), Some(2));
+    let log = std::fs::read_to_string(run.with_extension("launch.log")).unwrap();
+    assert!(log.contains("already holds a run"), "{log}");
+    for (f, bytes) in before {
+        assert_eq!(std::fs::read(run.join(&f)).unwrap(), bytes, "{f} changed");
+    }
+    assert_eq!(std::fs::read_dir(&run).unwrap().count(), 3, "nothing was added");
 }

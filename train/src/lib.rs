@@ -36,6 +36,9 @@ pub enum TrainError {
     /// A replay file could not be read or written.
     #[error(transparent)]
     Replay(#[from] replay::file::ReplayFileError),
+    /// The run directory could not be started.
+    #[error(transparent)]
+    RunDir(#[from] metrics::RunDirError),
     /// A run file could not be written.
     #[error("cannot write {path}")]
     Io {

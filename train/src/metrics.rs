@@ -66,15 +66,46 @@ pub struct LearnerRow {
     pub policy_lag: f64,
 }
 
+/// Why a run directory could not be started.
+#[derive(Debug, thiserror::Error)]
+pub enum RunDirError {
+    /// The directory already holds a run; nothing in it was touched.
+    #[error(
+        "{dir} already holds a run ({file} exists); nothing in it was changed: choose another --run"
+    )]
+    Exists {
+        /// The directory.
+        dir: String,
+        /// The file that shows it.
+        file: &'static str,
+    },
+    /// A file could not be written.
+    #[error("cannot write {path}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+}
+
+/// Files whose presence means a directory already holds a run.
+pub const RUN_FILES: [&str; 4] =
+    ["metrics.csv", "model.safetensors", "replay.safetensors", "learner.json"];
+
 /// Starts a run directory as every training does: the folder, its `config.toml` and an empty
-/// `metrics.csv`; an error names the path it is about.
+/// `metrics.csv`. A directory that already holds a run is refused before anything is written
+/// (a `config.toml` alone, as launch.sh writes it first, is not a run).
 pub fn create_run(
     dir: &Path,
     cfg: &colav_config::Config,
-) -> Result<(Metrics, std::path::PathBuf), (std::path::PathBuf, std::io::Error)> {
+) -> Result<(Metrics, std::path::PathBuf), RunDirError> {
+    if let Some(file) = RUN_FILES.into_iter().find(|f| dir.join(f).exists()) {
+        return Err(RunDirError::Exists { dir: dir.display().to_string(), file });
+    }
     let at = |p: &Path| {
-        let p = p.to_path_buf();
-        move |e| (p, e)
+        let path = p.display().to_string();
+        move |source| RunDirError::Io { path, source }
     };
     std::fs::create_dir_all(dir).map_err(at(dir))?;
     let cfg_path = dir.join("config.toml");

@@ -184,8 +184,7 @@ struct RunFiles {
 
 impl RunFiles {
     fn create(dir: &Path, cfg: &Config) -> Result<Self, TrainError> {
-        let (metrics, metrics_path) = crate::metrics::create_run(dir, cfg)
-            .map_err(|(p, source)| TrainError::Io { path: p.display().to_string(), source })?;
+        let (metrics, metrics_path) = crate::metrics::create_run(dir, cfg)?;
         let curve_path = dir.join("eval_curve.csv");
         let mut curve = std::fs::File::create(&curve_path).map_err(io_err(&curve_path))?;
         writeln!(curve, "episode,steps,updates,train_seconds,mean_return,collision_rate,reach_rate,mean_final_distance")

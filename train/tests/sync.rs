@@ -125,3 +125,28 @@ fn training_reduces_the_pendulum_td_loss() {
     assert_eq!(losses.len(), 10);
     assert!(losses[9] < losses[1], "TD loss {losses:?}");
 }
+
+/// A second run into a directory that holds one is refused, and every file stays as it was.
+#[test]
+fn a_directory_that_holds_a_run_is_refused_and_left_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = colav_episode::validate(tiny(EnvKind::Comau)).unwrap();
+    colav_train::train_sync(&cfg, dir.path(), false).unwrap();
+    let snapshot = || {
+        let mut files: Vec<(std::path::PathBuf, Vec<u8>)> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .map(|p| (p.clone(), std::fs::read(p).unwrap()))
+            .collect();
+        files.sort();
+        files
+    };
+    let before = snapshot();
+    let mut other = tiny(EnvKind::Comau);
+    other.run.seed = 9;
+    let err = colav_train::train_sync(&colav_episode::validate(other).unwrap(), dir.path(), false)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("already holds a run"), "{err}");
+    assert!(before == snapshot(), "a file of the first run changed");
+}
