@@ -13,6 +13,7 @@ use iceoryx2::node::NodeView;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2_bb_posix::signal::SignalHandler;
 
 /// State size of the COMAU task.
 pub const OBS: usize = 24;
@@ -340,10 +341,14 @@ pub struct ActorPorts {
 }
 
 impl Domain {
-    /// Joins (or starts) the domain of run `run_id`. The node catches SIGINT and SIGTERM, so
-    /// that the process can say goodbye before it goes ([`Domain::termination_requested`]).
+    /// Joins (or starts) the domain of run `run_id`. From here on the process catches SIGINT
+    /// and SIGTERM, so that it can say goodbye before it goes ([`Domain::termination_requested`]).
     pub fn join(run_id: &str) -> Result<Self, ShmError> {
         check_run_id(run_id)?;
+        // iceoryx2 installs its signal handlers on the first look at the signal flag, not when a
+        // node or waitset is made; until then SIGTERM would end the process at once. Look now
+        // (nothing can be pending yet: it would have ended the process).
+        SignalHandler::termination_requested();
         let mut config = IoxConfig::default();
         config.global.prefix = iceoryx2::prelude::FileName::new(domain_prefix(run_id).as_bytes())
             .map_err(port_err(run_id, "naming the domain"))?;
@@ -355,9 +360,10 @@ impl Domain {
         Ok(Self { node, config, run_id: run_id.to_string() })
     }
 
-    /// Whether SIGINT or SIGTERM has arrived.
+    /// Whether SIGINT or SIGTERM has arrived: the flag the handlers set, read without a
+    /// system call (`Node::wait(0)` would sleep), so the actor can look every 64 steps.
     pub fn termination_requested(&self) -> bool {
-        self.node.wait(Duration::ZERO).is_err()
+        SignalHandler::termination_requested()
     }
 
     /// Other live processes in the domain (actors, as the learner sees them).

@@ -230,3 +230,45 @@ fn launch_sh_refuses_a_directory_that_holds_a_run_and_changes_nothing() {
     }
     assert_eq!(std::fs::read_dir(&run).unwrap().count(), 3, "nothing was added");
 }
+
+#[test]
+fn an_actor_given_sigterm_says_goodbye_and_exits_130() {
+    let dir = RunDir::new("actor-term");
+    let id = run_id("actorterm");
+    let _guard = DomainGuard(id.clone());
+    let mut args = vec!["learner", "--run-id", &id, "--run", dir.to_str().unwrap(), "-q"];
+    args.extend_from_slice(FAST);
+    let mut l = Proc::start(&args, &dir.join("learner.log"));
+    let mut args = vec!["actor", "--run-id", &id, "--actor-id", "0"];
+    args.extend_from_slice(FAST);
+    let mut a = Proc::start(&args, &dir.join("actor.log"));
+    assert!(eventually(Duration::from_secs(60), || episodes_recorded(&dir) >= 3), "training runs");
+    signal(a.child.id(), "-TERM");
+    let (code, out) = a.wait_for(Duration::from_secs(2)).expect("the actor leaves at once");
+    assert_eq!(code, 130);
+    let report: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(report["reason"], "Signal");
+    l.interrupt();
+    l.wait_for(Duration::from_secs(30)).expect("the learner ends");
+    let d = &learner_summary(&dir)["delivery"]["0.0"];
+    assert_eq!(d["goodbye"], true, "the actor said goodbye");
+    assert_eq!(d["transitions"], report["transitions"], "all it sent arrived");
+}
+
+#[test]
+fn an_actor_waiting_for_a_learner_leaves_on_sigterm() {
+    let dir = RunDir::new("actor-wait-term");
+    let id = run_id("actorwait");
+    let _guard = DomainGuard(id.clone());
+    let mut args = vec!["actor", "--run-id", &id, "--actor-id", "0"];
+    args.extend_from_slice(FAST);
+    let mut a = Proc::start(&args, &dir.join("actor.log"));
+    std::thread::sleep(Duration::from_millis(500));
+    signal(a.child.id(), "-TERM");
+    let (code, _) = a.wait_for(Duration::from_secs(2)).expect("the actor leaves at once");
+    assert_eq!(code, 130);
+    // A node's global management segment outlives it by design; the run's one cleanup takes it.
+    let ok = Command::new(colav()).args(["cleanup", "--run-id", &id]).status().unwrap().success();
+    let left = colav_shm_types::domain_files(&id);
+    assert!(ok && left.is_empty(), "left: {left:?}");
+}
