@@ -252,12 +252,11 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, LearnerError> {
     let ports = domain.create_learner(limits)?;
     l.publish(&ports)?;
     let mut ingest = ingest::Ingest::new(cfg.run.episodes as u64);
-    let start = Instant::now();
-    let stop = train(opts, &domain, &ports, &mut l, &mut ingest, &mut files)?;
-    let mut beat = Beat { n: 0, pid: std::process::id() };
-    say_stop(&ports, &mut beat, &l);
-    wait_for_goodbyes(cfg, &domain, &ports, &mut l, &mut ingest, &mut files)?;
     let limiter = limiter_for(cfg);
+    let mut clock = Clock::new(cfg, opts.progress);
+    let stop = train(opts, &limiter, &domain, &ports, &mut l, &mut ingest, &mut files, &mut clock)?;
+    say_stop(&ports, &mut clock.beat, &l);
+    wait_for_goodbyes(cfg, &domain, &ports, &mut l, &mut ingest, &mut files)?;
     // The final drain took in what was still buffered; catch the updates up to the ratio
     // (a free-running learner has no ratio to catch up to; an interrupted run stops at once).
     while limiter.ratio > 0.0
@@ -266,7 +265,7 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, LearnerError> {
     {
         l.sgd.step(&mut l.agent, &l.replay);
     }
-    finish(opts, &l, &ingest, &mut files, stop, start)
+    finish(opts, &l, &mut ingest, &mut files, stop, &mut clock)
 }
 
 fn limiter_for(cfg: &Config) -> RateLimiter {
@@ -295,16 +294,18 @@ impl Beat {
 }
 
 /// The training loop: ingest, learn at the allowed rate, then the periodic work.
+#[allow(clippy::too_many_arguments)] // the learner's parts, each its own owner
 fn train(
     opts: &LearnerOptions,
+    limiter: &RateLimiter,
     domain: &Domain,
     ports: &LearnerPorts,
     l: &mut Learner,
     ingest: &mut ingest::Ingest,
     files: &mut RunFiles,
+    clock: &mut Clock,
 ) -> Result<StopReason, LearnerError> {
     let cfg = &opts.cfg;
-    let limiter = limiter_for(cfg);
     let waitset = WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
         .create::<ipc::Service>()
@@ -312,7 +313,6 @@ fn train(
     let guard = waitset
         .attach_notification(&ports.wakeup)
         .map_err(port_err(&ports.run_id, "attaching the wakeup event"))?;
-    let mut clock = Clock::new(cfg, opts.progress);
     loop {
         // Block for events only when there is nothing to compute; never poll in a loop.
         let busy = limiter.can_update(l.replay.inserted(), l.sgd.updates());
@@ -336,7 +336,7 @@ fn train(
         }
         ingest.episodes(ports, &mut files.metrics, &files.metrics_path)?;
         ingest.goodbyes(ports)?;
-        learn_some(cfg, &limiter, ports, l, &mut clock.rows)?;
+        learn_some(cfg, limiter, ports, l, &mut clock.rows)?;
         clock.tick(cfg, domain, ports, l, ingest, files)?;
         if let Some(stop) = clock.should_stop(opts, ingest) {
             clock.progress.finish();
@@ -454,7 +454,8 @@ fn clean_dead(domain: &Domain) {
     }
 }
 
-/// The stop flag, a few times over (the control channel keeps only the newest message).
+/// The stop flag, a few times over (the control channel keeps only the newest message), on the
+/// heartbeat's own counter.
 fn say_stop(ports: &LearnerPorts, beat: &mut Beat, l: &Learner) {
     for _ in 0..3 {
         let _ = beat.send(ports, true, l.sgd.updates());
@@ -487,17 +488,18 @@ fn wait_for_goodbyes(
     }
 }
 
-/// The last learner row, the model, the replay buffer and `learner.json`.
+/// The last learner row (since the previous one), the model, the replay buffer and
+/// `learner.json`.
 fn finish(
     opts: &LearnerOptions,
     l: &Learner,
-    ingest: &ingest::Ingest,
+    ingest: &mut ingest::Ingest,
     files: &mut RunFiles,
     stop: StopReason,
-    start: Instant,
+    clock: &mut Clock,
 ) -> Result<LearnerSummary, LearnerError> {
     let cfg = &opts.cfg;
-    files.learner_row(&RowStats::new().row(l, 0.0))?;
+    files.learner_row(&clock.rows.row(l, ingest.take_lag()))?;
     l.save(cfg, &files.dir)?;
     colav_train::replay::file::save(
         &l.replay,
@@ -509,7 +511,7 @@ fn finish(
         inserted: l.replay.inserted(),
         episodes: ingest.episodes,
         versions: l.version,
-        seconds: start.elapsed().as_secs_f64(),
+        seconds: clock.start.elapsed().as_secs_f64(),
         replay_ratio: (l.sgd.updates() * cfg.naf.batch_size as u64) as f64
             / l.replay.inserted().max(1) as f64,
         delivery: ingest.delivery().clone(),

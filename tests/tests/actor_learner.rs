@@ -88,6 +88,12 @@ fn every_transition_arrives_exactly_once_with_rising_policy_versions() {
     let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
     assert!(metrics.lines().filter(|l| l.starts_with("episode,")).count() >= 12);
     assert!(metrics.lines().any(|l| l.starts_with("learner,")));
+    // Every learner row's rate covers the time since the row before it, the last one too.
+    let total = s["updates"].as_f64().unwrap() / s["seconds"].as_f64().unwrap();
+    for row in metrics.lines().filter(|l| l.starts_with("learner,")) {
+        let ups: f64 = row.split(',').nth(14).unwrap().parse().unwrap();
+        assert!(ups.is_finite() && ups < 100.0 * total, "updates/s {ups} in `{row}`");
+    }
     let replay = colav_train::replay::file::load(&dir.join("replay.safetensors"), 1).unwrap();
     assert_eq!(
         replay.len() as u64,
