@@ -791,11 +791,8 @@ mod rules {
         (!(r[0].is_finite() && r[1].is_finite() && r[0] <= r[1]))
             .then(|| "must be a finite [low, high] with low <= high".into())
     }
-    pub fn at_least_one<T: Copy + Into<u64>>(x: &T) -> Option<String> {
-        ((*x).into() < 1).then(|| "must be >= 1".into())
-    }
-    pub fn at_least_one_usize(x: &usize) -> Option<String> {
-        (*x < 1).then(|| "must be >= 1".into())
+    pub fn at_least_one<T: PartialOrd + From<u8>>(x: &T) -> Option<String> {
+        (*x < T::from(1)).then(|| "must be >= 1".into())
     }
     /// The widest hidden layer and the most layers: beyond these a network is a typo, and
     /// would allocate gigabytes (and size shared memory) before failing.
@@ -824,8 +821,8 @@ impl EnvConfig {
     fn check(&self, c: &mut Checker) {
         let e = self;
         check!(c, e.dt, positive);
-        check!(c, e.substeps, |x| (*x < 1).then(|| "must be >= 1".into()));
-        check!(c, e.episode_steps, |x| (*x < 1).then(|| "must be >= 1".into()));
+        check!(c, e.substeps, at_least_one);
+        check!(c, e.episode_steps, at_least_one);
         c.each("velocity_bound", &e.velocity_bound, positive);
         c.each("accel_max", &e.accel_max, positive);
     }
@@ -899,7 +896,7 @@ impl NafConfig {
             n.replay_capacity >= n.batch_size,
             "must be >= naf.batch_size".into(),
         );
-        check!(c, n.updates_per_step, at_least_one_usize);
+        check!(c, n.updates_per_step, at_least_one);
     }
 }
 

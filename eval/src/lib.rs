@@ -117,7 +117,7 @@ impl Report {
             collision_rate: share(&|r| r.collided()),
             obstacle_collision_rate: share(&|r| r.hit_obstacle),
             floor_collision_rate: share(&|r| r.hit_floor),
-            reach_rate: share(&|r| r.final_distance <= radius),
+            reach_rate: share(&|r| r.reached()),
             time_on_target: mean(&|r| r.time_on_target),
             mean_final_distance: mean(&|r| r.final_distance),
             min_clearance: Distribution::of(&clearances),
