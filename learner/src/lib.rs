@@ -12,8 +12,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use colav_config::{Config, EnvKind, Valid};
-use colav_env::derive_seed;
-use colav_naf::{Hyper, Naf};
+use colav_naf::Naf;
 use colav_shm_types::{
     Control, Domain, HEARTBEAT, LearnerPorts, Limits, ShmError, WeightsHeader, port_err,
 };
@@ -21,11 +20,9 @@ use colav_train::Sgd;
 use colav_train::metrics::{LearnerRow, Metrics};
 use colav_train::progress::Progress;
 use colav_train::replay::Replay;
-use colav_train::seeds;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
-use rand::SeedableRng;
 
 pub use ingest::Delivery;
 pub use limiter::RateLimiter;
@@ -127,13 +124,11 @@ struct Learner {
 
 impl Learner {
     fn new(cfg: &Config) -> Self {
-        let (n, seed) = (&cfg.naf, cfg.run.seed);
-        let layout = colav_train::layout_for(cfg);
-        let mut init = rand_pcg::Pcg64Mcg::seed_from_u64(derive_seed(seed, seeds::INIT));
+        let (agent, sgd, replay) = colav_train::fresh_learner(cfg);
         Self {
-            agent: Naf::new(layout.clone(), Hyper::from_config(n), n.batch_size, &mut init),
-            sgd: Sgd::new(&layout, n.batch_size, derive_seed(seed, seeds::SAMPLE)),
-            replay: Replay::new(n.replay_capacity, layout.obs_dim, layout.act_dim),
+            agent,
+            sgd,
+            replay,
             scale: cfg.reward.scale as f32,
             version: 0,
             epoch: std::time::SystemTime::now()

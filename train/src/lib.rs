@@ -14,7 +14,7 @@ pub mod sync;
 use std::path::Path;
 
 use colav_config::Config;
-use colav_naf::{Batch, Layout, Naf, UpdateStats};
+use colav_naf::{Batch, Hyper, Layout, Naf, UpdateStats};
 use rand::SeedableRng;
 
 use replay::Replay;
@@ -80,6 +80,19 @@ pub fn check_fits(
 ) -> Result<(), colav_naf::model::ModelError> {
     let state = colav_episode::task::state_layout(cfg.env.kind);
     model.check_fits(&layout_for(cfg), &cfg.env.kind.to_string(), state)
+}
+
+/// A fresh learner of a run of `cfg`: the agent initialised from the run's `INIT` stream, its
+/// minibatch step sampling from the `SAMPLE` stream, an empty replay buffer. train-sync and the
+/// learner process start from the same one.
+pub fn fresh_learner(cfg: &Config) -> (Naf<f32>, Sgd, Replay) {
+    let (n, seed) = (&cfg.naf, cfg.run.seed);
+    let layout = layout_for(cfg);
+    let mut init = rand_pcg::Pcg64Mcg::seed_from_u64(colav_env::derive_seed(seed, seeds::INIT));
+    let agent = Naf::new(layout.clone(), Hyper::from_config(n), n.batch_size, &mut init);
+    let sgd = Sgd::new(&layout, n.batch_size, colav_env::derive_seed(seed, seeds::SAMPLE));
+    let replay = Replay::new(n.replay_capacity, layout.obs_dim, layout.act_dim);
+    (agent, sgd, replay)
 }
 
 /// The learner's step: a minibatch sampled uniformly from the replay buffer, one NAF update.

@@ -9,15 +9,14 @@ use std::time::Instant;
 
 use colav_config::{Config, EnvKind, Valid};
 use colav_episode::{EpisodeStats, Flow, Outcome, run_episode};
-use colav_naf::{Hyper, Naf};
-use rand::SeedableRng;
+use colav_naf::Naf;
 
 use crate::acting::{Explorer, NafActor, VariableClient};
 use crate::metrics::{EpisodeRow, LearnerRow, Metrics};
 use crate::progress::Progress;
-use crate::replay::{Replay, ReplayAdder};
-use crate::seeds::{self, ActingSeeds};
-use crate::{Sgd, TrainError, io_err, layout_for, model_of};
+use crate::replay::ReplayAdder;
+use crate::seeds::ActingSeeds;
+use crate::{Sgd, TrainError, io_err, model_of};
 
 /// What a training run did.
 #[derive(Debug, Clone, serde::Serialize)]
@@ -82,23 +81,19 @@ pub type SyncActor = NafActor<Naf<f32>, ReplayAdder, InProcessLearner>;
 
 /// The actor of a synchronous run of `cfg`, freshly initialised from the run's seed.
 pub fn sync_actor(cfg: &Config) -> SyncActor {
-    let (seed, n) = (cfg.run.seed, &cfg.naf);
-    let layout = layout_for(cfg);
-    let mut init_rng = rand_pcg::Pcg64Mcg::seed_from_u64(colav_env::derive_seed(seed, seeds::INIT));
-    let agent = Naf::<f32>::new(layout.clone(), Hyper::from_config(n), n.batch_size, &mut init_rng);
+    let n = &cfg.naf;
+    let (agent, sgd, replay) = crate::fresh_learner(cfg);
+    let act_dim = agent.layout().act_dim;
     let learner = InProcessLearner {
-        sgd: Sgd::new(&layout, n.batch_size, colav_env::derive_seed(seed, seeds::SAMPLE)),
+        sgd,
         start: n.warmup.max(n.batch_size),
         per_step: n.updates_per_step,
         loss_sum: 0.0,
         q_sum: 0.0,
     };
-    let adder = ReplayAdder {
-        replay: Replay::new(n.replay_capacity, layout.obs_dim, layout.act_dim),
-        scale: cfg.reward.scale as f32,
-    };
-    let explorer = Explorer::new(&cfg.noise, layout.act_dim, ActingSeeds::sync(seed).noise);
-    NafActor::new(agent, explorer, adder, learner, layout.act_dim)
+    let adder = ReplayAdder { replay, scale: cfg.reward.scale as f32 };
+    let explorer = Explorer::new(&cfg.noise, act_dim, ActingSeeds::sync(cfg.run.seed).noise);
+    NafActor::new(agent, explorer, adder, learner, act_dim)
 }
 
 /// Trains with `cfg` into `run_dir` (created if needed): `config.toml`, `metrics.csv`,
