@@ -97,6 +97,15 @@ pub enum Outcome {
     Stopped(EpisodeStats),
 }
 
+impl Outcome {
+    /// What the episode measured, however it ended.
+    pub fn stats(self) -> EpisodeStats {
+        match self {
+            Outcome::Finished(s) | Outcome::Stopped(s) => s,
+        }
+    }
+}
+
 /// Runs episode `episode` of `task`, reset from `seed`, with `actor`; `reach_radius` decides
 /// what counts as on target.
 pub fn run_episode<T: Task + ?Sized, A: Actor<T>>(

@@ -7,7 +7,7 @@ pub mod trace;
 
 use colav_config::Config;
 use colav_env::{ACT_DIM, ComauEnv, derive_seed};
-use colav_episode::{Actor, EpisodeStats, Observer, Outcome, run_episode};
+use colav_episode::{Actor, EpisodeStats, Observer, run_episode};
 use colav_naf::Policy;
 use serde::Serialize;
 
@@ -173,9 +173,6 @@ pub enum EvalError {
     /// A trace could not be written (the message names the file).
     #[error(transparent)]
     Trace(#[from] std::io::Error),
-    /// The model does not fit the task.
-    #[error(transparent)]
-    Model(#[from] colav_naf::model::ModelError),
 }
 
 /// The greedy policy of a network: mu(s), no noise.
@@ -232,17 +229,14 @@ pub fn evaluate<A: Actor<ComauEnv, Error = std::io::Error>>(
     let mut env = ComauEnv::new(&cfg.scene())?;
     let radius = cfg.target.reach_radius;
     let mut results = Vec::with_capacity(episodes as usize);
+    let mut observers: Vec<&mut dyn Observer<ComauEnv>> = Vec::new();
+    observers.extend(trace.as_deref_mut().map(|t| t as &mut dyn Observer<ComauEnv>));
     for k in 0..episodes {
         let s = derive_seed(seed, k as u64);
-        let mut observers: Vec<&mut dyn Observer<ComauEnv>> = Vec::new();
-        if let Some(t) = trace.as_deref_mut() {
-            observers.push(t);
-        }
-        let stats = match run_episode(&mut env, k as u64, s, radius, actor, &mut observers)? {
-            Outcome::Finished(s) | Outcome::Stopped(s) => s,
-        };
+        let stats = run_episode(&mut env, k as u64, s, radius, actor, &mut observers)?.stats();
         results.push(EpisodeResult { index: k, seed: s, stats });
     }
+    drop(observers);
     if let Some(t) = trace {
         t.flush()?;
     }
@@ -289,10 +283,8 @@ pub fn evaluate_returns(
     let mut returns = Vec::with_capacity(episodes as usize);
     for k in 0..episodes {
         let s = derive_seed(seed, k as u64);
-        let stats = match run_episode(&mut *task, k as u64, s, f64::NAN, &mut actor, &mut [])? {
-            Outcome::Finished(s) | Outcome::Stopped(s) => s,
-        };
-        returns.push(stats.ret);
+        returns
+            .push(run_episode(&mut *task, k as u64, s, f64::NAN, &mut actor, &mut [])?.stats().ret);
     }
     Ok(ReturnReport {
         env: cfg.env.kind.to_string(),

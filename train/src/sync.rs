@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use colav_config::{Config, EnvKind, Valid};
-use colav_episode::{EpisodeStats, Flow, Outcome, run_episode};
+use colav_episode::{EpisodeStats, Flow, run_episode};
 use colav_naf::Naf;
 
 use crate::acting::{Explorer, NafActor, VariableClient};
@@ -114,15 +114,15 @@ pub fn train_sync(
     let mut recent = std::collections::VecDeque::new();
     for episode in 0..cfg.run.episodes as u64 {
         let (t_ep, updates_before) = (Instant::now(), actor.variables.version());
-        let outcome = run_episode(
+        let stats = run_episode(
             &mut *task,
             episode,
             seeds.episode(episode),
             cfg.target.reach_radius,
             &mut actor,
             &mut [],
-        )?;
-        let (Outcome::Finished(stats) | Outcome::Stopped(stats)) = outcome;
+        )?
+        .stats();
         steps += stats.steps as u64;
         let ups = files.episode(&mut actor, episode, &stats, updates_before, t_ep)?;
         recent.push_back(stats.ret);
