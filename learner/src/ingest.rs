@@ -28,21 +28,18 @@ pub struct Delivery {
     pub versions: (u64, u64),
     /// It said goodbye.
     pub goodbye: bool,
+    /// The sequence number its next batch should carry.
+    #[serde(skip)]
+    next_seq: u64,
 }
 
 /// An actor process: its id and generation.
 type Process = (u32, u64);
 
-fn key((id, generation): Process) -> String {
-    format!("{id}.{generation}")
-}
-
 /// The learner's account of every actor process.
 #[derive(Debug, Default)]
 pub struct Ingest {
-    delivery: BTreeMap<String, Delivery>,
-    next_seq: BTreeMap<Process, u64>,
-    goodbyes: BTreeSet<Process>,
+    delivery: BTreeMap<Process, Delivery>,
     /// Episodes recorded (at most the budget).
     pub episodes: u64,
     budget: u64,
@@ -56,9 +53,9 @@ impl Ingest {
         Self { budget, ..Self::default() }
     }
 
-    /// Per actor process, what it delivered (`learner.json`).
-    pub fn delivery(&self) -> &BTreeMap<String, Delivery> {
-        &self.delivery
+    /// Per actor process, `"<id>.<generation>"`, what it delivered (`learner.json`).
+    pub fn delivery(&self) -> BTreeMap<String, Delivery> {
+        self.delivery.iter().map(|((id, g), d)| (format!("{id}.{g}"), d.clone())).collect()
     }
 
     /// Mean policy lag of the batches since the last call, in versions.
@@ -70,9 +67,8 @@ impl Ingest {
 
     /// Books batch `b` against its sender's sequence; false for a duplicate, to be dropped.
     fn book(&mut self, b: &TransitionBatch, version: u64) -> bool {
-        let p = (b.actor_id, b.generation);
-        let d = self.delivery.entry(key(p)).or_default();
-        let expect = self.next_seq.entry(p).or_insert(0);
+        let d = self.delivery.entry((b.actor_id, b.generation)).or_default();
+        let expect = &mut d.next_seq;
         if b.seq < *expect {
             d.duplicates += 1;
             tracing::warn!(
@@ -147,7 +143,7 @@ impl Ingest {
         {
             let e = *s.payload();
             // Its batches may still wait in their queue, held back by the rate limiter.
-            self.delivery.entry(key((e.actor_id, e.generation as u64))).or_default().episodes += 1;
+            self.delivery.entry((e.actor_id, e.generation as u64)).or_default().episodes += 1;
             if self.episodes >= self.budget {
                 continue;
             }
@@ -174,9 +170,7 @@ impl Ingest {
             ports.goodbyes.receive().map_err(port_err(&ports.run_id, "receiving goodbyes"))?
         {
             let g = *s.payload();
-            let p = (g.actor_id, g.generation as u64);
-            self.goodbyes.insert(p);
-            self.delivery.entry(key(p)).or_default().goodbye = true;
+            self.delivery.entry((g.actor_id, g.generation as u64)).or_default().goodbye = true;
             tracing::info!(
                 actor = g.actor_id,
                 generation = g.generation,
@@ -190,10 +184,11 @@ impl Ingest {
 
     /// Every process that delivered anything, and at least `actors` actor ids, said goodbye.
     pub fn all_said_goodbye(&self, actors: u32) -> bool {
-        let pending = self.next_seq.keys().filter(|k| !self.goodbyes.contains(k)).count();
-        // An actor whose batches are still queued or in flight is not in next_seq yet: wait
+        let pending = self.delivery.values().any(|d| d.batches > 0 && !d.goodbye);
+        // An actor whose batches are still queued or in flight has delivered nothing yet: wait
         // for a goodbye from every configured actor id too.
-        let said: BTreeSet<u32> = self.goodbyes.iter().map(|k| k.0).collect();
-        pending == 0 && said.len() >= actors as usize
+        let said: BTreeSet<u32> =
+            self.delivery.iter().filter(|(_, d)| d.goodbye).map(|(p, _)| p.0).collect();
+        !pending && said.len() >= actors as usize
     }
 }

@@ -509,7 +509,7 @@ fn finish(
         seconds: clock.start.elapsed().as_secs_f64(),
         replay_ratio: (l.sgd.updates() * cfg.naf.batch_size as u64) as f64
             / l.replay.inserted().max(1) as f64,
-        delivery: ingest.delivery().clone(),
+        delivery: ingest.delivery(),
         stop,
     };
     let path = files.dir.join("learner.json");
