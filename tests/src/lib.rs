@@ -146,6 +146,38 @@ pub const FAST: &[&str] = &[
     "learner.publish_every=2",
 ];
 
+/// `colav learner` of run `id` into `dir`, sized for `actors`, stopping after `episodes`, with
+/// [`FAST`] and then `extra`; its log is `dir/learner.log`.
+pub fn learner(id: &str, dir: &Path, actors: u32, episodes: u32, extra: &[&str]) -> Proc {
+    let (ep, n) = (episodes.to_string(), actors.to_string());
+    let d = dir.to_str().expect("a UTF-8 path");
+    let mut args =
+        vec!["learner", "--run-id", id, "--run", d, "--actors", &n, "--episodes", &ep, "-q"];
+    args.extend_from_slice(FAST);
+    args.extend_from_slice(extra);
+    Proc::start(&args, &dir.join("learner.log"))
+}
+
+/// `colav actor` `actor_id` of run `id` in its `generation`, for `episodes` or until told,
+/// with [`FAST`] and then `extra`; its log is `dir/actor-<id>-<generation>.log`.
+pub fn actor(
+    id: &str,
+    dir: &Path,
+    (actor_id, generation): (u32, u64),
+    episodes: Option<u64>,
+    extra: &[&str],
+) -> Proc {
+    let (a, g) = (actor_id.to_string(), generation.to_string());
+    let e = episodes.map(|e| e.to_string());
+    let mut args = vec!["actor", "--run-id", id, "--actor-id", &a, "--generation", &g];
+    if let Some(e) = &e {
+        args.extend_from_slice(&["--max-episodes", e]);
+    }
+    args.extend_from_slice(FAST);
+    args.extend_from_slice(extra);
+    Proc::start(&args, &dir.join(format!("actor-{actor_id}-{generation}.log")))
+}
+
 /// The learner's `learner.json`.
 pub fn learner_summary(dir: &Path) -> serde_json::Value {
     let text = std::fs::read_to_string(dir.join("learner.json")).expect("learner.json");

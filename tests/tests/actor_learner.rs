@@ -3,44 +3,22 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use colav_e2e::{DomainGuard, FAST, Proc, RunDir, eventually, learner_summary, run_id};
+use colav_e2e::{DomainGuard, Proc, RunDir, eventually, learner_summary, run_id};
 
 fn learner(id: &str, dir: &Path, episodes: u32, extra: &[&str]) -> Proc {
-    learner_of(id, dir, 1, episodes, extra)
+    colav_e2e::learner(id, dir, 1, episodes, extra)
 }
 
 fn learner_of(id: &str, dir: &Path, actors: u32, episodes: u32, extra: &[&str]) -> Proc {
-    let (ep, n) = (episodes.to_string(), actors.to_string());
-    let mut args = vec![
-        "learner",
-        "--run-id",
-        id,
-        "--run",
-        dir.to_str().unwrap(),
-        "--actors",
-        &n,
-        "--episodes",
-        &ep,
-        "-q",
-    ];
-    args.extend_from_slice(FAST);
-    args.extend_from_slice(extra);
-    Proc::start(&args, &dir.join("learner.log"))
+    colav_e2e::learner(id, dir, actors, episodes, extra)
 }
 
 fn actor(id: &str, dir: &Path, actor_id: u32, generation: u64) -> Proc {
-    actor_for(id, dir, actor_id, generation, None)
+    colav_e2e::actor(id, dir, (actor_id, generation), None, &[])
 }
 
 fn actor_for(id: &str, dir: &Path, actor_id: u32, generation: u64, episodes: Option<u64>) -> Proc {
-    let (a, g) = (actor_id.to_string(), generation.to_string());
-    let e = episodes.map(|e| e.to_string());
-    let mut args = vec!["actor", "--run-id", id, "--actor-id", &a, "--generation", &g];
-    if let Some(e) = &e {
-        args.extend_from_slice(&["--max-episodes", e]);
-    }
-    args.extend_from_slice(FAST);
-    Proc::start(&args, &dir.join(format!("actor-{actor_id}-{generation}.log")))
+    colav_e2e::actor(id, dir, (actor_id, generation), episodes, &[])
 }
 
 fn report(out: &str) -> serde_json::Value {

@@ -5,7 +5,9 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use colav_e2e::{DomainGuard, FAST, Proc, RunDir, colav, eventually, learner_summary, run_id};
+use colav_e2e::{
+    DomainGuard, FAST, Proc, RunDir, actor, colav, eventually, learner, learner_summary, run_id,
+};
 
 fn signal(pid: u32, sig: &str) {
     let ok = Command::new("kill").args([sig, &pid.to_string()]).status().unwrap().success();
@@ -132,31 +134,9 @@ fn a_learner_stopped_for_five_seconds_is_waited_for_and_nothing_is_lost() {
     let id = run_id("stall");
     let _guard = DomainGuard(id.clone());
     // Four updates per transition: the run lasts seconds, long enough to be stalled mid-way.
-    let episodes = "200";
-    let mut args = vec![
-        "learner",
-        "--run-id",
-        &id,
-        "--run",
-        dir.to_str().unwrap(),
-        "--actors",
-        "2",
-        "--episodes",
-        episodes,
-        "-q",
-    ];
-    args.extend_from_slice(FAST);
-    args.extend_from_slice(&["--set", "learner.replay_ratio=256"]);
-    let mut l = Proc::start(&args, &dir.join("learner.log"));
-    let mut actors: Vec<Proc> = (0..2)
-        .map(|i| {
-            let a = i.to_string();
-            let mut args = vec!["actor", "--run-id", &id, "--actor-id", &a];
-            args.extend_from_slice(FAST);
-            args.extend_from_slice(&["--set", "learner.replay_ratio=256"]);
-            Proc::start(&args, &dir.join(format!("actor-{i}.log")))
-        })
-        .collect();
+    let ratio = ["--set", "learner.replay_ratio=256"];
+    let mut l = learner(&id, &dir, 2, 200, &ratio);
+    let mut actors: Vec<Proc> = (0..2).map(|i| actor(&id, &dir, (i, 0), None, &ratio)).collect();
     assert!(eventually(Duration::from_secs(60), || episodes_recorded(&dir) >= 4), "training runs");
     signal(l.child.id(), "-STOP");
     std::thread::sleep(Duration::from_secs(5));
@@ -185,7 +165,7 @@ fn a_learner_stopped_for_five_seconds_is_waited_for_and_nothing_is_lost() {
         assert_eq!(d["transitions"], r["transitions"], "actor {i}: every transition exactly once");
         assert_eq!((d["duplicates"].as_u64(), d["gaps"].as_u64()), (Some(0), Some(0)));
     }
-    let actor_logs = std::fs::read_to_string(dir.join("actor-0.log")).unwrap();
+    let actor_logs = std::fs::read_to_string(dir.join("actor-0-0.log")).unwrap();
     assert!(actor_logs.contains("alive but silent"), "the wait is logged: {actor_logs}");
 }
 
@@ -194,10 +174,7 @@ fn a_learner_left_without_actors_ends_the_run_non_zero() {
     let dir = RunDir::new("no-actors");
     let id = run_id("noactors");
     let _guard = DomainGuard(id.clone());
-    let mut args = vec!["learner", "--run-id", &id, "--run", dir.to_str().unwrap(), "-q"];
-    args.extend_from_slice(FAST);
-    args.extend_from_slice(&["--set", "learner.no_actor_seconds=1"]);
-    let mut l = Proc::start(&args, &dir.join("learner.log"));
+    let mut l = learner(&id, &dir, 2, 650, &["--set", "learner.no_actor_seconds=1"]);
     let (code, _) = l.wait_for(Duration::from_secs(30)).expect("the learner gives up");
     assert_ne!(code, 0, "a run that no actor serves must not look finished");
     assert_eq!(learner_summary(&dir)["stop"], "no_actors");
@@ -236,12 +213,8 @@ fn an_actor_given_sigterm_says_goodbye_and_exits_130() {
     let dir = RunDir::new("actor-term");
     let id = run_id("actorterm");
     let _guard = DomainGuard(id.clone());
-    let mut args = vec!["learner", "--run-id", &id, "--run", dir.to_str().unwrap(), "-q"];
-    args.extend_from_slice(FAST);
-    let mut l = Proc::start(&args, &dir.join("learner.log"));
-    let mut args = vec!["actor", "--run-id", &id, "--actor-id", "0"];
-    args.extend_from_slice(FAST);
-    let mut a = Proc::start(&args, &dir.join("actor.log"));
+    let mut l = learner(&id, &dir, 2, 650, &[]);
+    let mut a = actor(&id, &dir, (0, 0), None, &[]);
     assert!(eventually(Duration::from_secs(60), || episodes_recorded(&dir) >= 3), "training runs");
     signal(a.child.id(), "-TERM");
     let (code, out) = a.wait_for(Duration::from_secs(2)).expect("the actor leaves at once");
@@ -260,9 +233,7 @@ fn an_actor_waiting_for_a_learner_leaves_on_sigterm() {
     let dir = RunDir::new("actor-wait-term");
     let id = run_id("actorwait");
     let _guard = DomainGuard(id.clone());
-    let mut args = vec!["actor", "--run-id", &id, "--actor-id", "0"];
-    args.extend_from_slice(FAST);
-    let mut a = Proc::start(&args, &dir.join("actor.log"));
+    let mut a = actor(&id, &dir, (0, 0), None, &[]);
     std::thread::sleep(Duration::from_millis(500));
     signal(a.child.id(), "-TERM");
     let (code, _) = a.wait_for(Duration::from_secs(2)).expect("the actor leaves at once");
