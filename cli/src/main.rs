@@ -173,8 +173,41 @@ struct TrainSyncArgs {
     /// No progress display.
     #[arg(long, short = 'q')]
     quiet: bool,
+    /// Go on with the run in DIR from its last checkpoint (its own configuration; --episodes
+    /// may lengthen it). The result is bit-identical to the run never interrupted.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["run", "seed", "init_model", "init_replay"])]
+    resume: Option<PathBuf>,
+    #[command(flatten)]
+    init: InitArgs,
     #[command(flatten)]
     cfg: ConfigArgs,
+}
+
+/// What a new training starts from: another run's knowledge (DESIGN.md §6, the paper's IV.A).
+#[derive(Args, Clone)]
+struct InitArgs {
+    /// Model transfer: the online, target and averaged weights of this model.safetensors
+    /// initialise the network (same hidden sizes and task).
+    #[arg(long, value_name = "FILE")]
+    init_model: Option<PathBuf>,
+    /// With --init-model: also take its Adam moments and step (else the optimiser starts fresh).
+    #[arg(long, requires = "init_model")]
+    keep_optimizer: bool,
+    /// Experience transfer: these replay files (replay.safetensors of a run, or a controller's
+    /// demonstrations from `colav baseline --export-replay`) fill the buffer before the first
+    /// update; the warm-up counts them. Their reward constants must be this run's.
+    #[arg(long, value_name = "FILE", num_args = 1..)]
+    init_replay: Vec<PathBuf>,
+}
+
+impl InitArgs {
+    fn init(&self) -> colav_train::transfer::Init {
+        colav_train::transfer::Init {
+            model: self.init_model.clone(),
+            keep_optimizer: self.keep_optimizer,
+            replay: self.init_replay.clone(),
+        }
+    }
 }
 
 #[derive(Args)]
@@ -440,6 +473,17 @@ fn bench_learner(
 }
 
 fn train_sync(args: TrainSyncArgs) -> Result<()> {
+    if let Some(dir) = &args.resume {
+        let c = &args.cfg;
+        anyhow::ensure!(
+            c.config.is_none() && c.set.is_empty() && c.setting.is_none() && !c.no_obstacle,
+            "--resume goes on with the run's own configuration ({}/config.toml); only --episodes may change",
+            dir.display()
+        );
+        tracing::info!(dir = %dir.display(), "train-sync resumes");
+        let summary = colav_train::resume_sync(dir, args.episodes, !args.quiet)?;
+        return finish_train_sync(&summary, dir, args.no_eval);
+    }
     let cfg = args.cfg.resolve_with(Config::preset(args.env), |cfg| {
         cfg.env.kind = args.env;
         if let Some(e) = args.episodes {
@@ -461,7 +505,16 @@ fn train_sync(args: TrainSyncArgs) -> Result<()> {
         dir = %dir.display(),
         "train-sync starts"
     );
-    let summary = colav_train::train_sync(&cfg, &dir, !args.quiet)?;
+    let summary = colav_train::train_sync(&cfg, &dir, &args.init.init(), !args.quiet)?;
+    finish_train_sync(&summary, &dir, args.no_eval)
+}
+
+/// After train-sync: the summary logged and written, the final policy evaluated.
+fn finish_train_sync(
+    summary: &colav_train::TrainSummary,
+    dir: &std::path::Path,
+    no_eval: bool,
+) -> Result<()> {
     tracing::info!(
         episodes = summary.episodes,
         steps = summary.steps,
@@ -473,9 +526,13 @@ fn train_sync(args: TrainSyncArgs) -> Result<()> {
     let summary_path = dir.join("train.json");
     std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)?)
         .with_context(|| format!("cannot write {}", summary_path.display()))?;
-    if !args.no_eval {
+    if !no_eval {
         let model = colav_naf::model::Model::load(&dir.join("model.safetensors"))?;
-        let text = evaluate_model(&cfg, &model, &dir)?;
+        let cfg = match model.config() {
+            Some(c) => colav_episode::validate(c?)?,
+            None => anyhow::bail!("{}: the model names no configuration", dir.display()),
+        };
+        let text = evaluate_model(&cfg, &model, dir)?;
         print!("{text}");
     }
     println!("run directory: {}", dir.display());

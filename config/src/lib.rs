@@ -79,7 +79,8 @@ pub struct LearnerConfig {
     pub ratio_tolerance: f64,
     /// Broadcast the weights every this many updates.
     pub publish_every: u64,
-    /// Write model.safetensors every this many seconds (and at the end).
+    /// Write checkpoint.safetensors (and model.safetensors) every this many seconds, and at the
+    /// end; train-sync checkpoints between episodes at the same pace.
     pub checkpoint_seconds: f64,
     /// Write a learner row to metrics.csv every this many seconds.
     pub metrics_seconds: f64,

@@ -12,6 +12,7 @@ pub mod head;
 pub mod model;
 pub mod network;
 mod simd;
+pub mod tensors;
 
 pub use agent::{Batch, Naf, Params, UpdateStats};
 pub use network::{Layout, Policy};

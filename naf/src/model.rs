@@ -5,7 +5,7 @@
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
-use safetensors::tensor::{Dtype, SafeTensors, TensorView};
+use safetensors::tensor::{Dtype, SafeTensors};
 
 use crate::adam::Adam;
 use crate::network::Layout;
@@ -26,6 +26,9 @@ pub enum ModelError {
         /// The cause.
         source: std::io::Error,
     },
+    /// The file could not be written; the previous one is unchanged.
+    #[error(transparent)]
+    Write(#[from] crate::tensors::WriteError),
     /// The model does not fit the task it is asked to act in.
     #[error("{0}")]
     Mismatch(String),
@@ -67,34 +70,6 @@ fn tensor_names(layout: &Layout, prefix: &str) -> Vec<(String, Vec<usize>)> {
 
 const GROUPS: [&str; 5] = ["online", "target", "average", "adam.m", "adam.v"];
 
-fn le_bytes(x: &[f32]) -> Vec<u8> {
-    x.iter().flat_map(|v| v.to_le_bytes()).collect()
-}
-
-/// `safetensors::serialize` with the metadata in key order: the crate writes its metadata from
-/// a `HashMap`, so the same tensors and metadata gave different bytes from run to run. The
-/// header is parsed back and written again with sorted keys (serde_json's map is ordered),
-/// padded with spaces to 8 bytes as the format asks; the tensor offsets do not change.
-pub fn serialize_sorted<'a>(
-    views: impl IntoIterator<Item = (String, TensorView<'a>)>,
-    meta: BTreeMap<String, String>,
-) -> Result<Vec<u8>, safetensors::SafeTensorError> {
-    let meta: HashMap<String, String> = meta.into_iter().collect();
-    let bytes = safetensors::serialize(views, Some(meta))?;
-    let n = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes")) as usize;
-    let header: serde_json::Value =
-        serde_json::from_slice(&bytes[8..8 + n]).expect("safetensors writes a JSON header");
-    let mut text = serde_json::to_vec(&header).expect("a JSON value serialises");
-    while !text.len().is_multiple_of(8) {
-        text.push(b' ');
-    }
-    let mut out = Vec::with_capacity(8 + text.len() + bytes.len() - 8 - n);
-    out.extend_from_slice(&(text.len() as u64).to_le_bytes());
-    out.extend_from_slice(&text);
-    out.extend_from_slice(&bytes[8 + n..]);
-    Ok(out)
-}
-
 impl Model {
     /// The parameters and optimiser state of an agent, with `extra` metadata.
     pub fn from_agent(agent: &crate::Naf<f32>, extra: BTreeMap<String, String>) -> Self {
@@ -108,8 +83,8 @@ impl Model {
         }
     }
 
-    /// Serialises to bytes.
-    pub fn to_bytes(&self) -> Result<Vec<u8>, safetensors::SafeTensorError> {
+    /// Its tensors, named `<group>.l<k>.weight|bias`, for a safetensors file.
+    pub fn tensors(&self) -> Vec<crate::tensors::Tensor<'_>> {
         let n = self.layout.n_params();
         assert!(
             self.online.len() == n
@@ -120,24 +95,20 @@ impl Model {
             "model parts do not match the layout"
         );
         let flats = [&self.online, &self.target, &self.average, &self.adam.m, &self.adam.v];
-        let mut buffers = Vec::new();
+        let mut out = Vec::new();
         for (group, flat) in GROUPS.iter().zip(flats) {
             let mut off = 0;
             for (name, shape) in tensor_names(&self.layout, group) {
                 let len: usize = shape.iter().product();
-                buffers.push((name, shape, le_bytes(&flat[off..off + len])));
+                out.push(crate::tensors::Tensor::f32(name, shape, vec![&flat[off..off + len]]));
                 off += len;
             }
         }
-        let views: Vec<(String, TensorView<'_>)> = buffers
-            .iter()
-            .map(|(name, shape, bytes)| {
-                (
-                    name.clone(),
-                    TensorView::new(Dtype::F32, shape.clone(), bytes).expect("sizes match"),
-                )
-            })
-            .collect();
+        out
+    }
+
+    /// Its metadata: `extra`, the format and the layout.
+    pub fn metadata(&self) -> BTreeMap<String, String> {
         let mut meta = self.extra.clone();
         meta.insert("format".into(), FORMAT.into());
         meta.insert("format_version".into(), FORMAT_VERSION.into());
@@ -148,7 +119,12 @@ impl Model {
             self.layout.hidden.iter().map(|h| h.to_string()).collect::<Vec<_>>().join(","),
         );
         meta.insert("adam_step".into(), self.adam.step.to_string());
-        serialize_sorted(views, meta)
+        meta
+    }
+
+    /// The file's bytes.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        crate::tensors::to_bytes(&self.tensors(), &self.metadata())
     }
 
     /// An agent's model with a run's metadata: the task, the state layout its observations
@@ -201,14 +177,7 @@ impl Model {
     /// Writes the file atomically: to a temporary file beside it, then renamed over it, so a
     /// crash never leaves a half-written model.
     pub fn save(&self, path: &Path) -> Result<(), ModelError> {
-        let io = |source| ModelError::Io { path: path.display().to_string(), source };
-        let bytes = self.to_bytes().map_err(|e| ModelError::Invalid {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        })?;
-        let tmp = path.with_extension("safetensors.tmp");
-        std::fs::write(&tmp, bytes).map_err(io)?;
-        std::fs::rename(&tmp, path).map_err(io)
+        Ok(crate::tensors::write_atomic(path, &self.tensors(), &self.metadata())?)
     }
 
     /// Reads and checks a model file.
@@ -227,10 +196,21 @@ impl Model {
         let st =
             SafeTensors::deserialize(bytes).map_err(|e| format!("truncated or corrupt ({e})"))?;
         let meta = header.metadata().clone().unwrap_or_default();
-        let get = |k: &str| meta.get(k).ok_or_else(|| format!("metadata key `{k}` is missing"));
-        if get("format")? != FORMAT {
-            return Err(format!("metadata `format` is `{}`, expected `{FORMAT}`", get("format")?));
+        let format = meta.get("format").map(String::as_str).unwrap_or("");
+        if format != FORMAT {
+            return Err(format!("metadata `format` is `{format}`, expected `{FORMAT}`"));
         }
+        Self::from_tensors(&st, meta, true)
+    }
+
+    /// The model held in `st` (also inside a checkpoint, whose other tensors `strict == false`
+    /// allows), checked as [`Model::from_bytes`] does.
+    pub fn from_tensors(
+        st: &SafeTensors<'_>,
+        meta: HashMap<String, String>,
+        strict: bool,
+    ) -> Result<Self, String> {
+        let get = |k: &str| meta.get(k).ok_or_else(|| format!("metadata key `{k}` is missing"));
         if get("format_version")? != FORMAT_VERSION {
             return Err(format!(
                 "format version {} is not supported (this build reads {FORMAT_VERSION})",
@@ -285,7 +265,7 @@ impl Model {
             }
             flats.push(flat);
         }
-        if st.len() != expected {
+        if strict && st.len() != expected {
             let known: Vec<String> =
                 GROUPS.iter().flat_map(|g| tensor_names(&layout, g)).map(|(n, _)| n).collect();
             let extra: Vec<String> = st

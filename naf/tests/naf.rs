@@ -268,7 +268,7 @@ fn rewrite(
     ),
 ) -> Vec<u8> {
     use safetensors::tensor::{Dtype, SafeTensors, TensorView};
-    let bytes = m.to_bytes().unwrap();
+    let bytes = m.to_bytes();
     let (_, header) = SafeTensors::read_metadata(&bytes).unwrap();
     let st = SafeTensors::deserialize(&bytes).unwrap();
     let mut tensors: Vec<(String, Vec<usize>, Vec<u8>)> =
@@ -289,7 +289,7 @@ fn rewrite(
 #[test]
 fn every_kind_of_bad_model_file_is_rejected_clearly() {
     let m = trained_model();
-    let good = m.to_bytes().unwrap();
+    let good = m.to_bytes();
     assert!(Model::from_bytes(&good).is_ok());
     let cases: Vec<(&str, Vec<u8>, &str)> = vec![
         ("truncated", good[..good.len() - 100].to_vec(), "truncated"),

@@ -47,6 +47,16 @@ impl Explorer {
         }
     }
 
+    /// Its generator, for a checkpoint (the process itself is at rest between episodes).
+    pub fn rng(&self) -> &rand_pcg::Pcg64Mcg {
+        &self.rng
+    }
+
+    /// Goes on drawing from a checkpoint's generator.
+    pub fn set_rng(&mut self, rng: rand_pcg::Pcg64Mcg) {
+        self.rng = rng;
+    }
+
     /// The process starts at rest with the scale of `episode`.
     pub fn begin_episode(&mut self, episode: u64) {
         self.noise.reset();

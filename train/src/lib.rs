@@ -4,12 +4,14 @@
 //! per step after a warm-up), bit-for-bit reproducible from its seed.
 
 pub mod acting;
+pub mod checkpoint;
 pub mod metrics;
 pub mod noise;
 pub mod progress;
 pub mod replay;
 pub mod seeds;
 pub mod sync;
+pub mod transfer;
 
 use std::path::Path;
 
@@ -19,7 +21,7 @@ use rand::SeedableRng;
 
 use replay::Replay;
 
-pub use sync::{TrainSummary, train_sync};
+pub use sync::{TrainSummary, resume_sync, train_sync};
 
 /// Why training failed.
 #[derive(Debug, thiserror::Error)]
@@ -39,6 +41,20 @@ pub enum TrainError {
     /// The run directory could not be started.
     #[error(transparent)]
     RunDir(#[from] metrics::RunDirError),
+    /// A checkpoint could not be written or read.
+    #[error(transparent)]
+    Checkpoint(#[from] checkpoint::CheckpointError),
+    /// A transfer file was refused.
+    #[error(transparent)]
+    Transfer(#[from] transfer::TransferError),
+    /// The run to resume has done all its episodes.
+    #[error("{dir} has done all its {episodes} episodes; give more with --episodes to go on")]
+    Finished {
+        /// The run directory.
+        dir: String,
+        /// Episodes done.
+        episodes: u64,
+    },
     /// A run file could not be written.
     #[error("cannot write {path}")]
     Io {
@@ -123,4 +139,23 @@ impl Sgd {
     pub fn updates(&self) -> u64 {
         self.updates
     }
+
+    /// Its generator and count, for a checkpoint.
+    pub fn state(&self) -> SgdState {
+        SgdState { rng: self.rng.clone(), updates: self.updates }
+    }
+
+    /// Minibatches of `batch_size` for `layout`, going on from a checkpoint's `state`.
+    pub fn restore(layout: &Layout, batch_size: usize, state: SgdState) -> Self {
+        Self { batch: Batch::new(layout, batch_size), rng: state.rng, updates: state.updates }
+    }
+}
+
+/// What a checkpoint keeps of an [`Sgd`].
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SgdState {
+    /// The sampling generator.
+    pub rng: rand_pcg::Pcg64Mcg,
+    /// Updates so far.
+    pub updates: u64,
 }

@@ -71,7 +71,7 @@ pub struct LearnerRow {
 pub enum RunDirError {
     /// The directory already holds a run; nothing in it was touched.
     #[error(
-        "{dir} already holds a run ({file} exists); nothing in it was changed: choose another --run"
+        "{dir} already holds a run ({file} exists); nothing in it was changed: choose another --run, or continue it with --resume {dir}"
     )]
     Exists {
         /// The directory.
@@ -90,8 +90,13 @@ pub enum RunDirError {
 }
 
 /// Files whose presence means a directory already holds a run.
-pub const RUN_FILES: [&str; 4] =
-    ["metrics.csv", "model.safetensors", "replay.safetensors", "learner.json"];
+pub const RUN_FILES: [&str; 5] = [
+    "metrics.csv",
+    "model.safetensors",
+    "replay.safetensors",
+    "learner.json",
+    crate::checkpoint::FILE,
+];
 
 /// Starts a run directory as every training does: the folder, its `config.toml` and an empty
 /// `metrics.csv`. A directory that already holds a run is refused before anything is written
@@ -108,17 +113,43 @@ pub fn create_run(
         move |source| RunDirError::Io { path, source }
     };
     std::fs::create_dir_all(dir).map_err(at(dir))?;
-    let cfg_path = dir.join("config.toml");
-    std::fs::write(&cfg_path, cfg.to_toml()).map_err(at(&cfg_path))?;
+    write_config(dir, cfg)?;
     let metrics_path = dir.join("metrics.csv");
     let metrics = Metrics::create(&metrics_path).map_err(at(&metrics_path))?;
     Ok((metrics, metrics_path))
+}
+
+/// Writes `config.toml` atomically (a temporary file renamed over it), so that a failed write
+/// never leaves it truncated.
+pub fn write_config(dir: &Path, cfg: &colav_config::Config) -> Result<(), RunDirError> {
+    let (path, tmp) = (dir.join("config.toml"), dir.join("config.toml.tmp"));
+    let err = |source| RunDirError::Io { path: path.display().to_string(), source };
+    std::fs::write(&tmp, cfg.to_toml()).and_then(|()| std::fs::rename(&tmp, &path)).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        err(e)
+    })
+}
+
+/// Opens `path` for appending after cutting it back to its first `len` bytes.
+pub fn reopen_at(path: &Path, len: u64) -> std::io::Result<BufWriter<std::fs::File>> {
+    let f = std::fs::OpenOptions::new().write(true).open(path)?;
+    let have = f.metadata()?.len();
+    if have < len {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidData,
+            format!("it has {have} bytes, fewer than the {len} the checkpoint covers"),
+        ));
+    }
+    f.set_len(len)?;
+    drop(f);
+    Ok(BufWriter::new(std::fs::OpenOptions::new().append(true).open(path)?))
 }
 
 /// Writes `metrics.csv`.
 pub struct Metrics {
     out: BufWriter<std::fs::File>,
     start: std::time::Instant,
+    offset: f64,
 }
 
 impl Metrics {
@@ -126,7 +157,18 @@ impl Metrics {
     pub fn create(path: &Path) -> std::io::Result<Self> {
         let mut out = BufWriter::new(std::fs::File::create(path)?);
         writeln!(out, "{COLUMNS}")?;
-        Ok(Self { out, start: std::time::Instant::now() })
+        Ok(Self { out, start: std::time::Instant::now(), offset: 0.0 })
+    }
+
+    /// Goes on with a resumed run's file: its first `len` bytes kept, the clock going on from
+    /// `seconds`.
+    pub fn reopen(path: &Path, len: u64, seconds: f64) -> std::io::Result<Self> {
+        Ok(Self { out: reopen_at(path, len)?, start: std::time::Instant::now(), offset: seconds })
+    }
+
+    /// Seconds on the file's clock.
+    pub fn seconds(&self) -> f64 {
+        self.offset + self.start.elapsed().as_secs_f64()
     }
 
     /// Appends an episode row.
@@ -134,7 +176,7 @@ impl Metrics {
         writeln!(
             self.out,
             "episode,{:.3},{},{},{},{},{},{},{},{},{},,,,,,,",
-            self.start.elapsed().as_secs_f64(),
+            self.seconds(),
             r.actor,
             r.episode,
             r.steps,
@@ -152,7 +194,7 @@ impl Metrics {
         writeln!(
             self.out,
             "learner,{:.3},,,,,,,,,,{},{},{},{:.1},{},{:.1},{}",
-            self.start.elapsed().as_secs_f64(),
+            self.seconds(),
             r.updates,
             r.loss,
             r.mean_q,

@@ -11,6 +11,7 @@ pub struct Progress {
     tty: bool,
     enabled: bool,
     next_log: u64,
+    first: u64,
 }
 
 impl Progress {
@@ -22,7 +23,15 @@ impl Progress {
             tty: std::io::stderr().is_terminal(),
             enabled,
             next_log: 0,
+            first: 0,
         }
+    }
+
+    /// The same, for work resumed with `done` units already finished (the rate counts from
+    /// here).
+    pub fn resumed(mut self, done: u64) -> Self {
+        (self.first, self.next_log) = (done, done);
+        self
     }
 
     /// Shows `done` units finished with a status text.
@@ -31,8 +40,8 @@ impl Progress {
             return;
         }
         let elapsed = self.start.elapsed().as_secs_f64();
-        let eta = if done > 0 {
-            elapsed * (self.total - done.min(self.total)) as f64 / done as f64
+        let eta = if done > self.first {
+            elapsed * (self.total - done.min(self.total)) as f64 / (done - self.first) as f64
         } else {
             0.0
         };

@@ -103,6 +103,59 @@ impl Replay {
         }
     }
 
+    /// A copy of what it holds, oldest first, with where the oldest lies in the ring: what a
+    /// file stores, and what a checkpoint writer takes away while training goes on.
+    pub fn image(&self) -> ReplayImage {
+        let (o, a, n) = (self.obs_dim, self.act_dim, self.len);
+        let start = if n < self.capacity { 0 } else { self.next };
+        fn oldest_first<T: Copy>(v: &[T], start: usize, n: usize, w: usize) -> Vec<T> {
+            [&v[start * w..n * w], &v[..start * w]].concat()
+        }
+        ReplayImage {
+            obs_dim: o,
+            act_dim: a,
+            capacity: self.capacity,
+            ring_start: start,
+            inserted: self.inserted,
+            obs: oldest_first(&self.obs, start, n, o),
+            act: oldest_first(&self.act, start, n, a),
+            reward: oldest_first(&self.reward, start, n, 1),
+            next_obs: oldest_first(&self.next_obs, start, n, o),
+            terminal: oldest_first(&self.terminal, start, n, 1),
+        }
+    }
+
+    /// A buffer of `capacity` holding `img`: with the capacity it was taken at, the same ring
+    /// (every transition at its old place, so sampling draws exactly what it would have drawn);
+    /// otherwise the transitions pushed oldest first (the newest `capacity` stay).
+    pub fn from_image(img: &ReplayImage, capacity: usize) -> Self {
+        let mut r = Self::new(capacity, img.obs_dim, img.act_dim);
+        let n = img.len();
+        if capacity == img.capacity && n == capacity {
+            let (o, a, s) = (img.obs_dim, img.act_dim, img.ring_start);
+            let place = |dst: &mut [f32], src: &[f32], w: usize| {
+                dst[s * w..].copy_from_slice(&src[..(n - s) * w]);
+                dst[..s * w].copy_from_slice(&src[(n - s) * w..]);
+            };
+            place(&mut r.obs, &img.obs, o);
+            place(&mut r.act, &img.act, a);
+            place(&mut r.reward, &img.reward, 1);
+            place(&mut r.next_obs, &img.next_obs, o);
+            r.terminal[s..].copy_from_slice(&img.terminal[..n - s]);
+            r.terminal[..s].copy_from_slice(&img.terminal[n - s..]);
+            (r.len, r.next) = (n, s);
+        } else {
+            for k in 0..n {
+                let t = img.get(k);
+                r.push(t.0, t.1, t.2, t.3, t.4);
+            }
+        }
+        if capacity == img.capacity {
+            r.inserted = img.inserted;
+        }
+        r
+    }
+
     /// Transition `k` counted from the oldest held: (obs, act, reward, next_obs, terminal).
     pub fn get(&self, k: usize) -> (&[f32], &[f32], f32, &[f32], bool) {
         assert!(k < self.len);
@@ -115,6 +168,239 @@ impl Replay {
             &self.next_obs[i * o..(i + 1) * o],
             self.terminal[i] != 0,
         )
+    }
+}
+
+/// What a replay buffer holds, oldest first, and where its oldest transition lay in its ring.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReplayImage {
+    /// State size.
+    pub obs_dim: usize,
+    /// Action size.
+    pub act_dim: usize,
+    /// Capacity of the buffer it was taken from.
+    pub capacity: usize,
+    /// Ring index of the oldest transition in that buffer (0 until it was full).
+    pub ring_start: usize,
+    /// Transitions ever inserted into that buffer.
+    pub inserted: u64,
+    /// `[n, obs_dim]`.
+    pub obs: Vec<f32>,
+    /// `[n, act_dim]`.
+    pub act: Vec<f32>,
+    /// `[n]`, as inserted (scaled).
+    pub reward: Vec<f32>,
+    /// `[n, obs_dim]`.
+    pub next_obs: Vec<f32>,
+    /// `[n]`, 1 for a true terminal.
+    pub terminal: Vec<u8>,
+}
+
+impl ReplayImage {
+    /// Transitions held.
+    pub fn len(&self) -> usize {
+        self.reward.len()
+    }
+
+    /// Whether it holds none.
+    pub fn is_empty(&self) -> bool {
+        self.reward.is_empty()
+    }
+
+    /// Transition `k`, oldest first: (obs, act, reward, next_obs, terminal).
+    pub fn get(&self, k: usize) -> (&[f32], &[f32], f32, &[f32], bool) {
+        let (o, a) = (self.obs_dim, self.act_dim);
+        (
+            &self.obs[k * o..(k + 1) * o],
+            &self.act[k * a..(k + 1) * a],
+            self.reward[k],
+            &self.next_obs[k * o..(k + 1) * o],
+            self.terminal[k] != 0,
+        )
+    }
+}
+
+/// `replay.safetensors` (DESIGN.md §6): the held transitions, oldest first, as tensors `obs`
+/// `[n, obs_dim]`, `action` `[n, act_dim]`, `reward` `[n]` (as inserted: scaled), `next_obs`
+/// `[n, obs_dim]`, `terminal` `[n]` (u8), with sizes and `extra` (e.g. the setting) as metadata.
+/// The in-process adder: transitions go straight into a replay buffer, rewards scaled by the
+/// learner's factor.
+pub struct ReplayAdder {
+    /// The buffer.
+    pub replay: Replay,
+    /// `reward.scale`.
+    pub scale: f32,
+}
+
+impl crate::acting::Adder for ReplayAdder {
+    type Error = crate::TrainError;
+    fn add(
+        &mut self,
+        t: &colav_episode::Transition<'_>,
+        _version: u64,
+    ) -> Result<colav_episode::Flow, Self::Error> {
+        self.replay.push(t.obs, t.action, t.reward as f32 * self.scale, t.next_obs, t.terminal);
+        Ok(colav_episode::Flow::Continue)
+    }
+}
+
+pub mod file {
+    use std::collections::{BTreeMap, HashMap};
+    use std::path::Path;
+
+    use colav_naf::tensors::{Tensor, WriteError, write_atomic};
+    use safetensors::tensor::{Dtype, SafeTensors};
+
+    use super::{Replay, ReplayImage};
+
+    /// Why a replay file could not be written or read.
+    #[derive(Debug, thiserror::Error)]
+    pub enum ReplayFileError {
+        /// Reading failed.
+        #[error("replay file {path}")]
+        Io {
+            /// The file.
+            path: String,
+            /// The cause.
+            source: std::io::Error,
+        },
+        /// Writing failed; the previous file is unchanged.
+        #[error(transparent)]
+        Write(#[from] WriteError),
+        /// The file is not a valid replay file.
+        #[error("{path}: not a valid replay file: {message}")]
+        Invalid {
+            /// The file.
+            path: String,
+            /// What is wrong.
+            message: String,
+        },
+    }
+
+    /// Value of the `format` metadata key.
+    pub const FORMAT: &str = "colav-replay";
+    /// Version of the layout written here (2 added the ring's capacity, start and count).
+    pub const FORMAT_VERSION: &str = "2";
+
+    /// The image's tensors, named `<prefix>obs`, `<prefix>action`, ...
+    pub fn tensors<'a>(img: &'a ReplayImage, prefix: &str) -> Vec<Tensor<'a>> {
+        let (n, o, a) = (img.len(), img.obs_dim, img.act_dim);
+        vec![
+            Tensor::f32(format!("{prefix}obs"), vec![n, o], vec![&img.obs]),
+            Tensor::f32(format!("{prefix}action"), vec![n, a], vec![&img.act]),
+            Tensor::f32(format!("{prefix}reward"), vec![n], vec![&img.reward]),
+            Tensor::f32(format!("{prefix}next_obs"), vec![n, o], vec![&img.next_obs]),
+            Tensor::u8(format!("{prefix}terminal"), vec![n], vec![&img.terminal]),
+        ]
+    }
+
+    /// The image's sizes and ring, keys prefixed by `prefix`.
+    pub fn metadata(img: &ReplayImage, prefix: &str) -> BTreeMap<String, String> {
+        [
+            ("obs_dim", img.obs_dim.to_string()),
+            ("act_dim", img.act_dim.to_string()),
+            ("count", img.len().to_string()),
+            ("capacity", img.capacity.to_string()),
+            ("ring_start", img.ring_start.to_string()),
+            ("inserted", img.inserted.to_string()),
+        ]
+        .into_iter()
+        .map(|(k, v)| (format!("{prefix}{k}"), v))
+        .collect()
+    }
+
+    /// The image held in `st` under `prefix`, every tensor's shape and type checked.
+    pub fn from_tensors(
+        st: &SafeTensors<'_>,
+        meta: &HashMap<String, String>,
+        prefix: &str,
+    ) -> Result<ReplayImage, String> {
+        let num = |k: &str| -> Result<usize, String> {
+            meta.get(&format!("{prefix}{k}"))
+                .and_then(|v| v.parse().ok())
+                .ok_or_else(|| format!("metadata `{prefix}{k}` is missing"))
+        };
+        let (o, a, n) = (num("obs_dim")?, num("act_dim")?, num("count")?);
+        let (capacity, ring_start) = (num("capacity")?, num("ring_start")?);
+        let inserted = num("inserted")? as u64;
+        if n > capacity || ring_start >= capacity.max(1) || (n < capacity && ring_start != 0) {
+            return Err(format!(
+                "metadata describes an impossible ring: {n} held of {capacity}, oldest at {ring_start}"
+            ));
+        }
+        let tensor = |name: &str, dtype: Dtype, shape: Vec<usize>| -> Result<&[u8], String> {
+            let name = format!("{prefix}{name}");
+            let t = st.tensor(&name).map_err(|_| format!("tensor `{name}` is missing"))?;
+            if t.dtype() != dtype || t.shape() != shape.as_slice() {
+                return Err(format!(
+                    "tensor `{name}` is {:?} {:?}, expected {dtype:?} {shape:?}",
+                    t.dtype(),
+                    t.shape()
+                ));
+            }
+            Ok(t.data())
+        };
+        let floats = |b: &[u8]| -> Vec<f32> {
+            b.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()
+        };
+        Ok(ReplayImage {
+            obs_dim: o,
+            act_dim: a,
+            capacity,
+            ring_start,
+            inserted,
+            obs: floats(tensor("obs", Dtype::F32, vec![n, o])?),
+            act: floats(tensor("action", Dtype::F32, vec![n, a])?),
+            reward: floats(tensor("reward", Dtype::F32, vec![n])?),
+            next_obs: floats(tensor("next_obs", Dtype::F32, vec![n, o])?),
+            terminal: tensor("terminal", Dtype::U8, vec![n])?.to_vec(),
+        })
+    }
+
+    /// Writes the buffer atomically (temporary file, then rename), with `extra` metadata.
+    pub fn save(
+        replay: &Replay,
+        path: &Path,
+        extra: &[(&str, String)],
+    ) -> Result<(), ReplayFileError> {
+        let img = replay.image();
+        let mut meta = metadata(&img, "");
+        meta.extend(extra.iter().map(|(k, v)| (k.to_string(), v.clone())));
+        meta.insert("format".into(), FORMAT.into());
+        meta.insert("format_version".into(), FORMAT_VERSION.into());
+        Ok(write_atomic(path, &tensors(&img, ""), &meta)?)
+    }
+
+    /// Reads and checks a replay file: its transitions and its metadata.
+    pub fn read(path: &Path) -> Result<(ReplayImage, HashMap<String, String>), ReplayFileError> {
+        let bytes = std::fs::read(path)
+            .map_err(|source| ReplayFileError::Io { path: path.display().to_string(), source })?;
+        let bad = |message: String| ReplayFileError::Invalid {
+            path: path.display().to_string(),
+            message,
+        };
+        let (_, header) = SafeTensors::read_metadata(&bytes)
+            .map_err(|e| bad(format!("truncated or corrupt ({e})")))?;
+        let st = SafeTensors::deserialize(&bytes)
+            .map_err(|e| bad(format!("truncated or corrupt ({e})")))?;
+        let meta = header.metadata().clone().unwrap_or_default();
+        if meta.get("format").map(String::as_str) != Some(FORMAT) {
+            return Err(bad(format!("metadata `format` is not `{FORMAT}`")));
+        }
+        let version = meta.get("format_version").map(String::as_str).unwrap_or("1");
+        if version != FORMAT_VERSION {
+            return Err(bad(format!(
+                "format version {version} is not supported (this build reads {FORMAT_VERSION})"
+            )));
+        }
+        let img = from_tensors(&st, &meta, "").map_err(bad)?;
+        Ok((img, meta))
+    }
+
+    /// Reads a replay file into a buffer of at least `capacity` transitions.
+    pub fn load(path: &Path, capacity: usize) -> Result<Replay, ReplayFileError> {
+        let (img, _) = read(path)?;
+        Ok(Replay::from_image(&img, capacity.max(img.len()).max(1)))
     }
 }
 
@@ -172,162 +458,33 @@ mod tests {
         std::fs::write(&path, &bytes[..bytes.len() - 3]).unwrap();
         assert!(file::load(&path, 10).unwrap_err().to_string().contains("truncated"));
     }
-}
 
-/// `replay.safetensors` (DESIGN.md §6): the held transitions, oldest first, as tensors `obs`
-/// `[n, obs_dim]`, `action` `[n, act_dim]`, `reward` `[n]` (as inserted: scaled), `next_obs`
-/// `[n, obs_dim]`, `terminal` `[n]` (u8), with sizes and `extra` (e.g. the setting) as metadata.
-/// The in-process adder: transitions go straight into a replay buffer, rewards scaled by the
-/// learner's factor.
-pub struct ReplayAdder {
-    /// The buffer.
-    pub replay: Replay,
-    /// `reward.scale`.
-    pub scale: f32,
-}
-
-impl crate::acting::Adder for ReplayAdder {
-    type Error = crate::TrainError;
-    fn add(
-        &mut self,
-        t: &colav_episode::Transition<'_>,
-        _version: u64,
-    ) -> Result<colav_episode::Flow, Self::Error> {
-        self.replay.push(t.obs, t.action, t.reward as f32 * self.scale, t.next_obs, t.terminal);
-        Ok(colav_episode::Flow::Continue)
-    }
-}
-
-pub mod file {
-    use std::collections::BTreeMap;
-    use std::path::Path;
-
-    use safetensors::tensor::{Dtype, SafeTensors, TensorView};
-
-    use super::Replay;
-
-    /// Why a replay file could not be written or read.
-    #[derive(Debug, thiserror::Error)]
-    pub enum ReplayFileError {
-        /// Reading or writing failed.
-        #[error("replay file {path}")]
-        Io {
-            /// The file.
-            path: String,
-            /// The cause.
-            source: std::io::Error,
-        },
-        /// The file is not a valid replay file.
-        #[error("{path}: not a valid replay file: {message}")]
-        Invalid {
-            /// The file.
-            path: String,
-            /// What is wrong.
-            message: String,
-        },
-    }
-
-    /// Value of the `format` metadata key.
-    pub const FORMAT: &str = "colav-replay";
-
-    fn f32_bytes<'a>(it: impl Iterator<Item = &'a [f32]>) -> Vec<u8> {
-        it.flat_map(|s| s.iter().flat_map(|v| v.to_le_bytes())).collect()
-    }
-
-    /// Writes the buffer atomically (temporary file, then rename).
-    pub fn save(
-        replay: &Replay,
-        path: &Path,
-        extra: &[(&str, String)],
-    ) -> Result<(), ReplayFileError> {
-        let n = replay.len();
-        let obs = f32_bytes((0..n).map(|i| replay.get(i).0));
-        let act = f32_bytes((0..n).map(|i| replay.get(i).1));
-        let rew: Vec<u8> = (0..n).flat_map(|i| replay.get(i).2.to_le_bytes()).collect();
-        let next = f32_bytes((0..n).map(|i| replay.get(i).3));
-        let term: Vec<u8> = (0..n).map(|i| replay.get(i).4 as u8).collect();
-        let (o, a) = (replay.obs_dim(), replay.act_dim());
-        let err = |e: safetensors::SafeTensorError| ReplayFileError::Invalid {
-            path: path.display().to_string(),
-            message: e.to_string(),
-        };
-        let views = vec![
-            ("obs", TensorView::new(Dtype::F32, vec![n, o], &obs).map_err(err)?),
-            ("action", TensorView::new(Dtype::F32, vec![n, a], &act).map_err(err)?),
-            ("reward", TensorView::new(Dtype::F32, vec![n], &rew).map_err(err)?),
-            ("next_obs", TensorView::new(Dtype::F32, vec![n, o], &next).map_err(err)?),
-            ("terminal", TensorView::new(Dtype::U8, vec![n], &term).map_err(err)?),
-        ];
-        let views = views.into_iter().map(|(k, v)| (k.to_string(), v));
-        let mut meta: BTreeMap<String, String> =
-            extra.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
-        meta.insert("format".into(), FORMAT.into());
-        meta.insert("obs_dim".into(), o.to_string());
-        meta.insert("act_dim".into(), a.to_string());
-        meta.insert("count".into(), n.to_string());
-        let bytes = colav_naf::model::serialize_sorted(views, meta).map_err(err)?;
-        let tmp = path.with_extension("safetensors.tmp");
-        let io = |p: &Path| {
-            let path = p.display().to_string();
-            move |source| ReplayFileError::Io { path, source }
-        };
-        std::fs::write(&tmp, bytes).map_err(io(&tmp))?;
-        std::fs::rename(&tmp, path).map_err(io(path))
-    }
-
-    /// Reads a replay file into a buffer of at least `capacity` transitions (experience
-    /// transfer), checking every tensor's shape and type.
-    pub fn load(path: &Path, capacity: usize) -> Result<Replay, ReplayFileError> {
-        let bytes = std::fs::read(path)
-            .map_err(|source| ReplayFileError::Io { path: path.display().to_string(), source })?;
-        let bad = |message: String| ReplayFileError::Invalid {
-            path: path.display().to_string(),
-            message,
-        };
-        let (_, header) = SafeTensors::read_metadata(&bytes)
-            .map_err(|e| bad(format!("truncated or corrupt ({e})")))?;
-        let st = SafeTensors::deserialize(&bytes)
-            .map_err(|e| bad(format!("truncated or corrupt ({e})")))?;
-        let meta = header.metadata().clone().unwrap_or_default();
-        if meta.get("format").map(String::as_str) != Some(FORMAT) {
-            return Err(bad(format!("metadata `format` is not `{FORMAT}`")));
+    #[test]
+    fn an_image_restores_the_same_ring_so_sampling_draws_the_same_transitions() {
+        for (pushed, capacity) in [(3usize, 5usize), (5, 5), (12, 5), (13, 5)] {
+            let mut r = Replay::new(capacity, 2, 1);
+            for k in 0..pushed {
+                let x = k as f32;
+                r.push(&[x, 1.0], &[-x], x, &[x, 2.0], k % 4 == 0);
+            }
+            let back = Replay::from_image(&r.image(), capacity);
+            assert_eq!((back.len(), back.inserted()), (r.len(), r.inserted()));
+            let layout = colav_naf::Layout::new(2, 1, &[4]);
+            let (mut b1, mut b2) = (Batch::<f32>::new(&layout, 64), Batch::<f32>::new(&layout, 64));
+            r.sample(&mut rand_pcg::Pcg64Mcg::seed_from_u64(3), &mut b1);
+            back.sample(&mut rand_pcg::Pcg64Mcg::seed_from_u64(3), &mut b2);
+            assert_eq!((b1.reward, b1.obs, b1.not_done), (b2.reward, b2.obs, b2.not_done));
+            // Both go on the same way: the next push overwrites the same slot.
+            let (mut r, mut back) = (r, back);
+            r.push(&[9.0, 9.0], &[9.0], 9.0, &[9.0, 9.0], false);
+            back.push(&[9.0, 9.0], &[9.0], 9.0, &[9.0, 9.0], false);
+            let all = |q: &Replay| (0..q.len()).map(|k| q.get(k).2).collect::<Vec<_>>();
+            assert_eq!(all(&r), all(&back), "{pushed} into {capacity}");
         }
-        let num = |k: &str| -> Result<usize, ReplayFileError> {
-            meta.get(k)
-                .and_then(|v| v.parse().ok())
-                .ok_or_else(|| bad(format!("metadata `{k}` is missing")))
-        };
-        let (o, a, n) = (num("obs_dim")?, num("act_dim")?, num("count")?);
-        let tensor =
-            |name: &str, dtype: Dtype, shape: Vec<usize>| -> Result<Vec<u8>, ReplayFileError> {
-                let t = st.tensor(name).map_err(|_| bad(format!("tensor `{name}` is missing")))?;
-                if t.dtype() != dtype || t.shape() != shape.as_slice() {
-                    return Err(bad(format!(
-                        "tensor `{name}` is {:?} {:?}, expected {dtype:?} {shape:?}",
-                        t.dtype(),
-                        t.shape()
-                    )));
-                }
-                Ok(t.data().to_vec())
-            };
-        let floats = |b: Vec<u8>| -> Vec<f32> {
-            b.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()
-        };
-        let obs = floats(tensor("obs", Dtype::F32, vec![n, o])?);
-        let act = floats(tensor("action", Dtype::F32, vec![n, a])?);
-        let rew = floats(tensor("reward", Dtype::F32, vec![n])?);
-        let next = floats(tensor("next_obs", Dtype::F32, vec![n, o])?);
-        let term = tensor("terminal", Dtype::U8, vec![n])?;
-        let mut r = Replay::new(capacity.max(n).max(1), o, a);
-        for i in 0..n {
-            r.push(
-                &obs[i * o..(i + 1) * o],
-                &act[i * a..(i + 1) * a],
-                rew[i],
-                &next[i * o..(i + 1) * o],
-                term[i] != 0,
-            );
-        }
-        Ok(r)
+        // Into a smaller buffer: the newest stay.
+        let mut r = Replay::new(6, 1, 1);
+        (0..6).for_each(|k| r.push(&[0.0], &[0.0], k as f32, &[0.0], false));
+        let small = Replay::from_image(&r.image(), 4);
+        assert_eq!((0..4).map(|k| small.get(k).2).collect::<Vec<_>>(), vec![2.0, 3.0, 4.0, 5.0]);
     }
 }

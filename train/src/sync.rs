@@ -3,7 +3,7 @@
 //! is the episode loop with the in-process adapters: the replay buffer as the adder and the
 //! learner, acting with its own online weights, as the variable client.
 
-use std::io::Write;
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -16,6 +16,7 @@ use crate::metrics::{EpisodeRow, LearnerRow, Metrics};
 use crate::progress::Progress;
 use crate::replay::ReplayAdder;
 use crate::seeds::ActingSeeds;
+use crate::transfer::Init;
 use crate::{Sgd, TrainError, io_err, model_of};
 
 /// What a training run did.
@@ -33,12 +34,15 @@ pub struct TrainSummary {
     pub train_seconds: f64,
     /// Mean return of the last 10 training episodes.
     pub last_returns: f64,
+    /// The episode it was resumed at, if it was.
+    pub resumed_at: Option<u64>,
 }
 
 /// The learner in the same process as its actor: after each step it learns from the replay
 /// buffer once the warm-up is full, and the actor then acts with the new online weights.
 pub struct InProcessLearner {
-    sgd: Sgd,
+    /// The minibatch step.
+    pub sgd: Sgd,
     start: usize,
     per_step: usize,
     loss_sum: f64,
@@ -96,62 +100,240 @@ pub fn sync_actor(cfg: &Config) -> SyncActor {
     NafActor::new(agent, explorer, adder, learner, act_dim)
 }
 
-/// Trains with `cfg` into `run_dir` (created if needed): `config.toml`, `metrics.csv`,
-/// `eval_curve.csv`, `model.safetensors`, `replay.safetensors`.
+/// What a checkpoint of train-sync keeps besides the model and the replay buffer: everything
+/// else its loop carries from one episode to the next.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct SyncState {
+    /// The next episode to run.
+    pub episode: u64,
+    /// Environment steps so far.
+    pub steps: u64,
+    /// The minibatch sampler.
+    pub sgd: crate::SgdState,
+    /// The exploration noise's generator.
+    pub noise_rng: rand_pcg::Pcg64Mcg,
+    /// Returns of the last 10 episodes.
+    pub recent: Vec<f64>,
+    /// Seconds of training so far (evaluations excluded).
+    pub train_seconds: f64,
+    /// Seconds on `metrics.csv`'s clock.
+    pub metrics_seconds: f64,
+    /// Bytes of `metrics.csv` and `eval_curve.csv` that belong to the episodes done.
+    pub metrics_bytes: u64,
+    /// See `metrics_bytes`.
+    pub curve_bytes: u64,
+}
+
+/// The kind name of train-sync's checkpoints.
+pub const CHECKPOINT_KIND: &str = "train-sync";
+
+/// Trains with `cfg` into `run_dir` (created if needed), starting from `init`'s files if any:
+/// `config.toml`, `metrics.csv`, `eval_curve.csv`, `checkpoint.safetensors` (every
+/// `learner.checkpoint_seconds` and at the end), `model.safetensors`, `replay.safetensors`.
+/// The transfer files are read and checked before anything is written.
 pub fn train_sync(
     cfg: &Valid,
     run_dir: &Path,
+    init: &Init,
     show_progress: bool,
 ) -> Result<TrainSummary, TrainError> {
-    let mut files = RunFiles::create(run_dir, cfg)?;
+    let loaded = init.load(cfg)?;
     let mut actor = sync_actor(cfg);
-    let mut task = colav_episode::task::make(cfg)?;
-    let seeds = ActingSeeds::sync(cfg.run.seed);
-    let mut progress = Progress::new(cfg.run.episodes as u64, show_progress);
-    let start = Instant::now();
-    let mut eval_seconds = 0.0;
-    let mut steps = 0u64;
-    let mut recent = std::collections::VecDeque::new();
-    for episode in 0..cfg.run.episodes as u64 {
-        let (t_ep, updates_before) = (Instant::now(), actor.variables.version());
-        let stats = run_episode(
-            &mut *task,
-            episode,
-            seeds.episode(episode),
-            cfg.target.reach_radius,
-            &mut actor,
-            &mut [],
-        )?
-        .stats();
-        steps += stats.steps as u64;
-        let ups = files.episode(&mut actor, episode, &stats, updates_before, t_ep)?;
-        recent.push_back(stats.ret);
-        if recent.len() > 10 {
-            recent.pop_front();
-        }
-        progress.update(episode + 1, &status(cfg.env.kind, &stats, ups, actor.adder.replay.len()));
-        let finished = episode as u32 + 1;
-        let every = cfg.run.eval_every;
-        if every > 0 && (finished.is_multiple_of(every) || finished == cfg.run.episodes) {
-            let t = Instant::now();
-            let c = curve_point(cfg, &mut actor.policy.average_policy())?;
-            eval_seconds += t.elapsed().as_secs_f64();
-            let train_s = start.elapsed().as_secs_f64() - eval_seconds;
-            files.curve(finished, steps, actor.variables.version(), train_s, c)?;
-        }
+    if loaded.transitions() > 0 {
+        tracing::info!(transitions = loaded.transitions(), "replay buffer filled from files");
     }
-    progress.finish();
-    let train_seconds = start.elapsed().as_secs_f64() - eval_seconds;
-    let updates = actor.variables.version();
-    files.finish(&actor, cfg, steps)?;
-    Ok(TrainSummary {
-        run_dir: run_dir.to_path_buf(),
-        episodes: cfg.run.episodes,
-        steps,
-        updates,
-        train_seconds,
-        last_returns: recent.iter().sum::<f64>() / recent.len().max(1) as f64,
-    })
+    loaded.apply(&mut actor.policy, &mut actor.adder.replay);
+    let files = RunFiles::create(run_dir, cfg)?;
+    let state = SyncState {
+        episode: 0,
+        steps: 0,
+        sgd: actor.variables.sgd.state(),
+        noise_rng: actor.explorer.rng().clone(),
+        recent: Vec::new(),
+        train_seconds: 0.0,
+        metrics_seconds: 0.0,
+        metrics_bytes: 0,
+        curve_bytes: 0,
+    };
+    SyncLoop::new(cfg.clone(), files, actor, &state, show_progress)?.run()
+}
+
+/// Goes on with the train-sync run in `run_dir` from its checkpoint, to `episodes` episodes
+/// in all if given (to lengthen a finished run), else to the run's own number. The result is
+/// bit-identical to the run never interrupted.
+pub fn resume_sync(
+    run_dir: &Path,
+    episodes: Option<u32>,
+    show_progress: bool,
+) -> Result<TrainSummary, TrainError> {
+    let path = run_dir.join(crate::checkpoint::FILE);
+    let ck = crate::checkpoint::load::<SyncState>(&path, CHECKPOINT_KIND)?;
+    let invalid = |message: String| crate::checkpoint::CheckpointError::Invalid {
+        path: path.display().to_string(),
+        message,
+    };
+    let mut cfg = match ck.model.config() {
+        Some(c) => c?,
+        None => return Err(invalid("its metadata holds no configuration".into()).into()),
+    };
+    if let Some(e) = episodes {
+        cfg.run.episodes = e;
+    }
+    let cfg = colav_episode::validate(cfg)?;
+    let done = ck.state.episode;
+    if done >= cfg.run.episodes as u64 {
+        return Err(TrainError::Finished { dir: run_dir.display().to_string(), episodes: done });
+    }
+    let mut actor = sync_actor(&cfg);
+    crate::check_fits(&ck.model, &cfg)?;
+    actor.policy.online.copy_from_slice(&ck.model.online);
+    actor.policy.target.copy_from_slice(&ck.model.target);
+    actor.policy.average.copy_from_slice(&ck.model.average);
+    actor.policy.adam = ck.model.adam.clone();
+    actor.adder.replay = crate::replay::Replay::from_image(&ck.replay, cfg.naf.replay_capacity);
+    let layout = crate::layout_for(&cfg);
+    actor.variables.sgd = crate::Sgd::restore(&layout, cfg.naf.batch_size, ck.state.sgd.clone());
+    actor.explorer.set_rng(ck.state.noise_rng.clone());
+    let files = RunFiles::reopen(run_dir, &cfg, &ck.state)?;
+    tracing::info!(
+        episode = done,
+        updates = ck.state.sgd.updates,
+        replay = ck.replay.len(),
+        "resuming from the checkpoint"
+    );
+    SyncLoop::new(cfg, files, actor, &ck.state, show_progress)?.run()
+}
+
+/// train-sync's loop and what it carries between episodes.
+struct SyncLoop {
+    cfg: Valid,
+    files: RunFiles,
+    actor: SyncActor,
+    task: Box<dyn colav_episode::Task>,
+    progress: Progress,
+    episode: u64,
+    steps: u64,
+    recent: std::collections::VecDeque<f64>,
+    train_before: f64,
+    started: Instant,
+    eval_seconds: f64,
+    last_checkpoint: Instant,
+    resumed_at: Option<u64>,
+}
+
+impl SyncLoop {
+    fn new(
+        cfg: Valid,
+        files: RunFiles,
+        actor: SyncActor,
+        state: &SyncState,
+        show_progress: bool,
+    ) -> Result<Self, TrainError> {
+        let task = colav_episode::task::make(&cfg)?;
+        let progress = Progress::new(cfg.run.episodes as u64, show_progress).resumed(state.episode);
+        Ok(Self {
+            task,
+            progress,
+            files,
+            actor,
+            episode: state.episode,
+            steps: state.steps,
+            recent: state.recent.iter().copied().collect(),
+            train_before: state.train_seconds,
+            started: Instant::now(),
+            eval_seconds: 0.0,
+            last_checkpoint: Instant::now(),
+            resumed_at: (state.episode > 0).then_some(state.episode),
+            cfg,
+        })
+    }
+
+    /// Seconds of training, this process's and the earlier ones', evaluations excluded.
+    fn train_seconds(&self) -> f64 {
+        self.train_before + self.started.elapsed().as_secs_f64() - self.eval_seconds
+    }
+
+    fn run(mut self) -> Result<TrainSummary, TrainError> {
+        let seeds = ActingSeeds::sync(self.cfg.run.seed);
+        let total = self.cfg.run.episodes as u64;
+        while self.episode < total {
+            let episode = self.episode;
+            let (t_ep, updates_before) = (Instant::now(), self.actor.variables.version());
+            let reach = self.cfg.target.reach_radius;
+            let stats = run_episode(
+                &mut *self.task,
+                episode,
+                seeds.episode(episode),
+                reach,
+                &mut self.actor,
+                &mut [],
+            )?
+            .stats();
+            self.steps += stats.steps as u64;
+            let ups = self.files.episode(&mut self.actor, episode, &stats, updates_before, t_ep)?;
+            self.recent.push_back(stats.ret);
+            if self.recent.len() > 10 {
+                self.recent.pop_front();
+            }
+            let replay = self.actor.adder.replay.len();
+            self.progress.update(episode + 1, &status(self.cfg.env.kind, &stats, ups, replay));
+            self.episode += 1;
+            self.curve_point_if_due()?;
+            let due =
+                self.last_checkpoint.elapsed().as_secs_f64() >= self.cfg.learner.checkpoint_seconds;
+            if due && self.episode < total {
+                self.checkpoint()?;
+            }
+        }
+        self.progress.finish();
+        self.checkpoint()?;
+        self.files.finish(&self.actor, &self.cfg, self.steps)?;
+        Ok(TrainSummary {
+            run_dir: self.files.dir.clone(),
+            episodes: self.cfg.run.episodes,
+            steps: self.steps,
+            updates: self.actor.variables.version(),
+            train_seconds: self.train_seconds(),
+            last_returns: self.recent.iter().sum::<f64>() / self.recent.len().max(1) as f64,
+            resumed_at: self.resumed_at,
+        })
+    }
+
+    /// The learning curve's point after every `run.eval_every` episodes and the last.
+    fn curve_point_if_due(&mut self) -> Result<(), TrainError> {
+        let (finished, every) = (self.episode as u32, self.cfg.run.eval_every);
+        if every == 0 || !(finished.is_multiple_of(every) || finished == self.cfg.run.episodes) {
+            return Ok(());
+        }
+        let t = Instant::now();
+        let c = curve_point(&self.cfg, &mut self.actor.policy.average_policy())?;
+        self.eval_seconds += t.elapsed().as_secs_f64();
+        let (steps, updates) = (self.steps, self.actor.variables.version());
+        self.files.curve(finished, steps, updates, self.train_seconds(), c)
+    }
+
+    /// Writes `checkpoint.safetensors`: the state after the episodes done.
+    fn checkpoint(&mut self) -> Result<(), TrainError> {
+        let (metrics_bytes, curve_bytes) = self.files.flush()?;
+        let state = SyncState {
+            episode: self.episode,
+            steps: self.steps,
+            sgd: self.actor.variables.sgd.state(),
+            noise_rng: self.actor.explorer.rng().clone(),
+            recent: self.recent.iter().copied().collect(),
+            train_seconds: self.train_seconds(),
+            metrics_seconds: self.files.metrics.seconds(),
+            metrics_bytes,
+            curve_bytes,
+        };
+        let counters = self.files.counters(&self.actor, self.steps, self.episode);
+        let model = model_of(&self.actor.policy, &self.cfg, &counters);
+        let path = self.files.dir.join(crate::checkpoint::FILE);
+        let image = self.actor.adder.replay.image();
+        crate::checkpoint::save(&path, CHECKPOINT_KIND, &model, &image, &state)?;
+        self.last_checkpoint = Instant::now();
+        Ok(())
+    }
 }
 
 /// The progress line after an episode.
@@ -173,7 +355,7 @@ struct RunFiles {
     dir: PathBuf,
     metrics: Metrics,
     metrics_path: PathBuf,
-    curve: std::fs::File,
+    curve: BufWriter<std::fs::File>,
     curve_path: PathBuf,
 }
 
@@ -181,10 +363,50 @@ impl RunFiles {
     fn create(dir: &Path, cfg: &Config) -> Result<Self, TrainError> {
         let (metrics, metrics_path) = crate::metrics::create_run(dir, cfg)?;
         let curve_path = dir.join("eval_curve.csv");
-        let mut curve = std::fs::File::create(&curve_path).map_err(io_err(&curve_path))?;
+        let mut curve =
+            BufWriter::new(std::fs::File::create(&curve_path).map_err(io_err(&curve_path))?);
         writeln!(curve, "episode,steps,updates,train_seconds,mean_return,collision_rate,reach_rate,mean_final_distance")
             .map_err(io_err(&curve_path))?;
         Ok(Self { dir: dir.to_path_buf(), metrics, metrics_path, curve, curve_path })
+    }
+
+    /// The files of a resumed run, cut back to what the checkpoint covers (rows written after
+    /// it belong to episodes that run again) and appended to; `config.toml` follows `cfg`.
+    fn reopen(dir: &Path, cfg: &Config, state: &SyncState) -> Result<Self, TrainError> {
+        crate::metrics::write_config(dir, cfg)?;
+        let metrics_path = dir.join("metrics.csv");
+        let metrics = crate::metrics::Metrics::reopen(
+            &metrics_path,
+            state.metrics_bytes,
+            state.metrics_seconds,
+        )
+        .map_err(io_err(&metrics_path))?;
+        let curve_path = dir.join("eval_curve.csv");
+        let curve = crate::metrics::reopen_at(&curve_path, state.curve_bytes)
+            .map_err(io_err(&curve_path))?;
+        Ok(Self { dir: dir.to_path_buf(), metrics, metrics_path, curve, curve_path })
+    }
+
+    /// Flushes both files; their lengths.
+    fn flush(&mut self) -> Result<(u64, u64), TrainError> {
+        self.metrics.flush().map_err(io_err(&self.metrics_path))?;
+        self.curve.flush().map_err(io_err(&self.curve_path))?;
+        let len = |p: &Path| std::fs::metadata(p).map(|m| m.len()).map_err(io_err(p));
+        Ok((len(&self.metrics_path)?, len(&self.curve_path)?))
+    }
+
+    /// The counters a model file of the run carries.
+    fn counters(
+        &self,
+        actor: &SyncActor,
+        steps: u64,
+        episodes: u64,
+    ) -> [(&'static str, String); 3] {
+        [
+            ("updates", actor.variables.version().to_string()),
+            ("steps", steps.to_string()),
+            ("episodes", episodes.to_string()),
+        ]
     }
 
     /// The episode's row and a learner row for it; returns its updates per second.
@@ -232,13 +454,9 @@ impl RunFiles {
     }
 
     /// Flushes the metrics and writes the model and the replay buffer.
-    fn finish(mut self, actor: &SyncActor, cfg: &Config, steps: u64) -> Result<(), TrainError> {
-        self.metrics.flush().map_err(io_err(&self.metrics_path))?;
-        let counters = [
-            ("updates", actor.variables.version().to_string()),
-            ("steps", steps.to_string()),
-            ("episodes", cfg.run.episodes.to_string()),
-        ];
+    fn finish(&mut self, actor: &SyncActor, cfg: &Config, steps: u64) -> Result<(), TrainError> {
+        self.flush()?;
+        let counters = self.counters(actor, steps, cfg.run.episodes as u64);
         model_of(&actor.policy, cfg, &counters).save(&self.dir.join("model.safetensors"))?;
         let replay_path = self.dir.join("replay.safetensors");
         crate::replay::file::save(&actor.adder.replay, &replay_path, &replay_metadata(cfg))?;
@@ -250,6 +468,7 @@ impl RunFiles {
 pub fn replay_metadata(cfg: &Config) -> Vec<(&'static str, String)> {
     vec![
         ("env", cfg.env.kind.to_string()),
+        ("state", colav_episode::task::state_layout(cfg.env.kind).to_string()),
         ("setting", cfg.env.setting.to_string()),
         ("reward_scale", cfg.reward.scale.to_string()),
         ("config", cfg.to_toml()),

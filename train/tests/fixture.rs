@@ -21,8 +21,13 @@ fn fnv(bytes: impl IntoIterator<Item = u8>) -> u64 {
 /// wall-clock column.
 fn fingerprint(cfg: &Config) -> (u64, u64) {
     let dir = tempfile::tempdir().unwrap();
-    colav_train::train_sync(&colav_episode::validate(cfg.clone()).unwrap(), dir.path(), false)
-        .unwrap();
+    colav_train::train_sync(
+        &colav_episode::validate(cfg.clone()).unwrap(),
+        dir.path(),
+        &Default::default(),
+        false,
+    )
+    .unwrap();
     let m = Model::load(&dir.path().join("model.safetensors")).unwrap();
     let tensors = [&m.online, &m.target, &m.average, &m.adam.m, &m.adam.v]
         .into_iter()

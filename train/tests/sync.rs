@@ -10,9 +10,13 @@ use common::tiny;
 fn a_run_writes_its_files_and_the_model_loads() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = tiny(EnvKind::Comau);
-    let s =
-        colav_train::train_sync(&colav_episode::validate(cfg.clone()).unwrap(), dir.path(), false)
-            .unwrap();
+    let s = colav_train::train_sync(
+        &colav_episode::validate(cfg.clone()).unwrap(),
+        dir.path(),
+        &Default::default(),
+        false,
+    )
+    .unwrap();
     assert_eq!((s.episodes, s.steps), (4, 160));
     assert_eq!(s.updates, 160 - 50 + 1, "one update per step once the warm-up is full");
     let back = Config::from_file(&dir.path().join("config.toml")).unwrap();
@@ -57,8 +61,13 @@ fn same_seed_same_file_bytes() {
     let cfg = tiny(EnvKind::Comau);
     let files = || {
         let dir = tempfile::tempdir().unwrap();
-        colav_train::train_sync(&colav_episode::validate(cfg.clone()).unwrap(), dir.path(), false)
-            .unwrap();
+        colav_train::train_sync(
+            &colav_episode::validate(cfg.clone()).unwrap(),
+            dir.path(),
+            &Default::default(),
+            false,
+        )
+        .unwrap();
         let read = |f: &str| std::fs::read(dir.path().join(f)).unwrap();
         (read("model.safetensors"), read("replay.safetensors"))
     };
@@ -72,8 +81,13 @@ fn same_seed_same_file_bytes() {
 
 fn run_bytes(cfg: &Config) -> (Vec<u32>, String) {
     let dir = tempfile::tempdir().unwrap();
-    colav_train::train_sync(&colav_episode::validate(cfg.clone()).unwrap(), dir.path(), false)
-        .unwrap();
+    colav_train::train_sync(
+        &colav_episode::validate(cfg.clone()).unwrap(),
+        dir.path(),
+        &Default::default(),
+        false,
+    )
+    .unwrap();
     let model = bits(&Model::load(&dir.path().join("model.safetensors")).unwrap());
     let metrics = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
     // Drop wall-clock columns (time_s, updates/s, inserts/s), which differ between runs.
@@ -114,8 +128,13 @@ fn training_reduces_the_pendulum_td_loss() {
     cfg.run.episodes = 10;
     cfg.run.eval_every = 0;
     let dir = tempfile::tempdir().unwrap();
-    colav_train::train_sync(&colav_episode::validate(cfg.clone()).unwrap(), dir.path(), false)
-        .unwrap();
+    colav_train::train_sync(
+        &colav_episode::validate(cfg.clone()).unwrap(),
+        dir.path(),
+        &Default::default(),
+        false,
+    )
+    .unwrap();
     let metrics = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
     let losses: Vec<f64> = metrics
         .lines()
@@ -131,7 +150,7 @@ fn training_reduces_the_pendulum_td_loss() {
 fn a_directory_that_holds_a_run_is_refused_and_left_alone() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = colav_episode::validate(tiny(EnvKind::Comau)).unwrap();
-    colav_train::train_sync(&cfg, dir.path(), false).unwrap();
+    colav_train::train_sync(&cfg, dir.path(), &Default::default(), false).unwrap();
     let snapshot = || {
         let mut files: Vec<(std::path::PathBuf, Vec<u8>)> = std::fs::read_dir(dir.path())
             .unwrap()
@@ -144,9 +163,14 @@ fn a_directory_that_holds_a_run_is_refused_and_left_alone() {
     let before = snapshot();
     let mut other = tiny(EnvKind::Comau);
     other.run.seed = 9;
-    let err = colav_train::train_sync(&colav_episode::validate(other).unwrap(), dir.path(), false)
-        .unwrap_err()
-        .to_string();
+    let err = colav_train::train_sync(
+        &colav_episode::validate(other).unwrap(),
+        dir.path(),
+        &Default::default(),
+        false,
+    )
+    .unwrap_err()
+    .to_string();
     assert!(err.contains("already holds a run"), "{err}");
     assert!(before == snapshot(), "a file of the first run changed");
 }

@@ -1,0 +1,243 @@
+//! Knowledge transfer (the paper's section IV.A): a new training starts from an earlier run's
+//! approximators (model transfer), from its stored experience (experience transfer), from both,
+//! or from a classic controller's demonstrations. Every file is read and checked against the
+//! new run's task before anything of the run is written.
+//!
+//! Stored rewards were computed under the old run's reward constants (and its obstacle radius,
+//! which sets d_O). They are not recomputed: the state holds the quantities only as scaled f32,
+//! so recomputed rewards would differ in their last bits from what a run would have stored. A
+//! file whose constants differ is refused with the fields that differ named.
+
+use std::path::{Path, PathBuf};
+
+use colav_config::Config;
+use colav_episode::{Actor, EpisodeStats, Flow, Transition};
+use colav_naf::Naf;
+use colav_naf::model::{Model, ModelError};
+
+use crate::replay::Replay;
+use crate::replay::file::{self as replay_file, ReplayFileError};
+
+/// What a new training starts from besides its seed.
+#[derive(Debug, Clone, Default)]
+pub struct Init {
+    /// A model file whose online, target and averaged weights initialise the network.
+    pub model: Option<PathBuf>,
+    /// Also take the model's Adam moments and step (otherwise the optimiser starts fresh).
+    pub keep_optimizer: bool,
+    /// Replay files whose transitions fill the buffer, in order, before the first update.
+    pub replay: Vec<PathBuf>,
+}
+
+/// Why a transfer file was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum TransferError {
+    /// The model file could not be read.
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    /// A replay file could not be read.
+    #[error(transparent)]
+    Replay(#[from] ReplayFileError),
+    /// The file does not fit the new run.
+    #[error("{path} does not fit this run: {message}; nothing was written")]
+    Mismatch {
+        /// The file.
+        path: String,
+        /// What differs.
+        message: String,
+    },
+}
+
+fn mismatch(path: &Path, message: String) -> TransferError {
+    TransferError::Mismatch { path: path.display().to_string(), message }
+}
+
+/// The files of an [`Init`], read and checked against the new run's configuration.
+#[derive(Debug, Default)]
+pub struct Loaded {
+    model: Option<Model>,
+    keep_optimizer: bool,
+    replay: Option<Replay>,
+}
+
+impl Init {
+    /// Whether it starts from anything.
+    pub fn is_empty(&self) -> bool {
+        self.model.is_none() && self.replay.is_empty()
+    }
+
+    /// Reads every file and checks it fits `cfg`: the same task, state layout, network sizes,
+    /// and, for experience, the same reward constants.
+    pub fn load(&self, cfg: &Config) -> Result<Loaded, TransferError> {
+        let model = self.model.as_deref().map(|p| load_model(p, cfg)).transpose()?;
+        let replay = if self.replay.is_empty() {
+            None
+        } else {
+            let layout = crate::layout_for(cfg);
+            let mut r = Replay::new(cfg.naf.replay_capacity, layout.obs_dim, layout.act_dim);
+            for p in &self.replay {
+                fill_from(&mut r, p, cfg)?;
+            }
+            Some(r)
+        };
+        Ok(Loaded { model, keep_optimizer: self.keep_optimizer, replay })
+    }
+}
+
+impl Loaded {
+    /// Transitions it brings.
+    pub fn transitions(&self) -> usize {
+        self.replay.as_ref().map_or(0, Replay::len)
+    }
+
+    /// Starts `agent` and `replay` from what was loaded.
+    pub fn apply(self, agent: &mut Naf<f32>, replay: &mut Replay) {
+        if let Some(m) = self.model {
+            agent.online.copy_from_slice(&m.online);
+            agent.target.copy_from_slice(&m.target);
+            agent.average.copy_from_slice(&m.average);
+            if self.keep_optimizer {
+                agent.adam = m.adam;
+            }
+        }
+        if let Some(r) = self.replay {
+            *replay = r;
+        }
+    }
+}
+
+/// A model file that fits `cfg`'s network and task.
+fn load_model(path: &Path, cfg: &Config) -> Result<Model, TransferError> {
+    let m = Model::load(path)?;
+    crate::check_fits(&m, cfg).map_err(|e| mismatch(path, e.to_string()))?;
+    let want = crate::layout_for(cfg);
+    if m.layout.hidden != want.hidden {
+        return Err(mismatch(
+            path,
+            format!(
+                "its hidden layers are {:?}, this run's naf.hidden is {:?}",
+                m.layout.hidden, want.hidden
+            ),
+        ));
+    }
+    let env = cfg.env.kind.to_string();
+    match m.extra.get("env") {
+        Some(e) if *e == env => Ok(m),
+        other => Err(mismatch(path, format!("it was trained on `{other:?}`, this run is `{env}`"))),
+    }
+}
+
+/// Adds the transitions of replay file `path` to `r`, after checking it fits `cfg`.
+fn fill_from(r: &mut Replay, path: &Path, cfg: &Config) -> Result<(), TransferError> {
+    let (img, meta) = replay_file::read(path)?;
+    let get = |k: &str| meta.get(k).map(String::as_str).unwrap_or("(none)");
+    let env = cfg.env.kind.to_string();
+    if get("env") != env {
+        return Err(mismatch(
+            path,
+            format!("its experience is of `{}`, this run is `{env}`", get("env")),
+        ));
+    }
+    let state = colav_episode::task::state_layout(cfg.env.kind);
+    if get("state") != state {
+        return Err(mismatch(
+            path,
+            format!("its states follow the layout `{}`, this run's `{state}`", get("state")),
+        ));
+    }
+    if (img.obs_dim, img.act_dim) != (r.obs_dim(), r.act_dim()) {
+        return Err(mismatch(
+            path,
+            format!(
+                "its transitions have {} states and {} actions, this run {} and {}",
+                img.obs_dim,
+                img.act_dim,
+                r.obs_dim(),
+                r.act_dim()
+            ),
+        ));
+    }
+    let theirs = meta
+        .get("config")
+        .map(|t| Config::from_toml_str(t, "the replay file's metadata"))
+        .ok_or_else(|| mismatch(path, "its metadata holds no configuration".into()))?
+        .map_err(|e| mismatch(path, e.to_string()))?;
+    let differ = reward_differences(&theirs, cfg);
+    if !differ.is_empty() {
+        return Err(mismatch(
+            path,
+            format!(
+                "its rewards were computed with other constants ({}); train with the same ones \
+                 (the rewards are not recomputed)",
+                differ.join(", ")
+            ),
+        ));
+    }
+    for k in 0..img.len() {
+        let t = img.get(k);
+        r.push(t.0, t.1, t.2, t.3, t.4);
+    }
+    if img.len() > r.capacity() {
+        tracing::warn!(file = %path.display(), transitions = img.len(), capacity = r.capacity(), "the replay buffer keeps only the newest transitions");
+    }
+    Ok(())
+}
+
+/// The fields that set a stored reward (`reward.*`, with its scale, and `obstacle.radius`) in
+/// which `a` and `b` differ, as `field: a vs b`.
+pub fn reward_differences(a: &Config, b: &Config) -> Vec<String> {
+    let table = |c: &Config| {
+        let section = match serde_json::to_value(&c.reward).expect("a section serialises") {
+            serde_json::Value::Object(m) => m,
+            _ => unreachable!("a section is a table"),
+        };
+        let mut t: serde_json::Map<String, serde_json::Value> =
+            section.into_iter().map(|(k, v)| (format!("reward.{k}"), v)).collect();
+        t.insert("obstacle.radius".into(), serde_json::json!(c.obstacle.radius));
+        t
+    };
+    let (ta, tb) = (table(a), table(b));
+    ta.iter()
+        .filter(|(k, v)| tb.get(*k) != Some(v))
+        .map(|(k, v)| format!("{k}: {v} vs {}", tb.get(k).map_or("-".into(), |x| x.to_string())))
+        .collect()
+}
+
+/// An actor whose transitions are also stored, rewards scaled as a learner stores them, with
+/// its actions clamped to [-1, 1] as the environment applies them: a controller's episodes as
+/// demonstrations for experience transfer.
+pub struct Recording<A> {
+    /// The actor that acts.
+    pub actor: A,
+    /// What it did.
+    pub replay: Replay,
+    /// `reward.scale`.
+    pub scale: f32,
+}
+
+impl<T: ?Sized, A: Actor<T>> Actor<T> for Recording<A> {
+    type Error = A::Error;
+
+    fn begin_episode(&mut self, episode: u64) {
+        self.actor.begin_episode(episode);
+    }
+
+    fn select_action(&mut self, task: &T, obs: &[f32], action: &mut [f64]) -> Result<(), A::Error> {
+        self.actor.select_action(task, obs, action)?;
+        action.iter_mut().for_each(|a| *a = if a.is_nan() { 0.0 } else { a.clamp(-1.0, 1.0) });
+        Ok(())
+    }
+
+    fn observe(&mut self, t: &Transition<'_>) -> Result<Flow, A::Error> {
+        self.replay.push(t.obs, t.action, t.reward as f32 * self.scale, t.next_obs, t.terminal);
+        self.actor.observe(t)
+    }
+
+    fn update(&mut self) -> Result<Flow, A::Error> {
+        self.actor.update()
+    }
+
+    fn end_episode(&mut self, stats: &EpisodeStats) -> Result<Flow, A::Error> {
+        self.actor.end_episode(stats)
+    }
+}
