@@ -4,33 +4,56 @@
 #
 #   ./launch.sh --actors N [--setting i..v] [--episodes N] [--seed S] [--config FILE]
 #               [--set section.key=value ...] [--run DIR] [--max-seconds S] [--no-eval]
+#               [--init-model FILE [--keep-optimizer]] [--init-replay FILE ...]
+#   ./launch.sh --resume DIR [--actors N] [--episodes N] [--max-seconds S] [--no-eval]
 #
 # --episodes counts the episodes of all actors together (default run.episodes = 650, the paper's
-# budget). The run lives in runs/<UTC time>-<pid> unless --run names a directory. Ctrl-C or
-# SIGTERM asks the learner to stop: it tells the actors, they send their last batches and say
-# goodbye, the model is saved, and the run exits 130, marked interrupted and not evaluated. An
-# actor that dies is restarted; the learner dying ends the run with its exit status.
+# budget). The run lives in runs/<UTC time>-<pid> unless --run names a directory. --init-model
+# starts from another run's weights, --init-replay (repeatable) fills the replay buffer from
+# replay files first. --resume goes on with an interrupted run from its last checkpoint. Ctrl-C
+# or SIGTERM asks the learner to stop: it tells the actors, they send their last batches and say
+# goodbye, the model and checkpoint are saved, and the run exits 130, marked interrupted and not
+# evaluated. An actor that dies is restarted; the learner dying ends the run with its status.
 set -euo pipefail
 cd "$(dirname "$0")"
 
-actors=2 run="" evaluate=1
-cfg_args=() learner_args=()
-usage() { sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; }
+actors="" run="" resume="" evaluate=1
+cfg_args=() learner_args=() init_args=() episodes=()
+usage() { sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --actors) actors="$2"; shift 2 ;;
     --setting) cfg_args+=(--setting "$2"); shift 2 ;;
-    --episodes) cfg_args+=(--set "run.episodes=$2"); shift 2 ;;
+    --episodes) episodes=(--set "run.episodes=$2"); shift 2 ;;
     --seed) cfg_args+=(--set "run.seed=$2"); shift 2 ;;
     --config) cfg_args+=(--config "$2"); shift 2 ;;
     --set) cfg_args+=(--set "$2"); shift 2 ;;
     --run) run="$2"; shift 2 ;;
     --max-seconds) learner_args+=(--max-seconds "$2"); shift 2 ;;
+    --init-model) init_args+=(--init-model "$2"); shift 2 ;;
+    --keep-optimizer) init_args+=(--keep-optimizer); shift ;;
+    --init-replay) init_args+=(--init-replay "$2"); shift 2 ;;
+    --resume) resume="$2"; shift 2 ;;
     --no-eval) evaluate=0; shift ;;
     -h|--help) usage; exit 0 ;;
     *) echo "launch.sh: unknown option '$1'" >&2; usage >&2; exit 2 ;;
   esac
 done
+if [ -n "$resume" ]; then
+  if [ ${#cfg_args[@]} -gt 0 ] || [ ${#init_args[@]} -gt 0 ] || [ -n "$run" ]; then
+    echo "launch.sh: --resume goes on with the run's own configuration; only --actors, --episodes, --max-seconds and --no-eval go with it" >&2
+    exit 2
+  fi
+  if [ ! -f "$resume/checkpoint.safetensors" ]; then
+    echo "launch.sh: $resume holds no checkpoint.safetensors: nothing to resume" >&2
+    exit 2
+  fi
+  run="$resume"
+  cfg_args=(--config "$run/config.toml")
+  learner_args+=(--resume)
+  actors="${actors:-$(sed -n 's/^count = //p' "$run/config.toml" | head -1)}"
+fi
+actors="${actors:-2}"
 case "$actors" in ''|*[!0-9]*|0) echo "launch.sh: --actors must be a positive number" >&2; exit 2 ;; esac
 for ((k = 0; k < ${#learner_args[@]}; k += 2)); do
   if [ "${learner_args[$k]}" = --max-seconds ] &&
@@ -49,15 +72,22 @@ fi
 run_id="$(date -u +%Y%m%d-%H%M%S)-$$"
 run="${run:-runs/$run_id}"
 # One resolved configuration for every process of the run, validated before anything is made.
-resolved="$("$bin" config "${cfg_args[@]}" --set "actors.count=$actors")"
-for f in metrics.csv model.safetensors replay.safetensors learner.json; do
-  if [ -e "$run/$f" ]; then
-    echo "launch.sh: $run already holds a run ($f exists); nothing in it was changed: choose another --run" >&2
-    exit 2
-  fi
-done
-mkdir -p "$run"
-printf '%s\n' "$resolved" > "$run/config.toml"
+resolved="$("$bin" config "${cfg_args[@]}" "${episodes[@]}" --set "actors.count=$actors")"
+actor_args=()
+if [ -n "$resume" ]; then
+  actor_args=(--resume-from "$run/checkpoint.safetensors")
+  echo "resuming run $run ($actors actors)"
+else
+  for f in metrics.csv model.safetensors replay.safetensors learner.json checkpoint.safetensors; do
+    if [ -e "$run/$f" ]; then
+      echo "launch.sh: $run already holds a run ($f exists); nothing in it was changed: choose another --run, or continue it with --resume $run" >&2
+      exit 2
+    fi
+  done
+  mkdir -p "$run"
+fi
+# Written whole, then renamed: an existing config.toml is never left truncated.
+printf '%s\n' "$resolved" > "$run/config.toml.tmp" && mv "$run/config.toml.tmp" "$run/config.toml"
 echo "run $run_id in $run ($actors actors)"
 
 cleanup_domain() { "$bin" cleanup --run-id "$run_id" 2>/dev/null || true; }
@@ -65,7 +95,7 @@ cleanup_domain() { "$bin" cleanup --run-id "$run_id" 2>/dev/null || true; }
 declare -a pids gens
 start_actor() {
   local i=$1
-  "$bin" actor --run-id "$run_id" --actor-id "$i" --generation "${gens[$i]}" --config "$run/config.toml" \
+  "$bin" actor --run-id "$run_id" --actor-id "$i" --generation "${gens[$i]}" --config "$run/config.toml" "${actor_args[@]}" \
     >> "$run/actor-$i.log" 2>&1 &
   pids[$i]=$!
 }
@@ -85,7 +115,7 @@ stop_all() {
 }
 trap 'echo "interrupted: stopping the run (the model is saved; $run/learner.json says interrupted)"; stop_all; exit 130' INT TERM
 
-"$bin" learner --run-id "$run_id" --run "$run" --config "$run/config.toml" "${learner_args[@]}" &
+"$bin" learner --run-id "$run_id" --run "$run" --config "$run/config.toml" "${learner_args[@]}" "${init_args[@]}" &
 learner=$!
 for ((i = 0; i < actors; i++)); do gens[$i]=0; start_actor "$i"; done
 

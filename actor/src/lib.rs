@@ -32,6 +32,16 @@ pub struct ActorOptions {
     pub cfg: Valid,
     /// Stop after this many episodes (None: until the learner stops).
     pub max_episodes: Option<u64>,
+    /// What this actor id did before the run was resumed: its episodes go on from there (the
+    /// noise scale keeps decaying), its generations after those used.
+    pub resumed: colav_train::checkpoint::ActorResume,
+}
+
+impl ActorOptions {
+    /// The generation this process runs as: its restart count after the resumed ones.
+    pub fn generation(&self) -> u64 {
+        self.resumed.generations + self.generation
+    }
 }
 
 /// Why the actor stopped and what it did.
@@ -205,7 +215,7 @@ pub fn run_actor(opts: &ActorOptions) -> Result<ActorReport, ActorError> {
         // The last word: the learner drains until every actor has said it.
         let bye = Goodbye {
             actor_id: opts.actor_id,
-            generation: opts.generation as u32,
+            generation: opts.generation() as u32,
             transitions_sent: report.transitions,
             episodes: report.episodes,
             last_version: report.last_version,
@@ -241,15 +251,15 @@ fn act(
     }
     tracing::info!(actor = opts.actor_id, version = weights.version, "first weights received");
 
-    let seeds = ActingSeeds::actor(cfg.run.seed, opts.actor_id, opts.generation);
+    let seeds = ActingSeeds::actor(cfg.run.seed, opts.actor_id, opts.generation());
     let mut noise_cfg = cfg.noise.clone();
     noise_cfg.scale = noise_scale(cfg, opts.actor_id);
     let explorer = Explorer::new(&noise_cfg, layout.act_dim, seeds.noise);
-    let adder = ShmAdder::new(ports, beat, opts.actor_id, opts.generation);
+    let adder = ShmAdder::new(ports, beat, opts.actor_id, opts.generation());
     let mut actor: ShmActor = NafActor::new(policy, explorer, adder, weights, layout.act_dim);
     let mut env = ComauEnv::new(&cfg.scene())?;
     loop {
-        let episode = report.episodes;
+        let episode = opts.resumed.episodes + report.episodes;
         let outcome = run_episode(
             &mut env,
             episode,

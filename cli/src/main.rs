@@ -147,6 +147,11 @@ struct BaselineArgs {
     /// straight (resolved-rate reacher, blind to the obstacle) or apf (potential field).
     #[arg(long, default_value = "straight")]
     controller: Controller,
+    /// Write the controller's transitions as a replay file for `--init-replay` (demonstrations).
+    /// The episodes are then drawn from the run seed's own demonstration stream, not the
+    /// evaluation episodes (--seed picks another stream); the report describes them.
+    #[arg(long, value_name = "FILE")]
+    export_replay: Option<PathBuf>,
     #[command(flatten)]
     eval: EvalOpts,
     #[command(flatten)]
@@ -268,6 +273,11 @@ struct LearnerArgs {
     /// No progress display.
     #[arg(long, short = 'q')]
     quiet: bool,
+    /// Go on from the run directory's checkpoint.safetensors (launch.sh --resume).
+    #[arg(long, conflicts_with_all = ["init_model", "init_replay"])]
+    resume: bool,
+    #[command(flatten)]
+    init: InitArgs,
     #[command(flatten)]
     cfg: ConfigArgs,
 }
@@ -286,6 +296,10 @@ struct ActorArgs {
     /// Stop after this many episodes [default: until the learner stops].
     #[arg(long)]
     max_episodes: Option<u64>,
+    /// A resumed run's checkpoint.safetensors: this actor id's episodes and generations go on
+    /// from what it records.
+    #[arg(long, value_name = "FILE")]
+    resume_from: Option<PathBuf>,
     /// Seed of the run.
     #[arg(long)]
     seed: Option<u64>,
@@ -412,13 +426,34 @@ fn run(cli: Cli) -> Result<()> {
 
 fn baseline(args: BaselineArgs) -> Result<()> {
     let cfg = args.cfg.resolve()?;
-    let (episodes, seed) = args.eval.episodes_and_seed(&cfg)?;
+    let (episodes, mut seed) = args.eval.episodes_and_seed(&cfg)?;
     let mut trace = args.eval.trace()?;
     let controller = args.controller;
-    let mut actor = colav_eval::StateFeedback(|env: &colav_env::ComauEnv| controller.act(env));
-    let report =
-        colav_eval::evaluate(&cfg, controller.name(), episodes, seed, &mut actor, trace.as_mut())?;
+    let actor = colav_eval::StateFeedback(|env: &colav_env::ComauEnv| controller.act(env));
+    let Some(path) = &args.export_replay else {
+        let mut actor = actor;
+        let name = controller.name();
+        let report = colav_eval::evaluate(&cfg, name, episodes, seed, &mut actor, trace.as_mut())?;
+        args.eval.print(report);
+        return Ok(());
+    };
+    if args.eval.seed.is_none() {
+        seed = colav_env::derive_seed(cfg.run.seed, colav_train::seeds::DEMOS);
+    }
+    let layout = colav_train::layout_for(&cfg);
+    let capacity = episodes as usize * cfg.env.episode_steps as usize;
+    let mut rec = colav_train::transfer::Recording {
+        actor,
+        replay: colav_train::replay::Replay::new(capacity, layout.obs_dim, layout.act_dim),
+        scale: cfg.reward.scale as f32,
+    };
+    let name = format!("{} (demonstrations)", controller.name());
+    let report = colav_eval::evaluate(&cfg, &name, episodes, seed, &mut rec, trace.as_mut())?;
+    let mut meta = colav_train::sync::replay_metadata(&cfg);
+    meta.push(("source", format!("colav baseline --controller {}", controller.name())));
+    colav_train::replay::file::save(&rec.replay, path, &meta)?;
     args.eval.print(report);
+    tracing::info!(file = %path.display(), transitions = rec.replay.len(), episodes, seed, "demonstrations written");
     Ok(())
 }
 
@@ -642,6 +677,8 @@ fn learner(args: LearnerArgs) -> Result<()> {
         run_dir: args.run.clone(),
         max_seconds: args.max_seconds,
         progress: !args.quiet,
+        init: args.init.init(),
+        resume: args.resume,
     };
     let s = colav_learner::run_learner(&opts)?;
     tracing::info!(
@@ -670,19 +707,31 @@ fn actor(args: ActorArgs) -> Result<()> {
             cfg.run.seed = s;
         }
     })?;
+    let resumed = match &args.resume_from {
+        Some(path) => colav_train::checkpoint::read_state::<colav_train::checkpoint::ActorsResume>(
+            path,
+            colav_train::checkpoint::LEARNER_KIND,
+        )?
+        .actors
+        .get(&args.actor_id)
+        .copied()
+        .unwrap_or_default(),
+        None => Default::default(),
+    };
     let opts = colav_actor::ActorOptions {
         run_id: args.run_id,
         actor_id: args.actor_id,
         generation: args.generation,
         cfg,
         max_episodes: args.max_episodes,
+        resumed,
     };
     let r = colav_actor::run_actor(&opts)?;
     tracing::info!(actor = opts.actor_id, reason = ?r.reason, episodes = r.episodes, "actor stopped");
     println!(
         "{}",
         serde_json::json!({
-            "actor": opts.actor_id, "generation": opts.generation, "episodes": r.episodes,
+            "actor": opts.actor_id, "generation": opts.generation(), "episodes": r.episodes,
             "transitions": r.transitions, "last_version": r.last_version, "reason": format!("{:?}", r.reason),
         })
     );

@@ -34,7 +34,7 @@ pub struct Delivery {
 }
 
 /// An actor process: its id and generation.
-type Process = (u32, u64);
+pub type Process = (u32, u64);
 
 /// The learner's account of every actor process.
 #[derive(Debug, Default)]
@@ -56,6 +56,11 @@ impl Ingest {
     /// Per actor process, `"<id>.<generation>"`, what it delivered (`learner.json`).
     pub fn delivery(&self) -> BTreeMap<String, Delivery> {
         self.delivery.iter().map(|((id, g), d)| (format!("{id}.{g}"), d.clone())).collect()
+    }
+
+    /// Every actor process heard from, with what it delivered.
+    pub fn processes(&self) -> impl Iterator<Item = (&Process, &Delivery)> {
+        self.delivery.iter()
     }
 
     /// Mean policy lag of the batches since the last call, in versions.

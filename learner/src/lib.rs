@@ -17,6 +17,7 @@ use colav_shm_types::{
     Control, Domain, HEARTBEAT, LearnerPorts, Limits, ShmError, WeightsHeader, port_err,
 };
 use colav_train::Sgd;
+use colav_train::checkpoint::{ActorResume, CheckpointError, LEARNER_KIND};
 use colav_train::metrics::{LearnerRow, Metrics};
 use colav_train::progress::Progress;
 use colav_train::replay::Replay;
@@ -40,6 +41,10 @@ pub struct LearnerOptions {
     pub max_seconds: Option<f64>,
     /// Show a progress display.
     pub progress: bool,
+    /// Transfer files the learning starts from (a fresh run only).
+    pub init: colav_train::transfer::Init,
+    /// Go on from the run directory's checkpoint instead of starting afresh.
+    pub resume: bool,
 }
 
 /// Why the learner stopped.
@@ -75,6 +80,27 @@ pub struct LearnerSummary {
     pub delivery: std::collections::BTreeMap<String, Delivery>,
     /// Why it stopped.
     pub stop: StopReason,
+    /// Episodes the run had done when this learner resumed it (0 for a fresh run).
+    pub resumed_at: u64,
+}
+
+/// What the learner's checkpoint keeps besides the model and the replay buffer.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct LearnerState {
+    /// The minibatch sampler.
+    pub sgd: colav_train::SgdState,
+    /// Weight broadcasts so far.
+    pub version: u64,
+    /// Episodes recorded.
+    pub episodes: u64,
+    /// Transitions held before the replay ratio counts (warm-up, or the transferred ones).
+    pub min_size: u64,
+    /// Per actor id, for resumed actors.
+    pub actors: std::collections::BTreeMap<u32, ActorResume>,
+    /// Seconds on `metrics.csv`'s clock, and the bytes of it the checkpoint covers.
+    pub metrics_seconds: f64,
+    /// See `metrics_seconds`.
+    pub metrics_bytes: u64,
 }
 
 /// Why the learner failed.
@@ -98,6 +124,15 @@ pub enum LearnerError {
     /// The run directory could not be started.
     #[error(transparent)]
     RunDir(#[from] colav_train::metrics::RunDirError),
+    /// A checkpoint could not be written or read.
+    #[error(transparent)]
+    Checkpoint(#[from] CheckpointError),
+    /// A transfer file was refused.
+    #[error(transparent)]
+    Transfer(#[from] colav_train::transfer::TransferError),
+    /// The run to resume is done.
+    #[error("the run has recorded all its {0} episodes; give more with --episodes to go on")]
+    Finished(u64),
     /// A run file could not be written.
     #[error("cannot write {path}")]
     Io {
@@ -120,11 +155,39 @@ struct Learner {
     scale: f32,
     version: u64,
     epoch: u64,
+    /// Where the replay ratio starts counting.
+    min_size: u64,
+    /// Per actor id, what earlier runs of this run did.
+    resumed: std::collections::BTreeMap<u32, ActorResume>,
+    resumed_at: u64,
 }
 
 impl Learner {
-    fn new(cfg: &Config) -> Self {
-        let (agent, sgd, replay) = colav_train::fresh_learner(cfg);
+    /// A fresh learner, started from the transfer files if any.
+    fn start(cfg: &Config, loaded: colav_train::transfer::Loaded) -> Self {
+        let (mut agent, sgd, mut replay) = colav_train::fresh_learner(cfg);
+        loaded.apply(&mut agent, &mut replay);
+        let n = &cfg.naf;
+        // Transferred transitions count toward the warm-up, not toward the replay ratio: they
+        // would otherwise allow a burst of updates before any actor has delivered.
+        let min_size = (n.warmup.max(n.batch_size) as u64).max(replay.inserted());
+        Self::assemble(cfg, agent, sgd, replay, min_size)
+    }
+
+    /// A learner going on from a checkpoint: counters, ratio and generators as they were.
+    fn restore(cfg: &Config, ck: colav_train::checkpoint::Checkpoint<LearnerState>) -> Self {
+        let (mut agent, _, _) = colav_train::fresh_learner(cfg);
+        colav_train::checkpoint::restore_agent(&mut agent, &ck.model);
+        let layout = agent.layout().clone();
+        let sgd = Sgd::restore(&layout, cfg.naf.batch_size, ck.state.sgd);
+        let replay = Replay::from_image(&ck.replay, cfg.naf.replay_capacity);
+        let mut l = Self::assemble(cfg, agent, sgd, replay, ck.state.min_size);
+        (l.version, l.resumed, l.resumed_at) =
+            (ck.state.version, ck.state.actors, ck.state.episodes);
+        l
+    }
+
+    fn assemble(cfg: &Config, agent: Naf<f32>, sgd: Sgd, replay: Replay, min_size: u64) -> Self {
         Self {
             agent,
             sgd,
@@ -135,6 +198,9 @@ impl Learner {
                 .duration_since(std::time::UNIX_EPOCH)
                 .map(|d| d.as_millis() as u64)
                 .unwrap_or(0),
+            min_size,
+            resumed: Default::default(),
+            resumed_at: 0,
         }
     }
 
@@ -156,14 +222,99 @@ impl Learner {
         Ok(())
     }
 
-    fn save(&self, cfg: &Config, dir: &Path) -> Result<(), LearnerError> {
+    /// The model with the run's counters.
+    fn model(&self, cfg: &Config) -> colav_naf::model::Model {
         let counters = [
             ("updates", self.sgd.updates().to_string()),
             ("version", self.version.to_string()),
             ("inserted", self.replay.inserted().to_string()),
         ];
-        colav_train::model_of(&self.agent, cfg, &counters).save(&dir.join("model.safetensors"))?;
+        colav_train::model_of(&self.agent, cfg, &counters)
+    }
+
+    /// Per actor id, the episodes done and generations used, earlier runs' included.
+    fn actors(&self, ingest: &ingest::Ingest) -> std::collections::BTreeMap<u32, ActorResume> {
+        let mut out = self.resumed.clone();
+        for ((id, generation), d) in ingest.processes() {
+            let a = out.entry(*id).or_default();
+            a.generations = a.generations.max(generation + 1);
+            a.episodes += d.episodes;
+        }
+        out
+    }
+
+    /// Everything a checkpoint holds, copied so that it can be written while training goes on:
+    /// the copy is the only time updates stop.
+    fn snapshot(
+        &self,
+        cfg: &Config,
+        ingest: &ingest::Ingest,
+        files: &mut RunFiles,
+    ) -> Result<Snapshot, LearnerError> {
+        files.metrics.flush().map_err(io(&files.metrics_path))?;
+        let metrics_bytes =
+            std::fs::metadata(&files.metrics_path).map_err(io(&files.metrics_path))?.len();
+        let state = LearnerState {
+            sgd: self.sgd.state(),
+            version: self.version,
+            episodes: ingest.episodes,
+            min_size: self.min_size,
+            actors: self.actors(ingest),
+            metrics_seconds: files.metrics.seconds(),
+            metrics_bytes,
+        };
+        Ok(Snapshot { model: self.model(cfg), replay: self.replay.image(), state })
+    }
+}
+
+/// A checkpoint's contents, taken from the learner.
+struct Snapshot {
+    model: colav_naf::model::Model,
+    replay: colav_train::replay::ReplayImage,
+    state: LearnerState,
+}
+
+impl Snapshot {
+    /// Writes `checkpoint.safetensors`, then `model.safetensors` (what evaluation and a viewer
+    /// read), each atomically.
+    fn write(&self, dir: &Path) -> Result<(), LearnerError> {
+        let path = dir.join(colav_train::checkpoint::FILE);
+        colav_train::checkpoint::save(&path, LEARNER_KIND, &self.model, &self.replay, &self.state)?;
+        self.model.save(&dir.join("model.safetensors"))?;
         Ok(())
+    }
+}
+
+/// Writes checkpoints on a thread of their own, one at a time; a failed write ends the run.
+struct CheckpointWriter {
+    dir: PathBuf,
+    job: Option<std::thread::JoinHandle<Result<(), LearnerError>>>,
+}
+
+impl CheckpointWriter {
+    fn busy(&self) -> bool {
+        self.job.as_ref().is_some_and(|j| !j.is_finished())
+    }
+
+    /// The result of the last write, once it is done.
+    fn collect(&mut self, wait: bool) -> Result<(), LearnerError> {
+        if (wait || !self.busy())
+            && let Some(j) = self.job.take()
+        {
+            return j.join().expect("the checkpoint writer does not panic");
+        }
+        Ok(())
+    }
+
+    fn start(&mut self, snap: Snapshot) {
+        let dir = self.dir.clone();
+        self.job = Some(std::thread::spawn(move || {
+            let t = Instant::now();
+            let r = snap.write(&dir);
+            let (ms, replay) = (t.elapsed().as_secs_f64() * 1e3, snap.replay.len());
+            tracing::debug!(write_ms = ms, replay, "checkpoint written");
+            r
+        }));
     }
 }
 
@@ -215,6 +366,15 @@ impl RunFiles {
         Ok(Self { dir: dir.to_path_buf(), metrics, metrics_path })
     }
 
+    /// A resumed run's files: `metrics.csv` cut back to what the checkpoint covers.
+    fn reopen(dir: &Path, cfg: &Config, state: &LearnerState) -> Result<Self, LearnerError> {
+        colav_train::metrics::write_config(dir, cfg)?;
+        let metrics_path = dir.join("metrics.csv");
+        let metrics = Metrics::reopen(&metrics_path, state.metrics_bytes, state.metrics_seconds)
+            .map_err(io(&metrics_path))?;
+        Ok(Self { dir: dir.to_path_buf(), metrics, metrics_path })
+    }
+
     fn learner_row(&mut self, row: &LearnerRow) -> Result<(), LearnerError> {
         self.metrics.learner(row).map_err(io(&self.metrics_path))?;
         self.metrics.flush().map_err(io(&self.metrics_path))
@@ -236,9 +396,27 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, LearnerError> {
     if cfg.env.kind != EnvKind::Comau {
         return Err(LearnerError::NotComau);
     }
-    let mut files = RunFiles::create(&opts.run_dir, cfg)?;
+    let (mut l, mut files) = if opts.resume {
+        let path = opts.run_dir.join(colav_train::checkpoint::FILE);
+        let ck = colav_train::checkpoint::load::<LearnerState>(&path, LEARNER_KIND)?;
+        colav_train::check_fits(&ck.model, cfg)?;
+        if ck.state.episodes >= cfg.run.episodes as u64 {
+            return Err(LearnerError::Finished(ck.state.episodes));
+        }
+        let files = RunFiles::reopen(&opts.run_dir, cfg, &ck.state)?;
+        tracing::info!(
+            episodes = ck.state.episodes,
+            updates = ck.state.sgd.updates,
+            replay = ck.replay.len(),
+            "resuming from the checkpoint"
+        );
+        (Learner::restore(cfg, ck), files)
+    } else {
+        let loaded = opts.init.load(cfg)?;
+        let files = RunFiles::create(&opts.run_dir, cfg)?;
+        (Learner::start(cfg, loaded), files)
+    };
     let domain = Domain::join(&opts.run_id)?;
-    let mut l = Learner::new(cfg);
     let limits = Limits::for_run(
         cfg.actors.count as usize,
         l.agent.layout().n_params(),
@@ -247,9 +425,15 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, LearnerError> {
     let ports = domain.create_learner(limits)?;
     l.publish(&ports)?;
     let mut ingest = ingest::Ingest::new(cfg.run.episodes as u64);
-    let limiter = limiter_for(cfg);
-    let mut clock = Clock::new(cfg, opts.progress);
-    let stop = train(opts, &limiter, &domain, &ports, &mut l, &mut ingest, &mut files, &mut clock)?;
+    ingest.episodes = l.resumed_at;
+    let limiter = limiter_for(cfg, l.min_size);
+    let mut clock = Clock::new(cfg, opts.progress, &opts.run_dir, l.resumed_at);
+    let trained =
+        train(opts, &limiter, &domain, &ports, &mut l, &mut ingest, &mut files, &mut clock);
+    // A write in flight finishes before anything else is written.
+    let written = clock.writer.collect(true);
+    let stop = trained?;
+    written?;
     say_stop(&ports, &mut clock.beat, &l);
     wait_for_goodbyes(cfg, &domain, &ports, &mut l, &mut ingest, &mut files)?;
     // The final drain took in what was still buffered; catch the updates up to the ratio
@@ -263,12 +447,12 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, LearnerError> {
     finish(opts, &l, &mut ingest, &mut files, stop, &mut clock)
 }
 
-fn limiter_for(cfg: &Config) -> RateLimiter {
+fn limiter_for(cfg: &Config, min_size: u64) -> RateLimiter {
     let n = &cfg.naf;
     RateLimiter {
         ratio: cfg.learner.replay_ratio,
         tolerance: cfg.learner.ratio_tolerance.max(n.batch_size as f64),
-        min_size: n.warmup.max(n.batch_size) as u64,
+        min_size,
         batch: n.batch_size as u64,
     }
 }
@@ -350,10 +534,11 @@ struct Clock {
     beat: Beat,
     rows: RowStats,
     progress: Progress,
+    writer: CheckpointWriter,
 }
 
 impl Clock {
-    fn new(cfg: &Config, progress: bool) -> Self {
+    fn new(cfg: &Config, progress: bool, dir: &Path, resumed_at: u64) -> Self {
         let now = Instant::now();
         Self {
             start: now,
@@ -362,7 +547,8 @@ impl Clock {
             last_peer: now,
             beat: Beat { n: 0, pid: std::process::id() },
             rows: RowStats::new(),
-            progress: Progress::new(cfg.run.episodes as u64, progress),
+            progress: Progress::new(cfg.run.episodes as u64, progress).resumed(resumed_at),
+            writer: CheckpointWriter { dir: dir.to_path_buf(), job: None },
         }
     }
 
@@ -395,9 +581,14 @@ impl Clock {
                 self.last_peer = now;
             }
         }
-        if (now - self.last_checkpoint).as_secs_f64() >= cfg.learner.checkpoint_seconds {
-            l.save(cfg, &files.dir)?;
-            self.last_checkpoint = now;
+        self.writer.collect(false)?;
+        let due = (now - self.last_checkpoint).as_secs_f64() >= cfg.learner.checkpoint_seconds;
+        if due && !self.writer.busy() {
+            let snap = l.snapshot(cfg, ingest, files)?;
+            let stall_ms = now.elapsed().as_secs_f64() * 1e3;
+            tracing::debug!(stall_ms, replay = snap.replay.len(), "checkpoint taken");
+            self.writer.start(snap);
+            self.last_checkpoint = Instant::now();
         }
         Ok(())
     }
@@ -495,7 +686,7 @@ fn finish(
 ) -> Result<LearnerSummary, LearnerError> {
     let cfg = &opts.cfg;
     files.learner_row(&clock.rows.row(l, ingest.take_lag()))?;
-    l.save(cfg, &files.dir)?;
+    l.snapshot(cfg, ingest, files)?.write(&files.dir)?;
     colav_train::replay::file::save(
         &l.replay,
         &files.dir.join("replay.safetensors"),
@@ -511,6 +702,7 @@ fn finish(
             / l.replay.inserted().max(1) as f64,
         delivery: ingest.delivery(),
         stop,
+        resumed_at: l.resumed_at,
     };
     let path = files.dir.join("learner.json");
     let json = serde_json::to_string_pretty(&summary).expect("a summary serialises");

@@ -26,6 +26,35 @@ const STATE: &str = "checkpoint.state";
 const KIND: &str = "checkpoint.kind";
 const REPLAY: &str = "replay.";
 
+/// What a resumed actor process needs of the learner's checkpoint: for its actor id, the
+/// episodes done and the generations used, so that its noise scale goes on decaying from
+/// where it was and its random streams are new ones.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct ActorResume {
+    /// Episodes that actor id finished, over all its processes.
+    pub episodes: u64,
+    /// Generations (process starts) that actor id used.
+    pub generations: u64,
+}
+
+/// The part of the learner's checkpoint state an actor reads (serde skips the rest).
+#[derive(Debug, Clone, Default, serde::Deserialize)]
+pub struct ActorsResume {
+    /// Per actor id.
+    pub actors: BTreeMap<u32, ActorResume>,
+}
+
+/// The kind name of the learner's checkpoints.
+pub const LEARNER_KIND: &str = "learner";
+
+/// Sets `agent`'s weights and optimiser to a checkpoint's.
+pub fn restore_agent(agent: &mut colav_naf::Naf<f32>, model: &Model) {
+    agent.online.copy_from_slice(&model.online);
+    agent.target.copy_from_slice(&model.target);
+    agent.average.copy_from_slice(&model.average);
+    agent.adam = model.adam.clone();
+}
+
 /// Why a checkpoint could not be written or read.
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {

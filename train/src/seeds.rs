@@ -11,6 +11,9 @@ pub const SAMPLE: u64 = 1;
 pub const NOISE: u64 = 2;
 /// Training episodes' environment seeds.
 pub const EPISODES: u64 = 3;
+/// A controller's demonstration episodes (`colav baseline --export-replay`): drawn like
+/// training episodes, never the evaluation episodes that judge what is learnt from them.
+pub const DEMOS: u64 = 4;
 
 /// The seeds of one acting process: its episodes' and its noise's.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

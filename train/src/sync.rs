@@ -186,10 +186,7 @@ pub fn resume_sync(
     }
     let mut actor = sync_actor(&cfg);
     crate::check_fits(&ck.model, &cfg)?;
-    actor.policy.online.copy_from_slice(&ck.model.online);
-    actor.policy.target.copy_from_slice(&ck.model.target);
-    actor.policy.average.copy_from_slice(&ck.model.average);
-    actor.policy.adam = ck.model.adam.clone();
+    crate::checkpoint::restore_agent(&mut actor.policy, &ck.model);
     actor.adder.replay = crate::replay::Replay::from_image(&ck.replay, cfg.naf.replay_capacity);
     let layout = crate::layout_for(&cfg);
     actor.variables.sgd = crate::Sgd::restore(&layout, cfg.naf.batch_size, ck.state.sgd.clone());
