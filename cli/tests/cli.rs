@@ -187,3 +187,47 @@ fn errors_name_the_file_and_say_the_os_error_once() {
     assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn a_controller_s_demonstrations_become_a_replay_file_that_training_takes() {
+    let dir = tmp("demos");
+    let file = dir.join("apf.safetensors");
+    let short = ["--setting", "iv", "--set", "env.episode_steps=30"];
+    let mut args = vec!["baseline", "--controller", "apf", "--episodes", "3", "--json"];
+    args.extend_from_slice(&short);
+    args.extend_from_slice(&["--export-replay", file.to_str().unwrap()]);
+    let out = colav(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // Not the evaluation episodes: those judge what is learnt from the demonstrations.
+    let eval_seed = colav_config::Config::default().run.eval_seed;
+    assert_ne!(report["seed"].as_u64(), Some(eval_seed));
+    let (img, meta) = colav_train::replay::file::read(&file).unwrap();
+    assert_eq!(img.len(), 90);
+    assert!(img.act.iter().all(|a| (-1.0..=1.0).contains(a)), "actions as the arm applies them");
+    assert_eq!(meta["env"], "comau");
+    assert!(meta["state"].starts_with("comau-2"), "{}", meta["state"]);
+    assert!(meta["source"].contains("apf"));
+    // The same returns as the report: rewards stored scaled by reward.scale.
+    let scale = colav_config::Config::default().reward.scale;
+    let stored: f64 = img.reward.iter().map(|&r| r as f64).sum::<f64>() / scale;
+    let reported = report["mean_return"].as_f64().unwrap() * 3.0;
+    assert!((stored - reported).abs() < 1e-3 * reported.abs(), "{stored} vs {reported}");
+
+    let run = dir.join("run");
+    let mut args = vec!["train-sync", "--episodes", "1", "--no-eval", "-q"];
+    args.extend_from_slice(&short);
+    args.extend_from_slice(&["--set", "naf.hidden=[16]", "--set", "naf.warmup=80"]);
+    args.extend_from_slice(&[
+        "--init-replay",
+        file.to_str().unwrap(),
+        "--run",
+        run.to_str().unwrap(),
+    ]);
+    let out = colav(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("train.json")).unwrap()).unwrap();
+    assert_eq!(summary["updates"], 30, "90 demonstrations fill the warm-up of 80");
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -144,9 +144,13 @@ pub fn load<S: DeserializeOwned>(
     path: &Path,
     kind: &str,
 ) -> Result<Checkpoint<S>, CheckpointError> {
-    let bytes = std::fs::read(path)
-        .map_err(|source| CheckpointError::Io { path: path.display().to_string(), source })?;
     let bad = invalid(path);
+    let bytes = std::fs::read(path).map_err(|source| match source.kind() {
+        std::io::ErrorKind::NotFound => {
+            bad("there is no checkpoint there (is it the directory of a run?)".into())
+        }
+        _ => CheckpointError::Io { path: path.display().to_string(), source },
+    })?;
     let (_, header) = SafeTensors::read_metadata(&bytes)
         .map_err(|e| bad(format!("truncated or corrupt ({e})")))?;
     let st =
