@@ -8,6 +8,7 @@ use colav_config::Config;
 use colav_env::{ComauEnv, derive_seed};
 use serde::Serialize;
 
+pub mod checkpoint;
 pub mod transport;
 
 /// Median, minimum and maximum of repeated measurements.

@@ -351,6 +351,22 @@ enum BenchCommand {
         #[arg(long)]
         echoes: u32,
     },
+    /// Checkpoint cost with a full replay buffer: the learner's stall (the copy a thread then
+    /// writes), the atomic write, and a resumed run's restore.
+    Checkpoint {
+        /// Transitions held (1,000,000 is about 224 MB).
+        #[arg(long, default_value_t = 1_000_000)]
+        transitions: usize,
+        /// Repeats; the median is reported.
+        #[arg(long, default_value_t = 3)]
+        repeats: u32,
+        /// Directory the file is written to (its disk is what is measured).
+        #[arg(long, default_value = "runs")]
+        dir: PathBuf,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+    },
     /// NAF updates per second (batch 64 and 256) and single-state policy latency, one core.
     Learner {
         /// Updates per repeat.
@@ -402,6 +418,9 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench {
             what: BenchCommand::TransportPeer { run_id, batches, repeats, echoes },
         } => colav_bench::transport::transport_peer(&run_id, batches, repeats, echoes)?,
+        Command::Bench { what: BenchCommand::Checkpoint { transitions, repeats, dir, json } } => {
+            bench_checkpoint(transitions, repeats, &dir, json)?
+        }
         Command::Cleanup { run_id } => {
             colav_shm_types::check_run_id(&run_id)?;
             let n = colav_shm_types::remove_domain_files(&run_id);
@@ -742,6 +761,21 @@ fn actor(args: ActorArgs) -> Result<()> {
         colav_actor::StopReason::LearnerGone => std::process::exit(3),
         colav_actor::StopReason::Stopped | colav_actor::StopReason::Done => Ok(()),
     }
+}
+
+fn bench_checkpoint(transitions: usize, repeats: u32, dir: &std::path::Path, json: bool) -> Result<()> {
+    anyhow::ensure!(transitions >= 1 && repeats >= 1, "--transitions and --repeats must be >= 1");
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let r = colav_bench::checkpoint::checkpoint(transitions, repeats, dir)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+        return Ok(());
+    }
+    println!("checkpoint of {} transitions: {:.0} MB", r.transitions, r.bytes as f64 / 1e6);
+    for s in [&r.stall_s, &r.write_s, &r.restore_s] {
+        println!("  {:26} median {:.3} s (min {:.3}, max {:.3})", s.name, s.median, s.min, s.max);
+    }
+    Ok(())
 }
 
 fn bench_transport(batches: u64, repeats: u32, echoes: u32, json: bool) -> Result<()> {
