@@ -64,7 +64,7 @@ pub fn checkpoint(
         write.push(t.elapsed().as_secs_f64());
         drop(image);
         let t = Instant::now();
-        let ck = checkpoint::load::<serde_json::Value>(&path, LEARNER_KIND)?;
+        let ck = checkpoint::load::<colav_train::SgdState>(&path, LEARNER_KIND)?;
         let back = Replay::from_image(&ck.replay, transitions);
         restore.push(t.elapsed().as_secs_f64());
         assert_eq!(back.len(), replay.len());
