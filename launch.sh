@@ -154,4 +154,5 @@ if [ "$evaluate" = 1 ]; then
   "$bin" eval --model "$run/model.safetensors" --json > "$run/eval.json"
   "$bin" eval --model "$run/model.safetensors"
 fi
+"$bin" plot "$run" > /dev/null && echo "plots: $run/training.png"
 echo "run directory: $run"

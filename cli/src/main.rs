@@ -33,6 +33,11 @@ enum Command {
     Learner(LearnerArgs),
     /// An actor process of the actor-learner system (launch.sh starts them).
     Actor(ActorArgs),
+    /// Draw PNG charts of runs: each run's training (return and TD loss per episode, raw and
+    /// smoothed) and learning curve; with several runs, their curves on one chart, grouped by
+    /// name without a trailing -s<seed>, with the mean and spread over seeds; with --trace, one
+    /// episode's tip-target distance and clearance.
+    Plot(PlotArgs),
     /// Remove the shared-memory and iceoryx2 files a run left behind (launch.sh calls it).
     Cleanup {
         /// Id of the run.
@@ -307,6 +312,26 @@ struct ActorArgs {
     cfg: ConfigArgs,
 }
 
+#[derive(Args)]
+struct PlotArgs {
+    /// Run directories (each with metrics.csv; eval_curve.csv for the learning curve).
+    #[arg(value_name = "RUN", required_unless_present = "trace")]
+    runs: Vec<PathBuf>,
+    /// Where the PNGs go [default: each run's own directory; for the comparison of several
+    /// runs, their common parent].
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+    /// A trace (--trace of eval or baseline) to draw one episode of, as trace.png.
+    #[arg(long, value_name = "FILE.csv")]
+    trace: Option<PathBuf>,
+    /// The trace's episode [default: its first].
+    #[arg(long, requires = "trace")]
+    episode: Option<u64>,
+    /// Reach radius marked on the trace's distance, metres [default: target.reach_radius].
+    #[arg(long, requires = "trace")]
+    reach_radius: Option<f64>,
+}
+
 #[derive(Subcommand)]
 enum BenchCommand {
     /// Environment steps per second on one core, fixed action, resets not timed.
@@ -421,6 +446,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench { what: BenchCommand::Checkpoint { transitions, repeats, dir, json } } => {
             bench_checkpoint(transitions, repeats, &dir, json)?
         }
+        Command::Plot(args) => plot(args)?,
         Command::Cleanup { run_id } => {
             colav_shm_types::check_run_id(&run_id)?;
             let n = colav_shm_types::remove_domain_files(&run_id);
@@ -439,6 +465,35 @@ fn run(cli: Cli) -> Result<()> {
                 );
             }
         }
+    }
+    Ok(())
+}
+
+fn plot(args: PlotArgs) -> Result<()> {
+    if let Some(out) = &args.out {
+        std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    }
+    let mut made = Vec::new();
+    for run in &args.runs {
+        made.extend(colav_plot::run_plots(run, args.out.as_deref().unwrap_or(run))?);
+    }
+    if args.runs.len() > 1 {
+        let parent = args.runs[0].parent().unwrap_or(std::path::Path::new("."));
+        let dir = args.out.as_deref().unwrap_or(parent);
+        let with_curve: Vec<PathBuf> =
+            args.runs.iter().filter(|r| r.join("eval_curve.csv").exists()).cloned().collect();
+        anyhow::ensure!(!with_curve.is_empty(), "no run has an eval_curve.csv to compare");
+        made.push(colav_plot::compare(&colav_plot::group(&with_curve), &dir.join("compare.png"))?);
+    }
+    if let Some(trace) = &args.trace {
+        let radius = args.reach_radius.unwrap_or(Config::default().target.reach_radius);
+        let dir = args.out.clone().unwrap_or_else(|| {
+            trace.parent().map(std::path::Path::to_path_buf).unwrap_or_default()
+        });
+        made.push(colav_plot::trace(trace, args.episode, radius, &dir.join("trace.png"))?);
+    }
+    for p in made {
+        println!("{}", p.display());
     }
     Ok(())
 }
@@ -588,6 +643,9 @@ fn finish_train_sync(
         };
         let text = evaluate_model(&cfg, &model, dir)?;
         print!("{text}");
+    }
+    for p in colav_plot::run_plots(dir, dir)? {
+        tracing::info!(file = %p.display(), "plot written");
     }
     println!("run directory: {}", dir.display());
     Ok(())
@@ -763,7 +821,12 @@ fn actor(args: ActorArgs) -> Result<()> {
     }
 }
 
-fn bench_checkpoint(transitions: usize, repeats: u32, dir: &std::path::Path, json: bool) -> Result<()> {
+fn bench_checkpoint(
+    transitions: usize,
+    repeats: u32,
+    dir: &std::path::Path,
+    json: bool,
+) -> Result<()> {
     anyhow::ensure!(transitions >= 1 && repeats >= 1, "--transitions and --repeats must be >= 1");
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let r = colav_bench::checkpoint::checkpoint(transitions, repeats, dir)?;

@@ -1,0 +1,145 @@
+//! The CSV files the charts read: a header naming the columns, numbers below (empty fields are
+//! NaN), as colav writes them.
+
+use std::path::Path;
+
+use crate::PlotError;
+
+/// A CSV file as columns of numbers, and its first column as text (a row's kind).
+pub struct Table {
+    path: String,
+    header: Vec<String>,
+    rows: Vec<Vec<f64>>,
+    kinds: Vec<String>,
+}
+
+impl Table {
+    /// Reads `path`.
+    pub fn read(path: &Path) -> Result<Self, PlotError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| PlotError::Io { path: name.clone(), source })?;
+        let mut lines = text.lines();
+        let header: Vec<String> = lines
+            .next()
+            .ok_or_else(|| PlotError::Data { path: name.clone(), message: "empty file".into() })?
+            .split(',')
+            .map(str::to_string)
+            .collect();
+        let mut rows = Vec::new();
+        let mut kinds = Vec::new();
+        for l in lines.filter(|l| !l.is_empty()) {
+            let fields: Vec<&str> = l.split(',').collect();
+            kinds.push(fields[0].to_string());
+            rows.push(fields.iter().map(|f| f.trim().parse().unwrap_or(f64::NAN)).collect());
+        }
+        Ok(Self { path: name, header, rows, kinds })
+    }
+
+    fn index(&self, name: &str) -> Result<usize, PlotError> {
+        self.header.iter().position(|h| h == name).ok_or_else(|| PlotError::Data {
+            path: self.path.clone(),
+            message: format!("no column `{name}`"),
+        })
+    }
+
+    /// Column `name`, one value per row.
+    pub fn column(&self, name: &str) -> Result<Vec<f64>, PlotError> {
+        let i = self.index(name)?;
+        Ok(self.rows.iter().map(|r| r.get(i).copied().unwrap_or(f64::NAN)).collect())
+    }
+
+    /// Rows.
+    pub fn len(&self) -> usize {
+        self.rows.len()
+    }
+
+    /// Whether it has no rows.
+    pub fn is_empty(&self) -> bool {
+        self.rows.is_empty()
+    }
+}
+
+/// `metrics.csv`: episode rows and learner rows.
+pub struct Metrics {
+    table: Table,
+}
+
+impl Metrics {
+    /// Reads a run's `metrics.csv`.
+    pub fn read(path: &Path) -> Result<Self, PlotError> {
+        let table = Table::read(path)?;
+        if !table.kinds.iter().any(|k| k == "episode") {
+            return Err(PlotError::Data {
+                path: table.path.clone(),
+                message: "no episode has finished yet".into(),
+            });
+        }
+        Ok(Self { table })
+    }
+
+    fn of_kind(&self, kind: &str, column: &str) -> Result<Vec<f64>, PlotError> {
+        let c = self.table.column(column)?;
+        Ok(self.table.kinds.iter().zip(c).filter(|(k, _)| *k == kind).map(|(_, v)| v).collect())
+    }
+
+    /// (n, return) of the n-th episode finished.
+    pub fn returns(&self) -> Vec<(f64, f64)> {
+        let r = self.of_kind("episode", "return").unwrap_or_default();
+        r.into_iter().enumerate().map(|(i, v)| (i as f64 + 1.0, v)).collect()
+    }
+
+    /// (episodes finished, mean loss) of each learner row that reports a loss: train-sync
+    /// writes one per episode, the learner one per `learner.metrics_seconds`, placed at the
+    /// number of episodes finished by then.
+    pub fn loss_by_episode(&self) -> Vec<(f64, f64)> {
+        let Ok(loss) = self.table.column("loss") else {
+            return Vec::new();
+        };
+        let mut done = 0.0;
+        let mut out = Vec::new();
+        for (k, l) in self.table.kinds.iter().zip(&loss) {
+            match k.as_str() {
+                "episode" => done += 1.0,
+                "learner" if l.is_finite() && *l != 0.0 && done > 0.0 => out.push((done, *l)),
+                _ => {}
+            }
+        }
+        out
+    }
+}
+
+/// `eval_curve.csv`.
+pub struct Curve {
+    table: Table,
+}
+
+impl Curve {
+    /// Reads a run's `eval_curve.csv`.
+    pub fn read(path: &Path) -> Result<Self, PlotError> {
+        let table = Table::read(path)?;
+        if table.is_empty() {
+            return Err(PlotError::Data {
+                path: table.path.clone(),
+                message: "no point yet".into(),
+            });
+        }
+        Ok(Self { table })
+    }
+
+    /// (episode, value) of column `name`.
+    pub fn column(&self, name: &str) -> Result<Vec<(f64, f64)>, PlotError> {
+        let x = self.table.column("episode")?;
+        Ok(x.into_iter().zip(self.table.column(name)?).collect())
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.table.len()
+    }
+
+    /// Whether it has no points.
+    pub fn is_empty(&self) -> bool {
+        self.table.is_empty()
+    }
+}

@@ -1,0 +1,522 @@
+//! PNG charts of colav's files (DESIGN.md §6): a run's training (episode return and TD loss,
+//! raw and smoothed: the paper's Fig. 3, top), its evaluation curve (reach and collision rate
+//! against training episodes), several runs' curves with their mean and spread over seeds
+//! (Fig. 4), and one episode of a trace (tip-target distance and clearance: Fig. 3 bottom,
+//! Fig. 5). Text is drawn with a bundled font (DejaVu Sans), never one looked up on the system.
+
+pub mod data;
+
+use std::path::{Path, PathBuf};
+
+use plotters::prelude::*;
+
+pub use data::{Curve, Table};
+
+/// Why a chart could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// A file could not be read.
+    #[error("cannot read {path}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A file does not hold what the chart needs.
+    #[error("{path}: {message}")]
+    Data {
+        /// The file.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// Drawing or writing the PNG failed.
+    #[error("cannot draw {path}: {message}")]
+    Draw {
+        /// The PNG.
+        path: String,
+        /// What failed.
+        message: String,
+    },
+}
+
+/// Width and height of every chart, pixels.
+pub const SIZE: (u32, u32) = (1200, 900);
+const FONT: &str = "sans-serif";
+
+fn register_font() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        let bytes = include_bytes!("../fonts/DejaVuSans.ttf");
+        plotters::style::register_font(FONT, FontStyle::Normal, bytes)
+            .unwrap_or_else(|_| panic!("the bundled font loads"));
+    });
+}
+
+fn draw_err(path: &Path) -> impl Fn(String) -> PlotError + '_ {
+    move |message| PlotError::Draw { path: path.display().to_string(), message }
+}
+
+/// Colours of the series, in order (Okabe-Ito: distinguishable with colour blindness).
+const PALETTE: [RGBColor; 7] = [
+    RGBColor(0, 114, 178),
+    RGBColor(213, 94, 0),
+    RGBColor(0, 158, 115),
+    RGBColor(204, 121, 167),
+    RGBColor(230, 159, 0),
+    RGBColor(86, 180, 233),
+    RGBColor(0, 0, 0),
+];
+
+/// One series of a panel.
+struct Series<'a> {
+    label: String,
+    points: &'a [(f64, f64)],
+    colour: RGBColor,
+    width: u32,
+    /// Transparency of the line (1 opaque).
+    alpha: f64,
+    /// A band around the line (low, high) per point.
+    band: Option<&'a [(f64, f64, f64)]>,
+}
+
+/// One chart panel.
+struct Panel<'a> {
+    title: String,
+    x_label: &'a str,
+    y_label: &'a str,
+    y_range: Option<(f64, f64)>,
+    /// The values are log10 of what is shown: the axis is labelled with the values themselves.
+    log_y: bool,
+    series: Vec<Series<'a>>,
+    /// Horizontal reference lines with their labels.
+    marks: Vec<(f64, String)>,
+}
+
+/// Bounds of all points (and bands) of a panel, with a margin.
+fn bounds(p: &Panel<'_>) -> ((f64, f64), (f64, f64)) {
+    let pts = p.series.iter().flat_map(|s| {
+        let band = s.band.unwrap_or(&[]).iter().flat_map(|&(x, lo, hi)| [(x, lo), (x, hi)]);
+        s.points.iter().copied().chain(band)
+    });
+    let pts: Vec<(f64, f64)> = pts.filter(|(x, y)| x.is_finite() && y.is_finite()).collect();
+    let fold = |f: fn(&(f64, f64)) -> f64| {
+        pts.iter()
+            .map(f)
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| (lo.min(v), hi.max(v)))
+    };
+    let (mut x, mut y) = (fold(|p| p.0), fold(|p| p.1));
+    for &(v, _) in &p.marks {
+        (y.0, y.1) = (y.0.min(v), y.1.max(v));
+    }
+    if !x.0.is_finite() {
+        (x, y) = ((0.0, 1.0), (0.0, 1.0));
+    }
+    if x.1 <= x.0 {
+        x.1 = x.0 + 1.0;
+    }
+    if let Some(r) = p.y_range {
+        return (x, r);
+    }
+    if y.1 <= y.0 {
+        (y.0, y.1) = (y.0 - 0.5 * y.0.abs().max(1e-3), y.1 + 0.5 * y.1.abs().max(1e-3));
+    }
+    let m = 0.05 * (y.1 - y.0);
+    ((x.0, x.1), (y.0 - m, y.1 + m))
+}
+
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    p: &Panel<'_>,
+) -> Result<(), String>
+where
+    DB::ErrorType: 'static,
+{
+    let ((x0, x1), (y0, y1)) = bounds(p);
+    let mut b = ChartBuilder::on(area);
+    b.caption(&p.title, (FONT, 26)).margin(16).x_label_area_size(52).y_label_area_size(96);
+    let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+    macro_rules! body {
+        ($chart:ident) => {{
+            let y_fmt = |v: &f64| tick(*v, y1 - y0, p.log_y);
+            $chart
+                .configure_mesh()
+                .x_desc(p.x_label)
+                .y_desc(p.y_label)
+                .x_label_formatter(&|v: &f64| format!("{v:.0}"))
+                .y_label_formatter(&y_fmt)
+                .y_labels(10)
+                .label_style((FONT, 18))
+                .axis_desc_style((FONT, 20))
+                .light_line_style(RGBColor(235, 235, 235))
+                .draw()
+                .map_err(e)?;
+            for (v, label) in &p.marks {
+                let style = ShapeStyle::from(&RGBColor(120, 120, 120)).stroke_width(2);
+                $chart
+                    .draw_series(LineSeries::new([(x0, *v), (x1, *v)], style))
+                    .map_err(e)?
+                    .label(label.as_str())
+                    .legend(move |(x, y)| PathElement::new([(x, y), (x + 24, y)], style));
+            }
+            for s in &p.series {
+                let colour = s.colour.mix(s.alpha);
+                if let Some(band) = s.band {
+                    let upper = band.iter().map(|&(x, _, hi)| (x, hi));
+                    let lower = band.iter().rev().map(|&(x, lo, _)| (x, lo));
+                    let poly: Vec<(f64, f64)> = upper.chain(lower).collect();
+                    $chart
+                        .draw_series([Polygon::new(poly, s.colour.mix(0.18).filled())])
+                        .map_err(e)?;
+                }
+                let style = ShapeStyle::from(&colour).stroke_width(s.width);
+                let ann = $chart
+                    .draw_series(LineSeries::new(s.points.iter().copied(), style))
+                    .map_err(e)?;
+                if !s.label.is_empty() {
+                    ann.label(s.label.as_str())
+                        .legend(move |(x, y)| PathElement::new([(x, y), (x + 24, y)], style));
+                }
+            }
+            $chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .label_font((FONT, 18))
+                .background_style(WHITE.mix(0.85))
+                .border_style(RGBColor(180, 180, 180))
+                .draw()
+                .map_err(e)?;
+        }};
+    }
+    let mut chart = b.build_cartesian_2d(x0..x1, y0..y1).map_err(e)?;
+    body!(chart);
+    Ok(())
+}
+
+/// A tick label with as many decimals as the axis's span needs; on a log axis (values are
+/// log10) the value itself, to two significant digits.
+fn tick(v: f64, span: f64, log: bool) -> String {
+    if log {
+        let x = 10f64.powf(v);
+        let d = (1.0 - x.log10().floor()).max(0.0) as usize;
+        return format!("{x:.d$}");
+    }
+    let decimals =
+        if span >= 50.0 { 0 } else { (2.0 - span.log10().floor()).clamp(1.0, 6.0) as usize };
+    format!("{v:.decimals$}")
+}
+
+/// Draws panels stacked top to bottom into `path`.
+fn chart(path: &Path, panels: &[Panel<'_>]) -> Result<(), PlotError> {
+    register_font();
+    let err = draw_err(path);
+    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    for (area, p) in root.split_evenly((panels.len(), 1)).iter().zip(panels) {
+        draw_panel(area, p).map_err(&err)?;
+    }
+    root.present().map_err(|e| err(e.to_string()))
+}
+
+/// A moving average over `window` points, centred where it can be.
+pub fn smooth(points: &[(f64, f64)], window: usize) -> Vec<(f64, f64)> {
+    let (n, h) = (points.len(), window.max(1) / 2);
+    (0..n)
+        .map(|i| {
+            let (lo, hi) = (i.saturating_sub(h), (i + h + 1).min(n));
+            let mean = points[lo..hi].iter().map(|p| p.1).sum::<f64>() / (hi - lo) as f64;
+            (points[i].0, mean)
+        })
+        .collect()
+}
+
+fn window_for(n: usize) -> usize {
+    (n / 25).clamp(5, 51)
+}
+
+/// `training.png` of a run: episode return and mean TD loss per episode, raw and smoothed.
+pub fn training(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
+    let m = data::Metrics::read(&run.join("metrics.csv"))?;
+    let returns = m.returns();
+    let loss = m.loss_by_episode();
+    let name = run.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let log_loss = !loss.is_empty() && loss.iter().all(|p| p.1 > 0.0);
+    let loss: Vec<(f64, f64)> =
+        if log_loss { loss.iter().map(|&(x, y)| (x, y.log10())).collect() } else { loss };
+    let (ret_s, loss_s) =
+        (smooth(&returns, window_for(returns.len())), smooth(&loss, window_for(loss.len())));
+    let w = window_for(returns.len());
+    let panels = [
+        Panel {
+            title: format!("{name}: episode return"),
+            x_label: "training episode (in the order finished)",
+            y_label: "return (sum of unscaled rewards)",
+            y_range: None,
+            log_y: false,
+            series: vec![
+                Series {
+                    label: "per episode".into(),
+                    points: &returns,
+                    colour: PALETTE[0],
+                    width: 1,
+                    alpha: 0.35,
+                    band: None,
+                },
+                Series {
+                    label: format!("moving mean of {w}"),
+                    points: &ret_s,
+                    colour: PALETTE[0],
+                    width: 3,
+                    alpha: 1.0,
+                    band: None,
+                },
+            ],
+            marks: vec![],
+        },
+        Panel {
+            title: format!("{name}: TD loss"),
+            x_label: "training episode",
+            y_label: if log_loss { "mean TD loss (log scale)" } else { "mean TD loss" },
+            y_range: None,
+            log_y: log_loss,
+            series: vec![
+                Series {
+                    label: "per episode".into(),
+                    points: &loss,
+                    colour: PALETTE[1],
+                    width: 1,
+                    alpha: 0.35,
+                    band: None,
+                },
+                Series {
+                    label: "moving mean".into(),
+                    points: &loss_s,
+                    colour: PALETTE[1],
+                    width: 3,
+                    alpha: 1.0,
+                    band: None,
+                },
+            ],
+            marks: vec![],
+        },
+    ];
+    let path = out.join("training.png");
+    chart(&path, &panels)?;
+    Ok(path)
+}
+
+/// `eval_curve.png` of a run that has an evaluation curve: reach and collision rate of the
+/// greedy policy against training episodes.
+pub fn eval_curve(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
+    let c = Curve::read(&run.join("eval_curve.csv"))?;
+    let name = run.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let (reach, coll) = (c.column("reach_rate")?, c.column("collision_rate")?);
+    let panels = [Panel {
+        title: format!("{name}: the greedy policy during training (learning curve)"),
+        x_label: "training episode",
+        y_label: "share of evaluation episodes",
+        y_range: Some((-0.02, 1.02)),
+        log_y: false,
+        series: vec![
+            Series {
+                label: "reach rate (tip within the radius at the end)".into(),
+                points: &reach,
+                colour: PALETTE[2],
+                width: 3,
+                alpha: 1.0,
+                band: None,
+            },
+            Series {
+                label: "collision rate".into(),
+                points: &coll,
+                colour: PALETTE[1],
+                width: 3,
+                alpha: 1.0,
+                band: None,
+            },
+        ],
+        marks: vec![],
+    }];
+    let path = out.join("eval_curve.png");
+    chart(&path, &panels)?;
+    Ok(path)
+}
+
+/// The plots a run gets at the end of training: `training.png`, and `eval_curve.png` when it
+/// has an evaluation curve.
+pub fn run_plots(run: &Path, out: &Path) -> Result<Vec<PathBuf>, PlotError> {
+    let mut made = vec![training(run, out)?];
+    if run.join("eval_curve.csv").exists() {
+        made.push(eval_curve(run, out)?);
+    }
+    Ok(made)
+}
+
+/// The condition a run belongs to: its directory name without a trailing seed (`-s<digits>`).
+pub fn label_of(run: &Path) -> String {
+    let name = run.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    match name.rsplit_once("-s") {
+        Some((head, seed)) if !seed.is_empty() && seed.bytes().all(|b| b.is_ascii_digit()) => {
+            head.to_string()
+        }
+        _ => name,
+    }
+}
+
+/// Runs grouped by [`label_of`], in the order first seen.
+pub fn group(runs: &[PathBuf]) -> Vec<(String, Vec<PathBuf>)> {
+    let mut groups: Vec<(String, Vec<PathBuf>)> = Vec::new();
+    for r in runs {
+        let l = label_of(r);
+        match groups.iter_mut().find(|g| g.0 == l) {
+            Some(g) => g.1.push(r.clone()),
+            None => groups.push((l, vec![r.clone()])),
+        }
+    }
+    groups
+}
+
+/// Mean and (min, max) over runs of a column at the episodes all runs share.
+fn spread(
+    curves: &[Curve],
+    column: &str,
+) -> Result<(Vec<(f64, f64)>, Vec<(f64, f64, f64)>), PlotError> {
+    let cols: Vec<Vec<(f64, f64)>> =
+        curves.iter().map(|c| c.column(column)).collect::<Result<_, _>>()?;
+    let xs: Vec<f64> = cols[0]
+        .iter()
+        .map(|p| p.0)
+        .filter(|x| cols.iter().all(|c| c.iter().any(|p| p.0 == *x)))
+        .collect();
+    let at =
+        |c: &[(f64, f64)], x: f64| c.iter().find(|p| p.0 == x).map(|p| p.1).unwrap_or(f64::NAN);
+    let (mut mean, mut band) = (Vec::new(), Vec::new());
+    for x in xs {
+        let v: Vec<f64> = cols.iter().map(|c| at(c, x)).collect();
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        let (lo, hi) =
+            v.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &y| (a.min(y), b.max(y)));
+        mean.push((x, m));
+        band.push((x, lo, hi));
+    }
+    Ok((mean, band))
+}
+
+/// A group's mean over its seeds and its spread.
+type Spread = (String, (Vec<(f64, f64)>, Vec<(f64, f64, f64)>));
+
+fn band_series(v: &[Spread]) -> Vec<Series<'_>> {
+    v.iter()
+        .enumerate()
+        .map(|(i, (name, (mean, band)))| Series {
+            label: name.clone(),
+            points: mean,
+            colour: PALETTE[i % PALETTE.len()],
+            width: 3,
+            alpha: 1.0,
+            band: Some(band),
+        })
+        .collect()
+}
+
+/// `path`: the evaluation curves of groups of runs, each group's mean over its seeds as a line
+/// and its range (min to max) as a band; reach rate above, collision rate below.
+pub fn compare(groups: &[(String, Vec<PathBuf>)], path: &Path) -> Result<PathBuf, PlotError> {
+    let mut reach = Vec::new();
+    let mut coll = Vec::new();
+    for (label, runs) in groups {
+        let curves: Vec<Curve> = runs
+            .iter()
+            .map(|r| Curve::read(&r.join("eval_curve.csv")))
+            .collect::<Result<_, _>>()?;
+        let name =
+            format!("{label} ({} seed{})", runs.len(), if runs.len() == 1 { "" } else { "s" });
+        reach.push((name.clone(), spread(&curves, "reach_rate")?));
+        coll.push((name, spread(&curves, "collision_rate")?));
+    }
+    let panels = [
+        Panel {
+            title: "reach rate: mean over seeds, band from lowest to highest".into(),
+            x_label: "training episode",
+            y_label: "reach rate",
+            y_range: Some((-0.02, 1.02)),
+            log_y: false,
+            series: band_series(&reach),
+            marks: vec![],
+        },
+        Panel {
+            title: "collision rate".into(),
+            x_label: "training episode",
+            y_label: "collision rate",
+            y_range: Some((-0.02, 1.02)),
+            log_y: false,
+            series: band_series(&coll),
+            marks: vec![],
+        },
+    ];
+    chart(path, &panels)?;
+    Ok(path.to_path_buf())
+}
+
+/// `path`: one episode of a trace: the tip-target distance and the arm's clearance from the
+/// obstacle's surface over its steps, with the reach radius and contact marked.
+pub fn trace(
+    file: &Path,
+    episode: Option<u64>,
+    reach_radius: f64,
+    path: &Path,
+) -> Result<PathBuf, PlotError> {
+    let t = Table::read(file)?;
+    let ep = t.column("episode")?;
+    let k = episode.map(|e| e as f64).unwrap_or_else(|| ep.first().copied().unwrap_or(0.0));
+    let rows: Vec<usize> = (0..ep.len()).filter(|&i| ep[i] == k).collect();
+    if rows.is_empty() {
+        return Err(PlotError::Data {
+            path: file.display().to_string(),
+            message: format!("no episode {k}"),
+        });
+    }
+    let (step, d_t, d_o) = (t.column("step")?, t.column("d_target")?, t.column("d_obstacle")?);
+    let pts = |v: &[f64]| -> Vec<(f64, f64)> {
+        rows.iter().map(|&i| (step[i], v[i])).filter(|p| p.1.is_finite()).collect()
+    };
+    let (dist, clear) = (pts(&d_t), pts(&d_o));
+    let name = file.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let panels = [
+        Panel {
+            title: format!("{name}, episode {k}: tip-target distance"),
+            x_label: "control step",
+            y_label: "distance (m)",
+            y_range: None,
+            log_y: false,
+            series: vec![Series {
+                label: "|tip - target|".into(),
+                points: &dist,
+                colour: PALETTE[0],
+                width: 3,
+                alpha: 1.0,
+                band: None,
+            }],
+            marks: vec![(reach_radius, format!("reach radius {:.0} mm", reach_radius * 1000.0))],
+        },
+        Panel {
+            title: "clearance between the arm and the obstacle's surface".into(),
+            x_label: "control step",
+            y_label: "clearance (m)",
+            y_range: None,
+            log_y: false,
+            series: vec![Series {
+                label: "min over the arm's links".into(),
+                points: &clear,
+                colour: PALETTE[1],
+                width: 3,
+                alpha: 1.0,
+                band: None,
+            }],
+            marks: vec![(0.0, "contact".into())],
+        },
+    ];
+    chart(path, &panels)?;
+    Ok(path.to_path_buf())
+}
