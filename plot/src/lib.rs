@@ -381,7 +381,7 @@ pub fn group(runs: &[PathBuf]) -> Vec<(String, Vec<PathBuf>)> {
 fn spread(
     curves: &[Curve],
     column: &str,
-) -> Result<(Vec<(f64, f64)>, Vec<(f64, f64, f64)>), PlotError> {
+) -> Result<MeanAndBand, PlotError> {
     let cols: Vec<Vec<(f64, f64)>> =
         curves.iter().map(|c| c.column(column)).collect::<Result<_, _>>()?;
     let xs: Vec<f64> = cols[0]
@@ -403,8 +403,10 @@ fn spread(
     Ok((mean, band))
 }
 
-/// A group's mean over its seeds and its spread.
-type Spread = (String, (Vec<(f64, f64)>, Vec<(f64, f64, f64)>));
+/// A mean per episode and the (low, high) band around it.
+type MeanAndBand = (Vec<(f64, f64)>, Vec<(f64, f64, f64)>);
+/// A group's name with its mean over seeds and their spread.
+type Spread = (String, MeanAndBand);
 
 fn band_series(v: &[Spread]) -> Vec<Series<'_>> {
     v.iter()
