@@ -9,15 +9,18 @@
 #   Fig. 5  clearance and tip distance over an episode of setting iv after experience transfer.
 # Writes the runs to runs/paper/, the table to results/paper/fig4.csv, the figures to docs/img/
 # and docs/results.md (figures, table, what they show, the script's wall-clock time).
-# Usage: scripts/paper.sh [--seeds "0 1 2"] [--episodes 650] [--demos 200]
+# --report-only redoes the evaluations, figures and docs/results.md from the runs already in
+# runs/paper/ (the training phase's time is kept from when it ran).
+# Usage: scripts/paper.sh [--seeds "0 1 2"] [--episodes 650] [--demos 200] [--report-only]
 set -euo pipefail
 cd "$(dirname "$0")/.."
-seeds="0 1 2" episodes=650 demos=200
+seeds="0 1 2" episodes=650 demos=200 report_only=0
 while [ $# -gt 0 ]; do
   case "$1" in
     --seeds) seeds=$2; shift 2 ;;
     --episodes) episodes=$2; shift 2 ;;
     --demos) demos=$2; shift 2 ;;
+    --report-only) report_only=1; shift ;;
     *) echo "unknown argument $1 (see the header of $0)" >&2; exit 2 ;;
   esac
 done
@@ -29,17 +32,14 @@ mkdir -p "$root/fig3" "$root/fig4" results/paper docs/img
 # until solved".
 curve=(--set run.eval_every=25)
 
+src="$root/fig3/iii"
+runs=()
+for s in $seeds; do for c in scratch model experience both apf-demos; do runs+=("$c-s$s"); done; done
+
 fig3() {
   train_sync "$root/fig3/$1" "$1" 0 --episodes "$episodes" "${curve[@]}"
   echo "fig3: setting $1 trained in $(train_seconds "$root/fig3/$1") s"
 }
-two_at_a_time fig3 i ii iii iv
-
-src="$root/fig3/iii"
-"$colav" baseline --controller apf --setting iv --episodes "$demos" \
-  --export-replay "$root/apf-demos-iv.safetensors" > "$root/apf-demos-iv.txt"
-echo "demonstrations: $demos potential-field episodes on setting iv"
-
 # fig4 CONDITION-sSEED: one training on setting iv.
 fig4() {
   local name=$1 cond=${1%-s*} seed=${1##*-s} init=()
@@ -53,9 +53,24 @@ fig4() {
   train_sync "$root/fig4/$name" iv "$seed" --episodes "$episodes" "${curve[@]}" "${init[@]}"
   echo "fig4: $name trained in $(train_seconds "$root/fig4/$name") s"
 }
-runs=()
-for s in $seeds; do for c in scratch model experience both apf-demos; do runs+=("$c-s$s"); done; done
-two_at_a_time fig4 "${runs[@]}"
+# Everything that trains: Fig. 3's four settings, the demonstrations, Fig. 4's runs.
+train_all() {
+  two_at_a_time fig3 i ii iii iv
+  "$colav" baseline --controller apf --setting iv --episodes "$demos" \
+    --export-replay "$root/apf-demos-iv.safetensors" > "$root/apf-demos-iv.txt"
+  echo "demonstrations: $demos potential-field episodes on setting iv"
+  two_at_a_time fig4 "${runs[@]}"
+}
+if [ "$report_only" = 0 ]; then
+  train_all
+  echo $(( $(date +%s) - start )) > "$root/train-seconds"
+fi
+report_start=$(date +%s)
+
+# What the source model does on setting iv before any training there (zero-shot).
+"$colav" eval --model "$src/model.safetensors" --setting iv --json > "$root/zero-shot-iv.json"
+# The demonstrator itself on the evaluation episodes, for comparison.
+"$colav" baseline --controller apf --setting iv --json > "$root/apf-eval-iv.json"
 
 # Held-out evaluation episodes (another episode set than the 100 the runs were judged on).
 for r in "$root"/fig3/* "$root"/fig4/*; do
@@ -78,7 +93,7 @@ cp "$root/fig3/compare.png" docs/img/fig3-curves.png
 cp "$root/fig4/compare.png" docs/img/fig4-transfer.png
 cp "$root/trace.png" docs/img/fig5-episode.png
 
-seconds=$(( $(date +%s) - start ))
+seconds=$(( $(cat "$root/train-seconds") + $(date +%s) - report_start ))
 python3 scripts/paper_report.py --root "$root" --seconds "$seconds" --episodes "$episodes" \
   --demos "$demos" --fig5-episode "$closest" --csv results/paper/fig4.csv --out docs/results.md
-echo "wrote docs/results.md in ${seconds} s"
+echo "wrote docs/results.md; the script's time: ${seconds} s"

@@ -115,6 +115,9 @@ def main():
         "`img/fig3-<setting>/training.png`):\n")
     out("![Fig. 3 training, iv](img/fig3-iv/training.png)\n")
 
+    zero = json.loads((a.root / "zero-shot-iv.json").read_text())
+    apf = json.loads((a.root / "apf-eval-iv.json").read_text())
+    same = (a.root / "fig3/iv/model.safetensors").read_bytes() == (a.root / "fig4/scratch-s0/model.safetensors").read_bytes()
     seeds = sorted({s for c in runs.values() for s in c})
     out(f"## Fig. 4: transfer from setting iii to setting iv ({len(seeds)} seeds)\n")
     out(f"Source: the setting-iii training of Fig. 3 (seed 0). Demonstrations: {a.demos} episodes of "
@@ -136,7 +139,15 @@ def main():
         secs_txt = f"{mean(secs):.0f}" if secs else "-"
         out(f"| {label} | {fmt_solved(eps, a.episodes)} | {secs_txt} | {row['collision']:.2f} | "
             f"{row['reach']:.2f} | {row['heldout_collision']:.2f} | {row['heldout_reach']:.2f} |")
+    out(f"| *for reference:* iii's model on iv, before any training there | - | - | {zero['collision_rate']:.2f} | "
+        f"{zero['reach_rate']:.2f} | | |")
+    out(f"| *for reference:* the potential-field controller itself | - | - | {apf['collision_rate']:.2f} | "
+        f"{apf['reach_rate']:.2f} | | |")
     out("")
+    out("The seconds are train-sync's own training time with two trainings sharing the two cores "
+        "(evaluations excluded). " + ("Seed 0 from scratch is Fig. 3's setting-iv run again: its model "
+        "file is byte-identical, as a seeded train-sync promises.\n" if same else
+        "Seed 0 from scratch and Fig. 3's setting-iv run differ: they should not.\n"))
     out("Learning curves, mean over seeds with the band from the lowest to the highest seed:\n")
     out("![Fig. 4](img/fig4-transfer.png)\n")
 
@@ -146,7 +157,7 @@ def main():
     out("![Fig. 5](img/fig5-episode.png)\n")
 
     out("## What they show\n")
-    out(sentences(summary, a.episodes))
+    out(sentences(summary, a.episodes, zero))
     a.out.write_text("\n".join(lines) + "\n")
 
 
@@ -155,36 +166,51 @@ def speed(eps, budget):
     return statistics.mean(budget if e is None else e for e in eps)
 
 
-def sentences(summary, budget) -> str:
+def sentences(summary, budget, zero) -> str:
     if "scratch" not in summary:
         return "No run from scratch to compare with.\n"
-    base = speed(summary["scratch"][0], budget)
     names = dict(CONDITIONS)
+    base = speed(summary["scratch"][0], budget)
+    ranked = sorted(summary, key=lambda c: speed(summary[c][0], budget))
+    lines = []
     parts = []
-    for cond, (eps, row) in summary.items():
-        if cond == "scratch":
-            continue
-        s = speed(eps, budget)
+    for cond in ranked:
+        eps, row = summary[cond]
         solved = sum(e is not None for e in eps)
-        verdict = "faster than" if s < base * 0.9 else "slower than" if s > base * 1.1 else "about as fast as"
-        how = (f"solved setting iv at {solved} of {len(eps)} seeds, in {s:.0f} episodes on average "
-               f"({verdict} {base:.0f} from scratch)" if solved else
-               f"did not solve setting iv within {budget} episodes at any seed")
-        parts.append(f"{names[cond]} {how} and ended at collision {row['collision']:.2f}, "
-                     f"reach {row['reach']:.2f} (held out: {row['heldout_collision']:.2f}, {row['heldout_reach']:.2f})")
-    text = "Counting a seed that never solved it as the whole budget of %d episodes: " % budget
-    text += "; ".join(parts) + ".\n\n"
-    exp = speed(summary.get("experience", ([None], {}))[0], budget)
-    mod = speed(summary.get("model", ([None], {}))[0], budget)
-    paper = exp < base and mod >= base
-    text += ("The paper found experience transfer good and model transfer poor. " +
-             ("That holds here over these seeds: experience transfer beat training from scratch and "
-              "model transfer did not." if paper else
-              f"Here it does not hold as such: experience transfer took {exp:.0f} episodes and model "
-              f"transfer {mod:.0f}, against {base:.0f} from scratch.") +
-             f" With {len(summary['scratch'][0])} seeds, a difference of one curve point (25 "
-             "episodes) is within the spread the bands in Fig. 4 show.\n")
-    return text
+        how = (f"solved at {solved} of {len(eps)} seeds, in {speed(eps, budget):.0f} episodes on average"
+               if solved else f"never solved within {budget} episodes")
+        parts.append(f"{names[cond]}: {how}, ending at collision {row['collision']:.2f} and reach "
+                     f"{row['reach']:.2f} (held out {row['heldout_collision']:.2f} and {row['heldout_reach']:.2f})")
+    lines.append("Fastest first (a seed that never solved setting iv counts as the whole budget of "
+                 f"{budget} episodes): " + "; ".join(parts) + ".")
+    meets = zero["collision_rate"] == 0.0 and zero["reach_rate"] >= 0.95
+    lines.append(f"Before any training on iv, setting iii's model has a collision rate of "
+                 f"{zero['collision_rate']:.2f} and a reach rate of {zero['reach_rate']:.2f} on iv's "
+                 "evaluation episodes" + (", which already meets setting iv's goal (no collision, reach "
+                 ">= 0.95)" if meets else "") + ". The two settings differ only in how the obstacle moves; "
+                 "what iii learnt carries over to iv" + (
+                     ", and that, not faster learning, is what model transfer's first curve point "
+                     "shows: between these two settings transfer is close to trivial here, and a harder "
+                     "pair would test it better." if meets else "."))
+    exp = speed(summary["experience"][0], budget) if "experience" in summary else None
+    mod = speed(summary["model"][0], budget) if "model" in summary else None
+    if exp is not None and mod is not None:
+        exp_half = ("holds: experience transfer beat training from scratch" if exp < base * 0.9 else
+                    "does not hold: experience transfer was no faster than training from scratch")
+        mod_half = ("holds too: model transfer was no faster" if mod >= base * 0.9 else
+                    "does not: model transfer was the faster of the two")
+        lines.append(f"The paper found experience transfer good and model transfer poor. The first half "
+                     f"{exp_half}; the second {mod_half} ({exp:.0f} and {mod:.0f} episodes against "
+                     f"{base:.0f} from scratch, over {len(summary['scratch'][0])} seeds; one curve point "
+                     "is 25 episodes, and the bands in Fig. 4 show the spread).")
+    if "apf-demos" in summary:
+        d = speed(summary["apf-demos"][0], budget)
+        word = "slower than" if d > base * 1.1 else "faster than" if d < base * 0.9 else "about as fast as"
+        lines.append(f"Potential-field demonstrations made learning {word} training from scratch "
+                     f"({d:.0f} against {base:.0f} episodes). Why is not measured here; the "
+                     "demonstrations stay in the buffer (capacity 1 M) for the whole run and come from "
+                     "a policy unlike the one being learnt.")
+    return "\n\n".join(lines) + "\n"
 
 
 if __name__ == "__main__":

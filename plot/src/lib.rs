@@ -92,6 +92,8 @@ struct Panel<'a> {
     series: Vec<Series<'a>>,
     /// Horizontal reference lines with their labels.
     marks: Vec<(f64, String)>,
+    /// Where the legend goes: where the curves leave room.
+    legend: SeriesLabelPosition,
 }
 
 /// Bounds of all points (and bands) of a panel, with a margin.
@@ -179,14 +181,17 @@ where
                         .legend(move |(x, y)| PathElement::new([(x, y), (x + 24, y)], style));
                 }
             }
-            $chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .label_font((FONT, 18))
-                .background_style(WHITE.mix(0.85))
-                .border_style(RGBColor(180, 180, 180))
-                .draw()
-                .map_err(e)?;
+            let labelled = !p.marks.is_empty() || p.series.iter().any(|s| !s.label.is_empty());
+            if labelled {
+                $chart
+                    .configure_series_labels()
+                    .position(p.legend.clone())
+                    .label_font((FONT, 18))
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(RGBColor(180, 180, 180))
+                    .draw()
+                    .map_err(e)?;
+            }
         }};
     }
     let mut chart = b.build_cartesian_2d(x0..x1, y0..y1).map_err(e)?;
@@ -273,6 +278,7 @@ pub fn training(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
                 },
             ],
             marks: vec![],
+            legend: SeriesLabelPosition::LowerRight,
         },
         Panel {
             title: format!("{name}: TD loss"),
@@ -299,6 +305,7 @@ pub fn training(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
                 },
             ],
             marks: vec![],
+            legend: SeriesLabelPosition::UpperRight,
         },
     ];
     let path = out.join("training.png");
@@ -337,6 +344,7 @@ pub fn eval_curve(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
             },
         ],
         marks: vec![],
+        legend: SeriesLabelPosition::MiddleRight,
     }];
     let path = out.join("eval_curve.png");
     chart(&path, &panels)?;
@@ -378,10 +386,7 @@ pub fn group(runs: &[PathBuf]) -> Vec<(String, Vec<PathBuf>)> {
 }
 
 /// Mean and (min, max) over runs of a column at the episodes all runs share.
-fn spread(
-    curves: &[Curve],
-    column: &str,
-) -> Result<MeanAndBand, PlotError> {
+fn spread(curves: &[Curve], column: &str) -> Result<MeanAndBand, PlotError> {
     let cols: Vec<Vec<(f64, f64)>> =
         curves.iter().map(|c| c.column(column)).collect::<Result<_, _>>()?;
     let xs: Vec<f64> = cols[0]
@@ -408,11 +413,11 @@ type MeanAndBand = (Vec<(f64, f64)>, Vec<(f64, f64, f64)>);
 /// A group's name with its mean over seeds and their spread.
 type Spread = (String, MeanAndBand);
 
-fn band_series(v: &[Spread]) -> Vec<Series<'_>> {
+fn band_series(v: &[Spread], labelled: bool) -> Vec<Series<'_>> {
     v.iter()
         .enumerate()
         .map(|(i, (name, (mean, band)))| Series {
-            label: name.clone(),
+            label: if labelled { name.clone() } else { String::new() },
             points: mean,
             colour: PALETTE[i % PALETTE.len()],
             width: 3,
@@ -439,13 +444,19 @@ pub fn compare(groups: &[(String, Vec<PathBuf>)], path: &Path) -> Result<PathBuf
     }
     let panels = [
         Panel {
-            title: "reach rate: mean over seeds, band from lowest to highest".into(),
+            title: if groups.iter().all(|g| g.1.len() == 1) {
+                "reach rate of the greedy policy during training (colours: see below)".into()
+            } else {
+                "reach rate: mean over seeds, band from lowest to highest (colours: see below)"
+                    .into()
+            },
             x_label: "training episode",
             y_label: "reach rate",
             y_range: Some((-0.02, 1.02)),
             log_y: false,
-            series: band_series(&reach),
+            series: band_series(&reach, false),
             marks: vec![],
+            legend: SeriesLabelPosition::UpperRight,
         },
         Panel {
             title: "collision rate".into(),
@@ -453,8 +464,9 @@ pub fn compare(groups: &[(String, Vec<PathBuf>)], path: &Path) -> Result<PathBuf
             y_label: "collision rate",
             y_range: Some((-0.02, 1.02)),
             log_y: false,
-            series: band_series(&coll),
+            series: band_series(&coll, true),
             marks: vec![],
+            legend: SeriesLabelPosition::UpperRight,
         },
     ];
     chart(path, &panels)?;
@@ -501,6 +513,7 @@ pub fn trace(
                 band: None,
             }],
             marks: vec![(reach_radius, format!("reach radius {:.0} mm", reach_radius * 1000.0))],
+            legend: SeriesLabelPosition::UpperRight,
         },
         Panel {
             title: "clearance between the arm and the obstacle's surface".into(),
@@ -517,6 +530,7 @@ pub fn trace(
                 band: None,
             }],
             marks: vec![(0.0, "contact".into())],
+            legend: SeriesLabelPosition::UpperRight,
         },
     ];
     chart(path, &panels)?;

@@ -243,3 +243,54 @@ fn an_actor_waiting_for_a_learner_leaves_on_sigterm() {
     let left = colav_shm_types::domain_files(&id);
     assert!(ok && left.is_empty(), "left: {left:?}");
 }
+
+fn launch_sh(args: &[&str], log: &Path) -> std::process::Child {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    Command::new(root.join("launch.sh"))
+        .args(args)
+        .env("COLAV_BIN", colav())
+        .stdout(std::fs::File::create(log.with_extension("out")).unwrap())
+        .stderr(std::fs::File::create(log).unwrap())
+        .spawn()
+        .expect("launch.sh starts")
+}
+
+#[test]
+fn launch_sh_resumes_an_interrupted_run_to_its_episode_count() {
+    let dir = RunDir::new("launch-resume");
+    let run = dir.join("run");
+    let mut first = launch(&run, &[]);
+    let id = launched_run_id(&run);
+    let _guard = DomainGuard(id.clone());
+    assert!(eventually(Duration::from_secs(60), || episodes_recorded(&run) >= 6), "training runs");
+    signal(first.id(), "-TERM");
+    assert_eq!(first.wait().unwrap().code(), Some(130));
+    let done = learner_summary(&run)["episodes"].as_u64().unwrap();
+    let r = run.to_str().unwrap();
+
+    // Only what a resumed run may change goes with --resume; a directory without a checkpoint
+    // has nothing to resume.
+    for (args, needle) in [
+        (vec!["--resume", r, "--setting", "iv"], "own configuration"),
+        (vec!["--resume", dir.to_str().unwrap()], "holds no checkpoint"),
+    ] {
+        let log = dir.join("refused.log");
+        assert_eq!(launch_sh(&args, &log).wait().unwrap().code(), Some(2), "{args:?}");
+        let text = std::fs::read_to_string(&log).unwrap();
+        assert!(text.contains(needle), "{args:?}: {text}");
+    }
+
+    let target = (done + 8).to_string();
+    let log = dir.join("resume.log");
+    let status =
+        launch_sh(&["--resume", r, "--episodes", &target, "--no-eval"], &log).wait().unwrap();
+    assert_eq!(status.code(), Some(0), "{}", std::fs::read_to_string(&log).unwrap());
+    let s = learner_summary(&run);
+    assert_eq!(
+        (s["stop"].as_str(), s["episodes"].as_u64()),
+        (Some("episodes_done"), Some(done + 8))
+    );
+    assert_eq!(s["resumed_at"].as_u64(), Some(done));
+    assert_eq!(episodes_recorded(&run), (done + 8) as usize, "every episode once");
+    assert!(run.join("training.png").exists(), "launch.sh draws the run's plots at the end");
+}

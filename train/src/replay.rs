@@ -279,7 +279,8 @@ pub mod file {
 
     /// Value of the `format` metadata key.
     pub const FORMAT: &str = "colav-replay";
-    /// Version of the layout written here (2 added the ring's capacity, start and count).
+    /// Version of the layout written here (2 added the ring's capacity, start and count; files
+    /// of version 1 are still read, for transfer).
     pub const FORMAT_VERSION: &str = "2";
 
     /// The image's tensors, named `<prefix>obs`, `<prefix>action`, ...
@@ -321,8 +322,13 @@ pub mod file {
                 .ok_or_else(|| format!("metadata `{prefix}{k}` is missing"))
         };
         let (o, a, n) = (num("obs_dim")?, num("act_dim")?, num("count")?);
-        let (capacity, ring_start) = (num("capacity")?, num("ring_start")?);
-        let inserted = num("inserted")? as u64;
+        // Version 1 files (before the ring was recorded) read as a buffer that held just them.
+        let v1 = !meta.contains_key(&format!("{prefix}capacity"));
+        let (capacity, ring_start, inserted) = if v1 {
+            (n, 0, n as u64)
+        } else {
+            (num("capacity")?, num("ring_start")?, num("inserted")? as u64)
+        };
         if n > capacity || ring_start >= capacity.max(1) || (n < capacity && ring_start != 0) {
             return Err(format!(
                 "metadata describes an impossible ring: {n} held of {capacity}, oldest at {ring_start}"
@@ -388,7 +394,7 @@ pub mod file {
             return Err(bad(format!("metadata `format` is not `{FORMAT}`")));
         }
         let version = meta.get("format_version").map(String::as_str).unwrap_or("1");
-        if version != FORMAT_VERSION {
+        if version != FORMAT_VERSION && version != "1" {
             return Err(bad(format!(
                 "format version {version} is not supported (this build reads {FORMAT_VERSION})"
             )));

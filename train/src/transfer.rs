@@ -139,11 +139,22 @@ fn fill_from(r: &mut Replay, path: &Path, cfg: &Config) -> Result<(), TransferEr
         ));
     }
     let state = colav_episode::task::state_layout(cfg.env.kind);
-    if get("state") != state {
-        return Err(mismatch(
-            path,
-            format!("its states follow the layout `{}`, this run's `{state}`", get("state")),
-        ));
+    match meta.get("state") {
+        Some(s) if s == state => {}
+        Some(s) => {
+            return Err(mismatch(
+                path,
+                format!("its states follow the layout `{s}`, this run's `{state}`"),
+            ));
+        }
+        None => {
+            return Err(mismatch(
+                path,
+                format!(
+                    "it names no state layout (an older colav wrote it), so its states cannot be checked against `{state}`"
+                ),
+            ));
+        }
     }
     if (img.obs_dim, img.act_dim) != (r.obs_dim(), r.act_dim()) {
         return Err(mismatch(
