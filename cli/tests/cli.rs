@@ -231,3 +231,52 @@ fn a_controller_s_demonstrations_become_a_replay_file_that_training_takes() {
     assert_eq!(summary["updates"], 30, "90 demonstrations fill the warm-up of 80");
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// Width and height from a PNG's header.
+fn png_size(path: &std::path::Path) -> (u32, u32) {
+    let b = std::fs::read(path).unwrap();
+    assert_eq!(&b[..8], b"\x89PNG\r\n\x1a\n", "{} is not a PNG", path.display());
+    let be = |i: usize| u32::from_be_bytes(b[i..i + 4].try_into().unwrap());
+    (be(16), be(20))
+}
+
+#[test]
+fn training_draws_its_plots_and_colav_plot_compares_runs() {
+    let dir = tmp("plots");
+    let short =
+        ["--episodes", "4", "--set", "env.episode_steps=30", "--set", "naf.hidden=[16]", "-q"];
+    let runs: Vec<std::path::PathBuf> = (0..2).map(|s| dir.join(format!("a-s{s}"))).collect();
+    for (s, run) in runs.iter().enumerate() {
+        let seed = s.to_string();
+        let mut args =
+            vec!["train-sync", "--no-eval", "--seed", &seed, "--run", run.to_str().unwrap()];
+        args.extend_from_slice(&short);
+        args.extend_from_slice(&[
+            "--set",
+            "run.eval_every=2",
+            "--set",
+            "run.eval_curve_episodes=2",
+        ]);
+        let out = colav(&args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        for f in ["training.png", "eval_curve.png"] {
+            assert_eq!(png_size(&run.join(f)), (1200, 900), "{f}");
+        }
+    }
+    let out_dir = dir.join("out");
+    let out = colav(&[
+        "plot",
+        runs[0].to_str().unwrap(),
+        runs[1].to_str().unwrap(),
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let listed = String::from_utf8_lossy(&out.stdout);
+    assert!(listed.lines().any(|l| l.ends_with("compare.png")), "{listed}");
+    assert_eq!(png_size(&out_dir.join("compare.png")), (1200, 900));
+    let out = colav(&["plot", dir.join("nothing").to_str().unwrap()]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("metrics.csv"));
+    std::fs::remove_dir_all(dir).unwrap();
+}
