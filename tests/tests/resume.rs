@@ -241,3 +241,37 @@ fn a_failed_checkpoint_write_keeps_the_last_good_one() {
         .expect("the last good checkpoint loads whole");
     assert!(!ck.replay.is_empty());
 }
+
+#[test]
+fn a_learner_whose_checkpoint_does_not_fit_ends_non_zero_and_keeps_the_last_one() {
+    if !can_mount() {
+        eprintln!("SKIPPED: needs a mount namespace with a tmpfs (run as root)");
+        return;
+    }
+    let root = RunDir::new("full-disk-learner");
+    let id = run_id("fulldisk");
+    let _guard = DomainGuard(id.clone());
+    let fast = colav_e2e::FAST.iter().map(|a| format!("'{a}'")).collect::<Vec<_>>().join(" ");
+    // The learner's background writer fills a 1 MiB disk as the buffer grows; the actors stay
+    // outside it (their shared memory is the host's /dev/shm, the namespace only adds /mnt).
+    let script = format!(
+        "set -u; mount -t tmpfs -o size=1m tmpfs /mnt && \
+         {bin} learner --run-id {id} --run /mnt/run --actors 2 --episodes 100000 -q {fast} \
+           --set learner.checkpoint_seconds=0.05 2> {out}/stderr & l=$!; \
+         for a in 0 1; do {bin} actor --run-id {id} --actor-id $a {fast} > /dev/null 2>&1 & done; \
+         wait $l; echo $? > {out}/status; cp -r /mnt/run {out}/run; wait",
+        bin = colav().display(),
+        out = root.display(),
+    );
+    let ok = Command::new("unshare").args(["-m", "sh", "-c", &script]).status().unwrap();
+    assert!(ok.success(), "the script ran");
+    let status = std::fs::read_to_string(root.join("status")).unwrap();
+    let err = std::fs::read_to_string(root.join("stderr")).unwrap();
+    assert_ne!(status.trim(), "0", "the full disk went unnoticed: {err}");
+    assert!(err.contains("checkpoint.safetensors") && err.contains("No space left"), "{err}");
+    let run = root.join("run");
+    assert!(!run.join("checkpoint.safetensors.tmp").exists(), "the temporary file stayed");
+    // The last checkpoint that fitted (an early one, perhaps before any transition) is whole.
+    checkpoint::load::<serde_json::Value>(&run.join(checkpoint::FILE), LEARNER_KIND)
+        .expect("the last good checkpoint loads whole");
+}
