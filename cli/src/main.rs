@@ -505,9 +505,15 @@ fn baseline(args: BaselineArgs) -> Result<()> {
     let controller = args.controller;
     let actor = colav_eval::StateFeedback(|env: &colav_env::ComauEnv| controller.act(env));
     let Some(path) = &args.export_replay else {
-        let mut actor = actor;
         let name = controller.name();
-        let report = colav_eval::evaluate(&cfg, name, episodes, seed, &mut actor, trace.as_mut())?;
+        let report = match trace.as_mut() {
+            Some(t) => colav_eval::evaluate(&cfg, name, episodes, seed, &mut { actor }, Some(t))?,
+            None => {
+                let make =
+                    || colav_eval::StateFeedback(move |e: &colav_env::ComauEnv| controller.act(e));
+                colav_eval::evaluate_parallel(&cfg, name, episodes, seed, make)?
+            }
+        };
         args.eval.print(report);
         return Ok(());
     };

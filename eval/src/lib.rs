@@ -176,20 +176,20 @@ pub enum EvalError {
 }
 
 /// The greedy policy of a network: mu(s), no noise.
-pub struct Greedy<'a> {
-    policy: &'a mut Policy,
+pub struct Greedy {
+    policy: Policy,
     mu: Vec<f32>,
 }
 
-impl<'a> Greedy<'a> {
+impl Greedy {
     /// Acts with `policy`.
-    pub fn new(policy: &'a mut Policy) -> Self {
+    pub fn new(policy: Policy) -> Self {
         let act = policy.layout().act_dim;
         Self { policy, mu: vec![0.0; act] }
     }
 }
 
-impl<T: ?Sized> Actor<T> for Greedy<'_> {
+impl<T: ?Sized> Actor<T> for Greedy {
     type Error = std::io::Error;
     fn select_action(&mut self, _: &T, obs: &[f32], action: &mut [f64]) -> std::io::Result<()> {
         self.policy.mu(obs, &mut self.mu);
@@ -216,8 +216,27 @@ impl<F: FnMut(&ComauEnv) -> [f64; ACT_DIM]> Actor<ComauEnv> for StateFeedback<F>
     }
 }
 
-/// Runs `episodes` seeded episodes (episode k from `derive_seed(seed, k)`) with `actor` and
-/// reports.
+/// Episodes `range` of the set seeded by `seed`, with `actor`, watched by `observers`.
+fn run_episodes<A: Actor<ComauEnv, Error = std::io::Error>>(
+    cfg: &Config,
+    range: std::ops::Range<u32>,
+    seed: u64,
+    actor: &mut A,
+    observers: &mut [&mut dyn Observer<ComauEnv>],
+) -> Result<Vec<EpisodeResult>, EvalError> {
+    let mut env = ComauEnv::new(&cfg.scene())?;
+    let radius = cfg.target.reach_radius;
+    let mut results = Vec::with_capacity(range.len());
+    for k in range {
+        let s = derive_seed(seed, k as u64);
+        let stats = run_episode(&mut env, k as u64, s, radius, actor, observers)?.stats();
+        results.push(EpisodeResult { index: k, seed: s, stats });
+    }
+    Ok(results)
+}
+
+/// Runs `episodes` seeded episodes (episode k from `derive_seed(seed, k)`) with `actor`, one
+/// after another, and reports.
 pub fn evaluate<A: Actor<ComauEnv, Error = std::io::Error>>(
     cfg: &Config,
     name: &str,
@@ -226,19 +245,43 @@ pub fn evaluate<A: Actor<ComauEnv, Error = std::io::Error>>(
     actor: &mut A,
     mut trace: Option<&mut Trace>,
 ) -> Result<Report, EvalError> {
-    let mut env = ComauEnv::new(&cfg.scene())?;
-    let radius = cfg.target.reach_radius;
-    let mut results = Vec::with_capacity(episodes as usize);
     let mut observers: Vec<&mut dyn Observer<ComauEnv>> = Vec::new();
     observers.extend(trace.as_deref_mut().map(|t| t as &mut dyn Observer<ComauEnv>));
-    for k in 0..episodes {
-        let s = derive_seed(seed, k as u64);
-        let stats = run_episode(&mut env, k as u64, s, radius, actor, &mut observers)?.stats();
-        results.push(EpisodeResult { index: k, seed: s, stats });
-    }
+    let results = run_episodes(cfg, 0..episodes, seed, actor, &mut observers)?;
     drop(observers);
     if let Some(t) = trace {
         t.flush()?;
+    }
+    Ok(Report::from_episodes(name, cfg, seed, results))
+}
+
+/// The same episodes as [`evaluate`], spread over the machine's cores: each thread runs a
+/// contiguous share with its own environment and an actor from `make`. Episodes are
+/// independent (each is reset from its own seed), so the report is identical to the serial
+/// one's.
+pub fn evaluate_parallel<A: Actor<ComauEnv, Error = std::io::Error>>(
+    cfg: &Config,
+    name: &str,
+    episodes: u32,
+    seed: u64,
+    make: impl Fn() -> A + Sync,
+) -> Result<Report, EvalError> {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()) as u32;
+    let threads = threads.clamp(1, episodes.max(1));
+    let per = episodes.div_ceil(threads);
+    let shares: Vec<Result<Vec<EpisodeResult>, EvalError>> = std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..threads)
+            .map(|t| {
+                let range = (t * per).min(episodes)..((t + 1) * per).min(episodes);
+                let make = &make;
+                scope.spawn(move || run_episodes(cfg, range, seed, &mut make(), &mut []))
+            })
+            .collect();
+        handles.into_iter().map(|h| h.join().expect("an evaluation thread panicked")).collect()
+    });
+    let mut results = Vec::with_capacity(episodes as usize);
+    for share in shares {
+        results.extend(share?);
     }
     Ok(Report::from_episodes(name, cfg, seed, results))
 }
@@ -252,7 +295,11 @@ pub fn evaluate_policy(
     seed: u64,
     trace: Option<&mut Trace>,
 ) -> Result<Report, EvalError> {
-    evaluate(cfg, name, episodes, seed, &mut Greedy::new(policy), trace)
+    match trace {
+        // A trace is written in episode order by one thread.
+        Some(t) => evaluate(cfg, name, episodes, seed, &mut Greedy::new(policy.clone()), Some(t)),
+        None => evaluate_parallel(cfg, name, episodes, seed, || Greedy::new(policy.clone())),
+    }
 }
 
 /// Result of a greedy evaluation on a task without arm metrics (the pendulum).
@@ -279,7 +326,7 @@ pub fn evaluate_returns(
     seed: u64,
 ) -> Result<ReturnReport, EvalError> {
     let mut task = colav_episode::task::make(cfg)?;
-    let mut actor = Greedy::new(policy);
+    let mut actor = Greedy::new(policy.clone());
     let mut returns = Vec::with_capacity(episodes as usize);
     for k in 0..episodes {
         let s = derive_seed(seed, k as u64);
@@ -306,6 +353,31 @@ mod tests {
         let d = Distribution::of(&[3.0, 1.0, 2.0, 4.0, 5.0]);
         assert_eq!((d.min, d.median, d.max, d.mean), (1.0, 3.0, 5.0, 3.0));
         assert!((d.p05 - 1.2).abs() < 1e-12);
+    }
+
+    #[test]
+    fn parallel_evaluation_reports_exactly_what_the_serial_one_does() {
+        let mut cfg = Config::default();
+        cfg.env.setting = Setting::IV;
+        cfg.env.episode_steps = 60;
+        for controller in [Controller::Straight, Controller::PotentialField] {
+            let make = || StateFeedback(move |e: &ComauEnv| controller.act(e));
+            // 7 episodes: shares of unequal length on any number of cores.
+            let serial = evaluate(&cfg, "c", 7, 5, &mut make(), None).unwrap();
+            let parallel = evaluate_parallel(&cfg, "c", 7, 5, make).unwrap();
+            assert_eq!(serial, parallel, "{controller:?}");
+            let idx: Vec<u32> = parallel.per_episode.iter().map(|r| r.index).collect();
+            assert_eq!(idx, (0..7).collect::<Vec<_>>(), "in episode order");
+        }
+        let layout = colav_naf::Layout::new(colav_env::OBS_DIM, colav_env::ACT_DIM, &[16]);
+        let mut rng = <rand_pcg::Pcg64Mcg as rand::SeedableRng>::seed_from_u64(3);
+        let params: Vec<f32> = (0..layout.n_params())
+            .map(|_| rand::RngExt::random_range(&mut rng, -0.3..0.3))
+            .collect();
+        let mut policy = Policy::new(layout, params);
+        let par = evaluate_policy(&cfg, &mut policy, "p", 5, 9, None).unwrap();
+        let ser = evaluate(&cfg, "p", 5, 9, &mut Greedy::new(policy.clone()), None).unwrap();
+        assert_eq!(par, ser);
     }
 
     #[test]
