@@ -180,6 +180,11 @@ struct TrainSyncArgs {
     /// Skip the evaluation of the final policy.
     #[arg(long)]
     no_eval: bool,
+    /// Stop once the greedy policy solves the task (no collision, reach >= run.solved_reach)
+    /// on run.stop_episodes episodes of its own, checked at every learning-curve point; the
+    /// evaluation episodes then judge it (run.until_solved).
+    #[arg(long)]
+    until_solved: bool,
     /// No progress display.
     #[arg(long, short = 'q')]
     quiet: bool,
@@ -591,7 +596,11 @@ fn train_sync(args: TrainSyncArgs) -> Result<()> {
     if let Some(dir) = &args.resume {
         let c = &args.cfg;
         anyhow::ensure!(
-            c.config.is_none() && c.set.is_empty() && c.setting.is_none() && !c.no_obstacle,
+            c.config.is_none()
+                && c.set.is_empty()
+                && c.setting.is_none()
+                && !c.no_obstacle
+                && !args.until_solved,
             "--resume goes on with the run's own configuration ({}/config.toml); only --episodes may change",
             dir.display()
         );
@@ -607,6 +616,7 @@ fn train_sync(args: TrainSyncArgs) -> Result<()> {
         if let Some(s) = args.seed {
             cfg.run.seed = s;
         }
+        cfg.run.until_solved |= args.until_solved;
     })?;
     let dir = args.run.unwrap_or_else(|| {
         let now = chrono::Utc::now().format("%Y%m%d-%H%M%S");

@@ -47,6 +47,10 @@ fn bad_values_fail_with_the_field_named() {
     let out = colav(&["baseline", "--setting", "vii"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("vii"));
+    let out = colav(&["train-sync", "--until-solved", "--set", "run.eval_every=0"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("run.until_solved") && err.contains("eval_every"), "{err}");
 }
 
 #[test]

@@ -475,6 +475,13 @@ pub struct RunConfig {
     pub eval_every: u32,
     /// Episodes of each of those evaluations.
     pub eval_curve_episodes: u32,
+    /// train-sync stops early once the greedy policy solves the task on episodes of its own
+    /// (checked at every learning-curve point): no collision and reach >= `solved_reach`.
+    pub until_solved: bool,
+    /// Episodes of that check: their own seed stream, never the evaluation or held-out ones.
+    pub stop_episodes: u32,
+    /// Reach rate that counts as solved (setting iv's goal: 0.95).
+    pub solved_reach: f64,
 }
 
 impl Default for RunConfig {
@@ -486,6 +493,9 @@ impl Default for RunConfig {
             eval_seed: 1_000_000,
             eval_every: 50,
             eval_curve_episodes: 20,
+            until_solved: false,
+            stop_episodes: 50,
+            solved_reach: 0.95,
         }
     }
 }
@@ -917,6 +927,10 @@ impl RunConfig {
         let u = self;
         check!(c, u.episodes, at_least_one);
         check!(c, u.eval_episodes, at_least_one);
+        check!(c, u.stop_episodes, at_least_one);
+        check!(c, u.solved_reach, rate);
+        let checked = !u.until_solved || u.eval_every >= 1;
+        c.rule("until_solved", u.until_solved, checked, "needs run.eval_every >= 1".into());
     }
 }
 

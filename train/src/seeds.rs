@@ -14,6 +14,9 @@ pub const EPISODES: u64 = 3;
 /// A controller's demonstration episodes (`colav baseline --export-replay`): drawn like
 /// training episodes, never the evaluation episodes that judge what is learnt from them.
 pub const DEMOS: u64 = 4;
+/// The episodes on which `run.until_solved` decides to stop: the result is then judged on
+/// the evaluation episodes, which the decision never saw.
+pub const STOP: u64 = 5;
 
 /// The seeds of one acting process: its episodes' and its noise's.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -36,6 +36,10 @@ pub struct TrainSummary {
     pub last_returns: f64,
     /// The episode it was resumed at, if it was.
     pub resumed_at: Option<u64>,
+    /// With `run.until_solved`: the episode after which the stop check found it solved.
+    pub solved_at_episode: Option<u32>,
+    /// And the training seconds by then.
+    pub solved_at_seconds: Option<f64>,
 }
 
 /// The learner in the same process as its actor: after each step it learns from the replay
@@ -216,6 +220,7 @@ struct SyncLoop {
     eval_seconds: f64,
     last_checkpoint: Instant,
     resumed_at: Option<u64>,
+    solved: Option<(u32, f64)>,
 }
 
 impl SyncLoop {
@@ -241,6 +246,7 @@ impl SyncLoop {
             eval_seconds: 0.0,
             last_checkpoint: Instant::now(),
             resumed_at: (state.episode > 0).then_some(state.episode),
+            solved: None,
             cfg,
         })
     }
@@ -275,7 +281,9 @@ impl SyncLoop {
             let replay = self.actor.adder.replay.len();
             self.progress.update(episode + 1, &status(self.cfg.env.kind, &stats, ups, replay));
             self.episode += 1;
-            self.curve_point_if_due()?;
+            if self.curve_point_if_due()? {
+                break;
+            }
             let due =
                 self.last_checkpoint.elapsed().as_secs_f64() >= self.cfg.learner.checkpoint_seconds;
             if due && self.episode < total {
@@ -287,26 +295,37 @@ impl SyncLoop {
         self.files.finish(&self.actor, &self.cfg, self.steps)?;
         Ok(TrainSummary {
             run_dir: self.files.dir.clone(),
-            episodes: self.cfg.run.episodes,
+            episodes: self.episode as u32,
             steps: self.steps,
             updates: self.actor.variables.version(),
             train_seconds: self.train_seconds(),
             last_returns: self.recent.iter().sum::<f64>() / self.recent.len().max(1) as f64,
             resumed_at: self.resumed_at,
+            solved_at_episode: self.solved.map(|s| s.0),
+            solved_at_seconds: self.solved.map(|s| s.1),
         })
     }
 
-    /// The learning curve's point after every `run.eval_every` episodes and the last.
-    fn curve_point_if_due(&mut self) -> Result<(), TrainError> {
+    /// The learning curve's point after every `run.eval_every` episodes and the last; with
+    /// `run.until_solved`, whether the stop check now finds the task solved.
+    fn curve_point_if_due(&mut self) -> Result<bool, TrainError> {
         let (finished, every) = (self.episode as u32, self.cfg.run.eval_every);
         if every == 0 || !(finished.is_multiple_of(every) || finished == self.cfg.run.episodes) {
-            return Ok(());
+            return Ok(false);
         }
         let t = Instant::now();
-        let c = curve_point(&self.cfg, &mut self.actor.policy.average_policy())?;
+        let mut policy = self.actor.policy.average_policy();
+        let c = curve_point(&self.cfg, &mut policy)?;
+        let solved = self.cfg.run.until_solved && solved(&self.cfg, &mut policy)?;
         self.eval_seconds += t.elapsed().as_secs_f64();
         let (steps, updates) = (self.steps, self.actor.variables.version());
-        self.files.curve(finished, steps, updates, self.train_seconds(), c)
+        self.files.curve(finished, steps, updates, self.train_seconds(), c)?;
+        if solved {
+            let secs = self.train_seconds();
+            tracing::info!(episode = finished, train_seconds = secs, "solved on the stop episodes");
+            self.solved = Some((finished, secs));
+        }
+        Ok(solved)
     }
 
     /// Writes `checkpoint.safetensors`: the state after the episodes done.
@@ -470,6 +489,18 @@ pub fn replay_metadata(cfg: &Config) -> Vec<(&'static str, String)> {
         ("reward_scale", cfg.reward.scale.to_string()),
         ("config", cfg.to_toml()),
     ]
+}
+
+/// Whether `policy` solves the task on the stop check's own episodes (`run.stop_episodes` from
+/// the `STOP` stream): no collision and reach >= `run.solved_reach`. The pendulum has no such
+/// goal.
+fn solved(cfg: &Config, policy: &mut colav_naf::Policy) -> Result<bool, TrainError> {
+    if cfg.env.kind != EnvKind::Comau {
+        return Ok(false);
+    }
+    let seed = colav_env::derive_seed(cfg.run.seed, crate::seeds::STOP);
+    let r = colav_eval::evaluate_policy(cfg, policy, "stop", cfg.run.stop_episodes, seed, None)?;
+    Ok(r.collision_rate == 0.0 && r.reach_rate >= cfg.run.solved_reach)
 }
 
 /// A point of the learning curve: (mean return, collision rate, reach rate, mean final distance)

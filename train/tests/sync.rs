@@ -174,3 +174,29 @@ fn a_directory_that_holds_a_run_is_refused_and_left_alone() {
     assert!(err.contains("already holds a run"), "{err}");
     assert!(before == snapshot(), "a file of the first run changed");
 }
+
+/// `run.until_solved` stops at the first learning-curve point whose stop check passes, and
+/// runs to the end when it never does.
+#[test]
+fn until_solved_stops_at_the_first_solved_curve_point_and_only_then() {
+    let mut cfg = tiny(EnvKind::Comau);
+    cfg.run.episodes = 6;
+    cfg.run.until_solved = true;
+    cfg.run.stop_episodes = 3;
+    cfg.obstacle.enabled = false;
+    // Every final tip position counts as reached: solved from the first check on.
+    cfg.target.reach_radius = 5.0;
+    let dir = tempfile::tempdir().unwrap();
+    let v = colav_episode::validate(cfg.clone()).unwrap();
+    let s = colav_train::train_sync(&v, dir.path(), &Default::default(), false).unwrap();
+    assert_eq!((s.episodes, s.solved_at_episode), (2, Some(2)), "eval_every is 2");
+    assert!(s.solved_at_seconds.is_some());
+    let metrics = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
+    assert_eq!(metrics.lines().filter(|l| l.starts_with("episode,")).count(), 2);
+    // Nothing is reached: the run goes on to its last episode.
+    cfg.target.reach_radius = 1e-4;
+    let dir = tempfile::tempdir().unwrap();
+    let v = colav_episode::validate(cfg).unwrap();
+    let s = colav_train::train_sync(&v, dir.path(), &Default::default(), false).unwrap();
+    assert_eq!((s.episodes, s.solved_at_episode), (6, None));
+}
