@@ -57,6 +57,61 @@ multiversion! {
     }
 }
 
+impl<T: Real> Adam<T> {
+    /// The whole parameter update in one pass over the parameters, instead of four (clip
+    /// scaling, Adam, target, average): each parameter's gradient is scaled by `grad_scale`,
+    /// Adam steps it, and the target and the average follow the new value, with the same
+    /// operations per element as the separate passes, so the results are identical bits.
+    pub fn step_and_follow(
+        &mut self,
+        params: &mut [T],
+        grad: &[T],
+        grad_scale: T,
+        lr: f64,
+        (target, tau): (&mut [T], f64),
+        (average, rate): (&mut [T], f64),
+    ) {
+        self.step += 1;
+        let t = self.step as i32;
+        let step_size = T::from_f64(lr / (1.0 - BETA1.powi(t)));
+        let inv_bias2 = T::from_f64(1.0 / (1.0 - BETA2.powi(t)).sqrt());
+        let follow =
+            [T::from_f64(tau), T::from_f64(1.0 - tau), T::from_f64(rate), T::from_f64(1.0 - rate)];
+        let (m, v) = (&mut self.m[..], &mut self.v[..]);
+        fused_kernel(params, grad, grad_scale, m, v, step_size, inv_bias2, target, average, follow);
+    }
+}
+
+multiversion! {
+    #[allow(clippy::too_many_arguments)] // one pass over every array the update touches
+    fn fused_kernel<T: Real>(params: &mut [T], grad: &[T], grad_scale: T, m: &mut [T], v: &mut [T], step_size: T, inv_bias2: T, target: &mut [T], average: &mut [T], follow: [T; 4]) {
+        let (b1, b2, eps) = (T::from_f64(BETA1), T::from_f64(BETA2), T::from_f64(EPS));
+        let (c1, c2) = (T::ONE - b1, T::ONE - b2);
+        let tiny = T::MIN_NORMAL;
+        let n = params.len();
+        let (grad, m, v, target, average) = (&grad[..n], &mut m[..n], &mut v[..n], &mut target[..n], &mut average[..n]);
+        for i in 0..n {
+            let g = grad[i] * grad_scale;
+            let m1 = b1 * m[i] + c1 * g;
+            let v1 = b2 * v[i] + c2 * g * g;
+            // As in `adam_kernel`: subnormal moments flushed to zero.
+            m[i] = if m1 > tiny || m1 < -tiny { m1 } else { T::ZERO };
+            v[i] = if v1 > tiny { v1 } else { T::ZERO };
+            params[i] -= step_size * m[i] / (v[i].sqrt() * inv_bias2 + eps);
+            target[i] = follow[0] * params[i] + follow[1] * target[i];
+            average[i] = follow[2] * params[i] + follow[3] * average[i];
+        }
+    }
+}
+
+/// The factor that clips `grad` to a Euclidean norm of at most `max_norm` (0 disables), and
+/// the norm before clipping.
+pub fn clip_factor<T: Real>(grad: &[T], max_norm: f64) -> (T, f64) {
+    let norm = sum_squares(grad).sqrt();
+    let s = if max_norm > 0.0 && norm > max_norm { T::from_f64(max_norm / norm) } else { T::ONE };
+    (s, norm)
+}
+
 /// Scales `grad` so its Euclidean norm is at most `max_norm` (0 disables); returns the norm
 /// before clipping.
 pub fn clip_grad_norm<T: Real>(grad: &mut [T], max_norm: f64) -> f64 {
@@ -144,6 +199,31 @@ mod tests {
         let mut g = vec![30.0f32, 40.0];
         clip_grad_norm(&mut g, 0.0);
         assert_eq!(g, vec![30.0, 40.0]);
+    }
+
+    #[test]
+    fn the_fused_update_gives_the_bits_of_the_separate_passes() {
+        let n = 1000;
+        let f = |k: usize, a: f32| (k as f32 * a).sin() * 0.5;
+        let grad: Vec<f32> = (0..n).map(|k| f(k, 1.3) * 40.0).collect();
+        let (mut p1, mut t1, mut a1) =
+            ((0..n).map(|k| f(k, 0.7)).collect::<Vec<_>>(), vec![0.1f32; n], vec![-0.2f32; n]);
+        let (mut p2, mut t2, mut a2) = (p1.clone(), t1.clone(), a1.clone());
+        let (mut adam1, mut adam2) = (Adam::<f32>::new(n), Adam::<f32>::new(n));
+        for _ in 0..3 {
+            let mut g = grad.clone();
+            clip_grad_norm(&mut g, 1.0);
+            adam1.step(&mut p1, &g, 1e-3);
+            soft_update(&mut t1, &p1, 0.001);
+            soft_update(&mut a1, &p1, 1e-4);
+            let (s, _) = clip_factor(&grad, 1.0);
+            adam2.step_and_follow(&mut p2, &grad, s, 1e-3, (&mut t2, 0.001), (&mut a2, 1e-4));
+        }
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&p1), bits(&p2));
+        assert_eq!(bits(&t1), bits(&t2));
+        assert_eq!(bits(&a1), bits(&a2));
+        assert_eq!(adam1, adam2);
     }
 
     #[test]

@@ -1,6 +1,6 @@
 //! The NAF learner: online and target networks, Adam, and one TD update on a minibatch.
 
-use crate::adam::{Adam, clip_grad_norm, soft_update};
+use crate::adam::{Adam, clip_factor};
 use crate::head::q_and_grad;
 use crate::network::{Layout, Policy, Workspace, backward, forward};
 use crate::{Hyper, Real};
@@ -194,10 +194,16 @@ impl<T: Real> Naf<T> {
     /// running average.
     pub fn update(&mut self, batch: &Batch<T>) -> UpdateStats {
         let (loss, mean_q) = self.loss_and_grad(batch);
-        let grad_norm = clip_grad_norm(&mut self.grad, self.hyper.grad_clip);
-        self.adam.step(&mut self.online, &self.grad, self.hyper.learning_rate);
-        soft_update(&mut self.target, &self.online, self.hyper.tau);
-        soft_update(&mut self.average, &self.online, self.hyper.average_rate);
+        let (scale, grad_norm) = clip_factor(&self.grad, self.hyper.grad_clip);
+        let h = &self.hyper;
+        self.adam.step_and_follow(
+            &mut self.online,
+            &self.grad,
+            scale,
+            h.learning_rate,
+            (&mut self.target, h.tau),
+            (&mut self.average, h.average_rate),
+        );
         UpdateStats { loss, mean_q, grad_norm }
     }
 }
