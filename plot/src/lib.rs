@@ -81,6 +81,23 @@ struct Series<'a> {
     band: Option<&'a [(f64, f64, f64)]>,
 }
 
+impl<'a> Series<'a> {
+    /// A line of `points` in `colour`.
+    fn line(label: impl Into<String>, points: &'a [(f64, f64)], colour: RGBColor) -> Self {
+        Self { label: label.into(), points, colour, width: 3, alpha: 1.0, band: None }
+    }
+
+    /// The same, thin and faint: raw values under their smoothed line.
+    fn faint(label: impl Into<String>, points: &'a [(f64, f64)], colour: RGBColor) -> Self {
+        Self { width: 1, alpha: 0.35, ..Self::line(label, points, colour) }
+    }
+}
+
+/// A file's or directory's name, for titles.
+fn name_of(path: &Path) -> String {
+    path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
+}
+
 /// One chart panel.
 struct Panel<'a> {
     title: String,
@@ -245,13 +262,12 @@ pub fn training(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
     let m = data::Metrics::read(&run.join("metrics.csv"))?;
     let returns = m.returns();
     let loss = m.loss_by_episode();
-    let name = run.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = name_of(run);
     let log_loss = !loss.is_empty() && loss.iter().all(|p| p.1 > 0.0);
     let loss: Vec<(f64, f64)> =
         if log_loss { loss.iter().map(|&(x, y)| (x, y.log10())).collect() } else { loss };
-    let (ret_s, loss_s) =
-        (smooth(&returns, window_for(returns.len())), smooth(&loss, window_for(loss.len())));
     let w = window_for(returns.len());
+    let (ret_s, loss_s) = (smooth(&returns, w), smooth(&loss, window_for(loss.len())));
     let panels = [
         Panel {
             title: format!("{name}: episode return"),
@@ -260,22 +276,8 @@ pub fn training(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
             y_range: None,
             log_y: false,
             series: vec![
-                Series {
-                    label: "per episode".into(),
-                    points: &returns,
-                    colour: PALETTE[0],
-                    width: 1,
-                    alpha: 0.35,
-                    band: None,
-                },
-                Series {
-                    label: format!("moving mean of {w}"),
-                    points: &ret_s,
-                    colour: PALETTE[0],
-                    width: 3,
-                    alpha: 1.0,
-                    band: None,
-                },
+                Series::faint("per episode", &returns, PALETTE[0]),
+                Series::line(format!("moving mean of {w}"), &ret_s, PALETTE[0]),
             ],
             marks: vec![],
             legend: SeriesLabelPosition::LowerRight,
@@ -287,22 +289,8 @@ pub fn training(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
             y_range: None,
             log_y: log_loss,
             series: vec![
-                Series {
-                    label: "per episode".into(),
-                    points: &loss,
-                    colour: PALETTE[1],
-                    width: 1,
-                    alpha: 0.35,
-                    band: None,
-                },
-                Series {
-                    label: "moving mean".into(),
-                    points: &loss_s,
-                    colour: PALETTE[1],
-                    width: 3,
-                    alpha: 1.0,
-                    band: None,
-                },
+                Series::faint("per episode", &loss, PALETTE[1]),
+                Series::line("moving mean", &loss_s, PALETTE[1]),
             ],
             marks: vec![],
             legend: SeriesLabelPosition::UpperRight,
@@ -317,7 +305,7 @@ pub fn training(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
 /// greedy policy against training episodes.
 pub fn eval_curve(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
     let c = Curve::read(&run.join("eval_curve.csv"))?;
-    let name = run.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = name_of(run);
     let (reach, coll) = (c.column("reach_rate")?, c.column("collision_rate")?);
     let panels = [Panel {
         title: format!("{name}: the greedy policy during training (learning curve)"),
@@ -326,22 +314,8 @@ pub fn eval_curve(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
         y_range: Some((-0.02, 1.02)),
         log_y: false,
         series: vec![
-            Series {
-                label: "reach rate (tip within the radius at the end)".into(),
-                points: &reach,
-                colour: PALETTE[2],
-                width: 3,
-                alpha: 1.0,
-                band: None,
-            },
-            Series {
-                label: "collision rate".into(),
-                points: &coll,
-                colour: PALETTE[1],
-                width: 3,
-                alpha: 1.0,
-                band: None,
-            },
+            Series::line("reach rate (tip within the radius at the end)", &reach, PALETTE[2]),
+            Series::line("collision rate", &coll, PALETTE[1]),
         ],
         marks: vec![],
         legend: SeriesLabelPosition::MiddleRight,
@@ -363,7 +337,7 @@ pub fn run_plots(run: &Path, out: &Path) -> Result<Vec<PathBuf>, PlotError> {
 
 /// The condition a run belongs to: its directory name without a trailing seed (`-s<digits>`).
 pub fn label_of(run: &Path) -> String {
-    let name = run.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = name_of(run);
     match name.rsplit_once("-s") {
         Some((head, seed)) if !seed.is_empty() && seed.bytes().all(|b| b.is_ascii_digit()) => {
             head.to_string()
@@ -417,12 +391,12 @@ fn band_series(v: &[Spread], labelled: bool) -> Vec<Series<'_>> {
     v.iter()
         .enumerate()
         .map(|(i, (name, (mean, band)))| Series {
-            label: if labelled { name.clone() } else { String::new() },
-            points: mean,
-            colour: PALETTE[i % PALETTE.len()],
-            width: 3,
-            alpha: 1.0,
             band: Some(band),
+            ..Series::line(
+                if labelled { name.as_str() } else { "" },
+                mean,
+                PALETTE[i % PALETTE.len()],
+            )
         })
         .collect()
 }
@@ -496,7 +470,7 @@ pub fn trace(
         rows.iter().map(|&i| (step[i], v[i])).filter(|p| p.1.is_finite()).collect()
     };
     let (dist, clear) = (pts(&d_t), pts(&d_o));
-    let name = file.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let name = name_of(file);
     let panels = [
         Panel {
             title: format!("{name}, episode {k}: tip-target distance"),
@@ -504,14 +478,7 @@ pub fn trace(
             y_label: "distance (m)",
             y_range: None,
             log_y: false,
-            series: vec![Series {
-                label: "|tip - target|".into(),
-                points: &dist,
-                colour: PALETTE[0],
-                width: 3,
-                alpha: 1.0,
-                band: None,
-            }],
+            series: vec![Series::line("|tip - target|", &dist, PALETTE[0])],
             marks: vec![(reach_radius, format!("reach radius {:.0} mm", reach_radius * 1000.0))],
             legend: SeriesLabelPosition::UpperRight,
         },
@@ -521,14 +488,7 @@ pub fn trace(
             y_label: "clearance (m)",
             y_range: None,
             log_y: false,
-            series: vec![Series {
-                label: "min over the arm's links".into(),
-                points: &clear,
-                colour: PALETTE[1],
-                width: 3,
-                alpha: 1.0,
-                band: None,
-            }],
+            series: vec![Series::line("min over the arm's links", &clear, PALETTE[1])],
             marks: vec![(0.0, "contact".into())],
             legend: SeriesLabelPosition::UpperRight,
         },
