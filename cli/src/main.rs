@@ -508,16 +508,12 @@ fn baseline(args: BaselineArgs) -> Result<()> {
     let (episodes, mut seed) = args.eval.episodes_and_seed(&cfg)?;
     let mut trace = args.eval.trace()?;
     let controller = args.controller;
-    let actor = colav_eval::StateFeedback(|env: &colav_env::ComauEnv| controller.act(env));
+    let make = || colav_eval::StateFeedback(move |e: &colav_env::ComauEnv| controller.act(e));
     let Some(path) = &args.export_replay else {
         let name = controller.name();
         let report = match trace.as_mut() {
-            Some(t) => colav_eval::evaluate(&cfg, name, episodes, seed, &mut { actor }, Some(t))?,
-            None => {
-                let make =
-                    || colav_eval::StateFeedback(move |e: &colav_env::ComauEnv| controller.act(e));
-                colav_eval::evaluate_parallel(&cfg, name, episodes, seed, make)?
-            }
+            Some(t) => colav_eval::evaluate(&cfg, name, episodes, seed, &mut make(), Some(t))?,
+            None => colav_eval::evaluate_parallel(&cfg, name, episodes, seed, make)?,
         };
         args.eval.print(report);
         return Ok(());
@@ -528,7 +524,7 @@ fn baseline(args: BaselineArgs) -> Result<()> {
     let layout = colav_train::layout_for(&cfg);
     let capacity = episodes as usize * cfg.env.episode_steps as usize;
     let mut rec = colav_train::transfer::Recording {
-        actor,
+        actor: make(),
         replay: colav_train::replay::Replay::new(capacity, layout.obs_dim, layout.act_dim),
         scale: cfg.reward.scale as f32,
     };
@@ -536,7 +532,7 @@ fn baseline(args: BaselineArgs) -> Result<()> {
     let report = colav_eval::evaluate(&cfg, &name, episodes, seed, &mut rec, trace.as_mut())?;
     let mut meta = colav_train::sync::replay_metadata(&cfg);
     meta.push(("source", format!("colav baseline --controller {}", controller.name())));
-    colav_train::replay::file::save(&rec.replay, path, &meta)?;
+    colav_train::replay::file::save(&rec.replay.image(), path, &meta)?;
     args.eval.print(report);
     tracing::info!(file = %path.display(), transitions = rec.replay.len(), episodes, seed, "demonstrations written");
     Ok(())

@@ -177,7 +177,7 @@ impl Learner {
     /// A learner going on from a checkpoint: counters, ratio and generators as they were.
     fn restore(cfg: &Config, ck: colav_train::checkpoint::Checkpoint<LearnerState>) -> Self {
         let (mut agent, _, _) = colav_train::fresh_learner(cfg);
-        colav_train::checkpoint::restore_agent(&mut agent, &ck.model);
+        colav_train::load_weights(&mut agent, &ck.model, true);
         let layout = agent.layout().clone();
         let sgd = Sgd::restore(&layout, cfg.naf.batch_size, ck.state.sgd);
         let replay = Replay::from_image(&ck.replay, cfg.naf.replay_capacity);
@@ -399,7 +399,7 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, LearnerError> {
     let (mut l, mut files) = if opts.resume {
         let path = opts.run_dir.join(colav_train::checkpoint::FILE);
         let ck = colav_train::checkpoint::load::<LearnerState>(&path, LEARNER_KIND)?;
-        colav_train::check_fits(&ck.model, cfg)?;
+        colav_train::check_trains(&ck.model, cfg)?;
         if ck.state.episodes >= cfg.run.episodes as u64 {
             return Err(LearnerError::Finished(ck.state.episodes));
         }
@@ -584,8 +584,9 @@ impl Clock {
         self.writer.collect(false)?;
         let due = (now - self.last_checkpoint).as_secs_f64() >= cfg.learner.checkpoint_seconds;
         if due && !self.writer.busy() {
+            let t = Instant::now();
             let snap = l.snapshot(cfg, ingest, files)?;
-            let stall_ms = now.elapsed().as_secs_f64() * 1e3;
+            let stall_ms = t.elapsed().as_secs_f64() * 1e3;
             tracing::debug!(stall_ms, replay = snap.replay.len(), "checkpoint taken");
             self.writer.start(snap);
             self.last_checkpoint = Instant::now();
@@ -686,9 +687,11 @@ fn finish(
 ) -> Result<LearnerSummary, LearnerError> {
     let cfg = &opts.cfg;
     files.learner_row(&clock.rows.row(l, ingest.take_lag()))?;
-    l.snapshot(cfg, ingest, files)?.write(&files.dir)?;
+    // One copy of the buffer serves the last checkpoint and replay.safetensors.
+    let snap = l.snapshot(cfg, ingest, files)?;
+    snap.write(&files.dir)?;
     colav_train::replay::file::save(
-        &l.replay,
+        &snap.replay,
         &files.dir.join("replay.safetensors"),
         &colav_train::sync::replay_metadata(cfg),
     )?;

@@ -1,5 +1,5 @@
 //! Adam (Kingma & Ba, 2015, in PyTorch's form), global gradient-norm clipping and the soft
-//! target update, all on flat parameter vectors.
+//! target and average updates, on flat parameter vectors, in one pass over them.
 
 use crate::Real;
 use crate::simd::multiversion;
@@ -26,34 +26,6 @@ impl<T: Real> Adam<T> {
     /// Zeroed state for `n` parameters.
     pub fn new(n: usize) -> Self {
         Self { m: vec![T::ZERO; n], v: vec![T::ZERO; n], step: 0 }
-    }
-
-    /// One step: m = b1 m + (1 - b1) g; v = b2 v + (1 - b2) g^2;
-    /// theta -= lr / (1 - b1^t) * m / (sqrt(v) / sqrt(1 - b2^t) + eps).
-    pub fn step(&mut self, params: &mut [T], grad: &[T], lr: f64) {
-        self.step += 1;
-        let t = self.step as i32;
-        let step_size = T::from_f64(lr / (1.0 - BETA1.powi(t)));
-        let inv_bias2 = T::from_f64(1.0 / (1.0 - BETA2.powi(t)).sqrt());
-        adam_kernel(params, grad, &mut self.m, &mut self.v, step_size, inv_bias2);
-    }
-}
-
-multiversion! {
-    fn adam_kernel<T: Real>(params: &mut [T], grad: &[T], m: &mut [T], v: &mut [T], step_size: T, inv_bias2: T) {
-        let (b1, b2, eps) = (T::from_f64(BETA1), T::from_f64(BETA2), T::from_f64(EPS));
-        let (c1, c2) = (T::ONE - b1, T::ONE - b2);
-        let tiny = T::MIN_NORMAL;
-        for (((p, g), m), v) in params.iter_mut().zip(grad).zip(m.iter_mut()).zip(v.iter_mut()) {
-            let m1 = b1 * *m + c1 * *g;
-            let v1 = b2 * *v + c2 * *g * *g;
-            // Moments of parameters whose gradient has died decay into subnormals, on which
-            // sqrt and division take microcode assists (this loop ran 10x slower in training).
-            // Flushing them to zero changes the step by less than eps does.
-            *m = if m1 > tiny || m1 < -tiny { m1 } else { T::ZERO };
-            *v = if v1 > tiny { v1 } else { T::ZERO };
-            *p -= step_size * *m / (v.sqrt() * inv_bias2 + eps);
-        }
     }
 }
 
@@ -94,7 +66,9 @@ multiversion! {
             let g = grad[i] * grad_scale;
             let m1 = b1 * m[i] + c1 * g;
             let v1 = b2 * v[i] + c2 * g * g;
-            // As in `adam_kernel`: subnormal moments flushed to zero.
+            // Moments of parameters whose gradient has died decay into subnormals, on which
+            // sqrt and division take microcode assists (this loop ran 10x slower in training).
+            // Flushing them to zero changes the step by less than eps does.
             m[i] = if m1 > tiny || m1 < -tiny { m1 } else { T::ZERO };
             v[i] = if v1 > tiny { v1 } else { T::ZERO };
             params[i] -= step_size * m[i] / (v[i].sqrt() * inv_bias2 + eps);
@@ -110,16 +84,6 @@ pub fn clip_factor<T: Real>(grad: &[T], max_norm: f64) -> (T, f64) {
     let norm = sum_squares(grad).sqrt();
     let s = if max_norm > 0.0 && norm > max_norm { T::from_f64(max_norm / norm) } else { T::ONE };
     (s, norm)
-}
-
-/// Scales `grad` so its Euclidean norm is at most `max_norm` (0 disables); returns the norm
-/// before clipping.
-pub fn clip_grad_norm<T: Real>(grad: &mut [T], max_norm: f64) -> f64 {
-    let norm = sum_squares(grad).sqrt();
-    if max_norm > 0.0 && norm > max_norm {
-        scale(grad, T::from_f64(max_norm / norm));
-    }
-    norm
 }
 
 multiversion! {
@@ -143,30 +107,76 @@ multiversion! {
     }
 }
 
-multiversion! {
-    fn scale<T: Real>(x: &mut [T], s: T) {
-        for v in x.iter_mut() {
-            *v *= s;
+/// The update as separate passes over the parameters (clipping, Adam, each soft update): the
+/// plain form of [`Adam::step_and_follow`], which the tests hold it to bit for bit.
+#[cfg(test)]
+mod separate {
+    use super::*;
+
+    impl<T: Real> Adam<T> {
+        /// One step: m = b1 m + (1 - b1) g; v = b2 v + (1 - b2) g^2;
+        /// theta -= lr / (1 - b1^t) * m / (sqrt(v) / sqrt(1 - b2^t) + eps).
+        pub(super) fn step(&mut self, params: &mut [T], grad: &[T], lr: f64) {
+            self.step += 1;
+            let t = self.step as i32;
+            let step_size = T::from_f64(lr / (1.0 - BETA1.powi(t)));
+            let inv_bias2 = T::from_f64(1.0 / (1.0 - BETA2.powi(t)).sqrt());
+            adam_kernel(params, grad, &mut self.m, &mut self.v, step_size, inv_bias2);
         }
     }
-}
 
-multiversion! {
+    multiversion! {
+        fn adam_kernel<T: Real>(params: &mut [T], grad: &[T], m: &mut [T], v: &mut [T], step_size: T, inv_bias2: T) {
+            let (b1, b2, eps) = (T::from_f64(BETA1), T::from_f64(BETA2), T::from_f64(EPS));
+            let (c1, c2) = (T::ONE - b1, T::ONE - b2);
+            let tiny = T::MIN_NORMAL;
+            for (((p, g), m), v) in params.iter_mut().zip(grad).zip(m.iter_mut()).zip(v.iter_mut()) {
+                let m1 = b1 * *m + c1 * *g;
+                let v1 = b2 * *v + c2 * *g * *g;
+                // As in `fused_kernel`: subnormal moments flushed to zero.
+                *m = if m1 > tiny || m1 < -tiny { m1 } else { T::ZERO };
+                *v = if v1 > tiny { v1 } else { T::ZERO };
+                *p -= step_size * *m / (v.sqrt() * inv_bias2 + eps);
+            }
+        }
+    }
+
+    /// Scales `grad` so its Euclidean norm is at most `max_norm` (0 disables); returns the norm
+    /// before clipping.
+    pub fn clip_grad_norm<T: Real>(grad: &mut [T], max_norm: f64) -> f64 {
+        let norm = sum_squares(grad).sqrt();
+        if max_norm > 0.0 && norm > max_norm {
+            scale(grad, T::from_f64(max_norm / norm));
+        }
+        norm
+    }
+
+    multiversion! {
+        fn scale<T: Real>(x: &mut [T], s: T) {
+            for v in x.iter_mut() {
+                *v *= s;
+            }
+        }
+    }
+
+    multiversion! {
+        /// theta_T <- tau theta + (1 - tau) theta_T.
+        pub fn soft_update_kernel<T: Real>(target: &mut [T], online: &[T], a: T, b: T) {
+            for (t, o) in target.iter_mut().zip(online) {
+                *t = a * *o + b * *t;
+            }
+        }
+    }
+
     /// theta_T <- tau theta + (1 - tau) theta_T.
-    pub fn soft_update_kernel<T: Real>(target: &mut [T], online: &[T], a: T, b: T) {
-        for (t, o) in target.iter_mut().zip(online) {
-            *t = a * *o + b * *t;
-        }
+    pub fn soft_update<T: Real>(target: &mut [T], online: &[T], tau: f64) {
+        soft_update_kernel(target, online, T::from_f64(tau), T::from_f64(1.0 - tau));
     }
-}
-
-/// theta_T <- tau theta + (1 - tau) theta_T.
-pub fn soft_update<T: Real>(target: &mut [T], online: &[T], tau: f64) {
-    soft_update_kernel(target, online, T::from_f64(tau), T::from_f64(1.0 - tau));
 }
 
 #[cfg(test)]
 mod tests {
+    use super::separate::{clip_grad_norm, soft_update};
     use super::*;
 
     #[test]

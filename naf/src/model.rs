@@ -100,7 +100,7 @@ impl Model {
             let mut off = 0;
             for (name, shape) in tensor_names(&self.layout, group) {
                 let len: usize = shape.iter().product();
-                out.push(crate::tensors::Tensor::f32(name, shape, vec![&flat[off..off + len]]));
+                out.push(crate::tensors::Tensor::f32(name, shape, &flat[off..off + len]));
                 off += len;
             }
         }
@@ -191,11 +191,7 @@ impl Model {
     /// Parses and checks bytes: every tensor present with the right dtype and shape, nothing
     /// extra, metadata consistent.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self, String> {
-        let (_, header) =
-            SafeTensors::read_metadata(bytes).map_err(|e| format!("truncated or corrupt ({e})"))?;
-        let st =
-            SafeTensors::deserialize(bytes).map_err(|e| format!("truncated or corrupt ({e})"))?;
-        let meta = header.metadata().clone().unwrap_or_default();
+        let (st, meta) = crate::tensors::parse(bytes)?;
         let format = meta.get("format").map(String::as_str).unwrap_or("");
         if format != FORMAT {
             return Err(format!("metadata `format` is `{format}`, expected `{FORMAT}`"));

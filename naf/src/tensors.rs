@@ -1,25 +1,28 @@
-//! Writing safetensors files: the header with its keys in order (so the same tensors give the
-//! same bytes), the data streamed from the caller's slices (a replay buffer of 1 M transitions
-//! is written without a second copy of it in memory), and an atomic write that leaves the
-//! previous file in place when anything fails. Reading is the `safetensors` crate's.
+//! safetensors files: written with the header's keys in order (so the same tensors give the
+//! same bytes), the data streamed from the caller's slices in blocks (a replay buffer of 1 M
+//! transitions is written without a serialised copy of it in memory), atomically so that a
+//! failure leaves the previous file in place; read with the `safetensors` crate, through one
+//! parse that every file kind shares.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap};
 use std::io::{BufWriter, Read, Write};
 use std::path::{Path, PathBuf};
 
-/// A tensor's data as the slices it is made of, in order.
+use safetensors::tensor::SafeTensors;
+
+/// A tensor's data.
 pub enum Data<'a> {
     /// 32-bit floats, written little-endian.
-    F32(Vec<&'a [f32]>),
+    F32(&'a [f32]),
     /// Bytes.
-    U8(Vec<&'a [u8]>),
+    U8(&'a [u8]),
 }
 
 impl Data<'_> {
     fn len(&self) -> usize {
         match self {
-            Data::F32(parts) => parts.iter().map(|p| p.len()).sum(),
-            Data::U8(parts) => parts.iter().map(|p| p.len()).sum(),
+            Data::F32(v) => v.len(),
+            Data::U8(v) => v.len(),
         }
     }
 
@@ -42,14 +45,14 @@ pub struct Tensor<'a> {
 }
 
 impl<'a> Tensor<'a> {
-    /// A float tensor of `shape` from `parts`.
-    pub fn f32(name: impl Into<String>, shape: Vec<usize>, parts: Vec<&'a [f32]>) -> Self {
-        Self { name: name.into(), shape, data: Data::F32(parts) }
+    /// A float tensor of `shape` holding `values`.
+    pub fn f32(name: impl Into<String>, shape: Vec<usize>, values: &'a [f32]) -> Self {
+        Self { name: name.into(), shape, data: Data::F32(values) }
     }
 
-    /// A byte tensor of `shape` from `parts`.
-    pub fn u8(name: impl Into<String>, shape: Vec<usize>, parts: Vec<&'a [u8]>) -> Self {
-        Self { name: name.into(), shape, data: Data::U8(parts) }
+    /// A byte tensor of `shape` holding `values`.
+    pub fn u8(name: impl Into<String>, shape: Vec<usize>, values: &'a [u8]) -> Self {
+        Self { name: name.into(), shape, data: Data::U8(values) }
     }
 }
 
@@ -88,14 +91,12 @@ pub fn write(
     let mut chunk = Vec::with_capacity(1 << 16);
     for t in tensors {
         match &t.data {
-            Data::U8(parts) => parts.iter().try_for_each(|p| w.write_all(p))?,
-            Data::F32(parts) => {
-                for part in parts {
-                    for block in part.chunks(1 << 14) {
-                        chunk.clear();
-                        chunk.extend(block.iter().flat_map(|v| v.to_le_bytes()));
-                        w.write_all(&chunk)?;
-                    }
+            Data::U8(v) => w.write_all(v)?,
+            Data::F32(v) => {
+                for block in v.chunks(1 << 14) {
+                    chunk.clear();
+                    chunk.extend(block.iter().flat_map(|x| x.to_le_bytes()));
+                    w.write_all(&chunk)?;
                 }
             }
         }
@@ -151,6 +152,15 @@ pub fn write_atomic(
     })
 }
 
+/// The tensors and metadata of a safetensors file's bytes; a file that is not one, or is cut
+/// short, is "truncated or corrupt".
+pub fn parse(bytes: &[u8]) -> Result<(SafeTensors<'_>, HashMap<String, String>), String> {
+    let corrupt = |e: safetensors::SafeTensorError| format!("truncated or corrupt ({e})");
+    let (_, header) = SafeTensors::read_metadata(bytes).map_err(corrupt)?;
+    let st = SafeTensors::deserialize(bytes).map_err(corrupt)?;
+    Ok((st, header.metadata().clone().unwrap_or_default()))
+}
+
 /// Reads only a file's metadata (the header), not its tensors.
 pub fn read_metadata(path: &Path) -> std::io::Result<BTreeMap<String, String>> {
     let bad = |m: String| std::io::Error::new(std::io::ErrorKind::InvalidData, m);
@@ -172,19 +182,15 @@ pub fn read_metadata(path: &Path) -> std::io::Result<BTreeMap<String, String>> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use safetensors::tensor::{Dtype, SafeTensors};
+    use safetensors::tensor::Dtype;
 
     #[test]
     fn written_files_read_back_with_the_safetensors_crate() {
-        let a = [1.0f32, -2.5, 3.25];
-        let b = [4.0f32];
+        let a = [1.0f32, -2.5, 3.25, 4.0];
         let c = [7u8, 0, 1];
         let meta: BTreeMap<String, String> =
             [("z".to_string(), "last".to_string()), ("a".into(), "first".into())].into();
-        let tensors = [
-            Tensor::f32("x", vec![2, 2], vec![&a, &b]),
-            Tensor::u8("flags", vec![3], vec![&c[..1], &c[1..]]),
-        ];
+        let tensors = [Tensor::f32("x", vec![2, 2], &a), Tensor::u8("flags", vec![3], &c)];
         let bytes = to_bytes(&tensors, &meta);
         assert_eq!(bytes, to_bytes(&tensors, &meta), "deterministic");
         let st = SafeTensors::deserialize(&bytes).unwrap();

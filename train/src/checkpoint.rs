@@ -9,7 +9,6 @@ use std::path::Path;
 
 use colav_naf::model::Model;
 use colav_naf::tensors::{WriteError, write_atomic};
-use safetensors::tensor::SafeTensors;
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
@@ -46,14 +45,6 @@ pub struct ActorsResume {
 
 /// The kind name of the learner's checkpoints.
 pub const LEARNER_KIND: &str = "learner";
-
-/// Sets `agent`'s weights and optimiser to a checkpoint's.
-pub fn restore_agent(agent: &mut colav_naf::Naf<f32>, model: &Model) {
-    agent.online.copy_from_slice(&model.online);
-    agent.target.copy_from_slice(&model.target);
-    agent.average.copy_from_slice(&model.average);
-    agent.adam = model.adam.clone();
-}
 
 /// Why a checkpoint could not be written or read.
 #[derive(Debug, thiserror::Error)]
@@ -151,11 +142,7 @@ pub fn load<S: DeserializeOwned>(
         }
         _ => CheckpointError::Io { path: path.display().to_string(), source },
     })?;
-    let (_, header) = SafeTensors::read_metadata(&bytes)
-        .map_err(|e| bad(format!("truncated or corrupt ({e})")))?;
-    let st =
-        SafeTensors::deserialize(&bytes).map_err(|e| bad(format!("truncated or corrupt ({e})")))?;
-    let meta = header.metadata().clone().unwrap_or_default();
+    let (st, meta) = colav_naf::tensors::parse(&bytes).map_err(&bad)?;
     let state = state_of(&meta, kind).map_err(&bad)?;
     let replay = replay_file::from_tensors(&st, &meta, REPLAY).map_err(&bad)?;
     let model_meta = meta

@@ -98,6 +98,39 @@ pub fn check_fits(
     model.check_fits(&layout_for(cfg), &cfg.env.kind.to_string(), state)
 }
 
+/// Checks that a model can go on training under `cfg`: it fits the task (as [`check_fits`]),
+/// and it has this run's hidden layers and task, so its tensors can take the network's place.
+pub fn check_trains(
+    model: &colav_naf::model::Model,
+    cfg: &Config,
+) -> Result<(), colav_naf::model::ModelError> {
+    check_fits(model, cfg)?;
+    let mismatch = colav_naf::model::ModelError::Mismatch;
+    let want = layout_for(cfg);
+    if model.layout.hidden != want.hidden {
+        return Err(mismatch(format!(
+            "its hidden layers are {:?}, this run's naf.hidden is {:?}",
+            model.layout.hidden, want.hidden
+        )));
+    }
+    let env = cfg.env.kind.to_string();
+    match model.extra.get("env") {
+        Some(e) if *e == env => Ok(()),
+        other => Err(mismatch(format!("it was trained on `{other:?}`, this run is `{env}`"))),
+    }
+}
+
+/// Sets `agent`'s online, target and averaged weights to `model`'s, and its Adam state too
+/// when `optimizer` (a resumed run; a transferred model starts a fresh optimiser).
+pub fn load_weights(agent: &mut Naf<f32>, model: &colav_naf::model::Model, optimizer: bool) {
+    agent.online.copy_from_slice(&model.online);
+    agent.target.copy_from_slice(&model.target);
+    agent.average.copy_from_slice(&model.average);
+    if optimizer {
+        agent.adam = model.adam.clone();
+    }
+}
+
 /// A fresh learner of a run of `cfg`: the agent initialised from the run's `INIT` stream, its
 /// minibatch step sampling from the `SAMPLE` stream, an empty replay buffer. train-sync and the
 /// learner process start from the same one.

@@ -133,16 +133,16 @@ impl Replay {
         let n = img.len();
         if capacity == img.capacity && n == capacity {
             let (o, a, s) = (img.obs_dim, img.act_dim, img.ring_start);
-            let place = |dst: &mut [f32], src: &[f32], w: usize| {
+            // The inverse of `image`'s `oldest_first`: the oldest back at ring index s.
+            fn place<T: Copy>(dst: &mut [T], src: &[T], s: usize, n: usize, w: usize) {
                 dst[s * w..].copy_from_slice(&src[..(n - s) * w]);
                 dst[..s * w].copy_from_slice(&src[(n - s) * w..]);
-            };
-            place(&mut r.obs, &img.obs, o);
-            place(&mut r.act, &img.act, a);
-            place(&mut r.reward, &img.reward, 1);
-            place(&mut r.next_obs, &img.next_obs, o);
-            r.terminal[s..].copy_from_slice(&img.terminal[..n - s]);
-            r.terminal[..s].copy_from_slice(&img.terminal[n - s..]);
+            }
+            place(&mut r.obs, &img.obs, s, n, o);
+            place(&mut r.act, &img.act, s, n, a);
+            place(&mut r.reward, &img.reward, s, n, 1);
+            place(&mut r.next_obs, &img.next_obs, s, n, o);
+            place(&mut r.terminal, &img.terminal, s, n, 1);
             (r.len, r.next) = (n, s);
         } else {
             for k in 0..n {
@@ -287,11 +287,11 @@ pub mod file {
     pub fn tensors<'a>(img: &'a ReplayImage, prefix: &str) -> Vec<Tensor<'a>> {
         let (n, o, a) = (img.len(), img.obs_dim, img.act_dim);
         vec![
-            Tensor::f32(format!("{prefix}obs"), vec![n, o], vec![&img.obs]),
-            Tensor::f32(format!("{prefix}action"), vec![n, a], vec![&img.act]),
-            Tensor::f32(format!("{prefix}reward"), vec![n], vec![&img.reward]),
-            Tensor::f32(format!("{prefix}next_obs"), vec![n, o], vec![&img.next_obs]),
-            Tensor::u8(format!("{prefix}terminal"), vec![n], vec![&img.terminal]),
+            Tensor::f32(format!("{prefix}obs"), vec![n, o], &img.obs),
+            Tensor::f32(format!("{prefix}action"), vec![n, a], &img.act),
+            Tensor::f32(format!("{prefix}reward"), vec![n], &img.reward),
+            Tensor::f32(format!("{prefix}next_obs"), vec![n, o], &img.next_obs),
+            Tensor::u8(format!("{prefix}terminal"), vec![n], &img.terminal),
         ]
     }
 
@@ -363,18 +363,18 @@ pub mod file {
         })
     }
 
-    /// Writes the buffer atomically (temporary file, then rename), with `extra` metadata.
+    /// Writes a buffer's image atomically (temporary file, then rename), with `extra`
+    /// metadata.
     pub fn save(
-        replay: &Replay,
+        img: &ReplayImage,
         path: &Path,
         extra: &[(&str, String)],
     ) -> Result<(), ReplayFileError> {
-        let img = replay.image();
-        let mut meta = metadata(&img, "");
+        let mut meta = metadata(img, "");
         meta.extend(extra.iter().map(|(k, v)| (k.to_string(), v.clone())));
         meta.insert("format".into(), FORMAT.into());
         meta.insert("format_version".into(), FORMAT_VERSION.into());
-        Ok(write_atomic(path, &tensors(&img, ""), &meta)?)
+        Ok(write_atomic(path, &tensors(img, ""), &meta)?)
     }
 
     /// Reads and checks a replay file: its transitions and its metadata.
@@ -385,11 +385,7 @@ pub mod file {
             path: path.display().to_string(),
             message,
         };
-        let (_, header) = SafeTensors::read_metadata(&bytes)
-            .map_err(|e| bad(format!("truncated or corrupt ({e})")))?;
-        let st = SafeTensors::deserialize(&bytes)
-            .map_err(|e| bad(format!("truncated or corrupt ({e})")))?;
-        let meta = header.metadata().clone().unwrap_or_default();
+        let (st, meta) = colav_naf::tensors::parse(&bytes).map_err(&bad)?;
         if meta.get("format").map(String::as_str) != Some(FORMAT) {
             return Err(bad(format!("metadata `format` is not `{FORMAT}`")));
         }
@@ -453,7 +449,7 @@ mod tests {
         }
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("replay.safetensors");
-        file::save(&r, &path, &[("setting", "iv".into())]).unwrap();
+        file::save(&r.image(), &path, &[("setting", "iv".into())]).unwrap();
         let back = file::load(&path, 10).unwrap();
         assert_eq!((back.len(), back.capacity()), (3, 10));
         for k in 0..3 {

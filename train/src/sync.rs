@@ -148,18 +148,7 @@ pub fn train_sync(
     }
     loaded.apply(&mut actor.policy, &mut actor.adder.replay);
     let files = RunFiles::create(run_dir, cfg)?;
-    let state = SyncState {
-        episode: 0,
-        steps: 0,
-        sgd: actor.variables.sgd.state(),
-        noise_rng: actor.explorer.rng().clone(),
-        recent: Vec::new(),
-        train_seconds: 0.0,
-        metrics_seconds: 0.0,
-        metrics_bytes: 0,
-        curve_bytes: 0,
-    };
-    SyncLoop::new(cfg.clone(), files, actor, &state, show_progress)?.run()
+    SyncLoop::new(cfg.clone(), files, actor, None, show_progress)?.run()
 }
 
 /// Goes on with the train-sync run in `run_dir` from its checkpoint, to `episodes` episodes
@@ -189,8 +178,8 @@ pub fn resume_sync(
         return Err(TrainError::Finished { dir: run_dir.display().to_string(), episodes: done });
     }
     let mut actor = sync_actor(&cfg);
-    crate::check_fits(&ck.model, &cfg)?;
-    crate::checkpoint::restore_agent(&mut actor.policy, &ck.model);
+    crate::check_trains(&ck.model, &cfg)?;
+    crate::load_weights(&mut actor.policy, &ck.model, true);
     actor.adder.replay = crate::replay::Replay::from_image(&ck.replay, cfg.naf.replay_capacity);
     let layout = crate::layout_for(&cfg);
     actor.variables.sgd = crate::Sgd::restore(&layout, cfg.naf.batch_size, ck.state.sgd.clone());
@@ -202,7 +191,7 @@ pub fn resume_sync(
         replay = ck.replay.len(),
         "resuming from the checkpoint"
     );
-    SyncLoop::new(cfg, files, actor, &ck.state, show_progress)?.run()
+    SyncLoop::new(cfg, files, actor, Some(&ck.state), show_progress)?.run()
 }
 
 /// train-sync's loop and what it carries between episodes.
@@ -224,28 +213,31 @@ struct SyncLoop {
 }
 
 impl SyncLoop {
+    /// The loop of a fresh run, or of one resumed from a checkpoint's `resumed` state (its
+    /// generators are already back in `actor`).
     fn new(
         cfg: Valid,
         files: RunFiles,
         actor: SyncActor,
-        state: &SyncState,
+        resumed: Option<&SyncState>,
         show_progress: bool,
     ) -> Result<Self, TrainError> {
         let task = colav_episode::task::make(&cfg)?;
-        let progress = Progress::new(cfg.run.episodes as u64, show_progress).resumed(state.episode);
+        let episode = resumed.map_or(0, |s| s.episode);
+        let progress = Progress::new(cfg.run.episodes as u64, show_progress).resumed(episode);
         Ok(Self {
             task,
             progress,
             files,
             actor,
-            episode: state.episode,
-            steps: state.steps,
-            recent: state.recent.iter().copied().collect(),
-            train_before: state.train_seconds,
+            episode,
+            steps: resumed.map_or(0, |s| s.steps),
+            recent: resumed.map(|s| s.recent.iter().copied().collect()).unwrap_or_default(),
+            train_before: resumed.map_or(0.0, |s| s.train_seconds),
             started: Instant::now(),
             eval_seconds: 0.0,
             last_checkpoint: Instant::now(),
-            resumed_at: (state.episode > 0).then_some(state.episode),
+            resumed_at: resumed.map(|s| s.episode),
             solved: None,
             cfg,
         })
@@ -291,8 +283,11 @@ impl SyncLoop {
             }
         }
         self.progress.finish();
-        self.checkpoint()?;
-        self.files.finish(&self.actor, &self.cfg, self.steps)?;
+        // The last checkpoint's model and buffer copy are also the run's model and replay files.
+        let (model, image) = self.checkpoint()?;
+        model.save(&self.files.dir.join("model.safetensors"))?;
+        let replay_path = self.files.dir.join("replay.safetensors");
+        crate::replay::file::save(&image, &replay_path, &replay_metadata(&self.cfg))?;
         Ok(TrainSummary {
             run_dir: self.files.dir.clone(),
             episodes: self.episode as u32,
@@ -328,8 +323,21 @@ impl SyncLoop {
         Ok(solved)
     }
 
-    /// Writes `checkpoint.safetensors`: the state after the episodes done.
-    fn checkpoint(&mut self) -> Result<(), TrainError> {
+    /// The model file of the run so far, with its counters.
+    fn model(&self) -> colav_naf::model::Model {
+        let counters = [
+            ("updates", self.actor.variables.version().to_string()),
+            ("steps", self.steps.to_string()),
+            ("episodes", self.episode.to_string()),
+        ];
+        model_of(&self.actor.policy, &self.cfg, &counters)
+    }
+
+    /// Writes `checkpoint.safetensors`, the state after the episodes done; returns the model
+    /// and the buffer copy it wrote.
+    fn checkpoint(
+        &mut self,
+    ) -> Result<(colav_naf::model::Model, crate::replay::ReplayImage), TrainError> {
         let (metrics_bytes, curve_bytes) = self.files.flush()?;
         let state = SyncState {
             episode: self.episode,
@@ -342,13 +350,11 @@ impl SyncLoop {
             metrics_bytes,
             curve_bytes,
         };
-        let counters = self.files.counters(&self.actor, self.steps, self.episode);
-        let model = model_of(&self.actor.policy, &self.cfg, &counters);
+        let (model, image) = (self.model(), self.actor.adder.replay.image());
         let path = self.files.dir.join(crate::checkpoint::FILE);
-        let image = self.actor.adder.replay.image();
         crate::checkpoint::save(&path, CHECKPOINT_KIND, &model, &image, &state)?;
         self.last_checkpoint = Instant::now();
-        Ok(())
+        Ok((model, image))
     }
 }
 
@@ -411,20 +417,6 @@ impl RunFiles {
         Ok((len(&self.metrics_path)?, len(&self.curve_path)?))
     }
 
-    /// The counters a model file of the run carries.
-    fn counters(
-        &self,
-        actor: &SyncActor,
-        steps: u64,
-        episodes: u64,
-    ) -> [(&'static str, String); 3] {
-        [
-            ("updates", actor.variables.version().to_string()),
-            ("steps", steps.to_string()),
-            ("episodes", episodes.to_string()),
-        ]
-    }
-
     /// The episode's row and a learner row for it; returns its updates per second.
     fn episode(
         &mut self,
@@ -467,16 +459,6 @@ impl RunFiles {
             c.0, c.1, c.2, c.3
         )
         .map_err(io_err(&self.curve_path))
-    }
-
-    /// Flushes the metrics and writes the model and the replay buffer.
-    fn finish(&mut self, actor: &SyncActor, cfg: &Config, steps: u64) -> Result<(), TrainError> {
-        self.flush()?;
-        let counters = self.counters(actor, steps, cfg.run.episodes as u64);
-        model_of(&actor.policy, cfg, &counters).save(&self.dir.join("model.safetensors"))?;
-        let replay_path = self.dir.join("replay.safetensors");
-        crate::replay::file::save(&actor.adder.replay, &replay_path, &replay_metadata(cfg))?;
-        Ok(())
     }
 }
 

@@ -92,13 +92,8 @@ impl Loaded {
 
     /// Starts `agent` and `replay` from what was loaded.
     pub fn apply(self, agent: &mut Naf<f32>, replay: &mut Replay) {
-        if let Some(m) = self.model {
-            agent.online.copy_from_slice(&m.online);
-            agent.target.copy_from_slice(&m.target);
-            agent.average.copy_from_slice(&m.average);
-            if self.keep_optimizer {
-                agent.adam = m.adam;
-            }
+        if let Some(m) = &self.model {
+            crate::load_weights(agent, m, self.keep_optimizer);
         }
         if let Some(r) = self.replay {
             *replay = r;
@@ -109,22 +104,8 @@ impl Loaded {
 /// A model file that fits `cfg`'s network and task.
 fn load_model(path: &Path, cfg: &Config) -> Result<Model, TransferError> {
     let m = Model::load(path)?;
-    crate::check_fits(&m, cfg).map_err(|e| mismatch(path, e.to_string()))?;
-    let want = crate::layout_for(cfg);
-    if m.layout.hidden != want.hidden {
-        return Err(mismatch(
-            path,
-            format!(
-                "its hidden layers are {:?}, this run's naf.hidden is {:?}",
-                m.layout.hidden, want.hidden
-            ),
-        ));
-    }
-    let env = cfg.env.kind.to_string();
-    match m.extra.get("env") {
-        Some(e) if *e == env => Ok(m),
-        other => Err(mismatch(path, format!("it was trained on `{other:?}`, this run is `{env}`"))),
-    }
+    crate::check_trains(&m, cfg).map_err(|e| mismatch(path, e.to_string()))?;
+    Ok(m)
 }
 
 /// Adds the transitions of replay file `path` to `r`, after checking it fits `cfg`.
