@@ -8,7 +8,8 @@ mod common;
 
 use colav_config::{Config, EnvKind};
 use colav_naf::model::Model;
-use common::tiny;
+use colav_train::transfer::Init;
+use common::{tiny, train};
 
 /// FNV-1a over bytes: a stable fingerprint, no dependency.
 fn fnv(bytes: impl IntoIterator<Item = u8>) -> u64 {
@@ -21,13 +22,7 @@ fn fnv(bytes: impl IntoIterator<Item = u8>) -> u64 {
 /// wall-clock column.
 fn fingerprint(cfg: &Config) -> (u64, u64) {
     let dir = tempfile::tempdir().unwrap();
-    colav_train::train_sync(
-        &colav_episode::validate(cfg.clone()).unwrap(),
-        dir.path(),
-        &Default::default(),
-        false,
-    )
-    .unwrap();
+    train(cfg, dir.path(), &Init::default()).unwrap();
     let m = Model::load(&dir.path().join("model.safetensors")).unwrap();
     let tensors = [&m.online, &m.target, &m.average, &m.adam.m, &m.adam.v]
         .into_iter()

@@ -4,19 +4,14 @@ mod common;
 
 use colav_config::{Config, EnvKind};
 use colav_naf::model::Model;
-use common::tiny;
+use colav_train::transfer::Init;
+use common::{tiny, train};
 
 #[test]
 fn a_run_writes_its_files_and_the_model_loads() {
     let dir = tempfile::tempdir().unwrap();
     let cfg = tiny(EnvKind::Comau);
-    let s = colav_train::train_sync(
-        &colav_episode::validate(cfg.clone()).unwrap(),
-        dir.path(),
-        &Default::default(),
-        false,
-    )
-    .unwrap();
+    let s = train(&cfg, dir.path(), &Init::default()).unwrap();
     assert_eq!((s.episodes, s.steps), (4, 160));
     assert_eq!(s.updates, 160 - 50 + 1, "one update per step once the warm-up is full");
     let back = Config::from_file(&dir.path().join("config.toml")).unwrap();
@@ -61,13 +56,7 @@ fn same_seed_same_file_bytes() {
     let cfg = tiny(EnvKind::Comau);
     let files = || {
         let dir = tempfile::tempdir().unwrap();
-        colav_train::train_sync(
-            &colav_episode::validate(cfg.clone()).unwrap(),
-            dir.path(),
-            &Default::default(),
-            false,
-        )
-        .unwrap();
+        train(&cfg, dir.path(), &Init::default()).unwrap();
         let read = |f: &str| std::fs::read(dir.path().join(f)).unwrap();
         (read("model.safetensors"), read("replay.safetensors"))
     };
@@ -81,13 +70,7 @@ fn same_seed_same_file_bytes() {
 
 fn run_bytes(cfg: &Config) -> (Vec<u32>, String) {
     let dir = tempfile::tempdir().unwrap();
-    colav_train::train_sync(
-        &colav_episode::validate(cfg.clone()).unwrap(),
-        dir.path(),
-        &Default::default(),
-        false,
-    )
-    .unwrap();
+    train(cfg, dir.path(), &Init::default()).unwrap();
     let model = bits(&Model::load(&dir.path().join("model.safetensors")).unwrap());
     let metrics = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
     // Drop wall-clock columns (time_s, updates/s, inserts/s), which differ between runs.
@@ -128,13 +111,7 @@ fn training_reduces_the_pendulum_td_loss() {
     cfg.run.episodes = 10;
     cfg.run.eval_every = 0;
     let dir = tempfile::tempdir().unwrap();
-    colav_train::train_sync(
-        &colav_episode::validate(cfg.clone()).unwrap(),
-        dir.path(),
-        &Default::default(),
-        false,
-    )
-    .unwrap();
+    train(&cfg, dir.path(), &Init::default()).unwrap();
     let metrics = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
     let losses: Vec<f64> = metrics
         .lines()
@@ -149,8 +126,7 @@ fn training_reduces_the_pendulum_td_loss() {
 #[test]
 fn a_directory_that_holds_a_run_is_refused_and_left_alone() {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = colav_episode::validate(tiny(EnvKind::Comau)).unwrap();
-    colav_train::train_sync(&cfg, dir.path(), &Default::default(), false).unwrap();
+    train(&tiny(EnvKind::Comau), dir.path(), &Init::default()).unwrap();
     let snapshot = || {
         let mut files: Vec<(std::path::PathBuf, Vec<u8>)> = std::fs::read_dir(dir.path())
             .unwrap()
@@ -163,14 +139,7 @@ fn a_directory_that_holds_a_run_is_refused_and_left_alone() {
     let before = snapshot();
     let mut other = tiny(EnvKind::Comau);
     other.run.seed = 9;
-    let err = colav_train::train_sync(
-        &colav_episode::validate(other).unwrap(),
-        dir.path(),
-        &Default::default(),
-        false,
-    )
-    .unwrap_err()
-    .to_string();
+    let err = train(&other, dir.path(), &Init::default()).unwrap_err().to_string();
     assert!(err.contains("already holds a run"), "{err}");
     assert!(before == snapshot(), "a file of the first run changed");
 }
@@ -187,16 +156,16 @@ fn until_solved_stops_at_the_first_solved_curve_point_and_only_then() {
     // Every final tip position counts as reached: solved from the first check on.
     cfg.target.reach_radius = 5.0;
     let dir = tempfile::tempdir().unwrap();
-    let v = colav_episode::validate(cfg.clone()).unwrap();
-    let s = colav_train::train_sync(&v, dir.path(), &Default::default(), false).unwrap();
+    let s = train(&cfg, dir.path(), &Init::default()).unwrap();
     assert_eq!((s.episodes, s.solved_at_episode), (2, Some(2)), "eval_every is 2");
     assert!(s.solved_at_seconds.is_some());
     let metrics = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
     assert_eq!(metrics.lines().filter(|l| l.starts_with("episode,")).count(), 2);
+    let model = Model::load(&dir.path().join("model.safetensors")).unwrap();
+    assert_eq!(model.extra["episodes"], "2", "the model counts the episodes it trained");
     // Nothing is reached: the run goes on to its last episode.
     cfg.target.reach_radius = 1e-4;
     let dir = tempfile::tempdir().unwrap();
-    let v = colav_episode::validate(cfg).unwrap();
-    let s = colav_train::train_sync(&v, dir.path(), &Default::default(), false).unwrap();
+    let s = train(&cfg, dir.path(), &Init::default()).unwrap();
     assert_eq!((s.episodes, s.solved_at_episode), (6, None));
 }

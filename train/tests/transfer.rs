@@ -5,16 +5,11 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use colav_config::{Config, EnvKind};
+use colav_config::EnvKind;
 use colav_naf::model::Model;
 use colav_train::replay::file as replay_file;
 use colav_train::transfer::Init;
-use common::tiny;
-
-fn train(cfg: &Config, dir: &Path, init: &Init) -> Result<colav_train::TrainSummary, String> {
-    let cfg = colav_episode::validate(cfg.clone()).map_err(|e| e.to_string())?;
-    colav_train::train_sync(&cfg, dir, init, false).map_err(|e| e.to_string())
-}
+use common::{tiny, train};
 
 /// A finished tiny run's directory.
 fn source_run(root: &Path, kind: EnvKind) -> PathBuf {
