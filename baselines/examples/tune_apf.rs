@@ -22,8 +22,9 @@ fn main() {
                 for s in [Setting::I, Setting::II, Setting::III, Setting::IV] {
                     let mut cfg = Config::default();
                     cfg.env.setting = s;
-                    let mut policy =
-                        colav_eval::StateFeedback(|e: &colav_env::ComauEnv| apf.act(e));
+                    let mut policy = colav_eval::StateFeedback(|e: &colav_env::ComauEnv| {
+                        apf.act(&colav_baselines::ArmState::of(e))
+                    });
                     let r = colav_eval::evaluate(
                         &cfg,
                         "apf",

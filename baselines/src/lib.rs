@@ -6,11 +6,62 @@
 //! - [`PotentialField`]: the same attraction plus, after Khatib (1986), a repulsive velocity
 //!   on the point of each link closest to the obstacle, mapped to the joints through that
 //!   point's Jacobian.
+//!
+//! Both act on an [`ArmState`]: the simulator's own ([`ArmState::of`]) or the one a state vector
+//! encodes ([`ArmState::from_observation`]), for callers that hold only observations (Python).
 
+use colav_config::Scene;
 use colav_env::geometry::capsule_sphere;
-use colav_env::robot::{CAPSULE_JOINTS, CAPSULES, Capsule, FIRST_FLOOR_CAPSULE, Frames, JOINTS};
-use colav_env::{ACT_DIM, ComauEnv};
+use colav_env::robot::{
+    CAPSULE_JOINTS, CAPSULES, Capsule, FIRST_FLOOR_CAPSULE, Frames, JOINTS, capsules,
+};
+use colav_env::{ACT_DIM, ComauEnv, OBS_DIM};
 use nalgebra::{Matrix3, Vector3};
+
+/// What the controllers see: the arm's pose, the target and the obstacle.
+#[derive(Debug, Clone)]
+pub struct ArmState {
+    /// The frames of the pose.
+    pub frames: Frames,
+    /// The arm's capsules in that pose.
+    pub capsules: [Capsule; CAPSULES],
+    /// The target, metres.
+    pub target: Vector3<f64>,
+    /// The obstacle's centre and radius; `None` without obstacle.
+    pub obstacle: Option<(Vector3<f64>, f64)>,
+    /// Each joint's velocity bound (what action 1 commands), rad/s.
+    pub velocity_bound: [f64; JOINTS],
+}
+
+impl ArmState {
+    /// The simulator's state.
+    pub fn of(env: &ComauEnv) -> Self {
+        let scene = env.scene();
+        let obstacle =
+            scene.obstacle.enabled.then(|| (env.obstacle_state().0, scene.obstacle.radius));
+        Self {
+            frames: env.frames().clone(),
+            capsules: *env.capsules(),
+            target: env.target(),
+            obstacle,
+            velocity_bound: scene.env.velocity_bound,
+        }
+    }
+
+    /// The state that observation `s` of `scene` encodes (equal to the simulator's to a few
+    /// ulps, so actions agree to about 1e-15).
+    pub fn from_observation(scene: &Scene, s: &[f64; OBS_DIM]) -> Self {
+        let d = ComauEnv::decode_observation(scene, s);
+        let frames = Frames::at(&d.q);
+        Self {
+            capsules: capsules(&frames),
+            frames,
+            target: d.target,
+            obstacle: d.obstacle.map(|c| (c, scene.obstacle.radius)),
+            velocity_bound: scene.env.velocity_bound,
+        }
+    }
+}
 
 /// Which baseline controller.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -35,9 +86,14 @@ impl std::str::FromStr for Controller {
 impl Controller {
     /// The action of this controller with its default gains.
     pub fn act(self, env: &ComauEnv) -> [f64; ACT_DIM] {
+        self.act_on(&ArmState::of(env))
+    }
+
+    /// The same, on a state that need not be a simulator's.
+    pub fn act_on(self, s: &ArmState) -> [f64; ACT_DIM] {
         match self {
-            Self::Straight => StraightReacher::default().act(env),
-            Self::PotentialField => PotentialField::default().act(env),
+            Self::Straight => StraightReacher::default().act(s),
+            Self::PotentialField => PotentialField::default().act(s),
         }
     }
 
@@ -69,10 +125,10 @@ impl Default for StraightReacher {
 
 impl StraightReacher {
     /// Joint velocities (rad/s) that move the tip toward the target.
-    pub fn joint_velocities(&self, env: &ComauEnv) -> [f64; JOINTS] {
-        let f = env.frames();
+    pub fn joint_velocities(&self, s: &ArmState) -> [f64; JOINTS] {
+        let f = &s.frames;
         let tip = f.tip();
-        let mut v = (env.target() - tip) * self.gain;
+        let mut v = (s.target - tip) * self.gain;
         let speed = v.norm();
         if speed > self.max_tip_speed {
             v *= self.max_tip_speed / speed;
@@ -82,8 +138,8 @@ impl StraightReacher {
     }
 
     /// The normalised action.
-    pub fn act(&self, env: &ComauEnv) -> [f64; ACT_DIM] {
-        normalise(&self.joint_velocities(env), &env.scene().env.velocity_bound)
+    pub fn act(&self, s: &ArmState) -> [f64; ACT_DIM] {
+        normalise(&self.joint_velocities(s), &s.velocity_bound)
     }
 }
 
@@ -116,12 +172,10 @@ impl Default for PotentialField {
 
 impl PotentialField {
     /// Joint velocities (rad/s).
-    pub fn joint_velocities(&self, env: &ComauEnv) -> [f64; JOINTS] {
-        let mut qd = self.attract.joint_velocities(env);
-        if env.scene().obstacle.enabled {
-            let (centre, _) = env.obstacle_state();
-            let push =
-                self.repulsion(env.frames(), env.capsules(), &centre, env.scene().obstacle.radius);
+    pub fn joint_velocities(&self, s: &ArmState) -> [f64; JOINTS] {
+        let mut qd = self.attract.joint_velocities(s);
+        if let Some((centre, radius)) = s.obstacle {
+            let push = self.repulsion(&s.frames, &s.capsules, &centre, radius);
             for j in 0..JOINTS {
                 qd[j] += push[j];
             }
@@ -158,8 +212,8 @@ impl PotentialField {
     }
 
     /// The normalised action.
-    pub fn act(&self, env: &ComauEnv) -> [f64; ACT_DIM] {
-        normalise(&self.joint_velocities(env), &env.scene().env.velocity_bound)
+    pub fn act(&self, s: &ArmState) -> [f64; ACT_DIM] {
+        normalise(&self.joint_velocities(s), &s.velocity_bound)
     }
 }
 
@@ -229,6 +283,30 @@ mod tests {
                 env.step(&a);
             }
             assert!(env.last().d_target < 0.05, "episode {ep}: {}", env.last().d_target);
+        }
+    }
+
+    #[test]
+    fn controllers_act_alike_on_the_simulator_and_on_its_observation() {
+        for setting in [Setting::IV, Setting::V] {
+            let mut cfg = Config::default();
+            cfg.env.setting = setting;
+            let mut env = ComauEnv::new(&cfg.scene()).unwrap();
+            env.reset(7);
+            let mut worst = 0.0f64;
+            let mut repelled = 0;
+            for _ in 0..360 {
+                let seen = ArmState::from_observation(&cfg.scene(), &env.observation());
+                for c in [Controller::Straight, Controller::PotentialField] {
+                    let (a, b) = (c.act(&env), c.act_on(&seen));
+                    worst = (0..ACT_DIM).fold(worst, |m, i| m.max((a[i] - b[i]).abs()));
+                }
+                let apf = Controller::PotentialField.act(&env);
+                repelled += usize::from(apf != Controller::Straight.act(&env));
+                env.step(&apf);
+            }
+            assert!(worst < 1e-9, "{setting:?}: actions differ by {worst}");
+            assert!(repelled > 0, "{setting:?}: the obstacle never came near");
         }
     }
 

@@ -77,6 +77,21 @@ impl StepInfo {
     }
 }
 
+/// What a state vector says about the world ([`ComauEnv::decode_observation`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Decoded {
+    /// Joint angles, radians.
+    pub q: [f64; JOINTS],
+    /// Joint velocities, rad/s.
+    pub qd: [f64; JOINTS],
+    /// The target, metres.
+    pub target: Vector3<f64>,
+    /// The obstacle's centre, metres; `None` where the scene has no obstacle.
+    pub obstacle: Option<Vector3<f64>>,
+    /// The obstacle's velocity, m/s.
+    pub obstacle_vel: Vector3<f64>,
+}
+
 /// The checks that depend on the robot model: velocity bounds within the joints' speeds,
 /// targets within reach, an obstacle path clear of the column.
 pub fn check_robot(scene: &Scene) -> Vec<FieldError> {
@@ -249,6 +264,26 @@ impl ComauEnv {
             s[21 + k] = vo[k] / OBST_VEL_SCALE;
         }
         s
+    }
+
+    /// The physical quantities of a state vector made by [`ComauEnv::observation`] in `scene`:
+    /// its inverse, up to rounding (a few ulps), for controllers that act on observations.
+    pub fn decode_observation(scene: &Scene, s: &[f64; OBS_DIM]) -> Decoded {
+        let bound = &scene.env.velocity_bound;
+        let q: [f64; JOINTS] = std::array::from_fn(|i| s[i] * ANGLE_SCALE);
+        let qd: [f64; JOINTS] = std::array::from_fn(|i| s[JOINTS + i] * bound[i]);
+        // The tip of the decoded pose, not the state's rounded copy: the target offset was
+        // measured from the tip of the exact pose.
+        let tip = Frames::at(&q).tip();
+        let v = |k: usize| Vector3::new(s[k], s[k + 1], s[k + 2]);
+        let centre = Vector3::from(POS_CENTRE);
+        Decoded {
+            q,
+            qd,
+            target: tip + v(15) * TARGET_OFFSET_SCALE,
+            obstacle: scene.obstacle.enabled.then(|| centre + v(18) * POS_SCALE),
+            obstacle_vel: v(21) * OBST_VEL_SCALE,
+        }
     }
 
     /// [`ComauEnv::observation`] as the network's f32 input, into `out` (its first

@@ -234,3 +234,29 @@ fn robot_dependent_validation_names_fields() {
     let e = ComauEnv::new(&cfg.scene()).unwrap_err().to_string();
     assert!(e.contains("obstacle.crossing_fraction") && e.contains("column"), "{e}");
 }
+
+#[test]
+fn a_decoded_observation_is_the_state_it_was_made_from() {
+    let mut rng = SimRng::seed_from_u64(11);
+    for (setting, obstacle) in [(Setting::IV, true), (Setting::V, true), (Setting::III, false)] {
+        let mut cfg = config(setting);
+        cfg.obstacle.enabled = obstacle;
+        let mut env = ComauEnv::new(&cfg.scene()).unwrap();
+        env.reset(3);
+        for _ in 0..120 {
+            env.step(&random_action(&mut rng));
+            let d = ComauEnv::decode_observation(&cfg.scene(), &env.observation());
+            for j in 0..JOINTS {
+                assert!((d.q[j] - env.q()[j]).abs() < 1e-14, "q{j}");
+                assert!((d.qd[j] - env.qd()[j]).abs() < 1e-14, "qd{j}");
+            }
+            assert!((d.target - env.target()).norm() < 1e-14);
+            let (centre, vel) = env.obstacle_state();
+            match d.obstacle {
+                Some(c) => assert!((c - centre).norm() < 1e-14 && obstacle),
+                None => assert!(!obstacle),
+            }
+            assert!((d.obstacle_vel - vel).norm() < 1e-14);
+        }
+    }
+}
