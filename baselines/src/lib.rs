@@ -40,7 +40,7 @@ impl ArmState {
         let obstacle =
             scene.obstacle.enabled.then(|| (env.obstacle_state().0, scene.obstacle.radius));
         Self {
-            frames: env.frames().clone(),
+            frames: *env.frames(),
             capsules: *env.capsules(),
             target: env.target(),
             obstacle,
