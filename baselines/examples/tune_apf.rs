@@ -23,7 +23,7 @@ fn main() {
                     let mut cfg = Config::default();
                     cfg.env.setting = s;
                     let mut policy = colav_eval::StateFeedback(|e: &colav_env::ComauEnv| {
-                        apf.act(&colav_baselines::ArmState::of(e))
+                        apf.act(&colav_baselines::ArmState::observed(e))
                     });
                     let r = colav_eval::evaluate(
                         &cfg,

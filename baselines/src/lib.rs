@@ -7,8 +7,13 @@
 //!   on the point of each link closest to the obstacle, mapped to the joints through that
 //!   point's Jacobian.
 //!
-//! Both act on an [`ArmState`]: the simulator's own ([`ArmState::of`]) or the one a state vector
-//! encodes ([`ArmState::from_observation`]), for callers that hold only observations (Python).
+//! Both act on an [`ArmState`], the one the state vector encodes
+//! ([`ArmState::from_observation`]): the baselines see what an agent sees, and a caller that
+//! holds only observations (the Python package) gets exactly the actions `colav baseline`
+//! takes. Decoding rounds by a few ulps, and that is not nothing: the closed loop of the
+//! potential field amplifies 1e-16 to millimetres in some episodes ([`ArmState::of`], the
+//! simulator's exact state, and the decoded one end up to 2.4 mm apart in 2 of 100 episodes of
+//! setting iv), so one path is used everywhere.
 
 use colav_config::Scene;
 use colav_env::geometry::capsule_sphere;
@@ -34,7 +39,12 @@ pub struct ArmState {
 }
 
 impl ArmState {
-    /// The simulator's state.
+    /// The state `env`'s observation encodes (what [`Controller::act`] acts on).
+    pub fn observed(env: &ComauEnv) -> Self {
+        Self::from_observation(env.scene(), &env.observation())
+    }
+
+    /// The simulator's exact state.
     pub fn of(env: &ComauEnv) -> Self {
         let scene = env.scene();
         let obstacle =
@@ -84,9 +94,9 @@ impl std::str::FromStr for Controller {
 }
 
 impl Controller {
-    /// The action of this controller with its default gains.
+    /// The action of this controller with its default gains, on the state `env` shows.
     pub fn act(self, env: &ComauEnv) -> [f64; ACT_DIM] {
-        self.act_on(&ArmState::of(env))
+        self.act_on(&ArmState::observed(env))
     }
 
     /// The same, on a state that need not be a simulator's.
@@ -296,9 +306,9 @@ mod tests {
             let mut worst = 0.0f64;
             let mut repelled = 0;
             for _ in 0..360 {
-                let seen = ArmState::from_observation(&cfg.scene(), &env.observation());
+                let exact = ArmState::of(&env);
                 for c in [Controller::Straight, Controller::PotentialField] {
-                    let (a, b) = (c.act(&env), c.act_on(&seen));
+                    let (a, b) = (c.act_on(&exact), c.act(&env));
                     worst = (0..ACT_DIM).fold(worst, |m, i| m.max((a[i] - b[i]).abs()));
                 }
                 let apf = Controller::PotentialField.act(&env);
