@@ -1,0 +1,40 @@
+"""colav's evaluation episodes, controllers and replay files for Python code."""
+
+import json
+
+from . import _colav
+from .overrides import override_texts
+
+#: The episode set the README's held-out results use (``colav eval --seed 2000000``): other
+#: episodes than the ``EVAL_SEED`` ones that training's curves and stop decisions look at.
+HELD_OUT_SEED = 2_000_000
+
+
+def evaluate(
+    policy, setting="iv", episodes=None, seed=None, overrides=None, per_episode=False, name=None, **more
+):
+    """Runs ``policy``, any callable from a float64 state of shape (24,) to an action of shape
+    (6,), on the evaluation episodes ``colav eval`` runs: episode k is reset from
+    ``episode_seed(seed, k)``, ``seed`` defaults to ``EVAL_SEED`` and ``episodes`` to 100.
+    Returns ``colav eval --json``'s report as a dict: ``collision_rate``, ``reach_rate``,
+    ``time_on_target``, ``mean_final_distance``, ``min_clearance`` (min, p05, median, mean,
+    max), ``mean_return``, and with ``per_episode=True`` every episode's statistics."""
+    label = name if name is not None else getattr(policy, "__name__", type(policy).__name__)
+    text = _colav.evaluate(
+        policy, setting, episodes, seed, override_texts(overrides, more), str(label), per_episode
+    )
+    return json.loads(text)
+
+
+def controller(name, setting="iv", overrides=None, **more):
+    """The classic controller ``name`` ("straight" or "apf", as ``colav baseline --controller``
+    takes it) as a callable on states: it decodes the arm's pose, the target and the obstacle
+    from the state and acts as ``colav baseline`` does (actions agree to about 1e-15)."""
+    return _colav.Controller(name, setting, override_texts(overrides, more))
+
+
+def load_replay(path):
+    """A replay file as NumPy arrays, oldest transition first: ``obs``, ``action``,
+    ``reward`` (as stored: scaled by ``metadata['reward_scale']``), ``next_obs``,
+    ``terminal`` and the file's ``metadata``."""
+    return _colav.load_replay(str(path))

@@ -1,0 +1,105 @@
+"""The Gymnasium environment: its contract, its determinism, and that its episodes are the ones
+the colav binary runs, to the last bit."""
+
+import gymnasium
+import numpy as np
+import pytest
+from conftest import read_trace
+from gymnasium.utils.env_checker import check_env
+
+import colav
+
+
+@pytest.mark.parametrize("setting", ["i", "iv", "v"])
+def test_check_env_passes(setting):
+    env = gymnasium.make("colav/Comau-v0", setting=setting)
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, info = env.reset(seed=0)
+    assert obs.shape == (24,) and obs.dtype == np.float64
+    assert set(info) >= {"d_target", "clearance", "collided", "r_target", "r_action", "r_obstacle"}
+
+
+def episode(env, seed, actions):
+    obs, _ = env.reset(seed=seed)
+    states, rewards = [obs], []
+    for a in actions:
+        obs, r, terminated, truncated, _ = env.step(a)
+        states.append(obs)
+        rewards.append(r)
+        if terminated or truncated:
+            break
+    return np.array(states), np.array(rewards)
+
+
+def test_same_seed_same_episode_and_other_seeds_differ():
+    env = colav.ComauEnv(setting="iv")
+    actions = np.random.default_rng(0).uniform(-1, 1, (200, 6)).astype(np.float32)
+    s1, r1 = episode(env, 5, actions)
+    s2, r2 = episode(env, 5, actions)
+    assert np.array_equal(s1, s2) and np.array_equal(r1, r2)
+    s3, _ = episode(env, 6, actions)
+    assert not np.array_equal(s1[0], s3[0]), "another seed draws another target and obstacle"
+    # An unseeded reset draws its episode from the generator the last seed set.
+    env.reset(seed=11)
+    a, _ = env.reset()
+    env.reset(seed=11)
+    b, _ = env.reset()
+    assert np.array_equal(a, b)
+
+
+def test_an_episode_runs_to_its_time_limit_and_then_refuses_steps():
+    env = colav.ComauEnv(setting="iv", **{"env.episode_steps": 7})
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(np.zeros(6))
+    env.reset(seed=1)
+    flags = [env.step(np.zeros(6))[3] for _ in range(7)]
+    assert flags == [False] * 6 + [True]
+    with pytest.raises(RuntimeError, match="episode is over"):
+        env.step(np.zeros(6))
+
+
+def test_the_trajectory_equals_the_trace_of_colav_baseline(cli, tmp_path):
+    """Episodes 0 and 1 of `colav baseline --controller apf`, replayed from Python with the
+    trace's own actions, give every traced quantity bit for bit; the Python controller chooses
+    those actions to 1e-9."""
+    trace = tmp_path / "apf.csv"
+    cli("baseline", "--controller", "apf", "--setting", "v", "--episodes", 2, "--trace", trace)
+    rows = read_trace(trace)
+    env = colav.ComauEnv(setting="v")
+    apf = colav.controller("apf", setting="v")
+    worst = 0.0
+    for k in (0, 1):
+        obs, _ = env.reset(seed=colav.episode_seed(colav.EVAL_SEED, k))
+        steps = [r for r in rows if r["episode"] == k]
+        assert len(steps) == env.episode_steps
+        for row in steps:
+            action = np.array([row[f"a{j}"] for j in range(1, 7)])
+            worst = max(worst, np.abs(apf(obs) - action).max())
+            obs, reward, _, _, info = env.step(action)
+            s = env.state()
+            assert s["q"] == [row[f"q{j}"] for j in range(1, 7)]
+            assert s["qd"] == [row[f"qd{j}"] for j in range(1, 7)]
+            for key, col in [("tip", "tip"), ("target", "target"), ("obstacle", "obst")]:
+                assert s[key] == [row[f"{col}_{x}"] for x in "xyz"], key
+            assert reward == row["reward"]
+            assert info["d_target"] == row["d_target"]
+            assert info["clearance"] == row["d_obstacle"]
+            assert (info["r_target"], info["r_action"], info["r_obstacle"]) == (
+                row["r_target"],
+                row["r_action"],
+                row["r_obstacle"],
+            )
+            assert info["collided"] == bool(row["collided"])
+    assert worst < 1e-9, worst
+
+
+def test_overrides_change_the_task_by_the_names_set_takes():
+    env = colav.ComauEnv(setting="iv", overrides={"env.episode_steps": 50, "reward.c2": 0.0})
+    assert env.episode_steps == 50
+    assert "episode_steps = 50" in env.config_toml
+    env.reset(seed=2)
+    _, _, _, _, info = env.step(np.ones(6))
+    assert info["r_action"] == 0.0
+    listed = colav.ComauEnv(setting="iv", overrides=["env.episode_steps=50"])
+    assert listed.episode_steps == 50
+    assert colav.ComauEnv(setting="iv", **{"obstacle.enabled": False}).state()["obstacle"] != [0, 0, 0]

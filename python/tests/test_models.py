@@ -1,0 +1,121 @@
+"""Evaluations, models, controllers and replay files from Python give what the colav binary
+gives for them."""
+
+import json
+
+import numpy as np
+import pytest
+from conftest import read_trace
+
+import colav
+
+METRICS = ["collision_rate", "obstacle_collision_rate", "floor_collision_rate", "reach_rate"]
+MEASURES = ["time_on_target", "mean_final_distance", "mean_return"]
+
+
+@pytest.mark.parametrize("setting", ["iv", "v"])
+def test_evaluating_the_python_apf_gives_colav_baselines_metrics(cli, setting):
+    cli = json.loads(cli("baseline", "--controller", "apf", "--setting", setting, "--json"))
+    py = colav.evaluate(colav.controller("apf", setting=setting), setting=setting)
+    assert (py["episodes"], py["seed"]) == (100, colav.EVAL_SEED)
+    for key in METRICS:
+        assert py[key] == cli[key], key
+    # The controller sees the state vector, not the simulator: equal to ~1e-15 per action.
+    for key in MEASURES:
+        assert py[key] == pytest.approx(cli[key], rel=1e-9, abs=1e-12), key
+    for key in ["min", "p05", "median", "mean", "max"]:
+        assert py["min_clearance"][key] == pytest.approx(cli["min_clearance"][key], abs=1e-9)
+    if setting == "v":
+        assert py["collision_rate"] > 0, "the adversary catches the potential field sometimes"
+
+
+def test_a_lambda_around_the_controller_is_the_same_policy():
+    apf = colav.controller("apf")
+    a = colav.evaluate(apf, episodes=5, seed=7, per_episode=True)
+    b = colav.evaluate(lambda obs: apf(obs), episodes=5, seed=7, per_episode=True)
+    assert a["per_episode"] == b["per_episode"]
+    assert [e["seed"] for e in a["per_episode"]] == [colav.episode_seed(7, k) for k in range(5)]
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory, colav_bin):
+    """A model from a short `colav train-sync` (40-step episodes, updates from the 2nd)."""
+    import subprocess
+
+    run = tmp_path_factory.mktemp("run")
+    sets = ["env.episode_steps=40", "naf.warmup=40", "naf.batch_size=16"]
+    args = [colav_bin, "train-sync", "--setting", "iv", "--episodes", "3", "--run", run / "r"]
+    for s in sets:
+        args += ["--set", s]
+    p = subprocess.run(list(map(str, args)), capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    return run / "r" / "model.safetensors", {"env.episode_steps": 40}
+
+
+def test_a_trained_model_acts_in_python_as_in_colav_eval(cli, tmp_path, trained):
+    model, overrides = trained
+    trace = tmp_path / "eval.csv"
+    cli("eval", "--model", model, "--episodes", 2, "--trace", trace)
+    rows = read_trace(trace)
+    policy = colav.Policy.load(model)
+    assert (policy.obs_dim, policy.act_dim, policy.weights) == (24, 6, "average")
+    assert policy.metadata["state"] == colav.STATE_LAYOUT
+    env = colav.ComauEnv(setting="iv", overrides=overrides)
+    moved = 0
+    for k in (0, 1):
+        obs, _ = env.reset(seed=colav.episode_seed(colav.EVAL_SEED, k))
+        for row in [r for r in rows if r["episode"] == k]:
+            action = policy(obs)
+            assert action.dtype == np.float32
+            assert list(action.astype(np.float64)) == [row[f"a{j}"] for j in range(1, 7)]
+            moved += np.abs(action).max() > 1e-3
+            obs, *_ = env.step(action)
+            assert env.state()["q"] == [row[f"q{j}"] for j in range(1, 7)]
+    assert moved > 0, "the policy acts (a zero policy would match any zero trace)"
+
+
+def test_evaluating_a_model_from_python_equals_colav_eval(cli, trained):
+    model, overrides = trained
+    cli = json.loads(cli("eval", "--model", model, "--episodes", 20, "--json"))
+    py = colav.evaluate(colav.Policy.load(model), episodes=20, overrides=overrides)
+    for key in METRICS + MEASURES:
+        assert py[key] == cli[key], key
+    assert py["min_clearance"] == cli["min_clearance"]
+
+
+def test_policies_act_on_batches_and_each_weight_set_is_its_own(trained):
+    model, _ = trained
+    states = np.random.default_rng(1).normal(size=(9, 24))
+    policy = colav.Policy.load(model)
+    batch = policy(states)
+    assert batch.shape == (9, 6)
+    assert np.array_equal(batch, np.stack([policy(s) for s in states]))
+    online = colav.Policy.load(model, weights="online")
+    assert not np.array_equal(online(states), batch), "averaged and online weights differ"
+    with pytest.raises(ValueError, match="unknown weights"):
+        colav.Policy.load(model, weights="best")
+
+
+def test_a_replay_file_loads_as_the_transitions_it_holds(cli, tmp_path):
+    path = tmp_path / "demos.safetensors"
+    trace = tmp_path / "demos.csv"
+    cli(
+        "baseline", "--controller", "apf", "--setting", "iv", "--episodes", 2,
+        "--export-replay", path, "--trace", trace, "--set", "env.episode_steps=20",
+    )
+    replay = colav.load_replay(path)
+    assert replay["obs"].shape == (40, 24) and replay["obs"].dtype == np.float32
+    assert replay["action"].shape == (40, 6) and replay["next_obs"].shape == (40, 24)
+    assert replay["reward"].shape == (40,) and replay["terminal"].dtype == bool
+    assert not replay["terminal"].any()
+    rows = read_trace(trace)
+    scale = colav.ComauEnv().reward_scale
+    expected = np.array([r["reward"] for r in rows], dtype=np.float32) * np.float32(scale)
+    assert np.allclose(replay["reward"], expected, rtol=1e-6)
+    # Each transition's next state is the state of the next transition within an episode.
+    assert np.array_equal(replay["next_obs"][:19], replay["obs"][1:20])
+    seed = replay["metadata"].get("seed")
+    env = colav.ComauEnv(setting="iv", **{"env.episode_steps": 20})
+    first, _ = env.reset(seed=colav.episode_seed(int(seed), 0)) if seed else (None, None)
+    if first is not None:
+        assert np.array_equal(replay["obs"][0], first.astype(np.float32))

@@ -1,0 +1,95 @@
+#!/usr/bin/env bash
+# The agents users would pick instead: Stable-Baselines3 SAC and TD3, with SB3's defaults and
+# with rl-baselines3-zoo's hyperparameters for its arm-reaching task (ReacherBulletEnv-v0), on
+# settings i and iv with the paper's budget (650 x 360 = 234,000 steps), 3 seeds each, beside
+# colav's NAF (`colav train-sync`, the same budget), all scored by colav's evaluation on the 100
+# evaluation episodes and on 100 held-out ones. Two trainings at a time, one per core; a run
+# whose result.json exists is kept, so an interrupted experiment goes on where it stopped.
+# Writes results/peers/peers.csv and results/peers/table.md (scripts/peers_report.py).
+#
+# Sets up its own virtual environment (target/peers-venv): PyTorch (CPU wheels from
+# download.pytorch.org when that can be reached, about 200 MB; otherwise PyPI's build, about
+# 540 MB plus some 2.5 GB of NVIDIA libraries it depends on, which run on the CPU just the
+# same), stable-baselines3, and this repository's colav package (pip install ./python).
+# This is an experiment, not part of the test suite.
+#
+# Usage: scripts/peers.sh [--algos "sac td3"] [--hparams "defaults zoo"] [--settings "i iv"]
+#                         [--seeds "0 1 2"] [--steps 234000] [--no-naf] [--report-only]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+algos="sac td3" hparams="defaults zoo" settings="i iv" seeds="0 1 2" steps=234000 naf=1 report_only=0
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --algos) algos=$2; shift 2 ;;
+    --hparams) hparams=$2; shift 2 ;;
+    --settings) settings=$2; shift 2 ;;
+    --seeds) seeds=$2; shift 2 ;;
+    --steps) steps=$2; shift 2 ;;
+    --no-naf) naf=0; shift ;;
+    --report-only) report_only=1; shift ;;
+    *) echo "unknown argument $1 (see the header of $0)" >&2; exit 2 ;;
+  esac
+done
+out=results/peers
+runs=runs/peers
+mkdir -p "$out" "$runs"
+report() { python3 scripts/peers_report.py "$runs" "$out"; }
+if [ "$report_only" = 1 ]; then report; exit; fi
+
+. scripts/lib.sh
+venv=target/peers-venv
+if [ ! -x "$venv/bin/python" ]; then python3 -m venv "$venv"; fi
+pip() { "$venv/bin/pip" install -q --disable-pip-version-check "$@"; }
+if ! "$venv/bin/python" -c "import torch" 2>/dev/null; then
+  echo "installing PyTorch 2.15.0 (CPU wheels if download.pytorch.org answers)"
+  pip --index-url https://download.pytorch.org/whl/cpu --timeout 15 --retries 0 torch==2.15.0 2>/dev/null \
+    || { echo "no CPU index here: PyPI's torch, ~3 GB with its NVIDIA libraries"; pip torch==2.15.0; }
+fi
+pip stable-baselines3==2.9.2 gymnasium==1.4.0 numpy==2.4.6 maturin==1.16.0
+PATH="$PWD/$venv/bin:$PATH" pip --no-build-isolation --force-reinstall --no-deps ./python
+
+# peer "ALGO HPARAMS SETTING SEED": one SB3 training, unless its result exists.
+peer() {
+  read -r algo hp setting seed <<< "$1"
+  local dir="$runs/$algo-$hp-$setting-s$seed"
+  [ -f "$dir/result.json" ] && { echo "kept $dir"; return; }
+  mkdir -p "$dir"
+  "$venv/bin/python" scripts/peers.py --algo "$algo" --hparams "$hp" --setting "$setting" \
+    --seed "$seed" --steps "$steps" --out "$dir" > "$dir/log.txt" 2>&1 || { cat "$dir/log.txt"; return 1; }
+  tail -1 "$dir/log.txt"
+}
+
+# naf "SETTING SEED": colav's NAF with the same budget, its result in the peers' format.
+naf() {
+  read -r setting seed <<< "$1"
+  local dir="$runs/naf-$setting-s$seed"
+  [ -f "$dir/result.json" ] && { echo "kept $dir"; return; }
+  train_sync "$dir" "$setting" "$seed" --episodes $(( steps / 360 ))
+  "$colav" eval --model "$dir/model.safetensors" --json > "$dir/eval.json"
+  "$colav" eval --model "$dir/model.safetensors" --seed 2000000 --json > "$dir/eval-heldout.json"
+  python3 - "$dir" "$setting" "$seed" "$steps" <<'PY'
+import json, sys
+d, setting, seed, steps = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+keep = ["collision_rate", "reach_rate", "time_on_target", "mean_final_distance", "mean_return"]
+def pick(f):
+    r = json.load(open(f"{d}/{f}"))
+    return {k: r[k] for k in keep} | {"min_clearance_min": r["min_clearance"]["min"]}
+train = json.load(open(f"{d}/train.json"))
+json.dump({"agent": "colav NAF", "algo": "naf", "hparams": "colav defaults", "setting": setting,
+           "seed": seed, "steps": steps, "train_seconds": round(train["train_seconds"], 1),
+           "eval": pick("eval.json"), "held_out": pick("eval-heldout.json")},
+          open(f"{d}/result.json", "w"), indent=2)
+PY
+  echo "colav NAF $setting seed $seed: $(train_seconds "$dir") s"
+}
+
+jobs=()
+for setting in $settings; do
+  for seed in $seeds; do
+    [ "$naf" = 1 ] && jobs+=("naf:$setting $seed")
+    for algo in $algos; do for hp in $hparams; do jobs+=("peer:$algo $hp $setting $seed"); done; done
+  done
+done
+run_job() { "${1%%:*}" "${1#*:}"; }
+two_at_a_time run_job "${jobs[@]}" --
+report

@@ -1,0 +1,50 @@
+"""The peers table: every result.json under RUNS into OUT/peers.csv (one row per training) and
+OUT/table.md (one row per agent and setting: means over its seeds, training seconds' median).
+
+    python3 scripts/peers_report.py runs/peers results/peers
+"""
+
+import csv
+import json
+import statistics
+import sys
+from pathlib import Path
+
+COLUMNS = ["agent", "setting", "seed", "steps", "train_seconds"]
+METRICS = ["collision_rate", "reach_rate", "time_on_target", "mean_final_distance"]
+
+
+def main(runs, out):
+    results = [json.loads(p.read_text()) for p in sorted(Path(runs).glob("*/result.json"))]
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "peers.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(COLUMNS + METRICS + [f"held_out_{m}" for m in METRICS])
+        for r in results:
+            w.writerow([r[c] for c in COLUMNS] + [r["eval"][m] for m in METRICS]
+                       + [r["held_out"][m] for m in METRICS])
+    groups = {}
+    for r in results:
+        groups.setdefault((r["setting"], r["agent"]), []).append(r)
+    lines = [
+        "| setting | agent | seeds | collision | reach | time on target | final distance "
+        "| held-out collision | held-out reach | training (median) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for (setting, agent), rs in sorted(groups.items(), key=lambda g: (g[0][0], g[0][1] != "colav NAF", g[0][1])):
+        mean = lambda part, m: statistics.mean(r[part][m] for r in rs)  # noqa: E731
+        seeds = ",".join(str(r["seed"]) for r in sorted(rs, key=lambda r: r["seed"]))
+        lines.append(
+            f"| {setting} | {agent} | {seeds} | {mean('eval', 'collision_rate'):.2f} "
+            f"| {mean('eval', 'reach_rate'):.2f} | {mean('eval', 'time_on_target'):.2f} "
+            f"| {100 * mean('eval', 'mean_final_distance'):.1f} cm "
+            f"| {mean('held_out', 'collision_rate'):.2f} | {mean('held_out', 'reach_rate'):.2f} "
+            f"| {statistics.median(r['train_seconds'] for r in rs):.0f} s |"
+        )
+    (out / "table.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:3])

@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# The Python package's tests: a virtual environment of their own (target/py-venv) with pinned
+# gymnasium, numpy, pytest and maturin from PyPI, the package built and installed from
+# ./python as a user would (`pip install ./python`), and pytest against the colav binary.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+venv=target/py-venv
+if [[ ! -x $venv/bin/pip ]]; then
+  if ! python3 -m venv "$venv" 2>/dev/null; then
+    # Debian's python3 keeps venv in a package of its own.
+    command -v apt-get >/dev/null && apt-get install -y -qq python3-venv python3-pip >/dev/null
+    python3 -m venv "$venv"
+  fi
+fi
+"$venv/bin/pip" install -q --disable-pip-version-check \
+  gymnasium==1.4.0 numpy==2.4.6 pytest==9.2.0 maturin==1.16.0
+
+cargo build --locked --bin colav
+start=$(date +%s)
+# The venv's pinned maturin builds it (no download of a build environment per run).
+PATH="$PWD/$venv/bin:$PATH" "$venv/bin/pip" install -q --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps ./python
+echo "python package built and installed in $(( $(date +%s) - start )) s"
+COLAV_BIN=target/debug/colav "$venv/bin/pytest" -q -p no:cacheprovider python/tests
