@@ -48,11 +48,17 @@ fi
 pip stable-baselines3==2.9.2 gymnasium==1.4.0 numpy==2.4.6 maturin==1.16.0
 PATH="$PWD/$venv/bin:$PATH" pip --no-build-isolation --force-reinstall --no-deps ./python
 
+# done_already DIR: DIR holds a result of this budget (kept, not trained again).
+done_already() {
+  [ -f "$1/result.json" ] && python3 -c "import json, sys; sys.exit(json.load(open(sys.argv[1]))['steps'] != $steps)" "$1/result.json" \
+    && echo "kept $1"
+}
+
 # peer "ALGO HPARAMS SETTING SEED": one SB3 training, unless its result exists.
 peer() {
   read -r algo hp setting seed <<< "$1"
   local dir="$runs/$algo-$hp-$setting-s$seed"
-  [ -f "$dir/result.json" ] && { echo "kept $dir"; return; }
+  done_already "$dir" && return
   mkdir -p "$dir"
   "$venv/bin/python" scripts/peers.py --algo "$algo" --hparams "$hp" --setting "$setting" \
     --seed "$seed" --steps "$steps" --out "$dir" > "$dir/log.txt" 2>&1 || { cat "$dir/log.txt"; return 1; }
@@ -63,7 +69,7 @@ peer() {
 naf() {
   read -r setting seed <<< "$1"
   local dir="$runs/naf-$setting-s$seed"
-  [ -f "$dir/result.json" ] && { echo "kept $dir"; return; }
+  done_already "$dir" && return
   train_sync "$dir" "$setting" "$seed" --episodes $(( steps / 360 ))
   "$colav" eval --model "$dir/model.safetensors" --json > "$dir/eval.json"
   "$colav" eval --model "$dir/model.safetensors" --seed 2000000 --json > "$dir/eval-heldout.json"
