@@ -38,6 +38,11 @@ enum Command {
     /// name without a trailing -s<seed>, with the mean and spread over seeds; with --trace, one
     /// episode's tip-target distance and clearance.
     Plot(PlotArgs),
+    /// Draw one episode as an animated GIF: the arm from the side and from above, the target,
+    /// the obstacle and the shortest line to it, with tip-target distance and clearance on each
+    /// frame. The episode comes from a trace, or is run now with a model or a controller (its
+    /// trace is written beside the GIF).
+    Render(RenderArgs),
     /// Remove the shared-memory and iceoryx2 files a run left behind (launch.sh calls it).
     Cleanup {
         /// Id of the run.
@@ -337,6 +342,40 @@ struct PlotArgs {
     reach_radius: Option<f64>,
 }
 
+#[derive(Args)]
+#[command(group(clap::ArgGroup::new("source").required(true).args(["trace", "model", "controller"])))]
+struct RenderArgs {
+    /// A trace (--trace of eval or baseline) to draw an episode of.
+    #[arg(long, value_name = "FILE.csv")]
+    trace: Option<PathBuf>,
+    /// Run the episode with this model's greedy policy (its own configuration is the base).
+    #[arg(long, value_name = "FILE", conflicts_with = "trace")]
+    model: Option<PathBuf>,
+    /// Which of the model's weights act.
+    #[arg(long, value_enum, default_value = "average", requires = "model")]
+    weights: Weights,
+    /// Run the episode with a classic controller: straight or apf.
+    #[arg(long, conflicts_with_all = ["trace", "model"])]
+    controller: Option<Controller>,
+    /// The episode: with --trace, its number in the file [default: the first]; otherwise
+    /// episode K of the evaluation set [default: 0].
+    #[arg(long, value_name = "K")]
+    episode: Option<u64>,
+    /// Seed of the evaluation set the episode is drawn from [default: run.eval_seed].
+    #[arg(long, conflicts_with = "trace")]
+    seed: Option<u64>,
+    /// The GIF to write.
+    #[arg(long, value_name = "FILE.gif")]
+    out: PathBuf,
+    /// Draw every Nth step (the GIF plays in real time whatever N is).
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..))]
+    every: u32,
+    /// The scene's configuration (the obstacle's radius, the step length; with --model or
+    /// --controller, the episode's task).
+    #[command(flatten)]
+    cfg: ConfigArgs,
+}
+
 #[derive(Subcommand)]
 enum BenchCommand {
     /// Environment steps per second on one core, fixed action, resets not timed.
@@ -452,6 +491,7 @@ fn run(cli: Cli) -> Result<()> {
             bench_checkpoint(transitions, repeats, &dir, json)?
         }
         Command::Plot(args) => plot(args)?,
+        Command::Render(args) => render(args)?,
         Command::Cleanup { run_id } => {
             colav_shm_types::check_run_id(&run_id)?;
             let n = colav_shm_types::remove_domain_files(&run_id);
@@ -501,6 +541,59 @@ fn plot(args: PlotArgs) -> Result<()> {
         println!("{}", p.display());
     }
     Ok(())
+}
+
+fn render(args: RenderArgs) -> Result<()> {
+    let file_name =
+        |p: &std::path::Path| p.file_name().unwrap_or_default().to_string_lossy().into_owned();
+    let (cfg, trace, episode, who) = match (&args.trace, &args.model, args.controller) {
+        (Some(t), _, _) => (args.cfg.resolve()?, t.clone(), args.episode, file_name(t)),
+        (None, Some(m), _) => {
+            let model = colav_naf::model::Model::load(m)?;
+            let base = model.config().transpose()?.unwrap_or_default();
+            let cfg = args.cfg.resolve_with(base, |_| {})?;
+            colav_train::check_fits(&model, &cfg)?;
+            anyhow::ensure!(cfg.env.kind == EnvKind::Comau, "render draws the comau task only");
+            let mut actor = colav_eval::Greedy::new(args.weights.of(&model));
+            let (k, path) = trace_for_render(&args, &cfg, &mut actor)?;
+            (cfg, path, Some(k), file_name(m))
+        }
+        (None, None, Some(c)) => {
+            let cfg = args.cfg.resolve()?;
+            let mut actor = colav_eval::StateFeedback(move |e: &colav_env::ComauEnv| c.act(e));
+            let (k, path) = trace_for_render(&args, &cfg, &mut actor)?;
+            (cfg, path, Some(k), c.name().to_string())
+        }
+        (None, None, None) => unreachable!("clap requires one source"),
+    };
+    let (k, frames) = colav_plot::episode::frames(&trace, episode)?;
+    let radius = if cfg.obstacle.enabled { cfg.obstacle.radius } else { 0.0 };
+    let style = colav_plot::episode::Style {
+        title: format!("{who} | setting {} | episode {k}", cfg.env.setting),
+        obstacle_radius: radius,
+        dt: cfg.env.dt,
+        every: args.every as usize,
+    };
+    let gif = colav_plot::episode::gif(&frames, &style, &args.out)?;
+    println!("{}", gif.display());
+    Ok(())
+}
+
+/// Runs episode `--episode` of the evaluation set with `actor` and writes its trace beside the
+/// GIF (FILE.csv for FILE.gif); returns the episode and the trace.
+fn trace_for_render<A: colav_episode::Actor<colav_env::ComauEnv, Error = std::io::Error>>(
+    args: &RenderArgs,
+    cfg: &Config,
+    actor: &mut A,
+) -> Result<(u64, PathBuf)> {
+    let k = args.episode.unwrap_or(0);
+    let index = u32::try_from(k).context("--episode is too large")?;
+    let path = args.out.with_extension("csv");
+    let mut trace = colav_eval::Trace::create(&path)?;
+    let seed = args.seed.unwrap_or(cfg.run.eval_seed);
+    colav_eval::run_episodes(cfg, index..index + 1, seed, actor, &mut [&mut trace])?;
+    trace.flush()?;
+    Ok((k, path))
 }
 
 fn baseline(args: BaselineArgs) -> Result<()> {

@@ -284,3 +284,93 @@ fn training_draws_its_plots_and_colav_plot_compares_runs() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("metrics.csv"));
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+/// Frames and size of a GIF.
+fn gif_frames(path: &std::path::Path) -> (usize, (u16, u16)) {
+    let mut d = gif::DecodeOptions::new().read_info(std::fs::File::open(path).unwrap()).unwrap();
+    let size = (d.width(), d.height());
+    let mut n = 0;
+    while d.read_next_frame().unwrap().is_some() {
+        n += 1;
+    }
+    (n, size)
+}
+
+#[test]
+fn render_draws_an_episode_of_a_controller_a_model_or_a_trace() {
+    let dir = tmp("render");
+    let p = |f: &str| dir.join(f).to_str().unwrap().to_string();
+    let short = ["--set", "env.episode_steps=20", "--setting", "iv"];
+    let apf_gif = p("apf.gif");
+    let mut args = vec!["render", "--controller", "apf", "--episode", "4", "--every", "5"];
+    args.extend_from_slice(&["--out", &apf_gif]);
+    args.extend_from_slice(&short);
+    let out = colav(&args);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(gif_frames(&dir.join("apf.gif")), (5, (1000, 580)), "steps 0, 5, 10, 15 and 19");
+    // The trace written beside it is episode 4 of colav baseline's evaluation set.
+    let base = p("base.csv");
+    let mut args = vec!["baseline", "--controller", "apf", "--episodes", "5", "--trace", &base];
+    args.extend_from_slice(&short);
+    assert!(colav(&args).status.success());
+    let ep4: Vec<String> = std::fs::read_to_string(&base)
+        .unwrap()
+        .lines()
+        .filter(|l| l.starts_with("4,"))
+        .map(String::from)
+        .collect();
+    let mine: Vec<String> = std::fs::read_to_string(dir.join("apf.csv"))
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(String::from)
+        .collect();
+    assert_eq!(mine, ep4);
+    // That trace renders again (the title names the file, so the bytes differ).
+    let out = colav(&[
+        "render",
+        "--trace",
+        &p("apf.csv"),
+        "--every",
+        "5",
+        "--out",
+        &p("again.gif"),
+        "--setting",
+        "iv",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(gif_frames(&dir.join("again.gif")), (5, (1000, 580)));
+    // A model's episode.
+    let run = p("run");
+    let out = colav(&[
+        "train-sync",
+        "--no-eval",
+        "--episodes",
+        "2",
+        "-q",
+        "--run",
+        &run,
+        "--set",
+        "env.episode_steps=20",
+        "--set",
+        "naf.hidden=[16]",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let model = format!("{run}/model.safetensors");
+    let out = colav(&["render", "--model", &model, "--every", "10", "--out", &p("naf.gif")]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(gif_frames(&dir.join("naf.gif")).0, 3);
+    // Errors name what is wrong.
+    let out = colav(&["render", "--out", &p("x.gif")]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--trace") && err.contains("--controller"), "{err}");
+    let out = colav(&["render", "--trace", &p("apf.csv"), "--episode", "9", "--out", &p("x.gif")]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("no episode 9") && err.contains("apf.csv"),
+        "{err}"
+    );
+    assert!(!dir.join("x.gif").exists() && !dir.join("x.gif.tmp").exists());
+    std::fs::remove_dir_all(dir).unwrap();
+}

@@ -216,8 +216,9 @@ impl<F: FnMut(&ComauEnv) -> [f64; ACT_DIM]> Actor<ComauEnv> for StateFeedback<F>
     }
 }
 
-/// Episodes `range` of the set seeded by `seed`, with `actor`, watched by `observers`.
-fn run_episodes<A: Actor<ComauEnv, Error = std::io::Error>>(
+/// Episodes `range` of the set seeded by `seed`, with `actor`, watched by `observers` (episode
+/// k is the one [`evaluate`] runs as its episode k).
+pub fn run_episodes<A: Actor<ComauEnv, Error = std::io::Error>>(
     cfg: &Config,
     range: std::ops::Range<u32>,
     seed: u64,

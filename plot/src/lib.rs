@@ -2,9 +2,11 @@
 //! raw and smoothed: the paper's Fig. 3, top), its evaluation curve (reach and collision rate
 //! against training episodes), several runs' curves with their mean and spread over seeds
 //! (Fig. 4), and one episode of a trace (tip-target distance and clearance: Fig. 3 bottom,
-//! Fig. 5). Text is drawn with a bundled font (DejaVu Sans), never one looked up on the system.
+//! Fig. 5), and an episode as an animated GIF of the arm ([`episode`]). Text is drawn with a
+//! bundled font (DejaVu Sans), never one looked up on the system.
 
 pub mod data;
+pub mod episode;
 
 use std::path::{Path, PathBuf};
 
