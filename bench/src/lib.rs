@@ -90,6 +90,7 @@ pub fn naf_updates_per_second(
         batch,
         &mut rng,
     );
+    agent.set_threads(cfg.update_threads());
     let pool: Vec<colav_naf::Batch<f32>> = (0..8)
         .map(|_| {
             let mut b = colav_naf::Batch::<f32>::new(&layout, batch);

@@ -447,6 +447,10 @@ enum BenchCommand {
         /// Batch sizes to measure.
         #[arg(long, value_delimiter = ',', default_value = "64,256")]
         batch: Vec<usize>,
+        /// Thread counts of the update to measure at each batch size (naf.threads; 0: every
+        /// core).
+        #[arg(long, value_delimiter = ',', default_value = "1")]
+        threads: Vec<usize>,
         /// Print JSON.
         #[arg(long)]
         json: bool,
@@ -478,9 +482,9 @@ fn run(cli: Cli) -> Result<()> {
         Command::Eval(args) => eval(args)?,
         Command::Learner(args) => learner(args)?,
         Command::Actor(args) => actor(args)?,
-        Command::Bench { what: BenchCommand::Learner { updates, repeats, batch, json, cfg } } => {
-            bench_learner(cfg.resolve()?.config(), updates, repeats, &batch, json)?
-        }
+        Command::Bench {
+            what: BenchCommand::Learner { updates, repeats, batch, threads, json, cfg },
+        } => bench_learner(cfg.resolve()?.config(), updates, repeats, &batch, &threads, json)?,
         Command::Bench { what: BenchCommand::Transport { batches, repeats, echoes, json } } => {
             bench_transport(batches, repeats, echoes, json)?
         }
@@ -636,6 +640,7 @@ fn bench_learner(
     updates: u32,
     repeats: u32,
     batches: &[usize],
+    threads: &[usize],
     json: bool,
 ) -> Result<()> {
     anyhow::ensure!(updates >= 1 && repeats >= 1, "--updates and --repeats must be >= 1");
@@ -644,17 +649,19 @@ fn bench_learner(
     let layout = colav_naf::Layout::new(obs, act, &cfg.naf.hidden);
     let peak = colav_bench::gemm_peak_gflops(1024, 15);
     let mut results = Vec::new();
-    for &b in batches {
-        let s = colav_bench::naf_updates_per_second(&cfg.naf, obs, act, b, updates, repeats);
+    for (b, t) in batches.iter().flat_map(|&b| threads.iter().map(move |&t| (b, t))) {
+        let naf = colav_config::NafConfig { threads: t, ..cfg.naf.clone() };
+        let s = colav_bench::naf_updates_per_second(&naf, obs, act, b, updates, repeats);
         let flops = colav_bench::naf_update_flops(&layout, b);
         let gflops = s.median * flops / 1e9;
+        let t = naf.update_threads().min(b);
         results.push(serde_json::json!({
-            "batch": b, "updates_per_s": s, "mflop_per_update": flops / 1e6,
+            "batch": b, "threads": t, "updates_per_s": s, "mflop_per_update": flops / 1e6,
             "gflops": gflops, "share_of_gemm_peak": gflops / peak.max,
         }));
         if !json {
             println!(
-                "batch {b:4}: median {:.0} updates/s (min {:.0}, max {:.0}); {:.1} MFLOP/update = {:.1} GFLOP/s, {:.0}% of the GEMM peak",
+                "batch {b:4}, {t} thread(s): median {:.0} updates/s (min {:.0}, max {:.0}); {:.1} MFLOP/update = {:.1} GFLOP/s, {:.0}% of the one-thread GEMM peak",
                 s.median,
                 s.min,
                 s.max,

@@ -386,6 +386,10 @@ pub struct NafConfig {
     pub warmup: usize,
     /// Updates per environment step in synchronous training.
     pub updates_per_step: usize,
+    /// Threads of one update (data parallel: each a contiguous share of the minibatch, the
+    /// gradients summed in a fixed order, so a run is bit-reproducible for a given count);
+    /// 0 takes every core the machine has. 1, the default, is the serial update.
+    pub threads: usize,
 }
 
 impl Default for NafConfig {
@@ -407,6 +411,7 @@ impl Default for NafConfig {
             replay_capacity: 1_000_000,
             warmup: 1_000,
             updates_per_step: 1,
+            threads: 1,
         }
     }
 }
@@ -890,6 +895,14 @@ impl RewardConfig {
 }
 
 impl NafConfig {
+    /// The threads an update runs on: `threads`, or every core for 0.
+    pub fn update_threads(&self) -> usize {
+        match self.threads {
+            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            n => n,
+        }
+    }
+
     fn check(&self, c: &mut Checker) {
         let n = self;
         check!(c, n.hidden, hidden);

@@ -58,6 +58,44 @@ pub struct UpdateStats {
     pub grad_norm: f64,
 }
 
+/// One thread's contiguous share of a minibatch, with its own buffers and gradient.
+#[derive(Debug, Clone)]
+struct Shard<T> {
+    samples: std::ops::Range<usize>,
+    ws: Workspace<T>,
+    ws_target: Workspace<T>,
+    y: Vec<T>,
+    grad: Vec<T>,
+}
+
+impl<T: Real> Shard<T> {
+    fn new(layout: &Layout, samples: std::ops::Range<usize>) -> Self {
+        let len = samples.len();
+        Self {
+            samples,
+            ws: Workspace::new(layout, len),
+            ws_target: Workspace::new(layout, len),
+            y: vec![T::ZERO; len],
+            grad: vec![T::ZERO; layout.n_params()],
+        }
+    }
+}
+
+/// `batch` samples in `threads` contiguous shares, the first ones a sample longer when the
+/// split is uneven (more threads than samples leaves one sample each).
+fn split(batch: usize, threads: usize) -> Vec<std::ops::Range<usize>> {
+    let k = threads.clamp(1, batch.max(1));
+    let (per, extra) = (batch / k, batch % k);
+    let mut start = 0;
+    (0..k)
+        .map(|i| {
+            let len = per + usize::from(i < extra);
+            start += len;
+            start - len..start
+        })
+        .collect()
+}
+
 /// A NAF agent.
 #[derive(Debug, Clone)]
 pub struct Naf<T> {
@@ -71,10 +109,9 @@ pub struct Naf<T> {
     pub average: Vec<T>,
     /// Optimiser state.
     pub adam: Adam<T>,
-    grad: Vec<T>,
-    ws: Workspace<T>,
-    ws_target: Workspace<T>,
-    y: Vec<T>,
+    /// The batch's shares, one per thread; the first holds the summed gradient.
+    shards: Vec<Shard<T>>,
+    batch: usize,
     scratch: (Vec<T>, Vec<T>),
 }
 
@@ -103,10 +140,8 @@ impl<T: Real> Naf<T> {
         );
         let adam = if adam.m.is_empty() { Adam::new(n) } else { adam };
         Self {
-            grad: vec![T::ZERO; n],
-            ws: Workspace::new(&layout, batch),
-            ws_target: Workspace::new(&layout, batch),
-            y: vec![T::ZERO; batch],
+            shards: vec![Shard::new(&layout, 0..batch)],
+            batch,
             scratch: (vec![T::ZERO; layout.max_width()], vec![T::ZERO; layout.max_width()]),
             layout,
             hyper,
@@ -129,12 +164,26 @@ impl<T: Real> Naf<T> {
 
     /// The batch size the buffers are sized for.
     pub fn batch_size(&self) -> usize {
-        self.ws.batch()
+        self.batch
+    }
+
+    /// Splits each minibatch over `threads` threads (data parallel): each computes the loss
+    /// gradient of a contiguous share, and the shares' gradients are summed in share order, so
+    /// an update is bit-reproducible for a given thread count (not across counts: the sums
+    /// are ordered differently). One thread is the serial update exactly.
+    pub fn set_threads(&mut self, threads: usize) {
+        self.shards =
+            split(self.batch, threads).into_iter().map(|r| Shard::new(&self.layout, r)).collect();
+    }
+
+    /// Threads an update runs on.
+    pub fn threads(&self) -> usize {
+        self.shards.len()
     }
 
     /// The gradient of the last [`Naf::loss_and_grad`] call.
     pub fn grad(&self) -> &[T] {
-        &self.grad
+        &self.shards[0].grad
     }
 
     /// The greedy action mu(s) of the online network for one state, into `out`.
@@ -143,35 +192,98 @@ impl<T: Real> Naf<T> {
         crate::network::mu_kernel(&self.layout, &self.online, obs, a, b, out);
     }
 
-    /// TD targets y = r + gamma * not_done * V_target(s') into the agent's buffer.
-    fn targets(&mut self, batch: &Batch<T>) {
-        forward(&self.layout, &self.target, &batch.next_obs, &mut self.ws_target);
-        let out_dim = self.layout.out_dim();
-        let gamma = T::from_f64(self.hyper.gamma);
-        let out = self.ws_target.output();
-        for b in 0..batch.size {
-            self.y[b] = batch.reward[b] + gamma * batch.not_done[b] * out[b * out_dim];
-        }
-    }
-
     /// The loss of `batch` under the online parameters and its gradient (into the agent's
     /// gradient buffer); returns (loss, mean Q). Targets come from the target network, held fixed.
     pub fn loss_and_grad(&mut self, batch: &Batch<T>) -> (f64, f64) {
-        assert_eq!(batch.size, self.ws.batch(), "batch size does not match the agent's buffers");
-        self.targets(batch);
-        forward(&self.layout, &self.online, &batch.obs, &mut self.ws);
-        let (act, out_dim) = (self.layout.act_dim, self.layout.out_dim());
+        assert_eq!(batch.size, self.batch, "batch size does not match the agent's buffers");
+        let net = Nets {
+            layout: &self.layout,
+            hyper: &self.hyper,
+            online: &self.online,
+            target: &self.target,
+        };
+        let (first, rest) = self.shards.split_first_mut().expect("an agent has a shard");
+        let (loss, sum_q) = if rest.is_empty() {
+            net.shard_loss_and_grad(batch, first)
+        } else {
+            std::thread::scope(|scope| {
+                let others: Vec<_> = rest
+                    .iter_mut()
+                    .map(|s| scope.spawn(move || net.shard_loss_and_grad(batch, s)))
+                    .collect();
+                let mut sums = net.shard_loss_and_grad(batch, first);
+                for h in others {
+                    let (l, q) = h.join().expect("an update thread panicked");
+                    sums = (sums.0 + l, sums.1 + q);
+                }
+                sums
+            })
+        };
+        for s in rest.iter() {
+            for (g, x) in first.grad.iter_mut().zip(&s.grad) {
+                *g += *x;
+            }
+        }
+        let n = batch.size as f64;
+        (loss / n, sum_q / n)
+    }
+
+    /// One update: TD loss, backward pass, gradient clipping, Adam, soft target update, and the
+    /// running average.
+    pub fn update(&mut self, batch: &Batch<T>) -> UpdateStats {
+        let (loss, mean_q) = self.loss_and_grad(batch);
+        let grad = &self.shards[0].grad;
+        let (scale, grad_norm) = clip_factor(grad, self.hyper.grad_clip);
+        let h = &self.hyper;
+        self.adam.step_and_follow(
+            &mut self.online,
+            grad,
+            scale,
+            h.learning_rate,
+            (&mut self.target, h.tau),
+            (&mut self.average, h.average_rate),
+        );
+        UpdateStats { loss, mean_q, grad_norm }
+    }
+}
+
+/// What every shard reads: the networks and the constants.
+#[derive(Clone, Copy)]
+struct Nets<'a, T> {
+    layout: &'a Layout,
+    hyper: &'a Hyper,
+    online: &'a [T],
+    target: &'a [T],
+}
+
+impl<T: Real> Nets<'_, T> {
+    /// Shard `s` of `batch`: its TD targets, its loss terms' gradient (each divided by the
+    /// whole batch's size, so the shards' gradients sum to the batch's) into `s.grad`; returns
+    /// the sums of its loss terms and Q values.
+    fn shard_loss_and_grad(&self, batch: &Batch<T>, s: &mut Shard<T>) -> (f64, f64) {
+        let (obs_dim, act, out_dim) =
+            (self.layout.obs_dim, self.layout.act_dim, self.layout.out_dim());
+        let r = s.samples.clone();
+        let states = r.start * obs_dim..r.end * obs_dim;
+        let obs = &batch.obs[states.clone()];
+        forward(self.layout, self.target, &batch.next_obs[states], &mut s.ws_target);
+        let gamma = T::from_f64(self.hyper.gamma);
+        let out = s.ws_target.output();
+        for (k, b) in r.clone().enumerate() {
+            s.y[k] = batch.reward[b] + gamma * batch.not_done[b] * out[k * out_dim];
+        }
+        forward(self.layout, self.online, obs, &mut s.ws);
         let clamp = T::from_f64(self.hyper.log_diag_clamp);
         let n = batch.size as f64;
         let (mut loss, mut sum_q) = (0.0, 0.0);
-        let (out, d_out) = self.ws.output_and_grad_mut();
-        for b in 0..batch.size {
-            let o = &out[b * out_dim..(b + 1) * out_dim];
+        let (out, d_out) = s.ws.output_and_grad_mut();
+        for (k, b) in r.clone().enumerate() {
+            let o = &out[k * out_dim..(k + 1) * out_dim];
             let a = &batch.act[b * act..(b + 1) * act];
-            let d_o = &mut d_out[b * out_dim..(b + 1) * out_dim];
+            let d_o = &mut d_out[k * out_dim..(k + 1) * out_dim];
             // dQ/do first; the loss's derivative dL/dQ, known once Q is, scales it after.
             let q = q_and_grad(o, a, act, clamp, T::ONE, d_o);
-            let delta = (q - self.y[b]).to_f64();
+            let delta = (q - s.y[k]).to_f64();
             let (l, dl) = if self.hyper.huber_loss && delta.abs() > 1.0 {
                 (delta.abs() - 0.5, delta.signum())
             } else if self.hyper.huber_loss {
@@ -186,25 +298,8 @@ impl<T: Real> Naf<T> {
                 *d *= g;
             }
         }
-        backward(&self.layout, &self.online, &batch.obs, &mut self.ws, &mut self.grad);
-        (loss / n, sum_q / n)
-    }
-
-    /// One update: TD loss, backward pass, gradient clipping, Adam, soft target update, and the
-    /// running average.
-    pub fn update(&mut self, batch: &Batch<T>) -> UpdateStats {
-        let (loss, mean_q) = self.loss_and_grad(batch);
-        let (scale, grad_norm) = clip_factor(&self.grad, self.hyper.grad_clip);
-        let h = &self.hyper;
-        self.adam.step_and_follow(
-            &mut self.online,
-            &self.grad,
-            scale,
-            h.learning_rate,
-            (&mut self.target, h.tau),
-            (&mut self.average, h.average_rate),
-        );
-        UpdateStats { loss, mean_q, grad_norm }
+        backward(self.layout, self.online, obs, &mut s.ws, &mut s.grad);
+        (loss, sum_q)
     }
 }
 

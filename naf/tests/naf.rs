@@ -57,10 +57,18 @@ fn loss_gradient_matches_central_differences_for_every_parameter() {
         (6, 6, vec![8, 5], 3, true),
         (3, 2, vec![8, 8, 8], 6, true),
     ];
-    for (seed, (obs, act, hidden, batch, huber)) in cases.into_iter().enumerate() {
+    // Every thread count: one (the serial pass), two, and more shares than some batches have
+    // samples for (uneven shares, single-sample shares).
+    let counts = [1, 2, 5];
+    for (case, threads) in (0..cases.len() * 3).map(|i| (i % cases.len(), counts[i / cases.len()]))
+    {
+        let (obs, act, hidden, batch, huber) = cases[case].clone();
+        let seed = case;
         let mut rng = Pcg64Mcg::seed_from_u64(seed as u64);
         let layout = Layout::new(obs, act, &hidden);
         let mut agent = random_agent(&layout, batch, huber, &mut rng);
+        agent.set_threads(threads);
+        assert_eq!(agent.threads(), threads.min(batch));
         let data = random_batch(&layout, batch, &mut rng);
         agent.loss_and_grad(&data);
         let analytic = agent.grad().to_vec();
@@ -79,7 +87,7 @@ fn loss_gradient_matches_central_differences_for_every_parameter() {
             // Central differences in f64 with h = 1e-6 are accurate to about 1e-8 here.
             assert!(
                 err < 1e-6,
-                "case {seed}, parameter {k}: analytic {} vs numeric {numeric}",
+                "case {seed}, {threads} threads, parameter {k}: analytic {} vs numeric {numeric}",
                 analytic[k]
             );
         }
@@ -88,9 +96,38 @@ fn loss_gradient_matches_central_differences_for_every_parameter() {
             "gradient is not degenerate"
         );
         eprintln!(
-            "case {seed}: {} parameters, worst relative error {worst:.2e}",
+            "case {seed}, {threads} threads: {} parameters, worst relative error {worst:.2e}",
             layout.n_params()
         );
+    }
+}
+
+#[test]
+fn threaded_updates_are_the_serial_update_up_to_rounding_and_reproducible() {
+    let layout = Layout::new(6, 3, &[16, 12]);
+    let mut rng = Pcg64Mcg::seed_from_u64(9);
+    let serial = random_agent(&layout, 7, true, &mut rng);
+    let batches: Vec<Batch<f64>> = (0..5).map(|_| random_batch(&layout, 7, &mut rng)).collect();
+    let run = |threads: usize| {
+        let mut a = serial.clone();
+        a.set_threads(threads);
+        let stats: Vec<_> = batches.iter().map(|b| a.update(b)).collect();
+        (a, stats)
+    };
+    let (one, one_stats) = run(1);
+    for threads in [2, 3, 7, 12] {
+        let (many, stats) = run(threads);
+        let worst =
+            one.online.iter().zip(&many.online).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        assert!(worst < 1e-12, "{threads} threads: parameters differ by {worst}");
+        assert!(many.online != serial.online, "the updates moved the parameters");
+        for (a, b) in one_stats.iter().zip(&stats) {
+            assert!((a.loss - b.loss).abs() < 1e-12 && (a.grad_norm - b.grad_norm).abs() < 1e-12);
+        }
+        let (again, _) = run(threads);
+        assert_eq!(again.online, many.online, "{threads} threads: the same bits every time");
+        assert_eq!(again.target, many.target);
+        assert_eq!(again.average, many.average);
     }
 }
 

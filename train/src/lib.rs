@@ -138,7 +138,8 @@ pub fn fresh_learner(cfg: &Config) -> (Naf<f32>, Sgd, Replay) {
     let (n, seed) = (&cfg.naf, cfg.run.seed);
     let layout = layout_for(cfg);
     let mut init = rand_pcg::Pcg64Mcg::seed_from_u64(colav_env::derive_seed(seed, seeds::INIT));
-    let agent = Naf::new(layout.clone(), Hyper::from_config(n), n.batch_size, &mut init);
+    let mut agent = Naf::new(layout.clone(), Hyper::from_config(n), n.batch_size, &mut init);
+    agent.set_threads(n.update_threads());
     let sgd = Sgd::new(&layout, n.batch_size, colav_env::derive_seed(seed, seeds::SAMPLE));
     let replay = Replay::new(n.replay_capacity, layout.obs_dim, layout.act_dim);
     (agent, sgd, replay)

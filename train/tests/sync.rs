@@ -169,3 +169,16 @@ fn until_solved_stops_at_the_first_solved_curve_point_and_only_then() {
     let s = train(&cfg, dir.path(), &Init::default()).unwrap();
     assert_eq!((s.episodes, s.solved_at_episode), (6, None));
 }
+
+#[test]
+fn a_threaded_update_trains_the_same_bits_every_time_for_its_thread_count() {
+    let serial = tiny(EnvKind::Comau);
+    let mut threaded = serial.clone();
+    threaded.naf.threads = 2;
+    let (m2, c2) = run_bytes(&threaded);
+    let (again, c_again) = run_bytes(&threaded);
+    assert!(again == m2, "2 threads: models differ");
+    assert_eq!(c_again, c2, "2 threads: metrics differ");
+    // Another summation order: other bits, though the same maths.
+    assert!(run_bytes(&serial).0 != m2, "2 threads sum the gradient in another order");
+}
