@@ -75,14 +75,14 @@ def main():
     torch.set_num_threads(1)  # one training per core, as colav's are measured
     args.out.mkdir(parents=True, exist_ok=True)
     model = build(args.algo, args.hparams, make_env(args.setting), args.seed)
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     model.learn(total_timesteps=args.steps, progress_bar=False)
-    seconds = time.perf_counter() - start
+    seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
     model.save(args.out / "model")
     result = {
         "agent": f"SB3 {args.algo.upper()} ({args.hparams})",
         "algo": args.algo, "hparams": args.hparams, "setting": args.setting, "seed": args.seed,
-        "steps": args.steps, "train_seconds": round(seconds, 1),
+        "steps": args.steps, "train_seconds": round(seconds, 1), "train_cpu_seconds": round(cpu, 1),
         "eval": evaluate(model, args.setting, colav.EVAL_SEED),
         "held_out": evaluate(model, args.setting, colav.HELD_OUT_SEED),
         "versions": {"stable_baselines3": __import__("stable_baselines3").__version__,

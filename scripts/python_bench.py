@@ -3,7 +3,7 @@ Python loop, and ``ComauVectorEnv`` with N copies stepped in Rust on 1 and 2 thr
 Random actions, drawn before timing; medians of ``--repeats`` rounds, alternating the
 configurations within each round.
 
-    target/py-venv/bin/python python/bench.py [--steps 20000] [--repeats 5]
+    target/py-venv/bin/python scripts/python_bench.py [--steps 20000] [--repeats 5]
 """
 
 import argparse
