@@ -560,7 +560,7 @@ fn render(args: RenderArgs) -> Result<()> {
             anyhow::ensure!(cfg.env.kind == EnvKind::Comau, "render draws the comau task only");
             let mut actor = colav_eval::Greedy::new(args.weights.of(&model));
             let (k, path) = trace_for_render(&args, &cfg, &mut actor)?;
-            (cfg, path, Some(k), file_name(m))
+            (cfg, path, Some(k), format!("NAF {}", m.display()))
         }
         (None, None, Some(c)) => {
             let cfg = args.cfg.resolve()?;
