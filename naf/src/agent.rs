@@ -206,18 +206,18 @@ impl<T: Real> Naf<T> {
         let (loss, sum_q) = if rest.is_empty() {
             net.shard_loss_and_grad(batch, first)
         } else {
-            std::thread::scope(|scope| {
-                let others: Vec<_> = rest
-                    .iter_mut()
-                    .map(|s| scope.spawn(move || net.shard_loss_and_grad(batch, s)))
-                    .collect();
-                let mut sums = net.shard_loss_and_grad(batch, first);
-                for h in others {
-                    let (l, q) = h.join().expect("an update thread panicked");
-                    sums = (sums.0 + l, sums.1 + q);
+            // rayon's threads live on between updates, so their buffers (faer's packing
+            // space among them) stay allocated and warm; a thread spawned per update
+            // started cold every time.
+            let mut sums = vec![(0.0, 0.0); rest.len()];
+            let mut first_sums = (0.0, 0.0);
+            rayon::in_place_scope(|scope| {
+                for (s, out) in rest.iter_mut().zip(sums.iter_mut()) {
+                    scope.spawn(move |_| *out = net.shard_loss_and_grad(batch, s));
                 }
-                sums
-            })
+                first_sums = net.shard_loss_and_grad(batch, first);
+            });
+            sums.iter().fold(first_sums, |a, b| (a.0 + b.0, a.1 + b.1))
         };
         for s in rest.iter() {
             for (g, x) in first.grad.iter_mut().zip(&s.grad) {
