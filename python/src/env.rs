@@ -288,12 +288,13 @@ fn step_all(slots: &mut [Slot], rows: &mut [Row], actions: &[f64], threads: usiz
     if threads <= 1 {
         return run(slots, rows, actions);
     }
+    // rayon's pool: threads that live between steps (spawning them per step cost about what
+    // the second thread saved).
+    use rayon::prelude::*;
     let per = slots.len().div_ceil(threads);
-    std::thread::scope(|scope| {
-        let shares =
-            slots.chunks_mut(per).zip(rows.chunks_mut(per)).zip(actions.chunks(per * ACT_DIM));
-        for ((s, r), a) in shares {
-            scope.spawn(move || run(s, r, a));
-        }
-    });
+    slots
+        .par_chunks_mut(per)
+        .zip(rows.par_chunks_mut(per))
+        .zip(actions.par_chunks(per * ACT_DIM))
+        .for_each(|((s, r), a)| run(s, r, a));
 }
