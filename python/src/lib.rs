@@ -91,19 +91,10 @@ fn _colav(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(evaluate::evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(models::load_replay, m)?)?;
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;
-    m.add_function(wrap_pyfunction!(default_config, m)?)?;
     m.add("OBS_DIM", colav_env::OBS_DIM)?;
     m.add("ACT_DIM", colav_env::ACT_DIM)?;
     m.add("STATE_LAYOUT", colav_env::STATE_LAYOUT)?;
     m.add("EVAL_SEED", Config::default().run.eval_seed)?;
     m.add("EVAL_EPISODES", Config::default().run.eval_episodes)?;
     Ok(())
-}
-
-/// The validated configuration for `setting` and `overrides` as TOML (what `colav config`
-/// prints), for a caller that wants to see what an environment runs.
-#[pyfunction]
-#[pyo3(signature = (setting=None, overrides=Vec::new()))]
-fn default_config(setting: Option<&str>, overrides: Vec<String>) -> PyResult<String> {
-    Ok(comau_config(setting, &overrides)?.to_toml())
 }
