@@ -54,6 +54,19 @@ impl Table {
         self.rows.len()
     }
 
+    /// The rows of episode `episode` of a trace (its first episode if `None`), and the
+    /// episode's number; an error naming the file if it has none.
+    pub fn episode_rows(&self, episode: Option<u64>) -> Result<(u64, Vec<usize>), PlotError> {
+        let ep = self.column("episode")?;
+        let k = episode.map(|e| e as f64).unwrap_or_else(|| ep.first().copied().unwrap_or(0.0));
+        let rows: Vec<usize> = (0..ep.len()).filter(|&i| ep[i] == k).collect();
+        if rows.is_empty() {
+            let message = format!("no episode {k} (the file has {} rows)", ep.len());
+            return Err(PlotError::Data { path: self.path.clone(), message });
+        }
+        Ok((k as u64, rows))
+    }
+
     /// Whether it has no rows.
     pub fn is_empty(&self) -> bool {
         self.rows.is_empty()

@@ -36,13 +36,7 @@ pub struct Frame {
 pub fn frames(trace: &Path, episode: Option<u64>) -> Result<(u64, Vec<Frame>), PlotError> {
     let t = Table::read(trace)?;
     let col = |name: &str| t.column(name);
-    let ep = col("episode")?;
-    let k = episode.map(|e| e as f64).unwrap_or_else(|| ep.first().copied().unwrap_or(0.0));
-    let rows: Vec<usize> = (0..ep.len()).filter(|&i| ep[i] == k).collect();
-    if rows.is_empty() {
-        let message = format!("no episode {k} (the file has {} rows)", ep.len());
-        return Err(PlotError::Data { path: trace.display().to_string(), message });
-    }
+    let (k, rows) = t.episode_rows(episode)?;
     let q: Vec<Vec<f64>> = (1..=6).map(|j| col(&format!("q{j}"))).collect::<Result<_, _>>()?;
     let v3 = |p: &str| -> Result<[Vec<f64>; 3], PlotError> {
         Ok([col(&format!("{p}_x"))?, col(&format!("{p}_y"))?, col(&format!("{p}_z"))?])
@@ -63,7 +57,7 @@ pub fn frames(trace: &Path, episode: Option<u64>) -> Result<(u64, Vec<Frame>), P
             collided: hit[i] != 0.0,
         })
         .collect();
-    Ok((k as u64, frames))
+    Ok((k, frames))
 }
 
 /// How an episode is drawn.

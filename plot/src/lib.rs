@@ -458,15 +458,7 @@ pub fn trace(
     path: &Path,
 ) -> Result<PathBuf, PlotError> {
     let t = Table::read(file)?;
-    let ep = t.column("episode")?;
-    let k = episode.map(|e| e as f64).unwrap_or_else(|| ep.first().copied().unwrap_or(0.0));
-    let rows: Vec<usize> = (0..ep.len()).filter(|&i| ep[i] == k).collect();
-    if rows.is_empty() {
-        return Err(PlotError::Data {
-            path: file.display().to_string(),
-            message: format!("no episode {k}"),
-        });
-    }
+    let (k, rows) = t.episode_rows(episode)?;
     let (step, d_t, d_o) = (t.column("step")?, t.column("d_target")?, t.column("d_obstacle")?);
     let pts = |v: &[f64]| -> Vec<(f64, f64)> {
         rows.iter().map(|&i| (step[i], v[i])).filter(|p| p.1.is_finite()).collect()
