@@ -66,6 +66,8 @@ struct Shard<T> {
     ws_target: Workspace<T>,
     y: Vec<T>,
     grad: Vec<T>,
+    /// The last pass's sums of loss terms and of Q values.
+    sums: (f64, f64),
 }
 
 impl<T: Real> Shard<T> {
@@ -77,6 +79,7 @@ impl<T: Real> Shard<T> {
             ws_target: Workspace::new(layout, len),
             y: vec![T::ZERO; len],
             grad: vec![T::ZERO; layout.n_params()],
+            sums: (0.0, 0.0),
         }
     }
 }
@@ -203,26 +206,25 @@ impl<T: Real> Naf<T> {
             target: &self.target,
         };
         let (first, rest) = self.shards.split_first_mut().expect("an agent has a shard");
-        let (loss, sum_q) = if rest.is_empty() {
-            net.shard_loss_and_grad(batch, first)
+        if rest.is_empty() {
+            net.shard_loss_and_grad(batch, first);
         } else {
             // rayon's threads live on between updates, so their buffers (faer's packing
             // space among them) stay allocated and warm; a thread spawned per update
             // started cold every time.
-            let mut sums = vec![(0.0, 0.0); rest.len()];
-            let mut first_sums = (0.0, 0.0);
             rayon::in_place_scope(|scope| {
-                for (s, out) in rest.iter_mut().zip(sums.iter_mut()) {
-                    scope.spawn(move |_| *out = net.shard_loss_and_grad(batch, s));
+                for s in rest.iter_mut() {
+                    scope.spawn(move |_| net.shard_loss_and_grad(batch, s));
                 }
-                first_sums = net.shard_loss_and_grad(batch, first);
+                net.shard_loss_and_grad(batch, first);
             });
-            sums.iter().fold(first_sums, |a, b| (a.0 + b.0, a.1 + b.1))
-        };
+        }
+        let (mut loss, mut sum_q) = first.sums;
         for s in rest.iter() {
             for (g, x) in first.grad.iter_mut().zip(&s.grad) {
                 *g += *x;
             }
+            (loss, sum_q) = (loss + s.sums.0, sum_q + s.sums.1);
         }
         let n = batch.size as f64;
         (loss / n, sum_q / n)
@@ -258,9 +260,9 @@ struct Nets<'a, T> {
 
 impl<T: Real> Nets<'_, T> {
     /// Shard `s` of `batch`: its TD targets, its loss terms' gradient (each divided by the
-    /// whole batch's size, so the shards' gradients sum to the batch's) into `s.grad`; returns
-    /// the sums of its loss terms and Q values.
-    fn shard_loss_and_grad(&self, batch: &Batch<T>, s: &mut Shard<T>) -> (f64, f64) {
+    /// whole batch's size, so the shards' gradients sum to the batch's) into `s.grad`, and the
+    /// sums of its loss terms and Q values into `s.sums`.
+    fn shard_loss_and_grad(&self, batch: &Batch<T>, s: &mut Shard<T>) {
         let (obs_dim, act, out_dim) =
             (self.layout.obs_dim, self.layout.act_dim, self.layout.out_dim());
         let r = s.samples.clone();
@@ -299,7 +301,7 @@ impl<T: Real> Nets<'_, T> {
             }
         }
         backward(self.layout, self.online, obs, &mut s.ws, &mut s.grad);
-        (loss, sum_q)
+        s.sums = (loss, sum_q);
     }
 }
 
