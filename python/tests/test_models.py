@@ -101,7 +101,7 @@ def test_a_replay_file_loads_as_the_transitions_it_holds(cli, tmp_path):
     trace = tmp_path / "demos.csv"
     cli(
         "baseline", "--controller", "apf", "--setting", "iv", "--episodes", 2,
-        "--export-replay", path, "--trace", trace, "--set", "env.episode_steps=20",
+        "--export-replay", path, "--trace", trace, "--set", "env.episode_steps=20", "--seed", 77,
     )
     replay = colav.load_replay(path)
     assert replay["obs"].shape == (40, 24) and replay["obs"].dtype == np.float32
@@ -114,8 +114,8 @@ def test_a_replay_file_loads_as_the_transitions_it_holds(cli, tmp_path):
     assert np.allclose(replay["reward"], expected, rtol=1e-6)
     # Each transition's next state is the state of the next transition within an episode.
     assert np.array_equal(replay["next_obs"][:19], replay["obs"][1:20])
-    seed = replay["metadata"].get("seed")
+    # The demonstrations are episodes 0 and 1 of the set seeded by --seed.
     env = colav.ComauEnv(setting="iv", **{"env.episode_steps": 20})
-    first, _ = env.reset(seed=colav.episode_seed(int(seed), 0)) if seed else (None, None)
-    if first is not None:
-        assert np.array_equal(replay["obs"][0], first.astype(np.float32))
+    for k in (0, 1):
+        first, _ = env.reset(seed=colav.episode_seed(77, k))
+        assert np.array_equal(replay["obs"][20 * k], first.astype(np.float32)), k
