@@ -211,6 +211,26 @@ fn can_mount() -> bool {
         .is_ok_and(|o| o.status.success())
 }
 
+/// Arguments as single-quoted shell words.
+fn quoted(args: &[&str]) -> String {
+    args.iter().map(|a| format!("'{a}'")).collect::<Vec<_>>().join(" ")
+}
+
+/// Runs `script` (which writes `root/status`, `root/stderr` and copies its run to `root/run`)
+/// in a mount namespace, checks that the full disk ended it non-zero with the checkpoint named
+/// and no temporary file left, and returns the copied run directory.
+fn ends_on_a_full_disk(root: &Path, script: &str) -> std::path::PathBuf {
+    let ok = Command::new("unshare").args(["-m", "sh", "-c", script]).status().unwrap();
+    assert!(ok.success(), "the script ran");
+    let status = std::fs::read_to_string(root.join("status")).unwrap();
+    let err = std::fs::read_to_string(root.join("stderr")).unwrap();
+    assert_ne!(status.trim(), "0", "the full disk went unnoticed: {err}");
+    assert!(err.contains("checkpoint.safetensors") && err.contains("No space left"), "{err}");
+    let run = root.join("run");
+    assert!(!run.join("checkpoint.safetensors.tmp").exists(), "the temporary file stayed");
+    run
+}
+
 #[test]
 fn a_failed_checkpoint_write_keeps_the_last_good_one() {
     if !can_mount() {
@@ -224,17 +244,10 @@ fn a_failed_checkpoint_write_keeps_the_last_good_one() {
          {bin} train-sync --episodes 100 {args} --run /mnt/run --set naf.replay_capacity=100000 \
          2> {out}/stderr; echo $? > {out}/status; cp -r /mnt/run {out}/run",
         bin = colav().display(),
-        args = SYNC.iter().map(|a| format!("'{a}'")).collect::<Vec<_>>().join(" "),
+        args = quoted(SYNC),
         out = root.display(),
     );
-    let ok = Command::new("unshare").args(["-m", "sh", "-c", &script]).status().unwrap();
-    assert!(ok.success(), "the script ran");
-    let status = std::fs::read_to_string(root.join("status")).unwrap();
-    let err = std::fs::read_to_string(root.join("stderr")).unwrap();
-    assert_ne!(status.trim(), "0", "the full disk went unnoticed");
-    assert!(err.contains("checkpoint.safetensors") && err.contains("No space left"), "{err}");
-    let run = root.join("run");
-    assert!(!run.join("checkpoint.safetensors.tmp").exists(), "the temporary file stayed");
+    let run = ends_on_a_full_disk(&root, &script);
     let done = checkpoint_episode(&run).expect("the last good checkpoint is there and reads");
     assert!((1..100).contains(&done), "{done}");
     let ck = checkpoint::load::<serde_json::Value>(&run.join(checkpoint::FILE), "train-sync")
@@ -251,7 +264,7 @@ fn a_learner_whose_checkpoint_does_not_fit_ends_non_zero_and_keeps_the_last_one(
     let root = RunDir::new("full-disk-learner");
     let id = run_id("fulldisk");
     let _guard = DomainGuard(id.clone());
-    let fast = colav_e2e::FAST.iter().map(|a| format!("'{a}'")).collect::<Vec<_>>().join(" ");
+    let fast = quoted(colav_e2e::FAST);
     // The learner's background writer fills a 1 MiB disk as the buffer grows; the actors stay
     // outside it (their shared memory is the host's /dev/shm, the namespace only adds /mnt).
     let script = format!(
@@ -263,14 +276,7 @@ fn a_learner_whose_checkpoint_does_not_fit_ends_non_zero_and_keeps_the_last_one(
         bin = colav().display(),
         out = root.display(),
     );
-    let ok = Command::new("unshare").args(["-m", "sh", "-c", &script]).status().unwrap();
-    assert!(ok.success(), "the script ran");
-    let status = std::fs::read_to_string(root.join("status")).unwrap();
-    let err = std::fs::read_to_string(root.join("stderr")).unwrap();
-    assert_ne!(status.trim(), "0", "the full disk went unnoticed: {err}");
-    assert!(err.contains("checkpoint.safetensors") && err.contains("No space left"), "{err}");
-    let run = root.join("run");
-    assert!(!run.join("checkpoint.safetensors.tmp").exists(), "the temporary file stayed");
+    let run = ends_on_a_full_disk(&root, &script);
     // The last checkpoint that fitted (an early one, perhaps before any transition) is whole.
     checkpoint::load::<serde_json::Value>(&run.join(checkpoint::FILE), LEARNER_KIND)
         .expect("the last good checkpoint loads whole");
