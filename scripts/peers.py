@@ -21,6 +21,7 @@ from stable_baselines3 import SAC, TD3
 from stable_baselines3.common.noise import NormalActionNoise
 
 import colav
+from peers_report import summary
 
 # rl-baselines3-zoo, hyperparams/sac.yml (ReacherBulletEnv-v0 = the pybullet defaults) and
 # hyperparams/td3.yml (ReacherBulletEnv-v0; its TimeFeatureWrapper is left out: the state
@@ -58,9 +59,7 @@ def evaluate(model, setting, seed):
     def policy(obs):
         return model.predict(obs, deterministic=True)[0]
 
-    r = colav.evaluate(policy, setting=setting, seed=seed, name=f"sb3-{model.__class__.__name__}")
-    keep = ["collision_rate", "reach_rate", "time_on_target", "mean_final_distance", "mean_return"]
-    return {k: r[k] for k in keep} | {"min_clearance_min": r["min_clearance"]["min"]}
+    return summary(colav.evaluate(policy, setting=setting, seed=seed, name=f"sb3-{model.__class__.__name__}"))
 
 
 def main():

@@ -75,11 +75,11 @@ naf() {
   "$colav" eval --model "$dir/model.safetensors" --seed 2000000 --json > "$dir/eval-heldout.json"
   python3 - "$dir" "$setting" "$seed" "$steps" <<'PY'
 import json, sys
+sys.path.insert(0, "scripts")
+from peers_report import summary
 d, setting, seed, steps = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
-keep = ["collision_rate", "reach_rate", "time_on_target", "mean_final_distance", "mean_return"]
 def pick(f):
-    r = json.load(open(f"{d}/{f}"))
-    return {k: r[k] for k in keep} | {"min_clearance_min": r["min_clearance"]["min"]}
+    return summary(json.load(open(f"{d}/{f}")))
 train = json.load(open(f"{d}/train.json"))
 json.dump({"agent": "colav NAF", "algo": "naf", "hparams": "colav defaults", "setting": setting,
            "seed": seed, "steps": steps, "train_seconds": round(train["train_seconds"], 1),

@@ -14,6 +14,13 @@ COLUMNS = ["agent", "setting", "seed", "steps", "train_seconds"]
 METRICS = ["collision_rate", "reach_rate", "time_on_target", "mean_final_distance"]
 
 
+def summary(report):
+    """What a result.json keeps of an evaluation report (``colav eval --json``'s, or
+    ``colav.evaluate``'s): the rates, distances and return, and the smallest clearance."""
+    keep = METRICS + ["mean_return"]
+    return {k: report[k] for k in keep} | {"min_clearance_min": report["min_clearance"]["min"]}
+
+
 def main(runs, out):
     results = [json.loads(p.read_text()) for p in sorted(Path(runs).glob("*/result.json"))]
     out = Path(out)
