@@ -24,6 +24,13 @@ fn info_dict<'py>(py: Python<'py>, info: &StepInfo, seed: u64) -> PyResult<Bound
     Ok(d)
 }
 
+/// The configuration for `setting` and `overrides` and an environment of it.
+fn comau_env(setting: Option<&str>, overrides: &[String]) -> PyResult<(Valid, ComauEnv)> {
+    let cfg = comau_config(setting, overrides)?;
+    let env = ComauEnv::new(&cfg.scene()).map_err(|e| PyValueError::new_err(e.to_string()))?;
+    Ok((cfg, env))
+}
+
 /// Where an environment is in its episode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Phase {
@@ -46,8 +53,7 @@ impl Env {
     #[new]
     #[pyo3(signature = (setting=None, overrides=Vec::new()))]
     fn new(setting: Option<&str>, overrides: Vec<String>) -> PyResult<Self> {
-        let cfg = comau_config(setting, &overrides)?;
-        let env = ComauEnv::new(&cfg.scene()).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let (cfg, env) = comau_env(setting, &overrides)?;
         Ok(Self { cfg, env, phase: Phase::NotReset, seed: 0 })
     }
 
@@ -193,8 +199,7 @@ impl VecEnv {
         if num_envs == 0 || threads == 0 {
             return Err(PyValueError::new_err("num_envs and threads must be >= 1"));
         }
-        let cfg = comau_config(setting, &overrides)?;
-        let env = ComauEnv::new(&cfg.scene()).map_err(|e| PyValueError::new_err(e.to_string()))?;
+        let (_, env) = comau_env(setting, &overrides)?;
         let slots = (0..num_envs)
             .map(|_| Slot { env: env.clone(), base: 0, episodes: 0, ended: false })
             .collect();
