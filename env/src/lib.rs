@@ -77,6 +77,19 @@ impl StepInfo {
     }
 }
 
+/// Who moves the obstacle. Training and evaluation always use [`Drive::Setting`]; the viewer
+/// lets a person take over.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum Drive {
+    /// The setting's own motion (its path, or the adversary in setting v).
+    #[default]
+    Setting,
+    /// The adversary of setting v, whatever the setting.
+    Adversary,
+    /// This velocity, m/s, cut to the obstacle's configured speed.
+    Manual(Vector3<f64>),
+}
+
 /// What a state vector says about the world ([`ComauEnv::decode_observation`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Decoded {
@@ -135,6 +148,7 @@ pub struct ComauEnv {
     capsules: [Capsule; CAPSULES],
     target: Vector3<f64>,
     obstacle: Obstacle,
+    drive: Drive,
     steps: u32,
     last: StepInfo,
 }
@@ -159,6 +173,7 @@ impl ComauEnv {
             capsules: robot::capsules(&frames),
             target,
             obstacle,
+            drive: Drive::Setting,
             steps: 0,
             last: StepInfo::default(),
         };
@@ -199,7 +214,12 @@ impl ComauEnv {
         }
         self.update_geometry();
         if self.cfg.obstacle.enabled {
-            self.obstacle.step(&self.cfg, self.cfg.env.dt, &self.capsules, &mut self.rng);
+            let dt = self.cfg.env.dt;
+            match self.drive {
+                Drive::Setting => self.obstacle.step(&self.cfg, dt, &self.capsules, &mut self.rng),
+                Drive::Adversary => self.obstacle.chase(&self.cfg, dt, &self.capsules),
+                Drive::Manual(v) => self.obstacle.steer(&self.cfg, dt, v),
+            }
         }
         self.steps += 1;
         let mut info = self.measure(&a);
@@ -207,6 +227,37 @@ impl ComauEnv {
         info.truncated = !info.terminal && self.steps >= self.cfg.env.episode_steps;
         self.last = info;
         info
+    }
+
+    /// Hands the obstacle's motion to `drive` from the next step on (kept across resets).
+    /// Back to [`Drive::Setting`] in a setting with a path, the obstacle rejoins its path at
+    /// the nearest point.
+    pub fn set_drive(&mut self, drive: Drive) {
+        let path_setting = self.obstacle.motion() != colav_config::ObstacleMotion::Adversarial;
+        if drive == Drive::Setting && self.drive != Drive::Setting && path_setting {
+            self.obstacle.rejoin_path(&self.cfg);
+        }
+        self.drive = drive;
+    }
+
+    /// Who moves the obstacle now.
+    pub fn drive(&self) -> Drive {
+        self.drive
+    }
+
+    /// Moves the target to a new point of the random-target region drawn from `seed` (in any
+    /// setting), with the obstacle's path laid out for it; the arm and the step count stay.
+    pub fn retarget(&mut self, seed: u64) {
+        let mut rng = SimRng::seed_from_u64(seed);
+        self.target = scenario::draw_random_target(&self.cfg, &mut rng);
+        let path = Path::for_target(&self.cfg, &self.target);
+        let pos = self.obstacle.pos;
+        self.obstacle = Obstacle::reset(&self.cfg, path, &mut rng);
+        if self.drive != Drive::Setting {
+            // A person or the adversary holds it: it stays where it is.
+            self.obstacle.pos = pos;
+        }
+        self.last = self.measure(&[0.0; ACT_DIM]);
     }
 
     fn update_geometry(&mut self) {

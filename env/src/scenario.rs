@@ -10,14 +10,19 @@ use crate::robot::{CAPSULES, Capsule, FIRST_FLOOR_CAPSULE};
 
 /// Draws the target of an episode: the fixed point, or uniform on the configured region.
 pub fn draw_target(cfg: &Scene, rng: &mut SimRng) -> Vector3<f64> {
-    let t = &cfg.target;
     if cfg.env.setting.random_target() {
-        let x = uniform(rng, t.random_x[0], t.random_x[1]);
-        let y = uniform(rng, t.random_y[0], t.random_y[1]);
-        Vector3::new(x, y, t.random_z)
+        draw_random_target(cfg, rng)
     } else {
-        Vector3::from(t.fixed)
+        Vector3::from(cfg.target.fixed)
     }
+}
+
+/// A target uniform on the configured random-target region, whatever the setting.
+pub fn draw_random_target(cfg: &Scene, rng: &mut SimRng) -> Vector3<f64> {
+    let t = &cfg.target;
+    let x = uniform(rng, t.random_x[0], t.random_x[1]);
+    let y = uniform(rng, t.random_y[0], t.random_y[1]);
+    Vector3::new(x, y, t.random_z)
 }
 
 fn uniform(rng: &mut SimRng, lo: f64, hi: f64) -> f64 {
@@ -136,26 +141,54 @@ impl Obstacle {
                     }
                 }
             }
-            ObstacleMotion::Adversarial => {
-                let (clearance, closest) = closest_arm_point(capsules, &self.pos, o.radius);
-                let to = closest - self.pos;
-                let dist = to.norm();
-                // Steers straight at the arm's closest point, never further than to contact.
-                let step = (o.speed * dt).min(clearance.max(0.0));
-                let before = self.pos;
-                if dist > 1e-12 {
-                    self.pos += to * (step / dist);
-                }
-                let (lo, hi) = ADVERSARY_BOX;
-                for i in 0..3 {
-                    self.pos[i] = self.pos[i].clamp(lo[i], hi[i]);
-                }
-                self.vel = (self.pos - before) / dt;
-                return;
-            }
+            ObstacleMotion::Adversarial => return self.chase(cfg, dt, capsules),
         }
         self.pos = self.path.point(self.s);
         self.vel = self.path_velocity(o.speed);
+    }
+
+    /// One step of the adversary: straight at the arm's closest point at the configured
+    /// speed, never further than to contact, kept in [`ADVERSARY_BOX`].
+    pub fn chase(&mut self, cfg: &Scene, dt: f64, capsules: &[Capsule; CAPSULES]) {
+        let o = &cfg.obstacle;
+        let (clearance, closest) = closest_arm_point(capsules, &self.pos, o.radius);
+        let to = closest - self.pos;
+        let dist = to.norm();
+        let step = (o.speed * dt).min(clearance.max(0.0));
+        if dist > 1e-12 {
+            self.move_by(to * (step / dist), dt);
+        } else {
+            self.move_by(Vector3::zeros(), dt);
+        }
+    }
+
+    /// One step steered from outside (a person in the viewer): `velocity`, cut to the
+    /// configured speed, kept in [`ADVERSARY_BOX`]. Unlike the adversary it may run into the
+    /// arm: contact is what such a test looks for.
+    pub fn steer(&mut self, cfg: &Scene, dt: f64, velocity: Vector3<f64>) {
+        let speed = velocity.norm();
+        let bound = cfg.obstacle.speed;
+        let v = if speed > bound { velocity * (bound / speed) } else { velocity };
+        self.move_by(v * dt, dt);
+    }
+
+    /// Takes the obstacle back onto its path at the point nearest to where it is (after it
+    /// was chased or steered off it), heading as before.
+    pub fn rejoin_path(&mut self, cfg: &Scene) {
+        let along = (self.pos - self.path.start).dot(&self.path.dir);
+        self.s = along.clamp(0.0, self.path.length);
+        self.pos = self.path.point(self.s);
+        self.vel = self.path_velocity(cfg.obstacle.speed);
+    }
+
+    fn move_by(&mut self, delta: Vector3<f64>, dt: f64) {
+        let before = self.pos;
+        self.pos += delta;
+        let (lo, hi) = ADVERSARY_BOX;
+        for i in 0..3 {
+            self.pos[i] = self.pos[i].clamp(lo[i], hi[i]);
+        }
+        self.vel = (self.pos - before) / dt;
     }
 
     /// Moves `ds` along the path in the current heading, reflecting at its ends.

@@ -260,3 +260,66 @@ fn a_decoded_observation_is_the_state_it_was_made_from() {
         }
     }
 }
+
+#[test]
+fn a_steered_obstacle_moves_as_told_no_faster_than_its_speed() {
+    use colav_env::Drive;
+    use nalgebra::Vector3;
+    let cfg = config(Setting::IV);
+    let mut env = ComauEnv::new(&cfg.scene()).unwrap();
+    env.reset(4);
+    let (dt, speed) = (cfg.env.dt, cfg.obstacle.speed);
+    // Slower than the bound: exactly that velocity; far faster: cut to the bound, same way.
+    for (v, expect) in [
+        (Vector3::new(0.0, 0.1, 0.0), Vector3::new(0.0, 0.1, 0.0)),
+        (Vector3::new(0.0, 0.0, -30.0), Vector3::new(0.0, 0.0, -speed)),
+    ] {
+        env.set_drive(Drive::Manual(v));
+        let before = env.obstacle().pos;
+        env.step(&[0.0; ACT_DIM]);
+        let moved = env.obstacle().pos - before;
+        assert!((moved - expect * dt).norm() < 1e-12, "moved {moved:?}, expected {expect:?}");
+        assert!((env.obstacle().vel - expect).norm() < 1e-9);
+    }
+    // Held against the box's floor, it stops there.
+    for _ in 0..400 {
+        env.step(&[0.0; ACT_DIM]);
+    }
+    assert_eq!(env.obstacle().pos.z, colav_env::scenario::ADVERSARY_BOX.0[2]);
+    // Handed back, it rejoins its path and follows it again.
+    env.set_drive(Drive::Setting);
+    env.step(&[0.0; ACT_DIM]);
+    let path = *env.obstacle().path();
+    let off = env.obstacle().pos - path.start;
+    assert!((off - path.dir * off.dot(&path.dir)).norm() < 1e-9, "off the path by {off:?}");
+}
+
+#[test]
+fn the_adversary_drive_chases_the_arm_in_a_path_setting() {
+    use colav_env::Drive;
+    let mut env = ComauEnv::new(&config(Setting::III).scene()).unwrap();
+    env.reset(2);
+    env.set_drive(Drive::Adversary);
+    let start = env.clearance();
+    for _ in 0..40 {
+        env.step(&[0.0; ACT_DIM]);
+    }
+    assert!(env.clearance() < start - 0.1, "clearance {start} -> {}", env.clearance());
+}
+
+#[test]
+fn retargeting_keeps_the_arm_and_moves_the_target() {
+    let mut env = ComauEnv::new(&config(Setting::I).scene()).unwrap();
+    env.reset(1);
+    for _ in 0..20 {
+        env.step(&[0.5; ACT_DIM]);
+    }
+    let (q, target, steps) = (*env.q(), env.target(), env.steps());
+    env.retarget(77);
+    assert_eq!((*env.q(), env.steps()), (q, steps));
+    assert_ne!(env.target(), target);
+    assert_eq!(env.last().d_target, (env.tip() - env.target()).norm());
+    let mut again = env.clone();
+    again.retarget(77);
+    assert_eq!(again.target(), env.target(), "a seed draws one target");
+}
