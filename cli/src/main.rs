@@ -43,6 +43,11 @@ enum Command {
     /// frame. The episode comes from a trace, or is run now with a model or a controller (its
     /// trace is written beside the GIF).
     Render(RenderArgs),
+    /// Watch the arm in 3D in a browser and steer the obstacle against it: serves a local page
+    /// (prints its URL) where the policy runs in real time while a person moves the obstacle
+    /// with the keys or by dragging it; or replays a trace with a time slider (--trace); or
+    /// follows a training in progress (--run). Ctrl-C stops it.
+    View(ViewArgs),
     /// Remove the shared-memory and iceoryx2 files a run left behind (launch.sh calls it).
     Cleanup {
         /// Id of the run.
@@ -376,6 +381,49 @@ struct RenderArgs {
     cfg: ConfigArgs,
 }
 
+#[derive(Args)]
+#[command(group(clap::ArgGroup::new("pilot").args(["model", "controller", "run", "trace"])))]
+struct ViewArgs {
+    /// Fly this model's greedy policy (its own configuration is the base); the page can switch
+    /// to the classic controllers.
+    #[arg(long, value_name = "FILE")]
+    model: Option<PathBuf>,
+    /// Which of the model's weights act.
+    #[arg(long, value_enum, default_value = "average", requires = "model")]
+    weights: Weights,
+    /// Start with a classic controller: apf (the default without --model) or straight.
+    #[arg(long)]
+    controller: Option<Controller>,
+    /// Follow a training in progress: act with the newest weights its learner writes
+    /// (RUN/model.safetensors, read only; the run's config.toml is the base).
+    #[arg(long, value_name = "RUN")]
+    run: Option<PathBuf>,
+    /// Replay a trace (of eval, baseline, render or view --record) with a time slider.
+    #[arg(long, value_name = "FILE.csv")]
+    trace: Option<PathBuf>,
+    /// Write every live step as a trace (the columns of --trace).
+    #[arg(long, value_name = "FILE.csv", conflicts_with = "trace")]
+    record: Option<PathBuf>,
+    /// Who moves the obstacle at the start: setting (its own motion), manual or adversary.
+    #[arg(long, default_value = "setting")]
+    mode: colav_viewer::protocol::Mode,
+    /// Start at episode K of the evaluation set (run.eval_seed).
+    #[arg(long, value_name = "K", default_value_t = 0, conflicts_with = "trace")]
+    episode: u64,
+    /// Clock speed: 1 is real time (the control rate, 1/env.dt), up to 20.
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+    /// Address to serve on; anything but loopback lets other machines steer.
+    #[arg(long, default_value = "127.0.0.1")]
+    host: std::net::IpAddr,
+    /// Port; 0 picks a free one.
+    #[arg(long, default_value_t = 8765)]
+    port: u16,
+    /// The scene's configuration.
+    #[command(flatten)]
+    cfg: ConfigArgs,
+}
+
 #[derive(Subcommand)]
 enum BenchCommand {
     /// Environment steps per second on one core, fixed action, resets not timed.
@@ -496,6 +544,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Plot(args) => plot(args)?,
         Command::Render(args) => render(args)?,
+        Command::View(args) => view(args)?,
         Command::Cleanup { run_id } => {
             colav_shm_types::check_run_id(&run_id)?;
             let n = colav_shm_types::remove_domain_files(&run_id);
@@ -580,6 +629,79 @@ fn render(args: RenderArgs) -> Result<()> {
     };
     let gif = colav_plot::episode::gif(&frames, &style, &args.out)?;
     println!("{}", gif.display());
+    Ok(())
+}
+
+fn view(args: ViewArgs) -> Result<()> {
+    use colav_viewer::live::Pilot;
+    anyhow::ensure!(
+        args.speed.is_finite() && args.speed > 0.0 && args.speed <= colav_viewer::MAX_SPEED,
+        "--speed must be in (0, {}], not {}",
+        colav_viewer::MAX_SPEED,
+        args.speed
+    );
+    let others = |first: Option<Controller>| {
+        [Controller::PotentialField, Controller::Straight]
+            .into_iter()
+            .filter(move |c| Some(*c) != first)
+            .map(Pilot::Controller)
+    };
+    let source = if let Some(trace) = &args.trace {
+        let cfg = args.cfg.resolve()?.into_inner();
+        colav_viewer::Source::Replay { cfg, trace: trace.clone() }
+    } else {
+        let (base, mut pilots, follow) = if let Some(m) = &args.model {
+            let model = colav_naf::model::Model::load(m)?;
+            let base = model.config().transpose()?.unwrap_or_default();
+            let version = model.extra.get("updates").map_or("?".into(), |u| format!("{u} updates"));
+            let name = format!("NAF {}", m.display());
+            let pilot =
+                Pilot::Naf { name, policy: Some(Box::new(args.weights.of(&model))), version };
+            (base, vec![pilot], None)
+        } else if let Some(run) = &args.run {
+            let file = run.join("config.toml");
+            anyhow::ensure!(run.is_dir(), "--run {}: no such run directory", run.display());
+            let base = if file.exists() { Config::from_file(&file)? } else { Config::default() };
+            let name = format!("NAF following {}", run.display());
+            (
+                base,
+                vec![Pilot::Naf { name, policy: None, version: String::new() }],
+                Some((0, run.clone())),
+            )
+        } else {
+            let first = args.controller.unwrap_or(Controller::PotentialField);
+            (Config::default(), vec![Pilot::Controller(first)], None)
+        };
+        let cfg = args.cfg.resolve_with(base, |_| {})?.into_inner();
+        anyhow::ensure!(cfg.env.kind == EnvKind::Comau, "the viewer shows the comau task only");
+        if let Some(m) = &args.model {
+            colav_train::check_fits(&colav_naf::model::Model::load(m)?, &cfg)?;
+        }
+        let first = if args.model.is_some() || args.run.is_some() {
+            None
+        } else {
+            args.controller.or(Some(Controller::PotentialField))
+        };
+        pilots.extend(others(first));
+        colav_viewer::Source::Live {
+            cfg,
+            pilots,
+            follow,
+            episode: args.episode,
+            mode: args.mode,
+            record: args.record.clone(),
+        }
+    };
+    let opts = colav_viewer::Options { host: args.host, port: args.port, speed: args.speed };
+    colav_viewer::run(source, opts, |addr| {
+        if !addr.ip().is_loopback() {
+            tracing::warn!(%addr, "serving beyond this machine: anyone who reaches it can steer the obstacle");
+        }
+        println!("colav view: open http://{addr}/ (Ctrl-C to stop)");
+    })?;
+    if let Some(r) = &args.record {
+        println!("trace written: {}", r.display());
+    }
     Ok(())
 }
 

@@ -1,0 +1,328 @@
+//! The viewer's server through its WebSocket protocol and HTTP, with a Rust client: frames at
+//! the control rate, steering within the speed bound, bad input refused without harm to the
+//! other pages, only its own files served, recording, replay and following a run's weights.
+
+use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+use std::time::{Duration, Instant};
+
+use colav_baselines::Controller;
+use colav_config::{Config, Setting};
+use colav_viewer::live::Pilot;
+use colav_viewer::protocol::Mode;
+use colav_viewer::{Options, Source, Viewer};
+use futures_util::{SinkExt, StreamExt};
+use serde_json::{Value, json};
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use tokio_tungstenite::tungstenite::Message;
+
+type Socket =
+    tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
+
+const LOOPBACK: IpAddr = IpAddr::V4(Ipv4Addr::LOCALHOST);
+
+fn setting(s: Setting) -> Config {
+    let mut c = Config::default();
+    c.env.setting = s;
+    c
+}
+
+fn live(cfg: Config, record: Option<std::path::PathBuf>) -> Source {
+    let pilots = vec![
+        Pilot::Controller(Controller::PotentialField),
+        Pilot::Controller(Controller::Straight),
+    ];
+    Source::Live { cfg, pilots, follow: None, episode: 3, mode: Mode::Setting, record }
+}
+
+async fn start(source: Source, speed: f64) -> Viewer {
+    colav_viewer::start(source, Options { host: LOOPBACK, port: 0, speed }).await.unwrap()
+}
+
+async fn connect(addr: SocketAddr) -> (Socket, Value) {
+    let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/ws")).await.unwrap();
+    let hello = next(&mut ws).await;
+    assert_eq!(hello["type"], "hello", "{hello}");
+    (ws, hello)
+}
+
+/// The next JSON frame, within 5 s.
+async fn next(ws: &mut Socket) -> Value {
+    loop {
+        let m = tokio::time::timeout(Duration::from_secs(5), ws.next())
+            .await
+            .expect("a frame within 5 s")
+            .expect("the socket is open")
+            .expect("a good frame");
+        if let Message::Text(t) = m {
+            return serde_json::from_str(t.as_str()).unwrap();
+        }
+    }
+}
+
+async fn next_of(ws: &mut Socket, kind: &str) -> Value {
+    loop {
+        let v = next(ws).await;
+        if v["type"] == kind {
+            return v;
+        }
+    }
+}
+
+async fn send(ws: &mut Socket, cmd: Value) {
+    ws.send(Message::Text(cmd.to_string().into())).await.unwrap();
+}
+
+fn pos(state: &Value) -> [f64; 3] {
+    let p = &state["obstacle"]["pos"];
+    std::array::from_fn(|i| p[i].as_f64().unwrap())
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f64>().sqrt()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn state_frames_come_one_step_at_a_time_no_faster_than_real_time() {
+    let cfg = setting(Setting::IV);
+    let dt = cfg.env.dt;
+    let viewer = start(live(cfg, None), 1.0).await;
+    let (mut ws, hello) = connect(viewer.addr).await;
+    assert_eq!(hello["source"], "live");
+    assert_eq!(hello["pilots"], json!(["apf", "straight"]));
+    let first = next_of(&mut ws, "state").await;
+    assert_eq!(first["episode"], 3);
+    assert_eq!(first["capsules"].as_array().unwrap().len(), 6);
+    let t0 = Instant::now();
+    let mut step = first["step"].as_u64().unwrap();
+    let frames = 20;
+    for _ in 0..frames {
+        let s = next_of(&mut ws, "state").await;
+        let now = s["step"].as_u64().unwrap();
+        assert_eq!(now, step + 1, "one control step per frame");
+        step = now;
+    }
+    let elapsed = t0.elapsed().as_secs_f64();
+    // The clock can fall behind on a loaded machine, never run ahead of real time.
+    assert!(elapsed >= (frames - 1) as f64 * dt * 0.95, "{frames} frames in {elapsed} s");
+    viewer.stop().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn steering_moves_the_obstacle_that_way_within_its_speed() {
+    let cfg = setting(Setting::IV);
+    let (dt, speed) = (cfg.env.dt, cfg.obstacle.speed);
+    let viewer = start(live(cfg, None), 1.0).await;
+    let (mut ws, _) = connect(viewer.addr).await;
+    send(&mut ws, json!({"cmd": "mode", "mode": "manual"})).await;
+    send(&mut ws, json!({"cmd": "steer", "dir": [0.0, 1.0, 0.0]})).await;
+    let mut last = next_of(&mut ws, "state").await;
+    assert_eq!(last["mode"], "manual");
+    let start = pos(&last);
+    for _ in 0..10 {
+        let s = next_of(&mut ws, "state").await;
+        let (a, b) = (pos(&last), pos(&s));
+        assert!(dist(a, b) <= speed * dt + 1e-9, "moved {} in a step", dist(a, b));
+        last = s;
+    }
+    let end = pos(&last);
+    assert!(end[1] - start[1] > 5.0 * speed * dt, "y {} -> {}", start[1], end[1]);
+    assert!((end[0] - start[0]).abs() < 1e-9 && (end[2] - start[2]).abs() < 1e-9);
+    // A direction past the bound is refused; zero stops it.
+    send(&mut ws, json!({"cmd": "steer", "dir": [3.0, 0.0, 0.0]})).await;
+    let e = next_of(&mut ws, "error").await;
+    assert!(e["message"].as_str().unwrap().contains("[-1, 1]"), "{e}");
+    send(&mut ws, json!({"cmd": "steer", "dir": [0.0, 0.0, 0.0]})).await;
+    let _ = next_of(&mut ws, "state").await;
+    let a = pos(&next_of(&mut ws, "state").await);
+    let b = pos(&next_of(&mut ws, "state").await);
+    assert_eq!(a, b, "stopped");
+    // Dragging: it heads for the point and stops there.
+    let goal = [b[0], b[1] - 0.03, b[2] + 0.02];
+    send(&mut ws, json!({"cmd": "goal", "pos": goal})).await;
+    for _ in 0..6 {
+        last = next_of(&mut ws, "state").await;
+    }
+    assert!(dist(pos(&last), goal) < 1e-9, "{:?} not at {goal:?}", pos(&last));
+    viewer.stop().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_input_gets_an_error_or_a_closed_socket_and_the_others_are_served() {
+    let viewer = start(live(setting(Setting::V), None), 2.0).await;
+    let (mut bystander, _) = connect(viewer.addr).await;
+    let (mut ws, _) = connect(viewer.addr).await;
+    for (bad, says) in [
+        ("{not json", "not a command"),
+        (r#"{"cmd":"teleport","pos":[0,0,0]}"#, "unknown variant"),
+        (r#"{"cmd":"steer","dir":[1,0]}"#, "not a command"),
+        (r#"{"cmd":"pilot","name":"skynet"}"#, "no pilot"),
+        (r#"{"cmd":"speed","factor":0}"#, "speed"),
+        (r#"{"cmd":"seek","frame":3}"#, "live view"),
+    ] {
+        ws.send(Message::Text(bad.into())).await.unwrap();
+        let e = next_of(&mut ws, "error").await;
+        assert!(e["message"].as_str().unwrap().contains(says), "{bad}: {e}");
+    }
+    ws.send(Message::Binary(vec![1, 2, 3].into())).await.unwrap();
+    assert!(next_of(&mut ws, "error").await["message"].as_str().unwrap().contains("binary"));
+    // Oversized: the server closes this socket.
+    let huge = format!(r#"{{"cmd":"pilot","name":"{}"}}"#, "x".repeat(64 * 1024));
+    let _ = ws.send(Message::Text(huge.into())).await;
+    let closed = tokio::time::timeout(Duration::from_secs(5), async {
+        loop {
+            match ws.next().await {
+                None | Some(Err(_)) | Some(Ok(Message::Close(_))) => return,
+                Some(Ok(_)) => {}
+            }
+        }
+    })
+    .await;
+    assert!(closed.is_ok(), "the oversized frame's socket stayed open");
+    // A client that vanishes without a close handshake.
+    let (vanishing, _) = connect(viewer.addr).await;
+    drop(vanishing.into_inner());
+    // The bystander was served throughout and still is; a new page connects.
+    let s = next_of(&mut bystander, "state").await;
+    assert_eq!(s["type"], "state");
+    let (mut late, _) = connect(viewer.addr).await;
+    send(&mut late, json!({"cmd": "pause"})).await;
+    let paused = next_of(&mut late, "state").await;
+    assert_eq!(paused["paused"], true);
+    viewer.stop().await.unwrap();
+}
+
+async fn http_status(addr: SocketAddr, path: &str) -> (u16, String) {
+    let mut tcp = tokio::net::TcpStream::connect(addr).await.unwrap();
+    let req = format!("GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n");
+    tcp.write_all(req.as_bytes()).await.unwrap();
+    let mut out = Vec::new();
+    tcp.read_to_end(&mut out).await.unwrap();
+    let text = String::from_utf8_lossy(&out).into_owned();
+    let code = text.split(' ').nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
+    (code, text)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn only_the_viewers_own_files_are_served() {
+    let viewer = start(live(setting(Setting::IV), None), 1.0).await;
+    for (path, mime) in [
+        ("/", "text/html"),
+        ("/viewer.js", "text/javascript"),
+        ("/vendor/three/three.module.js", "text/javascript"),
+        ("/vendor/three/LICENSE", "text/plain"),
+    ] {
+        let (code, text) = http_status(viewer.addr, path).await;
+        assert_eq!(code, 200, "{path}");
+        assert!(text.to_lowercase().contains(&format!("content-type: {mime}")), "{path}");
+    }
+    for path in [
+        "/../Cargo.toml",
+        "/../../../../etc/passwd",
+        "/%2e%2e/Cargo.toml",
+        "/%2E%2E%2F%2E%2E%2Fetc%2Fpasswd",
+        "/vendor/..%2f..%2fCargo.toml",
+        "/vendor/three/../../src/lib.rs",
+        "/..%5c..%5cCargo.toml",
+        "/src/lib.rs",
+        "/web/viewer.js",
+    ] {
+        let (code, text) = http_status(viewer.addr, path).await;
+        assert_eq!(code, 404, "{path}: {text}");
+    }
+    viewer.stop().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_recording_is_a_trace_that_replays_in_the_same_page() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("view.csv");
+    let cfg = setting(Setting::IV);
+    let viewer = start(live(cfg.clone(), Some(file.clone())), 5.0).await;
+    let (mut ws, _) = connect(viewer.addr).await;
+    let mut shown = Vec::new();
+    while shown.len() < 30 {
+        let s = next_of(&mut ws, "state").await;
+        shown.push(s);
+    }
+    send(&mut ws, json!({"cmd": "pause"})).await;
+    let last = next_of(&mut ws, "state").await;
+    viewer.stop().await.unwrap();
+    let text = std::fs::read_to_string(&file).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next().unwrap(), colav_eval::trace::COLUMNS.join(","));
+    let rows: Vec<&str> = lines.collect();
+    assert_eq!(rows.len() as u64, last["step"].as_u64().unwrap(), "a row per step taken");
+
+    let replay = start(Source::Replay { cfg, trace: file.clone() }, 1.0).await;
+    let (mut ws, hello) = connect(replay.addr).await;
+    assert_eq!(
+        (hello["source"].as_str(), hello["frames"].as_u64()),
+        (Some("replay"), Some(rows.len() as u64))
+    );
+    send(&mut ws, json!({"cmd": "pause"})).await;
+    let k = 11;
+    send(&mut ws, json!({"cmd": "seek", "frame": k})).await;
+    let s = loop {
+        let s = next_of(&mut ws, "state").await;
+        if s["frame"] == k {
+            break s;
+        }
+    };
+    // Row k is step k + 1 of the live view's episode, drawn from the same joint angles.
+    let live = shown.iter().find(|l| l["step"] == k + 1).expect("the live view showed that step");
+    assert_eq!(s["step"], k + 1);
+    assert_eq!(s["q"], live["q"]);
+    assert_eq!(s["capsules"], live["capsules"]);
+    assert_eq!(s["obstacle"]["pos"], live["obstacle"]["pos"]);
+    assert_eq!(s["clearance"], live["clearance"]);
+    send(&mut ws, json!({"cmd": "seek", "frame": rows.len()})).await;
+    assert!(next_of(&mut ws, "error").await["message"].as_str().unwrap().contains("past"));
+    send(&mut ws, json!({"cmd": "new_target"})).await;
+    assert!(next_of(&mut ws, "error").await["message"].as_str().unwrap().contains("replays"));
+    replay.stop().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_followed_run_flies_its_newest_weights() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = setting(Setting::IV);
+    let pilots = vec![
+        Pilot::Naf { name: "run".into(), policy: None, version: String::new() },
+        Pilot::Controller(Controller::PotentialField),
+    ];
+    let follow = Some((0, dir.path().to_path_buf()));
+    let source = Source::Live {
+        cfg: cfg.clone(),
+        pilots,
+        follow,
+        episode: 0,
+        mode: Mode::Setting,
+        record: None,
+    };
+    let viewer = start(source, 4.0).await;
+    let (mut ws, _) = connect(viewer.addr).await;
+    let s = next_of(&mut ws, "state").await;
+    assert_eq!(s["pilot"]["version"], "waiting for weights");
+    assert_eq!(
+        s["action"],
+        json!([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
+        "no weights: the arm holds still"
+    );
+    let (agent, _, _) = colav_train::fresh_learner(&cfg);
+    for updates in ["17", "42"] {
+        let model = colav_train::model_of(&agent, &cfg, &[("updates", updates.into())]);
+        model.save(&dir.path().join("model.safetensors")).unwrap();
+        let want = format!("{updates} updates");
+        let deadline = Instant::now() + Duration::from_secs(10);
+        loop {
+            let s = next_of(&mut ws, "state").await;
+            if s["pilot"]["version"] == want.as_str() {
+                break;
+            }
+            assert!(Instant::now() < deadline, "still {} after 10 s", s["pilot"]["version"]);
+        }
+    }
+    let s = next_of(&mut ws, "state").await;
+    assert_ne!(s["action"], json!([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]), "the followed weights act");
+    viewer.stop().await.unwrap();
+}
