@@ -374,3 +374,28 @@ fn render_draws_an_episode_of_a_controller_a_model_or_a_trace() {
     assert!(!dir.join("x.gif").exists() && !dir.join("x.gif.tmp").exists());
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn view_refuses_what_it_cannot_serve_and_says_why() {
+    let err = |args: &[&str]| {
+        let out = colav(args);
+        assert!(!out.status.success(), "{args:?} succeeded");
+        String::from_utf8(out.stderr).unwrap()
+    };
+    assert!(err(&["view", "--speed", "0"]).contains("--speed must be in (0, 20]"));
+    let missing = tmp("view").join("no-such-trace.csv");
+    let e = err(&["view", "--trace", missing.to_str().unwrap()]);
+    assert!(e.contains("cannot read") && e.contains("no-such-trace.csv"), "{e}");
+    assert!(err(&["view", "--run", missing.to_str().unwrap()]).contains("no such run directory"));
+    assert!(
+        err(&["view", "--model", "m.safetensors", "--controller", "apf"])
+            .contains("cannot be used with")
+    );
+    assert!(err(&["view", "--mode", "chaos"]).contains("expected manual, setting or adversary"));
+    // A port already taken.
+    let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let port = taken.local_addr().unwrap().port().to_string();
+    assert!(
+        err(&["view", "--port", &port]).contains(&format!("cannot listen on 127.0.0.1:{port}"))
+    );
+}
