@@ -170,6 +170,12 @@ impl Frames {
         self.origin[5]
     }
 
+    /// The corner of the L-shaped elbow: d3 from o_2 along joint 3's axis (z_2); a3 from
+    /// there along x_3 is o_3.
+    pub fn elbow_corner(&self) -> Vector3<f64> {
+        self.origin[2] + self.z[2] * COMAU_SMART3_S2[2].d
+    }
+
     /// The elbow (origin of frame 2).
     pub fn elbow(&self) -> Vector3<f64> {
         self.origin[2]
@@ -198,32 +204,35 @@ pub struct Capsule {
 }
 
 /// Number of capsules in the collision model.
-pub const CAPSULES: usize = 6;
+pub const CAPSULES: usize = 7;
 
 /// Names of the capsules, in order.
 pub const CAPSULE_NAMES: [&str; CAPSULES] =
-    ["column", "shoulder", "upper_arm", "elbow", "forearm", "wrist_tool"];
+    ["column", "shoulder", "upper_arm", "elbow_offset", "elbow", "forearm", "wrist_tool"];
 
 /// Estimated capsule radii (DESIGN.md §1; no public data): column 0.18, shoulder offset 0.14,
-/// upper arm 0.12, elbow and forearm 0.09, wrist and tool 0.06.
-pub const CAPSULE_RADII: [f64; CAPSULES] = [0.18, 0.14, 0.12, 0.09, 0.09, 0.06];
+/// upper arm 0.12, the elbow's two legs and the forearm 0.09, wrist and tool 0.06.
+pub const CAPSULE_RADII: [f64; CAPSULES] = [0.18, 0.14, 0.12, 0.09, 0.09, 0.09, 0.06];
 
 /// How many joints move each capsule (for its Jacobian); the column turns about its own axis.
-pub const CAPSULE_JOINTS: [usize; CAPSULES] = [0, 1, 2, 3, 3, 6];
+pub const CAPSULE_JOINTS: [usize; CAPSULES] = [0, 1, 2, 2, 3, 3, 6];
 
 /// First capsule that counts for floor contact: every link beyond the column.
 pub const FIRST_FLOOR_CAPSULE: usize = 1;
 
 /// The capsules of the arm in the pose `f`: column floor->shoulder base, shoulder offset
-/// (o_0 at d1 -> o_1), upper arm (o_1 -> o_2), elbow (o_2 -> o_3), forearm (o_3 -> o_4) and
-/// wrist + tool (o_5 -> o_6; the 37 mm o_4 -> o_5 offset lies inside the forearm's end).
+/// (o_0 at d1 -> o_1), upper arm (o_1 -> o_2), the L-shaped elbow as its two legs (d3 along
+/// joint 3's axis from o_2 to the corner, then a3 to o_3: the chord o_2 -> o_3 passes 8.3 cm
+/// from the corner), forearm (o_3 -> o_4) and wrist + tool (o_5 -> o_6; the 37 mm o_4 -> o_5
+/// offset lies inside the forearm's end).
 pub fn capsules(f: &Frames) -> [Capsule; CAPSULES] {
     let shoulder_base = Vector3::new(0.0, 0.0, COMAU_SMART3_S2[0].d);
     let ends = [
         (Vector3::zeros(), shoulder_base),
         (shoulder_base, f.origin[1]),
         (f.origin[1], f.origin[2]),
-        (f.origin[2], f.origin[3]),
+        (f.origin[2], f.elbow_corner()),
+        (f.elbow_corner(), f.origin[3]),
         (f.origin[3], f.origin[4]),
         (f.origin[5], f.origin[6]),
     ];
@@ -331,6 +340,31 @@ mod tests {
             let fd = (m(&qp) - m(&qm)) / (2.0 * h);
             assert!((fd - jac[j]).norm() < 1e-8, "elbow, joint {j}");
         }
+        // The L's corner moves with joints 1 and 2 only: it lies on joint 3's axis.
+        let jac = f.point_jacobian(CAPSULE_JOINTS[3], &f.elbow_corner());
+        for j in 0..6 {
+            let (mut qp, mut qm) = (q, q);
+            qp[j] += h;
+            qm[j] -= h;
+            let fd = (Frames::at(&qp).elbow_corner() - Frames::at(&qm).elbow_corner()) / (2.0 * h);
+            assert!((fd - jac[j]).norm() < 1e-8, "elbow corner, joint {j}: {fd:?} vs {:?}", jac[j]);
+        }
+    }
+
+    #[test]
+    fn the_elbow_is_an_l_of_two_capsules_around_its_corner() {
+        let q = [0.3, 1.2, -0.4, 0.7, 0.5, -0.2];
+        let f = Frames::at(&q);
+        let c = f.elbow_corner();
+        let (o2, o3) = (f.origin[2], f.origin[3]);
+        assert!(((c - o2).norm() - 0.147).abs() < 1e-12 && ((o3 - c).norm() - 0.10).abs() < 1e-12);
+        assert!((c - o2).dot(&(o3 - c)).abs() < 1e-12, "the legs are square");
+        let caps = capsules(&f);
+        assert_eq!((caps[3].a, caps[3].b, caps[4].a, caps[4].b), (o2, c, c, o3));
+        // The old chord o2 -> o3 passes 8.3 cm from the corner, which the legs now cover.
+        let chord = Capsule { a: o2, b: o3, radius: 0.0 };
+        let (gap, _) = crate::geometry::capsule_sphere(&chord, &c, 0.0);
+        assert!((gap - 0.147 * 0.10 / 0.147f64.hypot(0.10)).abs() < 1e-12 && gap > 0.082, "{gap}");
     }
 
     #[test]

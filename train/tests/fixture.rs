@@ -2,7 +2,9 @@
 //! the hashes below were printed by that build (`COLAV_PRINT_FIXTURE=1 cargo test -p
 //! colav-train --test fixture -- --nocapture`). A change to the seed streams' order, the
 //! exploration step, the replay insertion or the update changes them; so would a change to the
-//! maths, which must then say so and renew them.
+//! maths, which must then say so and renew them. Renewed once: "comau defaults" when the
+//! elbow became two capsules (its clearances, so its obstacle rewards, changed; the tiny
+//! configuration's hashes did not).
 
 mod common;
 
@@ -54,7 +56,7 @@ fn train_sync_is_bit_identical_to_the_build_before_the_refactor() {
     let cases = [
         ("comau tiny", tiny(EnvKind::Comau), (0xef0f77bd9e3e4548, 0xabff69c04bd1affa)),
         ("pendulum tiny", tiny(EnvKind::Pendulum), (0x360bc63c5b6d9420, 0x7e1c9ad0d6a6232a)),
-        ("comau defaults, 3 episodes", defaults_short(), (0x9c8902bc09b6fc5a, 0xa81a59b757539a4a)),
+        ("comau defaults, 3 episodes", defaults_short(), (0xf63604a93da94e7f, 0x530ae927e7443aa8)),
     ];
     let print = std::env::var_os("COLAV_PRINT_FIXTURE").is_some();
     for (name, cfg, want) in cases {

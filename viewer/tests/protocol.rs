@@ -91,7 +91,7 @@ async fn state_frames_come_one_step_at_a_time_no_faster_than_real_time() {
     assert_eq!(hello["pilots"], json!(["apf", "straight"]));
     let first = next_of(&mut ws, "state").await;
     assert_eq!(first["episode"], 3);
-    assert_eq!(first["capsules"].as_array().unwrap().len(), 6);
+    assert_eq!(first["capsules"].as_array().unwrap().len(), colav_env::robot::CAPSULES);
     let t0 = Instant::now();
     let mut step = first["step"].as_u64().unwrap();
     let frames = 20;
