@@ -328,7 +328,8 @@ impl Default for ObstacleConfig {
     }
 }
 
-/// Reward weights: r = -(c1 Huber_delta(d_T) + c2 |a|^2 + c3 (d_ref / (d_O + d_ref))^p).
+/// Reward weights: r = -(c1 Huber_delta(d_T) + c2 |a|^2 + c3 (d_ref / (d_O + d_ref))^p), plus,
+/// off by default, a contact penalty and a penetration penalty.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RewardConfig {
@@ -346,13 +347,30 @@ pub struct RewardConfig {
     pub d_ref: f64,
     /// Factor the learner multiplies rewards by before training.
     pub scale: f64,
+    /// Beyond the paper: a penalty per step with the arm touching the obstacle (d_O <= 0),
+    /// added to the obstacle term, so that contact costs more than being far from the target.
+    /// 0 is the paper's reward.
+    pub contact: f64,
+    /// Beyond the paper: a penalty per metre of overlap with the obstacle, per step, so that
+    /// inside contact the reward points the way out. 0 is the paper's reward.
+    pub penetration: f64,
 }
 
 impl Default for RewardConfig {
     fn default() -> Self {
         // Table I but for c2 (100), d_ref (0.2) and scale (1e-3): with those the agent stalls
         // off the target (README, "NAF on the COMAU task"; config/table1.toml restores them).
-        Self { c1: 1000.0, c2: 50.0, c3: 60.0, delta: 0.1, p: 8.0, d_ref: 0.1, scale: 0.02 }
+        Self {
+            c1: 1000.0,
+            c2: 50.0,
+            c3: 60.0,
+            delta: 0.1,
+            p: 8.0,
+            d_ref: 0.1,
+            scale: 0.02,
+            contact: 0.0,
+            penetration: 0.0,
+        }
     }
 }
 
@@ -891,6 +909,8 @@ impl RewardConfig {
         check!(c, r.p, positive);
         check!(c, r.d_ref, positive);
         check!(c, r.scale, positive);
+        check!(c, r.contact, non_negative);
+        check!(c, r.penetration, non_negative);
     }
 }
 

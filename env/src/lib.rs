@@ -273,7 +273,7 @@ impl ComauEnv {
             .iter()
             .map(capsule_floor)
             .fold(f64::INFINITY, f64::min);
-        let terms = reward::reward(&self.cfg.reward, d_target, a, d_obstacle);
+        let terms = reward::reward(&self.cfg.reward, d_target, a, d_obstacle, d_floor);
         StepInfo {
             reward: terms.total(),
             terms,

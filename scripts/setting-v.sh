@@ -1,0 +1,90 @@
+#!/usr/bin/env bash
+# Setting v: what makes a policy trained against the adversary keep clear of it. Every attempt
+# is a train-sync run on setting v (650 episodes, the paper's budget), scored on the 100
+# evaluation episodes of v and of iv (the same model, --setting iv), beside the potential field.
+# A run whose evaluations exist is kept, so the script goes on where it stopped. Writes
+# results/setting-v/attempts.csv and table.md.
+#
+# Usage: scripts/setting-v.sh [--seeds "0"] [--only NAME]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+seeds="0" only=""
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --seeds) seeds=$2; shift 2 ;;
+    --only) only=$2; shift 2 ;;
+    *) echo "unknown argument $1 (see the header of $0)" >&2; exit 2 ;;
+  esac
+done
+. scripts/lib.sh
+runs=runs/setting-v out=results/setting-v
+mkdir -p "$runs" "$out"
+
+# The attempts: NAME|what it changes|train-sync arguments. "from-iv" starts from the iv model
+# trained first (transfer: a curriculum from iv to v).
+attempts=(
+  "paper|the paper's reward (colav defaults)|"
+  "contact500|+500 per step in contact (obstacle or floor)|--set reward.contact=500"
+  "contact2000|+2000 per step in contact (obstacle or floor)|--set reward.contact=2000"
+  "contact500-dref02|+500 in contact, d_ref 0.2 (the obstacle felt from further)|--set reward.contact=500 --set reward.d_ref=0.2"
+  "contact500-from-iv|+500 in contact, from the iv model|--set reward.contact=500 --init-model FROM_IV"
+)
+
+# evaluate RUN: its model on v and on iv, as eval-v.json and eval-iv.json.
+evaluate() {
+  "$colav" eval --model "$1/model.safetensors" --setting v --json > "$1/eval-v.json"
+  "$colav" eval --model "$1/model.safetensors" --setting iv --json > "$1/eval-iv.json"
+}
+
+for seed in $seeds; do
+  base="$runs/iv-base-s$seed"
+  if [ ! -f "$base/model.safetensors" ]; then
+    echo "training the iv model the from-iv attempts start from (seed $seed)"
+    train_sync "$base" iv "$seed"
+  fi
+  for a in "${attempts[@]}"; do
+    IFS='|' read -r name what args <<< "$a"
+    [ -n "$only" ] && [ "$name" != "$only" ] && continue
+    dir="$runs/$name-s$seed"
+    if [ -f "$dir/eval-iv.json" ]; then echo "kept $dir"; continue; fi
+    # shellcheck disable=SC2086 # the attempt's arguments are words
+    train_sync "$dir" v "$seed" --no-eval ${args//FROM_IV/$base/model.safetensors}
+    evaluate "$dir"
+    echo "$name seed $seed ($what): $(train_seconds "$dir") s"
+  done
+done
+"$colav" baseline --controller apf --setting v --json > "$out/apf-v.json"
+"$colav" baseline --controller apf --setting iv --json > "$out/apf-iv.json"
+python3 - "$runs" "$out" "${attempts[@]}" <<'PY'
+import json, os, sys
+runs, out, attempts = sys.argv[1], sys.argv[2], sys.argv[3:]
+rows = []
+def row(name, what, seed, v, iv, secs):
+    return [name, what, seed, f"{v['collision_rate']:.2f}", f"{v['reach_rate']:.2f}",
+            f"{v['time_on_target']:.2f}", f"{100 * v['mean_final_distance']:.1f}",
+            f"{100 * v['min_clearance']['median']:.1f}", f"{iv['collision_rate']:.2f}",
+            f"{iv['reach_rate']:.2f}", secs]
+load = lambda p: json.load(open(p))
+rows.append(row("apf", "potential field", "-", load(f"{out}/apf-v.json"), load(f"{out}/apf-iv.json"), "-"))
+for a in attempts:
+    name, what, _ = a.split("|", 2)
+    for d in sorted(os.listdir(runs)):
+        if not d.startswith(name + "-s") or not os.path.exists(f"{runs}/{d}/eval-iv.json"):
+            continue
+        seed = d[len(name) + 2:]
+        if not seed.isdigit():
+            continue
+        secs = round(load(f"{runs}/{d}/train.json")["train_seconds"])
+        rows.append(row(name, what, seed, load(f"{runs}/{d}/eval-v.json"), load(f"{runs}/{d}/eval-iv.json"), secs))
+head = ["attempt", "what", "seed", "v collision", "v reach", "v time on target", "v final cm",
+        "v median min clearance cm", "iv collision", "iv reach", "train s"]
+with open(f"{out}/attempts.csv", "w") as f:
+    f.write(",".join(head) + "\n")
+    for r in rows:
+        f.write(",".join(str(x).replace(",", ";") for x in r) + "\n")
+with open(f"{out}/table.md", "w") as f:
+    f.write("| " + " | ".join(head) + " |\n|" + "---|" * len(head) + "\n")
+    for r in rows:
+        f.write("| " + " | ".join(str(x) for x in r) + " |\n")
+print(open(f"{out}/table.md").read())
+PY
