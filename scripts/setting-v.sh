@@ -28,6 +28,9 @@ attempts=(
   "contact2000|+2000 per step in contact (obstacle or floor)|--set reward.contact=2000"
   "contact500-dref02|+500 in contact, d_ref 0.2 (the obstacle felt from further)|--set reward.contact=500 --set reward.d_ref=0.2"
   "contact500-from-iv|+500 in contact, from the iv model|--set reward.contact=500 --init-model FROM_IV"
+  "smooth|obstacle term p 2, d_ref 0.3 (felt 30 cm off)|--set reward.p=2 --set reward.d_ref=0.3"
+  "smooth-contact200-from-iv|p 2, d_ref 0.3, +200 in contact, from the iv model|--set reward.p=2 --set reward.d_ref=0.3 --set reward.contact=200 --init-model FROM_IV"
+  "end-on-contact|a contact ends the episode, costing 10000|--set env.end_on_collision=true --set reward.contact=10000"
 )
 
 # evaluate RUN: its model on v and on iv, as eval-v.json and eval-iv.json.
