@@ -20,8 +20,8 @@ done
 runs=runs/setting-v out=results/setting-v
 mkdir -p "$runs" "$out"
 
-# The attempts: NAME|what it changes|train-sync arguments. "from-iv" starts from the iv model
-# trained first (transfer: a curriculum from iv to v).
+# The attempts: NAME|what it changes|train-sync arguments. FROM_IV is the iv model trained
+# first (transfer: a curriculum from iv to v); RUN:NAME is an earlier attempt's model.
 attempts=(
   "paper|the paper's reward (colav defaults)|"
   "contact500|+500 per step in contact (obstacle or floor)|--set reward.contact=500"
@@ -31,12 +31,17 @@ attempts=(
   "smooth|obstacle term p 2, d_ref 0.3 (felt 30 cm off)|--set reward.p=2 --set reward.d_ref=0.3"
   "smooth-contact200-from-iv|p 2, d_ref 0.3, +200 in contact, from the iv model|--set reward.p=2 --set reward.d_ref=0.3 --set reward.contact=200 --init-model FROM_IV"
   "end-on-contact|a contact ends the episode, costing 10000|--set env.end_on_collision=true --set reward.contact=10000"
+  "contact100|+100 per step in contact|--set reward.contact=100"
+  "slow-attacker|+100 in contact, against a 0.1 m/s attacker|--set reward.contact=100 --set obstacle.speed=0.1"
+  "slow-then-full|+100 in contact, from slow-attacker's model at 0.25 m/s|--set reward.contact=100 --init-model RUN:slow-attacker"
 )
 
-# evaluate RUN: its model on v and on iv, as eval-v.json and eval-iv.json.
+# evaluate RUN: its model on v and on iv, as eval-v.json and eval-iv.json, always against the
+# obstacle at its default speed (an attempt may have trained against a slower one).
 evaluate() {
-  "$colav" eval --model "$1/model.safetensors" --setting v --json > "$1/eval-v.json"
-  "$colav" eval --model "$1/model.safetensors" --setting iv --json > "$1/eval-iv.json"
+  local speed=(--set obstacle.speed=0.25)
+  "$colav" eval --model "$1/model.safetensors" --setting v "${speed[@]}" --json > "$1/eval-v.json"
+  "$colav" eval --model "$1/model.safetensors" --setting iv "${speed[@]}" --json > "$1/eval-iv.json"
 }
 
 for seed in $seeds; do
@@ -51,7 +56,11 @@ for seed in $seeds; do
     dir="$runs/$name-s$seed"
     if [ -f "$dir/eval-iv.json" ]; then echo "kept $dir"; continue; fi
     # shellcheck disable=SC2086 # the attempt's arguments are words
-    train_sync "$dir" v "$seed" --no-eval ${args//FROM_IV/$base/model.safetensors}
+    args=${args//FROM_IV/$base/model.safetensors}
+    if [[ $args =~ RUN:([a-z0-9-]+) ]]; then
+      args=${args//RUN:${BASH_REMATCH[1]}/$runs/${BASH_REMATCH[1]}-s$seed/model.safetensors}
+    fi
+    train_sync "$dir" v "$seed" --no-eval $args
     evaluate "$dir"
     echo "$name seed $seed ($what): $(train_seconds "$dir") s"
   done
