@@ -128,7 +128,8 @@ function show(s) {
   $('d_target').textContent = cm(s.d_target);
   $('clearance').textContent = cm(s.clearance);
   $('clearance').className = s.collided ? 'hit' : '';
-  $('d_floor').textContent = cm(s.d_floor);
+  // Traces do not hold the floor's distance.
+  $('d_floor').textContent = s.d_floor === null ? '–' : cm(s.d_floor);
   $('reward').textContent = num(s.reward.total);
   $('terms').textContent = `${num(s.reward.target)} · ${num(s.reward.action)} · ${num(s.reward.obstacle)}`;
   $('mode').textContent = s.mode ? s.mode : (hello.obstacle ? 'as traced' : 'none');
@@ -153,6 +154,9 @@ socket.onmessage = (event) => {
     $('source').textContent = m.source === 'replay' ? `replay · setting ${m.setting}` : `live · setting ${m.setting}`;
     $('live-controls').hidden = m.source !== 'live';
     $('replay-controls').hidden = m.source !== 'replay';
+    $('help').textContent = m.source === 'replay'
+      ? 'Drag to orbit, wheel to zoom; the slider picks the step.'
+      : $('help').textContent;
     $('pilots').replaceChildren(...m.pilots.map((p) => new Option(p, p)));
     if (m.frames) $('slider').max = m.frames - 1;
     reach.scale.setScalar(m.reach_radius);
