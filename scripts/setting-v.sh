@@ -21,7 +21,9 @@ runs=runs/setting-v out=results/setting-v
 mkdir -p "$runs" "$out"
 
 # The attempts: NAME|what it changes|train-sync arguments. FROM_IV is the iv model trained
-# first (transfer: a curriculum from iv to v); RUN:NAME is an earlier attempt's model.
+# first (transfer: a curriculum from iv to v); RUN:NAME is an earlier attempt's model; DEMOS
+# is the potential field's demonstrations in v under the attempt's own reward (experience
+# transfer), from the run seed's demonstration stream, not the evaluation episodes.
 attempts=(
   "paper|the paper's reward (colav defaults)|"
   "contact500|+500 per step in contact (obstacle or floor)|--set reward.contact=500"
@@ -34,6 +36,8 @@ attempts=(
   "contact100|+100 per step in contact|--set reward.contact=100"
   "slow-attacker|+100 in contact, against a 0.1 m/s attacker|--set reward.contact=100 --set obstacle.speed=0.1"
   "slow-then-full|+100 in contact, from slow-attacker's model at 0.25 m/s|--set reward.contact=100 --init-model RUN:slow-attacker"
+  "apf-demos|the paper's reward, the buffer seeded with 100 apf episodes of v|--init-replay DEMOS"
+  "apf-demos-contact100|+100 in contact, the buffer seeded with 100 apf episodes of v|--set reward.contact=100 --init-replay DEMOS"
 )
 
 # evaluate RUN: its model on v and on iv, as eval-v.json and eval-iv.json, always against the
@@ -59,6 +63,13 @@ for seed in $seeds; do
     args=${args//FROM_IV/$base/model.safetensors}
     if [[ $args =~ RUN:([a-z0-9-]+) ]]; then
       args=${args//RUN:${BASH_REMATCH[1]}/$runs/${BASH_REMATCH[1]}-s$seed/model.safetensors}
+    fi
+    if [[ $args == *DEMOS* ]]; then
+      demos="$runs/$name-s$seed-demos.safetensors"
+      # shellcheck disable=SC2086 # the reward's --set words, without --init-replay DEMOS
+      "$colav" baseline --controller apf --setting v --set run.seed="$seed" --export-replay "$demos" \
+        ${args//--init-replay DEMOS/} --json > /dev/null
+      args=${args//DEMOS/$demos}
     fi
     train_sync "$dir" v "$seed" --no-eval $args
     evaluate "$dir"
