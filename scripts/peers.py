@@ -18,6 +18,7 @@ import gymnasium
 import numpy as np
 import torch
 from stable_baselines3 import SAC, TD3
+from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import NormalActionNoise
 
 import colav
@@ -55,6 +56,19 @@ def build(algo, hparams, env, seed):
     return cls("MlpPolicy", env, seed=seed, device="cpu", verbose=0, **kwargs)
 
 
+class Progress(BaseCallback):
+    """A line every tenth of the budget (an SB3 training takes an hour here), flushed."""
+
+    def __init__(self, steps):
+        super().__init__()
+        self.every, self.start = max(steps // 10, 1), time.perf_counter()
+
+    def _on_step(self):
+        if self.num_timesteps % self.every == 0:
+            print(f"{self.num_timesteps} steps, {time.perf_counter() - self.start:.0f} s", flush=True)
+        return True
+
+
 def evaluate(model, setting, seed):
     def policy(obs):
         return model.predict(obs, deterministic=True)[0]
@@ -75,7 +89,7 @@ def main():
     args.out.mkdir(parents=True, exist_ok=True)
     model = build(args.algo, args.hparams, make_env(args.setting), args.seed)
     start, cpu = time.perf_counter(), time.process_time()
-    model.learn(total_timesteps=args.steps, progress_bar=False)
+    model.learn(total_timesteps=args.steps, progress_bar=False, callback=Progress(args.steps))
     seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
     model.save(args.out / "model")
     result = {
