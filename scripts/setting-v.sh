@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Setting v: what makes a policy trained against the adversary keep clear of it. Every attempt
-# is a train-sync run on setting v (650 episodes, the paper's budget), scored on the 100
+# is a train-sync run on setting v (650 episodes, the paper's budget, unless it says), scored on the 100
 # evaluation episodes of v and of iv (the same model, --setting iv), beside the potential field.
 # A run whose evaluations exist is kept, so the script goes on where it stopped. Writes
 # results/setting-v/attempts.csv and table.md.
@@ -38,6 +38,7 @@ attempts=(
   "slow-then-full|+100 in contact, from slow-attacker's model at 0.25 m/s|--set reward.contact=100 --init-model RUN:slow-attacker"
   "apf-demos|the paper's reward, the buffer seeded with 100 apf episodes of v|--init-replay DEMOS"
   "apf-demos-contact100|+100 in contact, the buffer seeded with 100 apf episodes of v|--set reward.contact=100 --init-replay DEMOS"
+  "contact100-long|+100 in contact, three times the budget (1950 episodes)|--set reward.contact=100 --episodes 1950"
 )
 
 # evaluate RUN: its model on v and on iv, as eval-v.json and eval-iv.json, always against the
