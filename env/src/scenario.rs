@@ -224,17 +224,43 @@ pub fn closest_arm_point(
     centre: &Vector3<f64>,
     radius: f64,
 ) -> (f64, Vector3<f64>) {
-    let mut best = (f64::INFINITY, Vector3::zeros());
-    for c in &capsules[FIRST_FLOOR_CAPSULE..] {
+    let (d, surface, _) = closest_surface(&capsules[FIRST_FLOOR_CAPSULE..], centre, radius);
+    (d, surface)
+}
+
+/// Of `capsules`, the one nearest a sphere: its surface clearance, the point of its surface
+/// nearest the centre (its axis point when the centre lies on the axis), and the unit vector
+/// from that axis point toward the centre (z when they coincide). The first of equals wins.
+pub fn closest_surface(
+    capsules: &[Capsule],
+    centre: &Vector3<f64>,
+    radius: f64,
+) -> (f64, Vector3<f64>, Vector3<f64>) {
+    let mut best = (f64::INFINITY, Vector3::zeros(), Vector3::z());
+    for c in capsules {
         let (d, axis_point) = capsule_sphere(c, centre, radius);
         if d < best.0 {
             let out = centre - axis_point;
             let n = out.norm();
-            let surface = if n > 1e-12 { axis_point + out * (c.radius / n) } else { axis_point };
-            best = (d, surface);
+            best = if n > 1e-12 {
+                (d, axis_point + out * (c.radius / n), out / n)
+            } else {
+                (d, axis_point, Vector3::z())
+            };
         }
     }
     best
+}
+
+/// The shortest segment between the capsules' surfaces and the sphere's: its end on the
+/// capsules, its end on the sphere (what the viewer and the GIFs draw as the clearance).
+pub fn closest_line(
+    capsules: &[Capsule],
+    centre: &Vector3<f64>,
+    radius: f64,
+) -> (Vector3<f64>, Vector3<f64>) {
+    let (_, arm, unit) = closest_surface(capsules, centre, radius);
+    (arm, centre - unit * radius)
 }
 
 /// Checks the scenario against the robot: targets within reach and a path clear of the column.

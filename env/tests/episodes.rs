@@ -323,3 +323,31 @@ fn retargeting_keeps_the_arm_and_moves_the_target() {
     again.retarget(77);
     assert_eq!(again.target(), env.target(), "a seed draws one target");
 }
+
+#[test]
+fn the_closest_line_spans_the_clearance_between_the_surfaces() {
+    use colav_env::scenario::closest_line;
+    let cfg = config(Setting::IV);
+    let mut env = ComauEnv::new(&cfg.scene()).unwrap();
+    let mut rng = SimRng::seed_from_u64(5);
+    let r = cfg.obstacle.radius;
+    let mut checked = 0;
+    for episode in 0..5 {
+        env.reset(episode);
+        for _ in 0..360 {
+            env.step(&random_action(&mut rng));
+            let (arm, on_sphere) = closest_line(env.capsules(), &env.obstacle().pos, r);
+            let d = env.clearance();
+            if d > 1e-6 {
+                assert!(
+                    ((arm - on_sphere).norm() - d).abs() < 1e-9,
+                    "length {} vs clearance {d}",
+                    (arm - on_sphere).norm()
+                );
+                assert!(((on_sphere - env.obstacle().pos).norm() - r).abs() < 1e-12);
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 1000, "{checked}");
+}

@@ -4,7 +4,6 @@
 
 use std::path::{Path, PathBuf};
 
-use colav_env::geometry::capsule_sphere;
 use colav_env::robot::{self, CAPSULES, Capsule, Frames};
 use nalgebra::Vector3;
 use plotters::coord::Shift;
@@ -239,27 +238,11 @@ fn draw_view(
             r,
             colour.stroke_width(2),
         )))?;
-        let (a, b) = closest(caps, &f.obstacle, style.obstacle_radius);
+        let (a, b) = colav_env::scenario::closest_line(caps, &f.obstacle, style.obstacle_radius);
         chart.draw_series(std::iter::once(PathElement::new(
             vec![p(&a), p(&b)],
             RGBColor(200, 0, 0).stroke_width(2),
         )))?;
     }
     Ok(())
-}
-
-/// The shortest segment from the arm's surface to the obstacle's surface (the clearance).
-fn closest(
-    caps: &[Capsule; CAPSULES],
-    centre: &Vector3<f64>,
-    radius: f64,
-) -> (Vector3<f64>, Vector3<f64>) {
-    let (c, (_, axis)) = caps
-        .iter()
-        .map(|c| (c, capsule_sphere(c, centre, radius)))
-        .min_by(|x, y| x.1.0.total_cmp(&y.1.0))
-        .expect("the arm has capsules");
-    let to = centre - axis;
-    let dir = if to.norm() > 1e-12 { to.normalize() } else { Vector3::x() };
-    (axis + dir * c.radius, centre - dir * radius)
 }

@@ -321,17 +321,6 @@ fn closest(
     centre: &Vector3<f64>,
     radius: f64,
 ) -> protocol::Closest {
-    let (c, axis_point) = capsules
-        .iter()
-        .map(|c| (c, colav_env::geometry::capsule_sphere(c, centre, radius)))
-        .min_by(|x, y| x.1.0.total_cmp(&y.1.0))
-        .map(|(c, (_, p))| (c, p))
-        .expect("the arm has capsules");
-    let out = centre - axis_point;
-    let n = out.norm();
-    let unit = if n > 1e-12 { out / n } else { Vector3::z() };
-    protocol::Closest {
-        arm: xyz(&(axis_point + unit * c.radius)),
-        obstacle: xyz(&(centre - unit * radius)),
-    }
+    let (arm, obstacle) = colav_env::scenario::closest_line(capsules, centre, radius);
+    protocol::Closest { arm: xyz(&arm), obstacle: xyz(&obstacle) }
 }
