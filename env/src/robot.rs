@@ -313,42 +313,33 @@ mod tests {
         }
     }
 
-    #[test]
-    fn point_jacobian_matches_finite_differences() {
-        let q = [0.3, 1.2, -0.4, 0.7, 0.5, -0.2];
+    /// Checks `point_jacobian(joints, point(f))` against central differences of `point`.
+    fn check_point_jacobian(
+        q: [f64; 6],
+        joints: usize,
+        what: &str,
+        point: impl Fn(&Frames) -> Vector3<f64>,
+    ) {
         let f = Frames::at(&q);
-        let jac = f.point_jacobian(6, &f.tip());
+        let jac = f.point_jacobian(joints, &point(&f));
         let h = 1e-6;
         for j in 0..6 {
             let (mut qp, mut qm) = (q, q);
             qp[j] += h;
             qm[j] -= h;
-            let fd = (Frames::at(&qp).tip() - Frames::at(&qm).tip()) / (2.0 * h);
-            assert!((fd - jac[j]).norm() < 1e-8, "joint {j}: {fd:?} vs {:?}", jac[j]);
+            let fd = (point(&Frames::at(&qp)) - point(&Frames::at(&qm))) / (2.0 * h);
+            assert!((fd - jac[j]).norm() < 1e-8, "{what}, joint {j}: {fd:?} vs {:?}", jac[j]);
         }
+    }
+
+    #[test]
+    fn point_jacobian_matches_finite_differences() {
+        let q = [0.3, 1.2, -0.4, 0.7, 0.5, -0.2];
+        check_point_jacobian(q, 6, "tip", Frames::tip);
         // A point on the elbow capsule moves with joints 1..3 only.
-        let mid = (f.origin[2] + f.origin[3]) * 0.5;
-        let jac = f.point_jacobian(3, &mid);
-        for j in 0..6 {
-            let (mut qp, mut qm) = (q, q);
-            qp[j] += h;
-            qm[j] -= h;
-            let m = |q: &[f64; 6]| {
-                let f = Frames::at(q);
-                (f.origin[2] + f.origin[3]) * 0.5
-            };
-            let fd = (m(&qp) - m(&qm)) / (2.0 * h);
-            assert!((fd - jac[j]).norm() < 1e-8, "elbow, joint {j}");
-        }
+        check_point_jacobian(q, 3, "elbow", |f| (f.origin[2] + f.origin[3]) * 0.5);
         // The L's corner moves with joints 1 and 2 only: it lies on joint 3's axis.
-        let jac = f.point_jacobian(CAPSULE_JOINTS[3], &f.elbow_corner());
-        for j in 0..6 {
-            let (mut qp, mut qm) = (q, q);
-            qp[j] += h;
-            qm[j] -= h;
-            let fd = (Frames::at(&qp).elbow_corner() - Frames::at(&qm).elbow_corner()) / (2.0 * h);
-            assert!((fd - jac[j]).norm() < 1e-8, "elbow corner, joint {j}: {fd:?} vs {:?}", jac[j]);
-        }
+        check_point_jacobian(q, CAPSULE_JOINTS[3], "elbow corner", Frames::elbow_corner);
     }
 
     #[test]

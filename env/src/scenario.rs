@@ -155,11 +155,8 @@ impl Obstacle {
         let to = closest - self.pos;
         let dist = to.norm();
         let step = (o.speed * dt).min(clearance.max(0.0));
-        if dist > 1e-12 {
-            self.move_by(to * (step / dist), dt);
-        } else {
-            self.move_by(Vector3::zeros(), dt);
-        }
+        let delta = if dist > 1e-12 { to * (step / dist) } else { Vector3::zeros() };
+        self.move_by(delta, dt);
     }
 
     /// One step steered from outside (a person in the viewer): `velocity`, cut to the
