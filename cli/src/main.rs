@@ -640,49 +640,40 @@ fn view(args: ViewArgs) -> Result<()> {
         colav_viewer::MAX_SPEED,
         args.speed
     );
-    let others = |first: Option<Controller>| {
-        [Controller::PotentialField, Controller::Straight]
-            .into_iter()
-            .filter(move |c| Some(*c) != first)
-            .map(Pilot::Controller)
-    };
     let source = if let Some(trace) = &args.trace {
         let cfg = args.cfg.resolve()?.into_inner();
         colav_viewer::Source::Replay { cfg, trace: trace.clone() }
     } else {
-        let (base, mut pilots, follow) = if let Some(m) = &args.model {
+        let (base, mut pilots, follow, model) = if let Some(m) = &args.model {
             let model = colav_naf::model::Model::load(m)?;
             let base = model.config().transpose()?.unwrap_or_default();
             let version = model.extra.get("updates").map_or("?".into(), |u| format!("{u} updates"));
             let name = format!("NAF {}", m.display());
             let pilot =
                 Pilot::Naf { name, policy: Some(Box::new(args.weights.of(&model))), version };
-            (base, vec![pilot], None)
+            (base, vec![pilot], None, Some(model))
         } else if let Some(run) = &args.run {
             let file = run.join("config.toml");
             anyhow::ensure!(run.is_dir(), "--run {}: no such run directory", run.display());
             let base = if file.exists() { Config::from_file(&file)? } else { Config::default() };
             let name = format!("NAF following {}", run.display());
-            (
-                base,
-                vec![Pilot::Naf { name, policy: None, version: String::new() }],
-                Some((0, run.clone())),
-            )
+            let pilot = Pilot::Naf { name, policy: None, version: String::new() };
+            (base, vec![pilot], Some((0, run.clone())), None)
         } else {
             let first = args.controller.unwrap_or(Controller::PotentialField);
-            (Config::default(), vec![Pilot::Controller(first)], None)
+            (Config::default(), vec![Pilot::Controller(first)], None, None)
         };
         let cfg = args.cfg.resolve_with(base, |_| {})?.into_inner();
         anyhow::ensure!(cfg.env.kind == EnvKind::Comau, "the viewer shows the comau task only");
-        if let Some(m) = &args.model {
-            colav_train::check_fits(&colav_naf::model::Model::load(m)?, &cfg)?;
+        if let Some(model) = &model {
+            colav_train::check_fits(model, &cfg)?;
         }
-        let first = if args.model.is_some() || args.run.is_some() {
-            None
-        } else {
-            args.controller.or(Some(Controller::PotentialField))
-        };
-        pilots.extend(others(first));
+        // The page can switch to every classic controller not already flying.
+        for c in [Controller::PotentialField, Controller::Straight] {
+            if !pilots.iter().any(|p| matches!(p, Pilot::Controller(x) if *x == c)) {
+                pilots.push(Pilot::Controller(c));
+            }
+        }
         colav_viewer::Source::Live {
             cfg,
             pilots,
