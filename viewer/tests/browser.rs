@@ -3,23 +3,22 @@
 //! obstacle, as the server's own state shows. With COLAV_VIEWER_SCREENSHOT=FILE.png it also
 //! keeps its screenshot (the README's picture is made so).
 
+mod common;
+
 use std::io::{BufRead, BufReader};
-use std::net::{IpAddr, Ipv4Addr};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use base64::Engine;
 use colav_baselines::Controller;
-use colav_config::{Config, Setting};
+use colav_config::Setting;
+use colav_viewer::Source;
 use colav_viewer::live::Pilot;
 use colav_viewer::protocol::Mode;
-use colav_viewer::{Options, Source};
+use common::{Socket, connect, next_of, pos, send, setting, start};
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{Value, json};
 use tokio_tungstenite::tungstenite::Message;
-
-type Socket =
-    tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
 
 const WIDTH: u32 = 1280;
 const HEIGHT: u32 = 760;
@@ -148,26 +147,9 @@ impl Devtools {
     }
 }
 
-/// The viewer's obstacle and mode, from a client of its own.
-async fn server_state(ws: &mut Socket) -> Value {
-    loop {
-        let m = tokio::time::timeout(Duration::from_secs(5), ws.next())
-            .await
-            .unwrap()
-            .unwrap()
-            .unwrap();
-        if let Message::Text(t) = m {
-            let v: Value = serde_json::from_str(t.as_str()).unwrap();
-            if v["type"] == "state" {
-                return v;
-            }
-        }
-    }
-}
-
 /// The newest state: the frames that queued up while the test slept are skipped.
 async fn latest_state(ws: &mut Socket) -> Value {
-    let mut last = server_state(ws).await;
+    let mut last = next_of(ws, "state").await;
     while let Ok(Some(Ok(Message::Text(t)))) =
         tokio::time::timeout(Duration::from_millis(10), ws.next()).await
     {
@@ -177,10 +159,6 @@ async fn latest_state(ws: &mut Socket) -> Value {
         }
     }
     last
-}
-
-fn obstacle(s: &Value) -> [f64; 3] {
-    std::array::from_fn(|i| s["obstacle"]["pos"][i].as_f64().unwrap())
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -194,13 +172,11 @@ async fn the_page_draws_the_arm_and_a_key_steers_the_obstacle() {
             "the browser test needs Debian's chromium (scripts/test.sh installs it; or set COLAV_CHROMIUM, or COLAV_SKIP_BROWSER=1 to skip)"
         );
     };
-    let mut cfg = Config::default();
-    cfg.env.setting = Setting::IV;
+    let cfg = setting(Setting::IV);
     let pilots = vec![Pilot::Controller(Controller::PotentialField)];
     let source =
         Source::Live { cfg, pilots, follow: None, episode: 0, mode: Mode::Setting, record: None };
-    let opts = Options { host: IpAddr::V4(Ipv4Addr::LOCALHOST), port: 0, speed: 1.0 };
-    let viewer = colav_viewer::start(source, opts).await.unwrap();
+    let viewer = start(source, 1.0).await;
     let page = format!("http://{}/", viewer.addr);
 
     let profile = tempfile::tempdir().unwrap();
@@ -256,19 +232,17 @@ async fn the_page_draws_the_arm_and_a_key_steers_the_obstacle() {
     assert!(colours.len() > 50, "only {} colours on the canvas", colours.len());
 
     // Held, an arrow key moves the obstacle away from the camera, horizontally.
-    let (mut watch, _) =
-        tokio_tungstenite::connect_async(format!("ws://{}/ws", viewer.addr)).await.unwrap();
-    let manual = json!({"cmd": "mode", "mode": "manual"}).to_string();
-    watch.send(Message::Text(manual.into())).await.unwrap();
-    let _ = server_state(&mut watch).await;
-    let still = obstacle(&latest_state(&mut watch).await);
-    assert_eq!(still, obstacle(&server_state(&mut watch).await), "manual, no key: still");
+    let (mut watch, _) = connect(viewer.addr).await;
+    send(&mut watch, json!({"cmd": "mode", "mode": "manual"})).await;
+    let _ = next_of(&mut watch, "state").await;
+    let still = pos(&latest_state(&mut watch).await);
+    assert_eq!(still, pos(&next_of(&mut watch, "state").await), "manual, no key: still");
     cdp.key("keyDown", "ArrowUp", 38).await;
     tokio::time::sleep(Duration::from_millis(1000)).await;
     cdp.key("keyUp", "ArrowUp", 38).await;
     tokio::time::sleep(Duration::from_millis(300)).await;
-    let a = obstacle(&latest_state(&mut watch).await);
-    let b = obstacle(&server_state(&mut watch).await);
+    let a = pos(&latest_state(&mut watch).await);
+    let b = pos(&next_of(&mut watch, "state").await);
     assert_eq!(a, b, "let go, it stops");
     let d: Vec<f64> = (0..3).map(|i| a[i] - still[i]).collect();
     let moved = d.iter().map(|x| x * x).sum::<f64>().sqrt();
@@ -278,8 +252,7 @@ async fn the_page_draws_the_arm_and_a_key_steers_the_obstacle() {
     let along = (d[0] * f[0] + d[1] * f[1]) / moved / f[0].hypot(f[1]);
     assert!(along > 0.99 && d[2].abs() < 1e-9, "moved {d:?}, the camera looks along {f:?}");
     // In the setting's motion, a steering key takes the obstacle over.
-    let setting = json!({"cmd": "mode", "mode": "setting"}).to_string();
-    watch.send(Message::Text(setting.into())).await.unwrap();
+    send(&mut watch, json!({"cmd": "mode", "mode": "setting"})).await;
     // The page shows it (software WebGL makes the page lag the server).
     let deadline = Instant::now() + Duration::from_secs(10);
     while cdp.eval("window.colavState.mode").await != json!("setting") {
@@ -289,7 +262,7 @@ async fn the_page_draws_the_arm_and_a_key_steers_the_obstacle() {
     cdp.key("keyDown", "KeyW", 87).await;
     cdp.key("keyUp", "KeyW", 87).await;
     let deadline = Instant::now() + Duration::from_secs(5);
-    while server_state(&mut watch).await["mode"] != "manual" {
+    while next_of(&mut watch, "state").await["mode"] != "manual" {
         assert!(Instant::now() < deadline, "W did not take the obstacle over");
     }
     assert_eq!(cdp.errors(), Vec::<String>::new(), "console errors");

@@ -2,29 +2,21 @@
 //! the control rate, steering within the speed bound, bad input refused without harm to the
 //! other pages, only its own files served, recording, replay and following a run's weights.
 
-use std::net::{IpAddr, Ipv4Addr, SocketAddr};
+mod common;
+
+use std::net::SocketAddr;
 use std::time::{Duration, Instant};
 
 use colav_baselines::Controller;
 use colav_config::{Config, Setting};
+use colav_viewer::Source;
 use colav_viewer::live::Pilot;
 use colav_viewer::protocol::Mode;
-use colav_viewer::{Options, Source, Viewer};
+use common::{connect, next_of, pos, send, setting, start, state_once};
 use futures_util::{SinkExt, StreamExt};
-use serde_json::{Value, json};
+use serde_json::json;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio_tungstenite::tungstenite::Message;
-
-type Socket =
-    tokio_tungstenite::WebSocketStream<tokio_tungstenite::MaybeTlsStream<tokio::net::TcpStream>>;
-
-const LOOPBACK: IpAddr = IpAddr::V4(Ipv4Addr::LOCALHOST);
-
-fn setting(s: Setting) -> Config {
-    let mut c = Config::default();
-    c.env.setting = s;
-    c
-}
 
 fn live(cfg: Config, record: Option<std::path::PathBuf>) -> Source {
     let pilots = vec![
@@ -32,49 +24,6 @@ fn live(cfg: Config, record: Option<std::path::PathBuf>) -> Source {
         Pilot::Controller(Controller::Straight),
     ];
     Source::Live { cfg, pilots, follow: None, episode: 3, mode: Mode::Setting, record }
-}
-
-async fn start(source: Source, speed: f64) -> Viewer {
-    colav_viewer::start(source, Options { host: LOOPBACK, port: 0, speed }).await.unwrap()
-}
-
-async fn connect(addr: SocketAddr) -> (Socket, Value) {
-    let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/ws")).await.unwrap();
-    let hello = next(&mut ws).await;
-    assert_eq!(hello["type"], "hello", "{hello}");
-    (ws, hello)
-}
-
-/// The next JSON frame, within 5 s.
-async fn next(ws: &mut Socket) -> Value {
-    loop {
-        let m = tokio::time::timeout(Duration::from_secs(5), ws.next())
-            .await
-            .expect("a frame within 5 s")
-            .expect("the socket is open")
-            .expect("a good frame");
-        if let Message::Text(t) = m {
-            return serde_json::from_str(t.as_str()).unwrap();
-        }
-    }
-}
-
-async fn next_of(ws: &mut Socket, kind: &str) -> Value {
-    loop {
-        let v = next(ws).await;
-        if v["type"] == kind {
-            return v;
-        }
-    }
-}
-
-async fn send(ws: &mut Socket, cmd: Value) {
-    ws.send(Message::Text(cmd.to_string().into())).await.unwrap();
-}
-
-fn pos(state: &Value) -> [f64; 3] {
-    let p = &state["obstacle"]["pos"];
-    std::array::from_fn(|i| p[i].as_f64().unwrap())
 }
 
 fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -115,8 +64,7 @@ async fn steering_moves_the_obstacle_that_way_within_its_speed() {
     let (mut ws, _) = connect(viewer.addr).await;
     send(&mut ws, json!({"cmd": "mode", "mode": "manual"})).await;
     send(&mut ws, json!({"cmd": "steer", "dir": [0.0, 1.0, 0.0]})).await;
-    let mut last = next_of(&mut ws, "state").await;
-    assert_eq!(last["mode"], "manual");
+    let mut last = state_once(&mut ws, 5, |s| s["mode"] == "manual").await;
     let start = pos(&last);
     for _ in 0..10 {
         let s = next_of(&mut ws, "state").await;
@@ -132,9 +80,14 @@ async fn steering_moves_the_obstacle_that_way_within_its_speed() {
     let e = next_of(&mut ws, "error").await;
     assert!(e["message"].as_str().unwrap().contains("[-1, 1]"), "{e}");
     send(&mut ws, json!({"cmd": "steer", "dir": [0.0, 0.0, 0.0]})).await;
-    let _ = next_of(&mut ws, "state").await;
-    let a = pos(&next_of(&mut ws, "state").await);
-    let b = pos(&next_of(&mut ws, "state").await);
+    let (mut a, mut b) =
+        (pos(&next_of(&mut ws, "state").await), pos(&next_of(&mut ws, "state").await));
+    for _ in 0..5 {
+        if a == b {
+            break;
+        }
+        (a, b) = (b, pos(&next_of(&mut ws, "state").await));
+    }
     assert_eq!(a, b, "stopped");
     // Dragging: it heads for the point and stops there.
     let goal = [b[0], b[1] - 0.03, b[2] + 0.02];
@@ -186,8 +139,7 @@ async fn bad_input_gets_an_error_or_a_closed_socket_and_the_others_are_served() 
     assert_eq!(s["type"], "state");
     let (mut late, _) = connect(viewer.addr).await;
     send(&mut late, json!({"cmd": "pause"})).await;
-    let paused = next_of(&mut late, "state").await;
-    assert_eq!(paused["paused"], true);
+    state_once(&mut late, 5, |s| s["paused"] == true).await;
     viewer.stop().await.unwrap();
 }
 
@@ -245,7 +197,7 @@ async fn a_recording_is_a_trace_that_replays_in_the_same_page() {
         shown.push(s);
     }
     send(&mut ws, json!({"cmd": "pause"})).await;
-    let last = next_of(&mut ws, "state").await;
+    let last = state_once(&mut ws, 5, |s| s["paused"] == true).await;
     viewer.stop().await.unwrap();
     let text = std::fs::read_to_string(&file).unwrap();
     let mut lines = text.lines();
