@@ -40,8 +40,25 @@ impl<T: Real> Adam<T> {
         grad: &[T],
         grad_scale: T,
         lr: f64,
+        target: (&mut [T], f64),
+        average: (&mut [T], f64),
+    ) {
+        self.step_and_follow_split(params, grad, grad_scale, lr, target, average, &[]);
+    }
+
+    /// [`Adam::step_and_follow`] with the parameters cut at `cuts` (ascending offsets), each
+    /// piece on a thread of rayon's pool: element by element the same operations, so the same
+    /// bits as one pass.
+    #[allow(clippy::too_many_arguments)] // step_and_follow's, and where to cut
+    pub fn step_and_follow_split(
+        &mut self,
+        params: &mut [T],
+        grad: &[T],
+        grad_scale: T,
+        lr: f64,
         (target, tau): (&mut [T], f64),
         (average, rate): (&mut [T], f64),
+        cuts: &[usize],
     ) {
         self.step += 1;
         let t = self.step as i32;
@@ -49,8 +66,80 @@ impl<T: Real> Adam<T> {
         let inv_bias2 = T::from_f64(1.0 / (1.0 - BETA2.powi(t)).sqrt());
         let follow =
             [T::from_f64(tau), T::from_f64(1.0 - tau), T::from_f64(rate), T::from_f64(1.0 - rate)];
-        let (m, v) = (&mut self.m[..], &mut self.v[..]);
-        fused_kernel(params, grad, grad_scale, m, v, step_size, inv_bias2, target, average, follow);
+        let (mut p, mut m, mut v) = (params, &mut self.m[..], &mut self.v[..]);
+        let (mut g, mut tg, mut av) = (grad, target, average);
+        if cuts.is_empty() {
+            // Not even a scope: it would start rayon's pool for a one-thread run.
+            fused_kernel(p, g, grad_scale, m, v, step_size, inv_bias2, tg, av, follow);
+            return;
+        }
+        rayon::in_place_scope(|scope| {
+            let mut start = 0;
+            for &cut in cuts.iter().chain(std::iter::once(&usize::MAX)) {
+                let len = cut.min(start + p.len()) - start;
+                start += len;
+                let (p0, p1) = std::mem::take(&mut p).split_at_mut(len);
+                let (m0, m1) = std::mem::take(&mut m).split_at_mut(len);
+                let (v0, v1) = std::mem::take(&mut v).split_at_mut(len);
+                let (t0, t1) = std::mem::take(&mut tg).split_at_mut(len);
+                let (a0, a1) = std::mem::take(&mut av).split_at_mut(len);
+                let (g0, g1) = g.split_at(len);
+                (p, m, v, tg, av, g) = (p1, m1, v1, t1, a1, g1);
+                let mut piece = move || {
+                    fused_kernel(p0, g0, grad_scale, m0, v0, step_size, inv_bias2, t0, a0, follow)
+                };
+                if p.is_empty() { piece() } else { scope.spawn(move |_| piece()) }
+            }
+        });
+    }
+}
+
+/// Adds `others` into `sum`, element by element in their order, and returns the sum of
+/// squares of the result as [`clip_factor`] takes it; the pieces between `cuts` (multiples of
+/// its 1024-element blocks) run on threads of rayon's pool, and their sums are added in order.
+pub fn sum_into_and_square<T: Real>(
+    sum: &mut [T],
+    others: &[&[T]],
+    cuts: &[usize],
+    squares: &mut [f64],
+) -> f64 {
+    debug_assert!(cuts.iter().all(|c| c % 1024 == 0) && squares.len() > cuts.len());
+    if cuts.is_empty() {
+        add_pieces(sum, others, 0..sum.len());
+        return sum_squares(sum);
+    }
+    let mut rest = &mut sum[..];
+    rayon::in_place_scope(|scope| {
+        let mut start = 0;
+        let mut sq = &mut squares[..];
+        for &cut in cuts.iter().chain(std::iter::once(&usize::MAX)) {
+            let len = cut.min(start + rest.len()) - start;
+            let (piece, tail) = std::mem::take(&mut rest).split_at_mut(len);
+            let (out, sq_tail) = std::mem::take(&mut sq).split_first_mut().expect("one per piece");
+            (rest, sq) = (tail, sq_tail);
+            let range = start..start + len;
+            start += len;
+            let job = move || {
+                add_pieces(piece, others, range);
+                *out = sum_squares(piece);
+            };
+            if rest.is_empty() { job() } else { scope.spawn(move |_| job()) }
+        }
+    });
+    squares[..=cuts.len()].iter().sum()
+}
+
+fn add_pieces<T: Real>(piece: &mut [T], others: &[&[T]], range: std::ops::Range<usize>) {
+    for o in others {
+        add_kernel(piece, &o[range.clone()]);
+    }
+}
+
+multiversion! {
+    fn add_kernel<T: Real>(sum: &mut [T], x: &[T]) {
+        for (s, x) in sum.iter_mut().zip(x) {
+            *s += *x;
+        }
     }
 }
 
@@ -81,7 +170,12 @@ multiversion! {
 /// The factor that clips `grad` to a Euclidean norm of at most `max_norm` (0 disables), and
 /// the norm before clipping.
 pub fn clip_factor<T: Real>(grad: &[T], max_norm: f64) -> (T, f64) {
-    let norm = sum_squares(grad).sqrt();
+    clip_factor_of_squares(sum_squares(grad), max_norm)
+}
+
+/// [`clip_factor`] from the gradient's sum of squares.
+pub fn clip_factor_of_squares<T: Real>(squares: f64, max_norm: f64) -> (T, f64) {
+    let norm = squares.sqrt();
     let s = if max_norm > 0.0 && norm > max_norm { T::from_f64(max_norm / norm) } else { T::ONE };
     (s, norm)
 }
@@ -234,6 +328,38 @@ mod tests {
         assert_eq!(bits(&t1), bits(&t2));
         assert_eq!(bits(&a1), bits(&a2));
         assert_eq!(adam1, adam2);
+    }
+
+    #[test]
+    fn the_pieces_on_threads_give_the_bits_of_one_pass() {
+        let n = 5000;
+        let f = |k: usize, a: f32| (k as f32 * a).sin() * 0.5;
+        let shares: Vec<Vec<f32>> =
+            (0..3).map(|j| (0..n).map(|k| f(k, 1.3 + j as f32) * 40.0).collect()).collect();
+        let mut serial = shares[0].clone();
+        for s in &shares[1..] {
+            for (g, x) in serial.iter_mut().zip(s) {
+                *g += *x;
+            }
+        }
+        let others: Vec<&[f32]> = shares[1..].iter().map(|s| &s[..]).collect();
+        let mut summed = shares[0].clone();
+        let mut squares = vec![0.0; 3];
+        let total = sum_into_and_square(&mut summed, &others, &[1024, 3072], &mut squares);
+        assert!(summed == serial);
+        let one_pass = sum_squares(&serial);
+        assert!((total - one_pass).abs() <= 1e-12 * one_pass, "{total} vs {one_pass}");
+        assert_eq!(squares[0], sum_squares(&serial[..1024]));
+        let start =
+            || ((0..n).map(|k| f(k, 0.7)).collect::<Vec<_>>(), vec![0.1f32; n], vec![-0.2f32; n]);
+        let ((mut p1, mut t1, mut a1), (mut p2, mut t2, mut a2)) = (start(), start());
+        let (mut adam1, mut adam2) = (Adam::<f32>::new(n), Adam::<f32>::new(n));
+        for _ in 0..3 {
+            adam1.step_and_follow(&mut p1, &serial, 0.5, 1e-3, (&mut t1, 0.001), (&mut a1, 1e-4));
+            let (t, a) = ((&mut t2[..], 0.001), (&mut a2[..], 1e-4));
+            adam2.step_and_follow_split(&mut p2, &serial, 0.5, 1e-3, t, a, &[1024, 3072]);
+        }
+        assert!(p1 == p2 && t1 == t2 && a1 == a2 && adam1 == adam2);
     }
 
     #[test]

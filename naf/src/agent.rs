@@ -1,8 +1,9 @@
 //! The NAF learner: online and target networks, Adam, and one TD update on a minibatch.
 
-use crate::adam::{Adam, clip_factor};
+use crate::adam::{Adam, clip_factor_of_squares, sum_into_and_square};
 use crate::head::q_and_grad;
 use crate::network::{Layout, Policy, Workspace, backward, forward};
+use crate::simd::multiversion;
 use crate::{Hyper, Real};
 
 /// A minibatch, feature-major: column b of each matrix is sample b.
@@ -114,6 +115,11 @@ pub struct Naf<T> {
     pub adam: Adam<T>,
     /// The batch's shares, one per thread; the first holds the summed gradient.
     shards: Vec<Shard<T>>,
+    /// Where the parameters are cut into one piece per thread for the element-wise passes.
+    cuts: Vec<usize>,
+    /// The pieces' sums of squares of the gradient, and their total after
+    /// [`Naf::loss_and_grad`].
+    squares: (Vec<f64>, f64),
     batch: usize,
     scratch: (Vec<T>, Vec<T>),
 }
@@ -144,6 +150,8 @@ impl<T: Real> Naf<T> {
         let adam = if adam.m.is_empty() { Adam::new(n) } else { adam };
         Self {
             shards: vec![Shard::new(&layout, 0..batch)],
+            cuts: Vec::new(),
+            squares: (vec![0.0], 0.0),
             batch,
             scratch: (vec![T::ZERO; layout.max_width()], vec![T::ZERO; layout.max_width()]),
             layout,
@@ -177,6 +185,15 @@ impl<T: Real> Naf<T> {
     pub fn set_threads(&mut self, threads: usize) {
         self.shards =
             split(self.batch, threads).into_iter().map(|r| Shard::new(&self.layout, r)).collect();
+        // Whole blocks of the gradient norm's sum per piece (see `sum_into_and_square`).
+        let blocks = self.layout.n_params().div_ceil(1024);
+        self.cuts = split(blocks, self.shards.len())
+            .into_iter()
+            .skip(1)
+            .map(|r| r.start * 1024)
+            .filter(|&c| c < self.layout.n_params())
+            .collect();
+        self.squares = (vec![0.0; self.cuts.len() + 1], 0.0);
     }
 
     /// Threads an update runs on.
@@ -221,11 +238,12 @@ impl<T: Real> Naf<T> {
         }
         let (mut loss, mut sum_q) = first.sums;
         for s in rest.iter() {
-            for (g, x) in first.grad.iter_mut().zip(&s.grad) {
-                *g += *x;
-            }
             (loss, sum_q) = (loss + s.sums.0, sum_q + s.sums.1);
         }
+        // Empty (so allocating nothing) on one thread.
+        let others: Vec<&[T]> = rest.iter().map(|s| &s.grad[..]).collect();
+        let (pieces, total) = &mut self.squares;
+        *total = sum_into_and_square(&mut first.grad, &others, &self.cuts, pieces);
         let n = batch.size as f64;
         (loss / n, sum_q / n)
     }
@@ -235,15 +253,16 @@ impl<T: Real> Naf<T> {
     pub fn update(&mut self, batch: &Batch<T>) -> UpdateStats {
         let (loss, mean_q) = self.loss_and_grad(batch);
         let grad = &self.shards[0].grad;
-        let (scale, grad_norm) = clip_factor(grad, self.hyper.grad_clip);
+        let (scale, grad_norm) = clip_factor_of_squares(self.squares.1, self.hyper.grad_clip);
         let h = &self.hyper;
-        self.adam.step_and_follow(
+        self.adam.step_and_follow_split(
             &mut self.online,
             grad,
             scale,
             h.learning_rate,
             (&mut self.target, h.tau),
             (&mut self.average, h.average_rate),
+            &self.cuts,
         );
         UpdateStats { loss, mean_q, grad_norm }
     }
@@ -263,32 +282,42 @@ impl<T: Real> Nets<'_, T> {
     /// whole batch's size, so the shards' gradients sum to the batch's) into `s.grad`, and the
     /// sums of its loss terms and Q values into `s.sums`.
     fn shard_loss_and_grad(&self, batch: &Batch<T>, s: &mut Shard<T>) {
-        let (obs_dim, act, out_dim) =
-            (self.layout.obs_dim, self.layout.act_dim, self.layout.out_dim());
+        shard_kernel(self, batch, s);
+    }
+}
+
+multiversion! {
+    /// [`Nets::shard_loss_and_grad`], compiled whole for each instruction set: faer's products
+    /// leave the vector registers' upper halves in use, and the baseline (SSE) loops between
+    /// them, the head's above all, then ran several times slower.
+    fn shard_kernel<T: Real>(net: &Nets<'_, T>, batch: &Batch<T>, s: &mut Shard<T>) {
+        let (obs_dim, act, out_dim) = (net.layout.obs_dim, net.layout.act_dim, net.layout.out_dim());
         let r = s.samples.clone();
         let states = r.start * obs_dim..r.end * obs_dim;
         let obs = &batch.obs[states.clone()];
-        forward(self.layout, self.target, &batch.next_obs[states], &mut s.ws_target);
-        let gamma = T::from_f64(self.hyper.gamma);
+        // The target is needed only through V, the output layer's first row.
+        forward(net.layout, net.target, &batch.next_obs[states], &mut s.ws_target, 1);
+        let gamma = T::from_f64(net.hyper.gamma);
         let out = s.ws_target.output();
         for (k, b) in r.clone().enumerate() {
             s.y[k] = batch.reward[b] + gamma * batch.not_done[b] * out[k * out_dim];
         }
-        forward(self.layout, self.online, obs, &mut s.ws);
-        let clamp = T::from_f64(self.hyper.log_diag_clamp);
-        let n = batch.size as f64;
-        let (mut loss, mut sum_q) = (0.0, 0.0);
+        forward(net.layout, net.online, obs, &mut s.ws, out_dim);
         let (out, d_out) = s.ws.output_and_grad_mut();
-        for (k, b) in r.clone().enumerate() {
+        let acts = &batch.act[r.start * act..r.end * act];
+        let clamp = T::from_f64(net.hyper.log_diag_clamp);
+        let (huber, n) = (net.hyper.huber_loss, batch.size as f64);
+        let (mut loss, mut sum_q) = (0.0, 0.0);
+        for (k, &y) in s.y.iter().enumerate() {
             let o = &out[k * out_dim..(k + 1) * out_dim];
-            let a = &batch.act[b * act..(b + 1) * act];
+            let a = &acts[k * act..(k + 1) * act];
             let d_o = &mut d_out[k * out_dim..(k + 1) * out_dim];
             // dQ/do first; the loss's derivative dL/dQ, known once Q is, scales it after.
             let q = q_and_grad(o, a, act, clamp, T::ONE, d_o);
-            let delta = (q - s.y[k]).to_f64();
-            let (l, dl) = if self.hyper.huber_loss && delta.abs() > 1.0 {
+            let delta = (q - y).to_f64();
+            let (l, dl) = if huber && delta.abs() > 1.0 {
                 (delta.abs() - 0.5, delta.signum())
-            } else if self.hyper.huber_loss {
+            } else if huber {
                 (0.5 * delta * delta, delta)
             } else {
                 (delta * delta, 2.0 * delta)
@@ -300,7 +329,7 @@ impl<T: Real> Nets<'_, T> {
                 *d *= g;
             }
         }
-        backward(self.layout, self.online, obs, &mut s.ws, &mut s.grad);
+        backward(net.layout, net.online, obs, &mut s.ws, &mut s.grad);
         s.sums = (loss, sum_q);
     }
 }

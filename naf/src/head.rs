@@ -12,7 +12,7 @@ pub fn tri_index(i: usize, j: usize) -> usize {
 }
 
 /// L's entries from the raw outputs, into `l` (packed).
-#[inline]
+#[inline(always)]
 fn lower<T: Real>(raw: &[T], act: usize, clamp: T, l: &mut [T]) {
     for i in 0..act {
         for j in 0..=i {
@@ -35,7 +35,7 @@ fn lower<T: Real>(raw: &[T], act: usize, clamp: T, l: &mut [T]) {
 }
 
 /// Q(s, a) from the output column `o`, and the intermediates mu, u = a - mu, w = L^T u and L.
-#[inline]
+#[inline(always)]
 fn evaluate<T: Real>(o: &[T], a: &[T], act: usize, clamp: T, s: &mut Scratch<T>) -> T {
     lower(&o[1 + act..], act, clamp, &mut s.l);
     for i in 0..act {
@@ -79,6 +79,7 @@ pub fn q_value<T: Real>(o: &[T], a: &[T], act: usize, log_diag_clamp: T) -> T {
 }
 
 /// Q(s, a) for one sample, and `g * dQ/do` written into `d_o` (the whole column).
+#[inline(always)]
 pub fn q_and_grad<T: Real>(
     o: &[T],
     a: &[T],

@@ -11,7 +11,7 @@ pub mod agent;
 pub mod head;
 pub mod model;
 pub mod network;
-mod simd;
+pub mod simd;
 pub mod tensors;
 
 pub use agent::{Batch, Naf, Params, UpdateStats};
@@ -55,6 +55,9 @@ pub trait Real:
     fn tanh(self) -> Self;
     /// Square root.
     fn sqrt(self) -> Self;
+    /// self * a + b rounded once (an FMA instruction where the CPU has one, else libm's
+    /// exact software fma: the same bits on every path).
+    fn mul_add(self, a: Self, b: Self) -> Self;
 }
 
 macro_rules! real {
@@ -82,6 +85,10 @@ macro_rules! real {
             #[inline]
             fn sqrt(self) -> Self {
                 <$t>::sqrt(self)
+            }
+            #[inline]
+            fn mul_add(self, a: Self, b: Self) -> Self {
+                <$t>::mul_add(self, a, b)
             }
         }
     };

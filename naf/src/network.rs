@@ -145,8 +145,16 @@ fn wt<'a, T: Real>(params: &'a [T], w: usize, i: usize, o: usize) -> MatRef<'a, 
     MatRef::from_column_major_slice(&params[w..w + i * o], i, o)
 }
 
-/// Batched forward pass of `x` (`obs_dim x B`, column-major) into `ws`.
-pub fn forward<T: Real>(layout: &Layout, params: &[T], x: &[T], ws: &mut Workspace<T>) {
+/// Batched forward pass of `x` (`obs_dim x B`, column-major) into `ws`, of the output layer's
+/// first `out_rows` rows only (the rest of it is left as it was).
+#[inline(always)]
+pub fn forward<T: Real>(
+    layout: &Layout,
+    params: &[T],
+    x: &[T],
+    ws: &mut Workspace<T>,
+    out_rows: usize,
+) {
     let b = ws.batch;
     let layers = layout.layers();
     let offsets = layout.offsets();
@@ -158,13 +166,14 @@ pub fn forward<T: Real>(layout: &Layout, params: &[T], x: &[T], ws: &mut Workspa
         let (before, rest) = ws.acts.split_at_mut(l);
         let input = if l == 0 { x } else { &before[l - 1][..] };
         let out = &mut rest[0][..];
+        let rows = if l == last { out_rows.min(o) } else { o };
         for col in out.chunks_exact_mut(o) {
-            col.copy_from_slice(&params[bias..bias + o]);
+            col[..rows].copy_from_slice(&params[bias..bias + rows]);
         }
         matmul(
-            MatMut::from_column_major_slice_mut(out, o, b),
+            MatMut::from_column_major_slice_with_stride_mut(out, rows, b, o),
             Accum::Add,
-            wt(params, w, i, o).transpose(),
+            wt(params, w, i, o).subcols(0, rows).transpose(),
             MatRef::from_column_major_slice(input, i, b),
             T::ONE,
             Par::Seq,
@@ -180,6 +189,7 @@ pub fn forward<T: Real>(layout: &Layout, params: &[T], x: &[T], ws: &mut Workspa
 
 /// Batched backward pass: from the output gradient in `ws` (see
 /// [`Workspace::output_and_grad_mut`]) to the gradient of every parameter, written into `grad`.
+#[inline(always)]
 pub fn backward<T: Real>(
     layout: &Layout,
     params: &[T],
@@ -231,20 +241,41 @@ pub fn backward<T: Real>(
 
 /// A copy of the online network for acting one state at a time, with its own scratch, so that
 /// `mu(s)` allocates nothing.
+///
+/// It keeps its weights a second time, input-major (for each input, the weights to every
+/// output in a row), so that a layer is a sum of weight rows scaled by the inputs: the sums
+/// run in vector registers across outputs with no horizontal reduction, and an input the
+/// ReLU zeroed skips its row (about half of them), which a dot product per output cannot.
+/// The output layer keeps only mu's rows, all that acting needs. Rows are padded with zeros
+/// to whole vectors.
 #[derive(Debug, Clone)]
 pub struct Policy {
     layout: Layout,
     params: Vec<f32>,
+    /// Per layer: the bias of the outputs used, then `in` rows of their weights.
+    by_input: Vec<f32>,
     a: Vec<f32>,
     b: Vec<f32>,
+    /// The current layer's nonzero inputs: (index, value), as many as its widest layer.
+    nonzero: Vec<(u32, f32)>,
 }
 
 impl Policy {
     /// A policy with the given parameters (`layout.n_params()` of them).
     pub fn new(layout: Layout, params: Vec<f32>) -> Self {
         assert_eq!(params.len(), layout.n_params(), "parameter count does not match the layout");
-        let width = layout.max_width();
-        Self { layout, params, a: vec![0.0; width], b: vec![0.0; width] }
+        let rows: Vec<PolicyLayer> = policy_layers(&layout).collect();
+        let width = rows.iter().map(|r| r.inputs.max(r.stride)).max().unwrap_or(1);
+        let mut p = Self {
+            by_input: vec![0.0; rows.iter().map(|r| r.stride * (r.inputs + 1)).sum()],
+            a: vec![0.0; width],
+            b: vec![0.0; width],
+            nonzero: vec![(0, 0.0); width],
+            layout,
+            params,
+        };
+        p.reorder();
+        p
     }
 
     /// The layout.
@@ -255,6 +286,7 @@ impl Policy {
     /// Replaces the parameters (e.g. with newer broadcast weights).
     pub fn set_params(&mut self, params: &[f32]) {
         self.params.copy_from_slice(params);
+        self.reorder();
     }
 
     /// The flat parameters.
@@ -264,8 +296,105 @@ impl Policy {
 
     /// Writes the greedy action mu(s) = tanh(.) for state `obs` into `out` (`act_dim` values).
     pub fn mu(&mut self, obs: &[f32], out: &mut [f32]) {
-        mu_kernel(&self.layout, &self.params, obs, &mut self.a, &mut self.b, out);
+        let Self { layout, by_input, a, b, nonzero, .. } = self;
+        mu_by_input(layout, by_input, obs, a, b, nonzero, out);
     }
+
+    /// Copies the parameters into `by_input`'s order.
+    fn reorder(&mut self) {
+        let mut k = 0;
+        for (l, r) in policy_layers(&self.layout).enumerate() {
+            let (w, bias) = self.layout.offsets()[l];
+            let (first, n, i, stride) = (r.first, r.outputs, r.inputs, r.stride);
+            let out = &mut self.by_input[k..k + stride * (i + 1)];
+            out.fill(0.0);
+            out[..n].copy_from_slice(&self.params[bias + first..bias + first + n]);
+            for c in 0..i {
+                for o in 0..n {
+                    out[stride * (c + 1) + o] = self.params[w + (first + o) * i + c];
+                }
+            }
+            k += stride * (i + 1);
+        }
+    }
+}
+
+/// What acting uses of one layer: every output of a hidden layer, mu's of the last.
+struct PolicyLayer {
+    inputs: usize,
+    /// The first output used.
+    first: usize,
+    outputs: usize,
+    /// `outputs` rounded up to whole vectors: the length of a stored row.
+    stride: usize,
+}
+
+fn policy_layers(layout: &Layout) -> impl Iterator<Item = PolicyLayer> + '_ {
+    let last = layout.layers().len() - 1;
+    layout.layers().iter().enumerate().map(move |(l, &(inputs, o))| {
+        let (first, outputs) = if l == last { (1, layout.act_dim) } else { (0, o) };
+        PolicyLayer { inputs, first, outputs, stride: outputs.div_ceil(LANES) * LANES }
+    })
+}
+
+/// f32 lanes of one AVX2 register; AVX-512 takes two at once.
+const LANES: usize = 8;
+/// Outputs per block of the policy's layer sums: 16 AVX-512 registers of accumulators.
+const BLOCK: usize = 256;
+
+multiversion! {
+    /// mu(s) from the input-major weights of [`Policy`], with `a`, `b` and `nonzero` as scratch.
+    fn mu_by_input<T: Real>(layout: &Layout, by_input: &[T], obs: &[T], a: &mut [T], b: &mut [T], nonzero: &mut [(u32, T)], out: &mut [T]) {
+        let last = layout.layers().len() - 1;
+        let (mut cur, mut next) = (a, b);
+        cur[..obs.len()].copy_from_slice(obs);
+        let mut k = 0;
+        for (l, r) in policy_layers(layout).enumerate() {
+            // Branch-free compaction: ReLU zeros fall in no pattern a predictor could learn.
+            let mut len = 0;
+            for (c, &x) in cur[..r.inputs].iter().enumerate() {
+                nonzero[len] = (c as u32, x);
+                len += usize::from(x != T::ZERO);
+            }
+            let (bias, rows) = by_input[k..k + r.stride * (r.inputs + 1)].split_at(r.stride);
+            k += r.stride * (r.inputs + 1);
+            let z = &mut next[..r.stride];
+            z.copy_from_slice(bias);
+            let (whole, rest) = z.as_chunks_mut::<BLOCK>();
+            for (j, zb) in whole.iter_mut().enumerate() {
+                axpy_rows(zb, rows, r.stride, j * BLOCK, &nonzero[..len]);
+            }
+            let (lanes, _) = rest.as_chunks_mut::<LANES>();
+            for (j, zb) in lanes.iter_mut().enumerate() {
+                axpy_rows(zb, rows, r.stride, whole.len() * BLOCK + j * LANES, &nonzero[..len]);
+            }
+            for v in z[..r.outputs].iter_mut() {
+                *v = if l == last { v.tanh() } else if *v > T::ZERO { *v } else { T::ZERO };
+            }
+            std::mem::swap(&mut cur, &mut next);
+        }
+        out.copy_from_slice(&cur[..layout.act_dim]);
+    }
+}
+
+/// `z += sum over (c, x) of x * rows[c][lo..lo + N]` for rows `stride` long, the sums in a
+/// fixed-size accumulator the compiler keeps in registers.
+#[inline(always)]
+fn axpy_rows<T: Real, const N: usize>(
+    z: &mut [T; N],
+    rows: &[T],
+    stride: usize,
+    lo: usize,
+    nonzero: &[(u32, T)],
+) {
+    let mut acc = *z;
+    for &(c, x) in nonzero {
+        let row: &[T; N] = rows[c as usize * stride + lo..][..N].try_into().expect("a whole row");
+        for r in 0..N {
+            acc[r] = x.mul_add(row[r], acc[r]);
+        }
+    }
+    *z = acc;
 }
 
 multiversion! {

@@ -20,6 +20,9 @@ macro_rules! multiversion {
                 unsafe fn avx512<$t: $crate::Real>($($arg: $ty),*) $(-> $ret)? { kernel($($arg),*) }
                 #[target_feature(enable = "avx2,fma")]
                 unsafe fn avx2<$t: $crate::Real>($($arg: $ty),*) $(-> $ret)? { kernel($($arg),*) }
+                if $crate::simd::baseline_only() {
+                    return kernel($($arg),*);
+                }
                 if std::arch::is_x86_feature_detected!("avx512f") {
                     // SAFETY: the CPU supports every feature `avx512` was compiled for.
                     return unsafe { avx512($($arg),*) };
@@ -35,3 +38,17 @@ macro_rules! multiversion {
 }
 
 pub(crate) use multiversion;
+
+static BASELINE_ONLY: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Makes every multiversioned loop run its baseline x86-64 build (`true`) or the widest the CPU
+/// has (`false`, the default), so that tests check the portable path on a machine with AVX-512.
+/// The paths give the same bits: Rust never fuses a multiply and an add unasked, and the
+/// explicit fused ones are exact on every path.
+pub fn set_baseline_only(on: bool) {
+    BASELINE_ONLY.store(on, std::sync::atomic::Ordering::Relaxed);
+}
+
+pub(crate) fn baseline_only() -> bool {
+    BASELINE_ONLY.load(std::sync::atomic::Ordering::Relaxed)
+}

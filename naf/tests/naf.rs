@@ -177,22 +177,36 @@ fn precision_is_positive_definite_and_mu_is_the_argmax() {
 #[test]
 fn policy_matches_the_batched_network() {
     let mut rng = Pcg64Mcg::seed_from_u64(9);
-    let layout = Layout::new(24, 6, &[256, 256]);
-    let params: Vec<f32> =
-        (0..layout.n_params()).map(|_| (0.1 * normal(&mut rng)) as f32).collect();
-    let mut policy = colav_naf::Policy::new(layout.clone(), params.clone());
-    let batch = 5;
-    let x: Vec<f32> = (0..24 * batch).map(|_| normal(&mut rng) as f32).collect();
-    let mut ws = Workspace::new(&layout, batch);
-    forward(&layout, &params, &x, &mut ws);
-    let out_dim = layout.out_dim();
-    for b in 0..batch {
-        let mut mu = [0.0f32; 6];
-        policy.mu(&x[b * 24..(b + 1) * 24], &mut mu);
-        for i in 0..6 {
-            let expect = ws.output()[b * out_dim + 1 + i].tanh();
-            assert!((mu[i] - expect).abs() < 1e-5, "sample {b}, action {i}: {} vs {expect}", mu[i]);
+    // The default shape, and widths that leave partial vectors in the policy's rows.
+    for (obs, act, hidden) in [(24, 6, vec![256, 256]), (7, 3, vec![30, 45]), (5, 1, vec![300])] {
+        let layout = Layout::new(obs, act, &hidden);
+        let params: Vec<f32> =
+            (0..layout.n_params()).map(|_| (0.1 * normal(&mut rng)) as f32).collect();
+        let mut policy = colav_naf::Policy::new(layout.clone(), params.clone());
+        let batch = 5;
+        let x: Vec<f32> = (0..obs * batch).map(|_| normal(&mut rng) as f32).collect();
+        let mut ws = Workspace::new(&layout, batch);
+        forward(&layout, &params, &x, &mut ws, layout.out_dim());
+        let out_dim = layout.out_dim();
+        for b in 0..batch {
+            let mut mu = vec![0.0f32; act];
+            policy.mu(&x[b * obs..(b + 1) * obs], &mut mu);
+            for i in 0..act {
+                let expect = ws.output()[b * out_dim + 1 + i].tanh();
+                assert!(
+                    (mu[i] - expect).abs() < 1e-5,
+                    "{hidden:?}, sample {b}, action {i}: {} vs {expect}",
+                    mu[i]
+                );
+            }
         }
+        // New weights replace the old ones entirely.
+        let zero = vec![0.0f32; layout.n_params()];
+        policy.set_params(&zero);
+        let mut mu = vec![1.0f32; act];
+        policy.mu(&x[..obs], &mut mu);
+        assert!(mu.iter().all(|&m| m == 0.0), "{mu:?}");
+        assert_eq!(policy.params(), &zero[..]);
     }
 }
 
