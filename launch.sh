@@ -4,13 +4,15 @@
 #
 #   ./launch.sh --actors N [--setting i..v] [--episodes N] [--seed S] [--config FILE]
 #               [--set section.key=value ...] [--run DIR] [--max-seconds S] [--no-eval]
-#               [--init-model FILE [--keep-optimizer]] [--init-replay FILE ...]
+#               [--init-model FILE [--keep-optimizer]] [--init-replay FILE ...] [--until-solved]
 #   ./launch.sh --resume DIR [--actors N] [--episodes N] [--max-seconds S] [--no-eval]
 #
 # --episodes counts the episodes of all actors together (default run.episodes = 650, the paper's
 # budget). The run lives in runs/<UTC time>-<pid> unless --run names a directory. --init-model
 # starts from another run's weights, --init-replay (repeatable) fills the replay buffer from
-# replay files first. --resume goes on with an interrupted run from its last checkpoint. Ctrl-C
+# replay files first. --resume goes on with an interrupted run from its last checkpoint.
+# --until-solved stops once the task is solved on the stop check's own episodes (run.stop_episodes,
+# checked every run.eval_every episodes; never the evaluation episodes, which then judge it). Ctrl-C
 # or SIGTERM asks the learner to stop: it tells the actors, they send their last batches and say
 # goodbye, the model and checkpoint are saved, and the run exits 130, marked interrupted and not
 # evaluated. An actor that dies is restarted; the learner dying ends the run with its status.
@@ -19,7 +21,7 @@ cd "$(dirname "$0")"
 
 actors="" run="" resume="" evaluate=1
 cfg_args=() learner_args=() init_args=() episodes=()
-usage() { sed -n '2,16p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --actors) actors="$2"; shift 2 ;;
@@ -35,6 +37,7 @@ while [ $# -gt 0 ]; do
     --init-replay) init_args+=(--init-replay "$2"); shift 2 ;;
     --resume) resume="$2"; shift 2 ;;
     --no-eval) evaluate=0; shift ;;
+    --until-solved) cfg_args+=(--set run.until_solved=true); shift ;;
     -h|--help) usage; exit 0 ;;
     *) echo "launch.sh: unknown option '$1'" >&2; usage >&2; exit 2 ;;
   esac
@@ -150,6 +153,8 @@ if [ "$status" -ne 0 ]; then
   echo "the learner failed (status $status); see the output above and $run" >&2
   exit "$status"
 fi
+solved="$(sed -n 's/^ *"solved_at_episode": \([0-9]*\),*$/\1/p' "$run/learner.json")"
+[ -n "$solved" ] && echo "solved on the stop episodes after episode $solved, $(sed -n 's/^ *"solved_at_seconds": \([0-9.]*\),*$/\1/p' "$run/learner.json") s of training"
 if [ "$evaluate" = 1 ]; then
   "$bin" eval --model "$run/model.safetensors" --json > "$run/eval.json"
   "$bin" eval --model "$run/model.safetensors"

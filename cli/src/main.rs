@@ -780,7 +780,7 @@ fn bench_learner(
                 s.max,
                 flops / 1e6,
                 gflops,
-                100.0 * gflops / peak.median
+                100.0 * gflops / peak.max
             );
         }
     }
@@ -991,6 +991,8 @@ fn learner(args: LearnerArgs) -> Result<()> {
         broadcasts = s.versions,
         seconds = s.seconds,
         replay_ratio = s.replay_ratio,
+        solved_at_episode = s.solved_at_episode,
+        solved_at_seconds = s.solved_at_seconds,
         "learner stopped"
     );
     match s.stop {

@@ -59,6 +59,8 @@ pub enum StopReason {
     Interrupted,
     /// No actor process was alive for `learner.no_actor_seconds` while episodes remained.
     NoActors,
+    /// `run.until_solved`: the stop check found the task solved on its own episodes.
+    Solved,
 }
 
 /// What the learner did; written as `learner.json`.
@@ -82,6 +84,13 @@ pub struct LearnerSummary {
     pub stop: StopReason,
     /// Episodes the run had done when this learner resumed it (0 for a fresh run).
     pub resumed_at: u64,
+    /// With `run.until_solved`: the episodes recorded when the stop check first found the task
+    /// solved (checked every `run.eval_every` episodes on `run.stop_episodes` of its own).
+    pub solved_at_episode: Option<u64>,
+    /// The learner's seconds by then, less those the stop checks took.
+    pub solved_at_seconds: Option<f64>,
+    /// Seconds the stop checks took.
+    pub stop_check_seconds: f64,
 }
 
 /// What the learner's checkpoint keeps besides the model and the replay buffer.
@@ -130,6 +139,9 @@ pub enum LearnerError {
     /// A transfer file was refused.
     #[error(transparent)]
     Transfer(#[from] colav_train::transfer::TransferError),
+    /// The stop check's evaluation failed.
+    #[error(transparent)]
+    StopCheck(#[from] colav_train::TrainError),
     /// The run to resume is done.
     #[error("the run has recorded all its {0} episodes; give more with --episodes to go on")]
     Finished(u64),
@@ -517,6 +529,10 @@ fn train(
         ingest.goodbyes(ports)?;
         learn_some(cfg, limiter, ports, l, &mut clock.rows)?;
         clock.tick(cfg, domain, ports, l, ingest, files)?;
+        if clock.solved_now(cfg, l, ingest)? {
+            clock.progress.finish();
+            return Ok(StopReason::Solved);
+        }
         if let Some(stop) = clock.should_stop(opts, ingest) {
             clock.progress.finish();
             return Ok(stop);
@@ -535,6 +551,14 @@ struct Clock {
     rows: RowStats,
     progress: Progress,
     writer: CheckpointWriter,
+    stop_check: StopCheck,
+}
+
+/// `run.until_solved`'s check: when it is next due, what the checks cost, what they found.
+struct StopCheck {
+    next: u64,
+    seconds: f64,
+    solved: Option<(u64, f64)>,
 }
 
 impl Clock {
@@ -549,7 +573,40 @@ impl Clock {
             rows: RowStats::new(),
             progress: Progress::new(cfg.run.episodes as u64, progress).resumed(resumed_at),
             writer: CheckpointWriter { dir: dir.to_path_buf(), job: None },
+            stop_check: StopCheck {
+                next: resumed_at + cfg.run.eval_every as u64,
+                seconds: 0.0,
+                solved: None,
+            },
         }
+    }
+
+    /// With `run.until_solved`, every `run.eval_every` episodes: whether the averaged weights
+    /// solve the stop check's own episodes (never the evaluation or held-out ones).
+    fn solved_now(
+        &mut self,
+        cfg: &Config,
+        l: &Learner,
+        ingest: &ingest::Ingest,
+    ) -> Result<bool, LearnerError> {
+        let c = &mut self.stop_check;
+        if !cfg.run.until_solved || ingest.episodes < c.next {
+            return Ok(false);
+        }
+        c.next = ingest.episodes + cfg.run.eval_every as u64;
+        let t = Instant::now();
+        let solved = colav_train::sync::solved(cfg, &mut l.agent.average_policy())?;
+        c.seconds += t.elapsed().as_secs_f64();
+        if solved {
+            let secs = self.start.elapsed().as_secs_f64() - c.seconds;
+            tracing::info!(
+                episode = ingest.episodes,
+                seconds = secs,
+                "solved on the stop episodes"
+            );
+            c.solved = Some((ingest.episodes, secs));
+        }
+        Ok(solved)
     }
 
     fn tick(
@@ -706,6 +763,9 @@ fn finish(
         delivery: ingest.delivery(),
         stop,
         resumed_at: l.resumed_at,
+        solved_at_episode: clock.stop_check.solved.map(|s| s.0),
+        solved_at_seconds: clock.stop_check.solved.map(|s| s.1),
+        stop_check_seconds: clock.stop_check.seconds,
     };
     let path = files.dir.join("learner.json");
     let json = serde_json::to_string_pretty(&summary).expect("a summary serialises");

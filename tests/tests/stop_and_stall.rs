@@ -294,3 +294,39 @@ fn launch_sh_resumes_an_interrupted_run_to_its_episode_count() {
     assert_eq!(episodes_recorded(&run), (done + 8) as usize, "every episode once");
     assert!(run.join("training.png").exists(), "launch.sh draws the run's plots at the end");
 }
+
+#[test]
+fn launch_sh_until_solved_stops_at_the_first_check_that_passes() {
+    // Without the obstacle and with a reach radius wider than the workspace, the first stop
+    // check passes (the barely moving initial arm touches nothing), so the run ends there,
+    // long before its 100,000 episodes.
+    let dir = RunDir::new("launch-until-solved");
+    let run = dir.join("run");
+    let extra = [
+        "--until-solved",
+        "--set",
+        "obstacle.enabled=false",
+        "--set",
+        "target.reach_radius=10",
+        "--set",
+        "run.eval_every=4",
+        "--set",
+        "run.stop_episodes=3",
+    ];
+    let mut child = launch(&run, &extra);
+    let id = launched_run_id(&run);
+    let _guard = DomainGuard(id);
+    let ended = eventually(Duration::from_secs(120), || child.try_wait().unwrap().is_some());
+    if !ended {
+        child.kill().ok();
+    }
+    assert!(ended, "the run did not stop when solved");
+    assert_eq!(child.wait().unwrap().code(), Some(0));
+    let s = learner_summary(&run);
+    assert_eq!(s["stop"].as_str(), Some("solved"), "{s}");
+    let at = s["solved_at_episode"].as_u64().expect("the episode it was solved at");
+    assert!((4..1000).contains(&at), "solved at episode {at}");
+    assert!(s["solved_at_seconds"].as_f64().unwrap() > 0.0, "{s}");
+    let out = std::fs::read_to_string(run.with_extension("launch.out")).unwrap();
+    assert!(out.contains(&format!("solved on the stop episodes after episode {at}")), "{out}");
+}

@@ -476,7 +476,7 @@ pub fn replay_metadata(cfg: &Config) -> Vec<(&'static str, String)> {
 /// Whether `policy` solves the task on the stop check's own episodes (`run.stop_episodes` from
 /// the `STOP` stream): no collision and reach >= `run.solved_reach`. The pendulum has no such
 /// goal.
-fn solved(cfg: &Config, policy: &mut colav_naf::Policy) -> Result<bool, TrainError> {
+pub fn solved(cfg: &Config, policy: &mut colav_naf::Policy) -> Result<bool, TrainError> {
     if cfg.env.kind != EnvKind::Comau {
         return Ok(false);
     }
