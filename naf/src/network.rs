@@ -167,21 +167,21 @@ pub fn forward<T: Real>(
         let input = if l == 0 { x } else { &before[l - 1][..] };
         let out = &mut rest[0][..];
         let rows = if l == last { out_rows.min(o) } else { o };
-        for col in out.chunks_exact_mut(o) {
-            col[..rows].copy_from_slice(&params[bias..bias + rows]);
-        }
         matmul(
             MatMut::from_column_major_slice_with_stride_mut(out, rows, b, o),
-            Accum::Add,
+            Accum::Replace,
             wt(params, w, i, o).subcols(0, rows).transpose(),
             MatRef::from_column_major_slice(input, i, b),
             T::ONE,
             Par::Seq,
         );
-        if l < last {
-            // An unconditional store, so the loop vectorises to a max.
-            for v in out.iter_mut() {
-                *v = if *v > T::ZERO { *v } else { T::ZERO };
+        // The bias joins in the pass the ReLU makes anyway, not in one of its own before.
+        let bias = &params[bias..bias + rows];
+        for col in out.chunks_exact_mut(o) {
+            for (v, b) in col[..rows].iter_mut().zip(bias) {
+                let z = *v + *b;
+                // An unconditional store, so the loop vectorises to a max.
+                *v = if l == last || z > T::ZERO { z } else { T::ZERO };
             }
         }
     }
