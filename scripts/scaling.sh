@@ -4,11 +4,12 @@
 # updates/s, inserts/s, replay ratio and policy lag into results/scaling/scaling.csv and a plot,
 # results/scaling/scaling.svg.
 #   scripts/scaling.sh [--max-actors N] [--seconds S] [--ratio R] [--queue Q]
-# R = 0: the learner runs free; Q: actors.queue_batches, 8 by default here (the run's default,
-# 2, keeps training data fresh but holds free-running actors back).
+# R = 0: the learner runs free; Q: actors.queue_batches, 64 by default here (the run's default,
+# 2, keeps training data fresh but holds free-running actors back; at 8 an actor still spent
+# 45 % of its time blocked on the full queue while the learner did 16 updates between drains).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-max=$(nproc) seconds=30 ratio=0 queue=8
+max=$(nproc) seconds=30 ratio=0 queue=64
 while [ $# -gt 0 ]; do
   case "$1" in
     --max-actors) max="$2"; shift 2 ;;

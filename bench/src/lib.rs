@@ -65,13 +65,11 @@ pub fn env_steps_per_second(
 }
 
 /// Floating-point operations of one NAF update on a batch of `batch`: forward of the online
-/// network and of the target's (its output layer only for V), weight gradients of every layer
-/// and input gradients of all but the first (2 FLOP per multiply-add).
+/// and target networks, weight gradients of every layer and input gradients of all but the
+/// first (2 FLOP per multiply-add).
 pub fn naf_update_flops(layout: &colav_naf::Layout, batch: usize) -> f64 {
     let first = layout.obs_dim * layout.hidden[0];
-    let &(i, o) = layout.layers().last().expect("a network has layers");
-    let unused_target_rows = i * (o - 1);
-    2.0 * batch as f64 * (4 * layout.macs() - first - unused_target_rows) as f64
+    2.0 * batch as f64 * (4 * layout.macs() - first) as f64
 }
 
 /// NAF updates per second on the calling thread, on random batches cycled from a pool.

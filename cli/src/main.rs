@@ -190,9 +190,9 @@ struct TrainSyncArgs {
     /// Skip the evaluation of the final policy.
     #[arg(long)]
     no_eval: bool,
-    /// Stop once the greedy policy solves the task (no collision, reach >= run.solved_reach)
-    /// on run.stop_episodes episodes of its own, checked at every learning-curve point; the
-    /// evaluation episodes then judge it (run.until_solved).
+    /// Stop once the averaged policy solves the task (no collision, reach >= run.solved_reach,
+    /// 0.97) on run.stop_episodes (200) episodes of its own, checked at every learning-curve
+    /// point; the evaluation episodes then judge it (run.until_solved).
     #[arg(long)]
     until_solved: bool,
     /// No progress display.

@@ -498,12 +498,15 @@ pub struct RunConfig {
     pub eval_every: u32,
     /// Episodes of each of those evaluations.
     pub eval_curve_episodes: u32,
-    /// train-sync stops early once the greedy policy solves the task on episodes of its own
-    /// (checked at every learning-curve point): no collision and reach >= `solved_reach`.
+    /// train-sync and the learner stop early once the averaged policy solves the task on
+    /// episodes of its own (checked every `eval_every` episodes): no collision and reach >=
+    /// `solved_reach`.
     pub until_solved: bool,
     /// Episodes of that check: their own seed stream, never the evaluation or held-out ones.
     pub stop_episodes: u32,
-    /// Reach rate that counts as solved (setting iv's goal: 0.95).
+    /// Reach rate on the stop episodes that counts as solved: above setting iv's goal (0.95),
+    /// since the 100 evaluation episodes that judge the stop measure reach only to about
+    /// +-0.02 (at 0.95 on 100 stop episodes, 2 of 3 stops were wrong: README).
     pub solved_reach: f64,
 }
 
@@ -517,8 +520,8 @@ impl Default for RunConfig {
             eval_every: 50,
             eval_curve_episodes: 20,
             until_solved: false,
-            stop_episodes: 50,
-            solved_reach: 0.95,
+            stop_episodes: 200,
+            solved_reach: 0.97,
         }
     }
 }

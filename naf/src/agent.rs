@@ -295,8 +295,10 @@ multiversion! {
         let r = s.samples.clone();
         let states = r.start * obs_dim..r.end * obs_dim;
         let obs = &batch.obs[states.clone()];
-        // The target is needed only through V, the output layer's first row.
-        forward(net.layout, net.target, &batch.next_obs[states], &mut s.ws_target, 1);
+        // The target is needed only through V, the output layer's first row, but a one-row
+        // product rounds V otherwise than the whole layer's, and train-sync's results move
+        // with such roundings (README, Speed): the whole layer keeps them.
+        forward(net.layout, net.target, &batch.next_obs[states], &mut s.ws_target, out_dim);
         let gamma = T::from_f64(net.hyper.gamma);
         let out = s.ws_target.output();
         for (k, b) in r.clone().enumerate() {

@@ -4,9 +4,9 @@
 //! exploration step, the replay insertion or the update changes them; so would a change to the
 //! maths, which must then say so and renew them. Renewed: "comau defaults" when the elbow
 //! became two capsules (its clearances, so its obstacle rewards, changed; the tiny
-//! configuration's hashes did not); all three when the target network's forward pass computed
-//! only V (a one-row product that faer sums in another order) and the evaluation policy's
-//! layers became fused multiply-adds over input-major weights (same maths, other roundings).
+//! configuration's hashes did not); the learning curves' when the evaluation policy's layers
+//! became fused multiply-adds over input-major weights (same maths, other roundings of the
+//! returns; the tensors' hashes did not change).
 
 mod common;
 
@@ -56,9 +56,9 @@ fn defaults_short() -> Config {
 #[test]
 fn train_sync_is_bit_identical_to_the_build_before_the_refactor() {
     let cases = [
-        ("comau tiny", tiny(EnvKind::Comau), (0xaff26e68cc0198b1, 0xd08e0d9dccda34fe)),
-        ("pendulum tiny", tiny(EnvKind::Pendulum), (0x673a0b00613e0df5, 0x44d3b458c864488c)),
-        ("comau defaults, 3 episodes", defaults_short(), (0x20f4e0545032f44b, 0x3c2074ec5171d603)),
+        ("comau tiny", tiny(EnvKind::Comau), (0xef0f77bd9e3e4548, 0xd08e0d9dccda34fe)),
+        ("pendulum tiny", tiny(EnvKind::Pendulum), (0x360bc63c5b6d9420, 0x24e18f72d3e9e602)),
+        ("comau defaults, 3 episodes", defaults_short(), (0xf63604a93da94e7f, 0xa18750e35eeb5ad8)),
     ];
     let print = std::env::var_os("COLAV_PRINT_FIXTURE").is_some();
     for (name, cfg, want) in cases {
