@@ -43,25 +43,35 @@ python3 - "$out" <<'PY'
 import csv, sys
 out = sys.argv[1]
 rows = list(csv.DictReader(open(f"{out}/scaling.csv")))
-w, h, m = 640, 400, 60
+w, h, m = 660, 400, 75
 xs = [int(r["actors"]) for r in rows]
 series = [("env_steps_per_s", "#1f77b4", "env steps/s"), ("updates_per_s", "#d62728", "updates/s")]
-ymax = max(float(r[k]) for r in rows for k, _, _ in series) * 1.1 or 1
+# A log scale: steps/s and updates/s differ by two orders of magnitude.
+import math
+vals = [float(r[k]) for r in rows for k, _, _ in series if float(r[k]) > 0]
+lo = 10 ** math.floor(math.log10(min(vals))) if vals else 1
+hi = 10 ** math.ceil(math.log10(max(vals))) if vals else 10
 def px(x): return m + (x - 1) / max(max(xs) - 1, 1) * (w - 2 * m)
-def py(y): return h - m - y / ymax * (h - 2 * m)
+def py(y): return h - m - (math.log10(max(y, lo)) - math.log10(lo)) / (math.log10(hi) - math.log10(lo)) * (h - 2 * m)
 svg = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="12">',
        f'<rect width="{w}" height="{h}" fill="white"/>',
        f'<line x1="{m}" y1="{h-m}" x2="{w-m}" y2="{h-m}" stroke="black"/><line x1="{m}" y1="{m}" x2="{m}" y2="{h-m}" stroke="black"/>',
        f'<text x="{w/2}" y="{h-15}" text-anchor="middle">actors</text>',
-       f'<text x="{w/2}" y="25" text-anchor="middle">colav scaling ({rows[0]["seconds"]} s per point)</text>']
+       f'<text x="{w/2}" y="25" text-anchor="middle">colav scaling ({rows[0]["seconds"]} s per point; log scale)</text>']
 for x in xs:
     svg.append(f'<text x="{px(x)}" y="{h-m+18}" text-anchor="middle">{x}</text>')
-for k in range(5):
-    y = ymax * k / 4
+y = lo
+while y <= hi:
+    svg.append(f'<line x1="{m}" y1="{py(y)}" x2="{w-m}" y2="{py(y)}" stroke="#ddd"/>')
     svg.append(f'<text x="{m-6}" y="{py(y)+4}" text-anchor="end">{y:,.0f}</text>')
+    y *= 10
 for i, (key, color, label) in enumerate(series):
     pts = " ".join(f"{px(int(r['actors']))},{py(float(r[key]))}" for r in rows)
     svg.append(f'<polyline points="{pts}" fill="none" stroke="{color}" stroke-width="2"/>')
+    for r in rows:
+        x, y = px(int(r["actors"])), py(float(r[key]))
+        svg.append(f'<circle cx="{x}" cy="{y}" r="3" fill="{color}"/>')
+        svg.append(f'<text x="{x+6}" y="{y-6}" fill="{color}">{float(r[key]):,.0f}</text>')
     svg.append(f'<text x="{w-m-120}" y="{m+16*i}" fill="{color}">{label}</text>')
 svg.append("</svg>")
 open(f"{out}/scaling.svg", "w").write("\n".join(svg))
