@@ -117,9 +117,8 @@ pub struct Naf<T> {
     shards: Vec<Shard<T>>,
     /// Where the parameters are cut into one piece per thread for the element-wise passes.
     cuts: Vec<usize>,
-    /// The pieces' sums of squares of the gradient, and their total after
-    /// [`Naf::loss_and_grad`].
-    squares: (Vec<f64>, f64),
+    /// Scratch for the pieces' sums of squares of the gradient.
+    squares: Vec<f64>,
     batch: usize,
     scratch: (Vec<T>, Vec<T>),
 }
@@ -151,7 +150,7 @@ impl<T: Real> Naf<T> {
         Self {
             shards: vec![Shard::new(&layout, 0..batch)],
             cuts: Vec::new(),
-            squares: (vec![0.0], 0.0),
+            squares: vec![0.0],
             batch,
             scratch: (vec![T::ZERO; layout.max_width()], vec![T::ZERO; layout.max_width()]),
             layout,
@@ -193,7 +192,7 @@ impl<T: Real> Naf<T> {
             .map(|r| r.start * 1024)
             .filter(|&c| c < self.layout.n_params())
             .collect();
-        self.squares = (vec![0.0; self.cuts.len() + 1], 0.0);
+        self.squares = vec![0.0; self.cuts.len() + 1];
     }
 
     /// Threads an update runs on.
@@ -215,6 +214,12 @@ impl<T: Real> Naf<T> {
     /// The loss of `batch` under the online parameters and its gradient (into the agent's
     /// gradient buffer); returns (loss, mean Q). Targets come from the target network, held fixed.
     pub fn loss_and_grad(&mut self, batch: &Batch<T>) -> (f64, f64) {
+        let (loss, mean_q, _) = self.loss_grad_and_squares(batch);
+        (loss, mean_q)
+    }
+
+    /// [`Naf::loss_and_grad`], and the gradient's sum of squares.
+    fn loss_grad_and_squares(&mut self, batch: &Batch<T>) -> (f64, f64, f64) {
         assert_eq!(batch.size, self.batch, "batch size does not match the agent's buffers");
         let net = Nets {
             layout: &self.layout,
@@ -224,16 +229,16 @@ impl<T: Real> Naf<T> {
         };
         let (first, rest) = self.shards.split_first_mut().expect("an agent has a shard");
         if rest.is_empty() {
-            net.shard_loss_and_grad(batch, first);
+            shard_loss_and_grad(&net, batch, first);
         } else {
             // rayon's threads live on between updates, so their buffers (faer's packing
             // space among them) stay allocated and warm; a thread spawned per update
             // started cold every time.
             rayon::in_place_scope(|scope| {
                 for s in rest.iter_mut() {
-                    scope.spawn(move |_| net.shard_loss_and_grad(batch, s));
+                    scope.spawn(move |_| shard_loss_and_grad(&net, batch, s));
                 }
-                net.shard_loss_and_grad(batch, first);
+                shard_loss_and_grad(&net, batch, first);
             });
         }
         let (mut loss, mut sum_q) = first.sums;
@@ -242,18 +247,17 @@ impl<T: Real> Naf<T> {
         }
         // Empty (so allocating nothing) on one thread.
         let others: Vec<&[T]> = rest.iter().map(|s| &s.grad[..]).collect();
-        let (pieces, total) = &mut self.squares;
-        *total = sum_into_and_square(&mut first.grad, &others, &self.cuts, pieces);
+        let squares = sum_into_and_square(&mut first.grad, &others, &self.cuts, &mut self.squares);
         let n = batch.size as f64;
-        (loss / n, sum_q / n)
+        (loss / n, sum_q / n, squares)
     }
 
     /// One update: TD loss, backward pass, gradient clipping, Adam, soft target update, and the
     /// running average.
     pub fn update(&mut self, batch: &Batch<T>) -> UpdateStats {
-        let (loss, mean_q) = self.loss_and_grad(batch);
+        let (loss, mean_q, squares) = self.loss_grad_and_squares(batch);
         let grad = &self.shards[0].grad;
-        let (scale, grad_norm) = clip_factor_of_squares(self.squares.1, self.hyper.grad_clip);
+        let (scale, grad_norm) = clip_factor_of_squares(squares, self.hyper.grad_clip);
         let h = &self.hyper;
         self.adam.step_and_follow_split(
             &mut self.online,
@@ -277,34 +281,26 @@ struct Nets<'a, T> {
     target: &'a [T],
 }
 
-impl<T: Real> Nets<'_, T> {
+multiversion! {
     /// Shard `s` of `batch`: its TD targets, its loss terms' gradient (each divided by the
     /// whole batch's size, so the shards' gradients sum to the batch's) into `s.grad`, and the
-    /// sums of its loss terms and Q values into `s.sums`.
-    fn shard_loss_and_grad(&self, batch: &Batch<T>, s: &mut Shard<T>) {
-        shard_kernel(self, batch, s);
-    }
-}
-
-multiversion! {
-    /// [`Nets::shard_loss_and_grad`], compiled whole for each instruction set: faer's products
-    /// leave the vector registers' upper halves in use, and the baseline (SSE) loops between
-    /// them, the head's above all, then ran several times slower.
-    fn shard_kernel<T: Real>(net: &Nets<'_, T>, batch: &Batch<T>, s: &mut Shard<T>) {
+    /// sums of its loss terms and Q values into `s.sums`. Compiled whole for each instruction
+    /// set: faer's products leave the vector registers' upper halves in use, and baseline (SSE)
+    /// loops between them, the head's above all, then ran several times slower.
+    fn shard_loss_and_grad<T: Real>(net: &Nets<'_, T>, batch: &Batch<T>, s: &mut Shard<T>) {
         let (obs_dim, act, out_dim) = (net.layout.obs_dim, net.layout.act_dim, net.layout.out_dim());
         let r = s.samples.clone();
         let states = r.start * obs_dim..r.end * obs_dim;
         let obs = &batch.obs[states.clone()];
-        // The target is needed only through V, the output layer's first row, but a one-row
-        // product rounds V otherwise than the whole layer's, and train-sync's results move
-        // with such roundings (README, Speed): the whole layer keeps them.
-        forward(net.layout, net.target, &batch.next_obs[states], &mut s.ws_target, out_dim);
+        // Only V is read, but the whole layer: a one-row product rounds V otherwise, and every
+        // later bit of a training with it (README, Speed).
+        forward(net.layout, net.target, &batch.next_obs[states], &mut s.ws_target);
         let gamma = T::from_f64(net.hyper.gamma);
         let out = s.ws_target.output();
         for (k, b) in r.clone().enumerate() {
             s.y[k] = batch.reward[b] + gamma * batch.not_done[b] * out[k * out_dim];
         }
-        forward(net.layout, net.online, obs, &mut s.ws, out_dim);
+        forward(net.layout, net.online, obs, &mut s.ws);
         let (out, d_out) = s.ws.output_and_grad_mut();
         let acts = &batch.act[r.start * act..r.end * act];
         let clamp = T::from_f64(net.hyper.log_diag_clamp);

@@ -145,16 +145,9 @@ fn wt<'a, T: Real>(params: &'a [T], w: usize, i: usize, o: usize) -> MatRef<'a, 
     MatRef::from_column_major_slice(&params[w..w + i * o], i, o)
 }
 
-/// Batched forward pass of `x` (`obs_dim x B`, column-major) into `ws`, of the output layer's
-/// first `out_rows` rows only (the rest of it is left as it was).
+/// Batched forward pass of `x` (`obs_dim x B`, column-major) into `ws`.
 #[inline(always)]
-pub fn forward<T: Real>(
-    layout: &Layout,
-    params: &[T],
-    x: &[T],
-    ws: &mut Workspace<T>,
-    out_rows: usize,
-) {
+pub fn forward<T: Real>(layout: &Layout, params: &[T], x: &[T], ws: &mut Workspace<T>) {
     let b = ws.batch;
     let layers = layout.layers();
     let offsets = layout.offsets();
@@ -166,19 +159,18 @@ pub fn forward<T: Real>(
         let (before, rest) = ws.acts.split_at_mut(l);
         let input = if l == 0 { x } else { &before[l - 1][..] };
         let out = &mut rest[0][..];
-        let rows = if l == last { out_rows.min(o) } else { o };
         matmul(
-            MatMut::from_column_major_slice_with_stride_mut(out, rows, b, o),
+            MatMut::from_column_major_slice_mut(out, o, b),
             Accum::Replace,
-            wt(params, w, i, o).subcols(0, rows).transpose(),
+            wt(params, w, i, o).transpose(),
             MatRef::from_column_major_slice(input, i, b),
             T::ONE,
             Par::Seq,
         );
         // The bias joins in the pass the ReLU makes anyway, not in one of its own before.
-        let bias = &params[bias..bias + rows];
+        let bias = &params[bias..bias + o];
         for col in out.chunks_exact_mut(o) {
-            for (v, b) in col[..rows].iter_mut().zip(bias) {
+            for (v, b) in col.iter_mut().zip(bias) {
                 let z = *v + *b;
                 // An unconditional store, so the loop vectorises to a max.
                 *v = if l == last || z > T::ZERO { z } else { T::ZERO };

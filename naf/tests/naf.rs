@@ -186,7 +186,7 @@ fn policy_matches_the_batched_network() {
         let batch = 5;
         let x: Vec<f32> = (0..obs * batch).map(|_| normal(&mut rng) as f32).collect();
         let mut ws = Workspace::new(&layout, batch);
-        forward(&layout, &params, &x, &mut ws, layout.out_dim());
+        forward(&layout, &params, &x, &mut ws);
         let out_dim = layout.out_dim();
         for b in 0..batch {
             let mut mu = vec![0.0f32; act];
