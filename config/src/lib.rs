@@ -35,6 +35,38 @@ pub struct Config {
     pub actors: ActorsConfig,
     /// The learner process of the actor-learner system.
     pub learner: LearnerConfig,
+    /// Actors on other hosts, over Zenoh.
+    pub transport: TransportConfig,
+}
+
+/// Actors on other hosts (DESIGN.md §5): the learner listens on a Zenoh endpoint besides its
+/// iceoryx2 services, and remote actors connect to it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TransportConfig {
+    /// The learner's Zenoh endpoint, `tcp/ADDR:PORT` (`colav learner --listen`); empty: no
+    /// remote actors.
+    pub listen: String,
+    /// The learner a remote actor connects to, `tcp/HOST:PORT` (`colav actor --connect`);
+    /// empty: the actor joins the local learner over shared memory.
+    pub connect: String,
+    /// Transition batches (of 64) a remote actor may have sent beyond what the learner has taken
+    /// in: the link's flow control, as `actors.queue_batches` is the local queue's.
+    pub window_batches: u32,
+    /// Shortest time between two weight broadcasts to remote actors, milliseconds (each is the
+    /// whole network, 320 KB at the default size, to every remote actor).
+    pub weights_every_ms: u64,
+}
+
+impl Default for TransportConfig {
+    fn default() -> Self {
+        Self {
+            listen: String::new(),
+            connect: String::new(),
+            window_batches: 8,
+            weights_every_ms: 50,
+        }
+    }
 }
 
 /// The actor processes (DESIGN.md §5).
@@ -237,6 +269,10 @@ pub struct EnvConfig {
     pub accel_max: [f64; 6],
     /// End the episode (as terminal) on the first collision.
     pub end_on_collision: bool,
+    /// A simulated simulator's cost per control step, milliseconds, that actors of the
+    /// actor-learner system pay by sleeping (V-REP near real time: 50; MuJoCo-like: 1), so that
+    /// the scaling experiment can show what actors are for. train-sync and evaluation ignore it.
+    pub step_cost_ms: f64,
 }
 
 impl Default for EnvConfig {
@@ -250,6 +286,7 @@ impl Default for EnvConfig {
             velocity_bound: [1.0; 6],
             accel_max: [8.0, 8.0, 8.0, 20.0, 20.0, 20.0],
             end_on_collision: false,
+            step_cost_ms: 0.0,
         }
     }
 }
@@ -674,6 +711,7 @@ impl Config {
         self.run.check(&mut Checker::new("run", &mut errors));
         self.actors.check(&mut Checker::new("actors", &mut errors));
         self.learner.check(&mut Checker::new("learner", &mut errors));
+        self.transport.check(&mut Checker::new("transport", &mut errors));
         errors
     }
 
@@ -847,6 +885,15 @@ mod rules {
     pub fn replay_capacity(n: &usize) -> Option<String> {
         (*n > MAX_REPLAY).then(|| format!("must be at most {MAX_REPLAY} transitions"))
     }
+    /// A Zenoh TCP endpoint, or empty for none.
+    #[allow(clippy::ptr_arg)]
+    pub fn endpoint(e: &String) -> Option<String> {
+        let ok = e.is_empty()
+            || e.strip_prefix("tcp/")
+                .and_then(|a| a.rsplit_once(':'))
+                .is_some_and(|(host, port)| !host.is_empty() && port.parse::<u16>().is_ok());
+        (!ok).then(|| "must be empty or a Zenoh TCP endpoint, tcp/HOST:PORT".into())
+    }
     pub fn batch_size(n: &usize) -> Option<String> {
         (*n < 1 || *n > 65_536).then(|| "must be in 1..=65536".into())
     }
@@ -862,6 +909,8 @@ impl EnvConfig {
         check!(c, e.episode_steps, at_least_one);
         c.each("velocity_bound", &e.velocity_bound, positive);
         c.each("accel_max", &e.accel_max, positive);
+        check!(c, e.step_cost_ms, |x| non_negative(x)
+            .or_else(|| (*x > 10_000.0).then(|| "must be at most 10000 (10 s a step)".into())));
     }
 }
 
@@ -982,6 +1031,17 @@ impl ActorsConfig {
         check!(c, a.queue_batches, |n| (!(1..=1024).contains(n))
             .then(|| "must be in 1..=1024".into()));
         check!(c, a.learner_patience_seconds, positive);
+    }
+}
+
+impl TransportConfig {
+    fn check(&self, c: &mut Checker) {
+        let t = self;
+        check!(c, t.listen, endpoint);
+        check!(c, t.connect, endpoint);
+        check!(c, t.window_batches, |n| (!(1..=1024).contains(n))
+            .then(|| "must be in 1..=1024".into()));
+        check!(c, t.weights_every_ms, |n| (*n > 60_000).then(|| "must be at most 60000".into()));
     }
 }
 
@@ -1151,6 +1211,11 @@ mod tests {
             ("reward.c1=inf", "reward.c1", "finite"),
             ("actors.learner_patience_seconds=0", "actors.learner_patience_seconds", "> 0"),
             ("learner.no_actor_seconds=-1", "learner.no_actor_seconds", "> 0"),
+            ("env.step_cost_ms=-1", "env.step_cost_ms", ">= 0"),
+            ("transport.listen=\"udp/1.2.3.4:5\"", "transport.listen", "tcp/HOST:PORT"),
+            ("transport.connect=\"tcp/host\"", "transport.connect", "tcp/HOST:PORT"),
+            ("transport.connect=\"tcp/:80\"", "transport.connect", "tcp/HOST:PORT"),
+            ("transport.window_batches=0", "transport.window_batches", "1..=1024"),
         ];
         for (ov, field, says) in cases {
             let mut c = Config::default();
