@@ -293,6 +293,13 @@ fn collect(dir: &std::path::Path, prefix: &str, depth: u32, found: &mut Vec<std:
     }
 }
 
+/// Whether SIGINT or SIGTERM has arrived, for a process without a domain (a remote actor).
+/// The first call installs the handlers that set the flag: until then SIGTERM ends the process
+/// at once.
+pub fn termination_requested() -> bool {
+    SignalHandler::termination_requested()
+}
+
 /// Checks that a run id is usable in file and service names.
 pub fn check_run_id(run_id: &str) -> Result<(), ShmError> {
     if run_id.is_empty()
