@@ -1,10 +1,12 @@
 //! An actor (DESIGN.md §5): waits for the first weights, then runs the episode loop in its own
-//! COMAU environment with the exploring NAF policy, as train-sync does, but with the
-//! shared-memory adapters: [`ShmAdder`] publishes transitions in batches and each finished
-//! episode, [`ShmWeights`] picks up newer weights between steps without blocking. It stops on
-//! the learner's stop flag, on SIGINT or SIGTERM (saying goodbye first), or by itself when the
-//! learner is gone: at once when its process is dead, after `actors.learner_patience_seconds`
-//! when it is alive but silent (stopped, or stalled by a long checkpoint or a busy machine).
+//! COMAU environment with the exploring NAF policy, as train-sync does, with an adder and a
+//! weights client over a [`Link`]: [`LinkAdder`] delivers transitions in batches and each
+//! finished episode, [`LinkWeights`] picks up newer weights between steps without blocking.
+//! The link is the learner's iceoryx2 services on this host ([`ShmLink`]) or Zenoh to a learner
+//! on another ([`ZenohLink`]). It stops on the learner's stop flag, on SIGINT or SIGTERM
+//! (saying goodbye first), or by itself when the learner is gone: at once when its process (or,
+//! remotely, its presence token) is gone, after `actors.learner_patience_seconds` when it is
+//! alive but silent (stopped, or stalled by a long checkpoint or a busy machine).
 
 use std::time::{Duration, Instant};
 
@@ -12,9 +14,10 @@ use colav_config::{Config, Valid};
 use colav_env::ComauEnv;
 use colav_episode::{EpisodeStats, Flow, Outcome, Transition, run_episode};
 use colav_naf::Policy;
+use colav_remote::{ActorLink, RemoteError};
 use colav_shm_types::{
-    ActorPorts, BATCH, Domain, EpisodeSummary, Goodbye, LEARNER_TIMEOUT, ShmError, TransitionBatch,
-    port_err,
+    ActorPorts, BATCH, Control, Domain, EpisodeSummary, Goodbye, LEARNER_TIMEOUT, ShmError,
+    TransitionBatch, port_err,
 };
 use colav_train::acting::{Adder, Explorer, NafActor, VariableClient};
 use colav_train::seeds::ActingSeeds;
@@ -76,6 +79,9 @@ pub enum ActorError {
     /// The transport failed.
     #[error(transparent)]
     Shm(#[from] ShmError),
+    /// The remote transport failed.
+    #[error(transparent)]
+    Remote(#[from] RemoteError),
     /// The configuration is invalid.
     #[error(transparent)]
     Config(#[from] colav_config::ConfigError),
@@ -106,9 +112,8 @@ fn process_alive(pid: u32) -> bool {
     }
 }
 
-/// The learner's liveness as seen through its heartbeat, and the process's own signals.
-struct Heartbeat<'a> {
-    domain: &'a Domain,
+/// The learner's liveness as seen through its heartbeat, whatever carries it.
+struct Heartbeat {
     last_beat: u64,
     seen_at: Instant,
     learner_pid: Option<u32>,
@@ -116,55 +121,38 @@ struct Heartbeat<'a> {
     warned_at: Option<Instant>,
 }
 
-impl<'a> Heartbeat<'a> {
-    fn new(domain: &'a Domain, patience: Duration) -> Self {
-        Self {
-            domain,
-            last_beat: 0,
-            seen_at: Instant::now(),
-            learner_pid: None,
-            patience,
-            warned_at: None,
-        }
+impl Heartbeat {
+    fn new(patience: Duration) -> Self {
+        Self { last_beat: 0, seen_at: Instant::now(), learner_pid: None, patience, warned_at: None }
     }
 
-    /// Reads the control channel: Some(reason) when the actor must stop.
-    fn check(&mut self, ports: &ActorPorts) -> Result<Option<StopReason>, ShmError> {
-        if self.domain.termination_requested() {
-            return Ok(Some(StopReason::Signal));
+    /// A heartbeat: Some(reason) when it says stop.
+    fn observe(&mut self, c: &Control) -> Option<StopReason> {
+        if c.stop != 0 {
+            return Some(StopReason::Stopped);
         }
-        while let Some(c) = ports
-            .control
-            .receive()
-            .map_err(port_err(&ports.run_id, "reading the control channel"))?
-        {
-            if c.stop != 0 {
-                return Ok(Some(StopReason::Stopped));
+        self.learner_pid = Some(c.learner_pid);
+        if c.beat != self.last_beat {
+            if let Some(t) = self.warned_at.take() {
+                tracing::info!(
+                    silent_s = (t - self.seen_at).as_secs_f64(),
+                    "the learner beats again"
+                );
             }
-            self.learner_pid = Some(c.learner_pid);
-            if c.beat != self.last_beat {
-                if let Some(t) = self.warned_at.take() {
-                    tracing::info!(
-                        silent_s = (t - self.seen_at).as_secs_f64(),
-                        "the learner beats again"
-                    );
-                }
-                self.last_beat = c.beat;
-                self.seen_at = Instant::now();
-            }
+            self.last_beat = c.beat;
+            self.seen_at = Instant::now();
         }
-        Ok(self.judge_silence())
+        None
     }
 
-    /// A silent learner whose process is gone is dead; one whose process lives is slow, and
-    /// is waited for up to the patience bound.
-    fn judge_silence(&mut self) -> Option<StopReason> {
+    /// A silent learner that `alive` says is gone is gone; one that lives is slow, and is
+    /// waited for up to the patience bound.
+    fn judge_silence(&mut self, alive: impl FnOnce(Option<u32>) -> bool) -> Option<StopReason> {
         let silent = self.seen_at.elapsed();
         if silent <= LEARNER_TIMEOUT {
             return None;
         }
-        let alive = self.learner_pid.is_some_and(process_alive);
-        if !alive {
+        if !alive(self.learner_pid) {
             tracing::warn!(
                 silent_s = silent.as_secs_f64(),
                 pid = self.learner_pid,
@@ -191,72 +179,227 @@ impl<'a> Heartbeat<'a> {
     }
 }
 
+/// What an actor needs of its transport: iceoryx2 on this host ([`ShmLink`]), or Zenoh to a
+/// learner on another ([`ZenohLink`]).
+pub trait Link {
+    /// Some(reason) when the actor must stop: the learner said so, a signal came, or the
+    /// learner is gone.
+    fn check(&mut self) -> Result<Option<StopReason>, ActorError>;
+    /// The newest weights into `policy`, if newer ones came; their version.
+    fn take_weights(&mut self, policy: &mut Policy) -> Result<Option<u64>, ActorError>;
+    /// One try at delivering `b` (its `seq` after the last delivered one's); false when there
+    /// is no room yet, after a bounded wait: the caller checks and tries again.
+    fn try_send(&mut self, b: &TransitionBatch) -> Result<bool, ActorError>;
+    /// A finished episode, after its batches.
+    fn send_episode(&mut self, e: &EpisodeSummary) -> Result<(), ActorError>;
+    /// The last word, after everything else this actor sent.
+    fn goodbye(&mut self, g: &Goodbye) -> Result<(), ActorError>;
+}
+
+/// The actor's link to a learner on this host: the run's iceoryx2 services, and the learner's
+/// process id to tell a dead learner from a slow one.
+pub struct ShmLink<'d> {
+    domain: &'d Domain,
+    ports: ActorPorts,
+    beat: Heartbeat,
+}
+
+impl Link for ShmLink<'_> {
+    fn check(&mut self) -> Result<Option<StopReason>, ActorError> {
+        if self.domain.termination_requested() {
+            return Ok(Some(StopReason::Signal));
+        }
+        let p = &self.ports;
+        while let Some(c) =
+            p.control.receive().map_err(port_err(&p.run_id, "reading the control channel"))?
+        {
+            if let Some(r) = self.beat.observe(&c) {
+                return Ok(Some(r));
+            }
+        }
+        Ok(self.beat.judge_silence(|pid| pid.is_some_and(process_alive)))
+    }
+
+    fn take_weights(&mut self, policy: &mut Policy) -> Result<Option<u64>, ActorError> {
+        let p = &self.ports;
+        let mut version = None;
+        while let Some(sample) =
+            p.weights.receive().map_err(port_err(&p.run_id, "receiving weights"))?
+        {
+            if sample.payload().len() != policy.params().len() {
+                return Err(ActorError::Weights {
+                    run_id: p.run_id.clone(),
+                    got: sample.payload().len(),
+                    want: policy.params().len(),
+                });
+            }
+            policy.set_params(sample.payload());
+            version = Some(sample.user_header().version);
+        }
+        Ok(version)
+    }
+
+    fn try_send(&mut self, b: &TransitionBatch) -> Result<bool, ActorError> {
+        let p = &self.ports;
+        let sample = p.transitions.loan_uninit().map_err(port_err(&p.run_id, "loaning a batch"))?;
+        // Nobody took it (the learner is gone or not connected yet), or its queue stayed full
+        // for the bounded wait (actors.send_wait_ms): not delivered.
+        let delivered = matches!(sample.write_payload(*b).send(), Ok(n) if n > 0);
+        if delivered {
+            let _ = p.wakeup.notify();
+        }
+        Ok(delivered)
+    }
+
+    fn send_episode(&mut self, e: &EpisodeSummary) -> Result<(), ActorError> {
+        let p = &self.ports;
+        p.episodes.send_copy(*e).map_err(port_err(&p.run_id, "sending an episode summary"))?;
+        let _ = p.wakeup.notify();
+        Ok(())
+    }
+
+    fn goodbye(&mut self, g: &Goodbye) -> Result<(), ActorError> {
+        let p = &self.ports;
+        p.goodbyes.send_copy(*g).map_err(port_err(&p.run_id, "saying goodbye"))?;
+        let _ = p.wakeup.notify();
+        Ok(())
+    }
+}
+
+/// The actor's link to a learner on another host, over Zenoh: the learner's presence token
+/// tells a dead learner (its token goes with its connection) from a slow one.
+pub struct ZenohLink {
+    link: ActorLink,
+    beat: Heartbeat,
+    /// Where broadcast weights are decoded.
+    params: Vec<f32>,
+}
+
+impl Link for ZenohLink {
+    fn check(&mut self) -> Result<Option<StopReason>, ActorError> {
+        if colav_shm_types::termination_requested() {
+            return Ok(Some(StopReason::Signal));
+        }
+        if let Some(c) = self.link.control()?
+            && let Some(r) = self.beat.observe(&c)
+        {
+            return Ok(Some(r));
+        }
+        let link = &mut self.link;
+        Ok(self.beat.judge_silence(|_| link.learner_present()))
+    }
+
+    fn take_weights(&mut self, policy: &mut Policy) -> Result<Option<u64>, ActorError> {
+        self.params.resize(policy.params().len(), 0.0);
+        let Some(h) = self.link.take_weights(&mut self.params)? else { return Ok(None) };
+        policy.set_params(&self.params);
+        Ok(Some(h.version))
+    }
+
+    fn try_send(&mut self, b: &TransitionBatch) -> Result<bool, ActorError> {
+        Ok(self.link.try_send(b, Duration::from_millis(10))?)
+    }
+
+    fn send_episode(&mut self, e: &EpisodeSummary) -> Result<(), ActorError> {
+        Ok(self.link.send_episode(e)?)
+    }
+
+    fn goodbye(&mut self, g: &Goodbye) -> Result<(), ActorError> {
+        // Everything sent before arrives first; the learner counts on it.
+        let flushed = self.link.flush(Instant::now() + Duration::from_secs(10))?;
+        if !flushed {
+            tracing::warn!("the learner did not acknowledge every batch within 10 s");
+        }
+        if !self.link.goodbye(g, Duration::from_secs(2))? {
+            tracing::warn!("the learner did not answer the goodbye");
+        }
+        tracing::info!(resent = self.link.resent(), "remote actor done");
+        Ok(())
+    }
+}
+
 /// The actor's noise scale: its entry of `actors.noise_scales`, else `noise.scale`.
 pub fn noise_scale(cfg: &Config, actor_id: u32) -> f64 {
     let s = &cfg.actors.noise_scales;
     if s.is_empty() { cfg.noise.scale } else { s[actor_id as usize % s.len()] }
 }
 
-/// Runs an actor until it is told to stop, the learner is gone, or its episodes are done.
+/// Runs an actor until it is told to stop, the learner is gone, or its episodes are done: over
+/// shared memory, or over Zenoh when `transport.connect` names a learner on another host.
 pub fn run_actor(opts: &ActorOptions) -> Result<ActorReport, ActorError> {
+    let patience = Duration::from_secs_f64(opts.cfg.actors.learner_patience_seconds);
+    let interrupted =
+        ActorReport { episodes: 0, transitions: 0, last_version: 0, reason: StopReason::Signal };
+    let endpoint = &opts.cfg.transport.connect;
+    if !endpoint.is_empty() {
+        // Installs the signal handlers before the (possibly long) wait for the learner.
+        colav_shm_types::termination_requested();
+        let process = (opts.actor_id, opts.generation());
+        let window = opts.cfg.transport.window_batches as u64;
+        let link =
+            ActorLink::connect(&opts.run_id, endpoint, process, window, Duration::from_secs(30))?;
+        tracing::info!(endpoint, actor = opts.actor_id, "connected to the learner");
+        let mut link = ZenohLink { link, beat: Heartbeat::new(patience), params: Vec::new() };
+        return run_on(opts, &mut link);
+    }
     let domain = Domain::join(&opts.run_id)?;
     let send_wait = Duration::from_millis(opts.cfg.actors.send_wait_ms);
     let ports = match domain.open_actor(Duration::from_secs(30), send_wait) {
-        Err(ShmError::Interrupted(_)) => {
-            let reason = StopReason::Signal;
-            return Ok(ActorReport { episodes: 0, transitions: 0, last_version: 0, reason });
-        }
+        Err(ShmError::Interrupted(_)) => return Ok(interrupted),
         other => other?,
     };
-    let patience = Duration::from_secs_f64(opts.cfg.actors.learner_patience_seconds);
-    let mut beat = Heartbeat::new(&domain, patience);
-    let report = act(opts, &ports, &mut beat)?;
+    let mut link = ShmLink { domain: &domain, ports, beat: Heartbeat::new(patience) };
+    run_on(opts, &mut link)
+}
+
+/// The episodes on `link`, then the goodbye (unless the learner is gone).
+fn run_on<L: Link>(opts: &ActorOptions, link: &mut L) -> Result<ActorReport, ActorError> {
+    let report = act(opts, link)?;
     if report.reason != StopReason::LearnerGone {
         // The last word: the learner drains until every actor has said it.
-        let bye = Goodbye {
+        link.goodbye(&Goodbye {
             actor_id: opts.actor_id,
             generation: opts.generation() as u32,
             transitions_sent: report.transitions,
             episodes: report.episodes,
             last_version: report.last_version,
-        };
-        ports.goodbyes.send_copy(bye).map_err(port_err(&ports.run_id, "saying goodbye"))?;
-        let _ = ports.wakeup.notify();
+        })?;
     }
     Ok(report)
 }
 
-/// This actor's exploring policy with the shared-memory adder and weights client.
-type ShmActor<'p, 'd> = NafActor<Policy, ShmAdder<'p, 'd>, ShmWeights<'p>>;
+/// This actor's exploring policy with the adder and weights client of its link.
+type LinkActor<'l, L> = NafActor<Policy, LinkAdder<'l, L>, LinkWeights>;
 
-fn act(
-    opts: &ActorOptions,
-    ports: &ActorPorts,
-    beat: &mut Heartbeat<'_>,
-) -> Result<ActorReport, ActorError> {
+fn act<L: Link>(opts: &ActorOptions, link: &mut L) -> Result<ActorReport, ActorError> {
     let cfg = &opts.cfg;
     let layout = colav_train::layout_for(cfg);
     let mut policy = Policy::new(layout.clone(), vec![0.0; layout.n_params()]);
-    let mut weights = ShmWeights { ports, version: 0 };
     let mut report =
         ActorReport { episodes: 0, transitions: 0, last_version: 0, reason: StopReason::Done };
 
-    // The first weights: the history of 1 reaches us on the learner's next broadcast or beat.
-    while !weights.take(&mut policy)? {
-        if let Some(r) = beat.check(ports)? {
+    // The first weights: the learner's next broadcast or beat brings them (iceoryx2's history
+    // of 1), or its queryable does (Zenoh).
+    let version = loop {
+        if let Some(v) = link.take_weights(&mut policy)? {
+            break v;
+        }
+        if let Some(r) = link.check()? {
             report.reason = r;
             return Ok(report);
         }
         std::thread::sleep(Duration::from_millis(2));
-    }
-    tracing::info!(actor = opts.actor_id, version = weights.version, "first weights received");
+    };
+    tracing::info!(actor = opts.actor_id, version, "first weights received");
 
     let seeds = ActingSeeds::actor(cfg.run.seed, opts.actor_id, opts.generation());
     let mut noise_cfg = cfg.noise.clone();
     noise_cfg.scale = noise_scale(cfg, opts.actor_id);
     let explorer = Explorer::new(&noise_cfg, layout.act_dim, seeds.noise);
-    let adder = ShmAdder::new(ports, beat, opts.actor_id, opts.generation());
-    let mut actor: ShmActor = NafActor::new(policy, explorer, adder, weights, layout.act_dim);
+    let step_cost = Duration::from_secs_f64(cfg.env.step_cost_ms / 1e3);
+    let adder = LinkAdder::new(link, opts.actor_id, opts.generation(), step_cost);
+    let weights = LinkWeights { version };
+    let mut actor: LinkActor<L> = NafActor::new(policy, explorer, adder, weights, layout.act_dim);
     let mut env = ComauEnv::new(&cfg.scene())?;
     loop {
         let episode = opts.resumed.episodes + report.episodes;
@@ -282,39 +425,13 @@ fn act(
     }
 }
 
-/// The actor's variable client: the newest broadcast weights, taken between steps without
-/// waiting for them.
-pub struct ShmWeights<'p> {
-    ports: &'p ActorPorts,
+/// The actor's variable client: the newest weights its link brought, taken between steps
+/// without waiting for them.
+pub struct LinkWeights {
     version: u64,
 }
 
-impl ShmWeights<'_> {
-    /// Copies the newest broadcast weights into `policy`; whether there were any.
-    fn take(&mut self, policy: &mut Policy) -> Result<bool, ActorError> {
-        let mut got = false;
-        while let Some(sample) = self
-            .ports
-            .weights
-            .receive()
-            .map_err(port_err(&self.ports.run_id, "receiving weights"))?
-        {
-            if sample.payload().len() != policy.params().len() {
-                return Err(ActorError::Weights {
-                    run_id: self.ports.run_id.clone(),
-                    got: sample.payload().len(),
-                    want: policy.params().len(),
-                });
-            }
-            policy.set_params(sample.payload());
-            self.version = sample.user_header().version;
-            got = true;
-        }
-        Ok(got)
-    }
-}
-
-impl<'p, 'd> VariableClient<Policy, ShmAdder<'p, 'd>> for ShmWeights<'_> {
+impl<'l, L: Link> VariableClient<Policy, LinkAdder<'l, L>> for LinkWeights {
     fn version(&self) -> u64 {
         self.version
     }
@@ -322,64 +439,45 @@ impl<'p, 'd> VariableClient<Policy, ShmAdder<'p, 'd>> for ShmWeights<'_> {
     fn update(
         &mut self,
         policy: &mut Policy,
-        _: &mut ShmAdder<'p, 'd>,
+        adder: &mut LinkAdder<'l, L>,
     ) -> Result<Flow, ActorError> {
-        self.take(policy)?;
+        if let Some(v) = adder.link.take_weights(policy)? {
+            self.version = v;
+        }
         Ok(Flow::Continue)
     }
 }
 
 /// The actor's adder: transitions in batches of [`BATCH`] (an episode's last batch may be
-/// shorter), each sent losslessly, and each finished episode's statistics; it watches the
-/// learner's heartbeat every 64 steps and while a send waits.
-pub struct ShmAdder<'p, 'd> {
-    ports: &'p ActorPorts,
-    beat: &'p mut Heartbeat<'d>,
+/// shorter), each delivered losslessly, and each finished episode's statistics; it checks on
+/// the learner every 64 steps (every step when steps cost time) and while a send waits.
+pub struct LinkAdder<'l, L> {
+    link: &'l mut L,
     batch: Box<TransitionBatch>,
     steps: u64,
     sent: u64,
     stop: Option<StopReason>,
+    step_cost: Duration,
 }
 
-impl<'p, 'd> ShmAdder<'p, 'd> {
-    fn new(
-        ports: &'p ActorPorts,
-        beat: &'p mut Heartbeat<'d>,
-        actor_id: u32,
-        generation: u64,
-    ) -> Self {
+impl<'l, L: Link> LinkAdder<'l, L> {
+    fn new(link: &'l mut L, actor_id: u32, generation: u64, step_cost: Duration) -> Self {
         let batch =
             Box::new(TransitionBatch { actor_id, generation, ..TransitionBatch::default() });
-        Self { ports, beat, batch, steps: 0, sent: 0, stop: None }
+        Self { link, batch, steps: 0, sent: 0, stop: None, step_cost }
     }
 
-    /// Publishes the batch losslessly: a send that finds the learner's buffer full waits a
-    /// bounded time, then is retried, checking the heartbeat in between.
+    /// Delivers the batch, checking on the learner between tries.
     fn send_batch(&mut self) -> Result<Flow, ActorError> {
-        loop {
-            let sample = self
-                .ports
-                .transitions
-                .loan_uninit()
-                .map_err(port_err(&self.ports.run_id, "loaning a batch"))?;
-            match sample.write_payload(*self.batch).send() {
-                // Delivered into the learner's queue.
-                Ok(n) if n > 0 => {
-                    let _ = self.ports.wakeup.notify();
-                    self.sent += self.batch.count as u64;
-                    self.batch.seq += 1;
-                    self.batch.count = 0;
-                    return Ok(Flow::Continue);
-                }
-                // Nobody took it (the learner is gone or not connected yet), or its queue stayed
-                // full for the bounded wait: look at the heartbeat and try again.
-                _ => {
-                    if let Some(r) = self.beat.check(self.ports)? {
-                        return Ok(self.stopping(r));
-                    }
-                }
+        while !self.link.try_send(&self.batch)? {
+            if let Some(r) = self.link.check()? {
+                return Ok(self.stopping(r));
             }
         }
+        self.sent += self.batch.count as u64;
+        self.batch.seq += 1;
+        self.batch.count = 0;
+        Ok(Flow::Continue)
     }
 
     fn stopping(&mut self, r: StopReason) -> Flow {
@@ -388,10 +486,14 @@ impl<'p, 'd> ShmAdder<'p, 'd> {
     }
 }
 
-impl Adder for ShmAdder<'_, '_> {
+impl<L: Link> Adder for LinkAdder<'_, L> {
     type Error = ActorError;
 
     fn add(&mut self, t: &Transition<'_>, version: u64) -> Result<Flow, ActorError> {
+        if !self.step_cost.is_zero() {
+            // The simulated simulator's time for this step (env.step_cost_ms).
+            std::thread::sleep(self.step_cost);
+        }
         let b = &mut self.batch;
         if b.count == 0 {
             b.policy_version = version;
@@ -407,9 +509,8 @@ impl Adder for ShmAdder<'_, '_> {
         if (b.count as usize == BATCH || t.last) && self.send_batch()? == Flow::Stop {
             return Ok(Flow::Stop);
         }
-        if self.steps.is_multiple_of(64)
-            && let Some(r) = self.beat.check(self.ports)?
-        {
+        let due = self.steps.is_multiple_of(64) || !self.step_cost.is_zero();
+        if due && let Some(r) = self.link.check()? {
             return Ok(self.stopping(r));
         }
         Ok(Flow::Continue)
@@ -421,7 +522,7 @@ impl Adder for ShmAdder<'_, '_> {
         s: &EpisodeStats,
         version: u64,
     ) -> Result<Flow, ActorError> {
-        let summary = EpisodeSummary {
+        self.link.send_episode(&EpisodeSummary {
             actor_id: self.batch.actor_id,
             generation: self.batch.generation as u32,
             hit_obstacle: s.hit_obstacle as u32,
@@ -434,12 +535,7 @@ impl Adder for ShmAdder<'_, '_> {
             min_clearance: s.min_clearance,
             policy_version: version,
             transitions_sent: self.sent,
-        };
-        self.ports
-            .episodes
-            .send_copy(summary)
-            .map_err(port_err(&self.ports.run_id, "sending an episode summary"))?;
-        let _ = self.ports.wakeup.notify();
+        })?;
         // Every batch of this episode went first; the next episode's first batch starts a new
         // episode id.
         self.batch.episode_id = episode + 1;

@@ -296,6 +296,11 @@ struct LearnerArgs {
     /// Go on from the run directory's checkpoint.safetensors (launch.sh --resume).
     #[arg(long, conflicts_with_all = ["init_model", "init_replay"])]
     resume: bool,
+    /// Also take actors from other hosts over Zenoh on this endpoint, e.g. tcp/0.0.0.0:7447
+    /// [config: transport.listen]. --actors counts them with the local ones; actor ids must
+    /// differ across hosts.
+    #[arg(long, value_name = "tcp/ADDR:PORT")]
+    listen: Option<String>,
     #[command(flatten)]
     init: InitArgs,
     #[command(flatten)]
@@ -316,6 +321,11 @@ struct ActorArgs {
     /// Stop after this many episodes [default: until the learner stops].
     #[arg(long)]
     max_episodes: Option<u64>,
+    /// Join a learner on another host over Zenoh, e.g. tcp/10.0.0.5:7447 (its --listen)
+    /// [config: transport.connect]; without it the actor joins the local learner over shared
+    /// memory.
+    #[arg(long, value_name = "tcp/HOST:PORT")]
+    connect: Option<String>,
     /// A resumed run's checkpoint.safetensors: this actor id's episodes and generations go on
     /// from what it records.
     #[arg(long, value_name = "FILE")]
@@ -511,7 +521,11 @@ fn main() {
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("COLAV_LOG")
-                .unwrap_or_else(|_| "info".into()),
+                // Zenoh's own info lines (its endpoints, its sessions) are for Zenoh's users.
+                .unwrap_or_else(|_| {
+                    "info,zenoh=warn,zenoh_transport=warn,zenoh_link_tcp=warn,zenoh_config=warn"
+                        .into()
+                }),
         )
         .with_writer(std::io::stderr)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
@@ -958,6 +972,9 @@ fn learner(args: LearnerArgs) -> Result<()> {
         if let Some(s) = args.seed {
             cfg.run.seed = s;
         }
+        if let Some(l) = &args.listen {
+            cfg.transport.listen = l.clone();
+        }
     })?;
     if let Some(m) = args.max_seconds {
         anyhow::ensure!(
@@ -1009,6 +1026,9 @@ fn actor(args: ActorArgs) -> Result<()> {
     let cfg = args.cfg.resolve_with(Config::default(), |cfg| {
         if let Some(s) = args.seed {
             cfg.run.seed = s;
+        }
+        if let Some(c) = &args.connect {
+            cfg.transport.connect = c.clone();
         }
     })?;
     let resumed = match &args.resume_from {

@@ -5,11 +5,12 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-use colav_shm_types::{LearnerPorts, ShmError, TransitionBatch, port_err};
+use colav_shm_types::{EpisodeSummary, Goodbye, ShmError, TransitionBatch, port_err};
 use colav_train::metrics::{EpisodeRow, Metrics};
 use colav_train::replay::Replay;
 
 use crate::LearnerError;
+use crate::links::Links;
 
 /// What one actor process (an actor id in one generation) delivered.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
@@ -114,77 +115,115 @@ impl Ingest {
     /// that took one batch at a time fed on one actor and left the other blocked for the run.
     pub fn transitions(
         &mut self,
-        ports: &LearnerPorts,
+        links: &mut Links<'_>,
         replay: &mut Replay,
         scale: f32,
         version: u64,
     ) -> Result<u64, ShmError> {
+        let ports = links.ports;
         let mut got = 0;
         while let Some(sample) =
             ports.transitions.receive().map_err(port_err(&ports.run_id, "receiving transitions"))?
         {
-            let b = sample.payload();
-            if !self.book(b, version) {
-                continue;
-            }
-            for t in &b.transitions[..b.count as usize] {
-                replay.push(&t.obs, &t.act, t.reward * scale, &t.next_obs, t.terminal != 0);
-            }
-            got += b.count as u64;
+            got += self.insert(sample.payload(), replay, scale, version);
+        }
+        if let Some(remote) = &mut links.remote {
+            remote.take_batches(|b| got += self.insert(b, replay, scale, version));
         }
         Ok(got)
+    }
+
+    /// Books batch `b` and inserts its transitions, unless it is a duplicate; how many.
+    fn insert(
+        &mut self,
+        b: &TransitionBatch,
+        replay: &mut Replay,
+        scale: f32,
+        version: u64,
+    ) -> u64 {
+        if !self.book(b, version) {
+            return 0;
+        }
+        for t in &b.transitions[..b.count as usize] {
+            replay.push(&t.obs, &t.act, t.reward * scale, &t.next_obs, t.terminal != 0);
+        }
+        b.count as u64
     }
 
     /// Episode summaries into metrics rows, up to the budget: episodes that actors finish
     /// while the run is stopping are counted in their delivery, not recorded.
     pub fn episodes(
         &mut self,
-        ports: &LearnerPorts,
+        links: &mut Links<'_>,
         metrics: &mut Metrics,
         path: &Path,
     ) -> Result<(), LearnerError> {
+        let ports = links.ports;
         while let Some(s) =
             ports.episodes.receive().map_err(port_err(&ports.run_id, "receiving episodes"))?
         {
-            let e = *s.payload();
-            // Its batches may still wait in their queue, held back by the rate limiter.
-            self.delivery.entry((e.actor_id, e.generation as u64)).or_default().episodes += 1;
-            if self.episodes >= self.budget {
-                continue;
-            }
-            self.episodes += 1;
-            let row = EpisodeRow {
-                actor: e.actor_id,
-                episode: e.episode,
-                steps: e.steps as u32,
-                ret: e.ret,
-                final_distance: e.final_distance,
-                min_distance: e.min_distance,
-                min_clearance: e.min_clearance,
-                collided: e.hit_obstacle != 0 || e.hit_floor != 0,
-                policy_version: e.policy_version,
-            };
-            metrics.episode(&row).map_err(crate::io(path))?;
+            self.episode(s.payload(), metrics, path)?;
+        }
+        let mut result = Ok(());
+        if let Some(remote) = &mut links.remote {
+            remote.take_episodes(|e| {
+                if result.is_ok() {
+                    result = self.episode(&e, metrics, path);
+                }
+            });
+        }
+        result
+    }
+
+    fn episode(
+        &mut self,
+        e: &EpisodeSummary,
+        metrics: &mut Metrics,
+        path: &Path,
+    ) -> Result<(), LearnerError> {
+        // Its batches may still wait in their queue, held back by the rate limiter.
+        self.delivery.entry((e.actor_id, e.generation as u64)).or_default().episodes += 1;
+        if self.episodes >= self.budget {
+            return Ok(());
+        }
+        self.episodes += 1;
+        let row = EpisodeRow {
+            actor: e.actor_id,
+            episode: e.episode,
+            steps: e.steps as u32,
+            ret: e.ret,
+            final_distance: e.final_distance,
+            min_distance: e.min_distance,
+            min_clearance: e.min_clearance,
+            collided: e.hit_obstacle != 0 || e.hit_floor != 0,
+            policy_version: e.policy_version,
+        };
+        metrics.episode(&row).map_err(crate::io(path))
+    }
+
+    /// Actors' goodbyes.
+    pub fn goodbyes(&mut self, links: &mut Links<'_>) -> Result<(), ShmError> {
+        let ports = links.ports;
+        while let Some(s) =
+            ports.goodbyes.receive().map_err(port_err(&ports.run_id, "receiving goodbyes"))?
+        {
+            self.goodbye(s.payload());
+        }
+        if let Some(remote) = &mut links.remote {
+            remote.take_goodbyes(|g| self.goodbye(&g));
         }
         Ok(())
     }
 
-    /// Actors' goodbyes.
-    pub fn goodbyes(&mut self, ports: &LearnerPorts) -> Result<(), ShmError> {
-        while let Some(s) =
-            ports.goodbyes.receive().map_err(port_err(&ports.run_id, "receiving goodbyes"))?
-        {
-            let g = *s.payload();
-            self.delivery.entry((g.actor_id, g.generation as u64)).or_default().goodbye = true;
-            tracing::info!(
-                actor = g.actor_id,
-                generation = g.generation,
-                transitions = g.transitions_sent,
-                episodes = g.episodes,
-                "actor said goodbye"
-            );
-        }
-        Ok(())
+    fn goodbye(&mut self, g: &Goodbye) {
+        self.delivery.entry((g.actor_id, g.generation as u64)).or_default().goodbye = true;
+        tracing::info!(
+            actor = g.actor_id,
+            generation = g.generation,
+            transitions = g.transitions_sent,
+            episodes = g.episodes,
+            "actor said goodbye"
+        );
     }
 
     /// Every process that delivered anything, and at least `actors` actor ids, said goodbye.

@@ -7,15 +7,14 @@
 
 pub mod ingest;
 pub mod limiter;
+pub mod links;
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use colav_config::{Config, EnvKind, Valid};
 use colav_naf::Naf;
-use colav_shm_types::{
-    Control, Domain, HEARTBEAT, LearnerPorts, Limits, ShmError, WeightsHeader, port_err,
-};
+use colav_shm_types::{Control, Domain, HEARTBEAT, Limits, ShmError, WeightsHeader, port_err};
 use colav_train::Sgd;
 use colav_train::checkpoint::{ActorResume, CheckpointError, LEARNER_KIND};
 use colav_train::metrics::{LearnerRow, Metrics};
@@ -24,6 +23,7 @@ use colav_train::replay::Replay;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
+use links::Links;
 
 pub use ingest::Delivery;
 pub use limiter::RateLimiter;
@@ -118,6 +118,9 @@ pub enum LearnerError {
     /// The transport failed.
     #[error(transparent)]
     Shm(#[from] ShmError),
+    /// The remote transport failed.
+    #[error(transparent)]
+    Remote(#[from] colav_remote::RemoteError),
     /// The configuration is invalid or does not fit the actor-learner system.
     #[error(transparent)]
     Config(#[from] colav_config::ConfigError),
@@ -216,22 +219,18 @@ impl Learner {
         }
     }
 
-    fn publish(&mut self, ports: &LearnerPorts) -> Result<(), ShmError> {
+    /// The next version of the weights to every actor (remote ones as their rate bound allows,
+    /// or at once with `force`).
+    fn publish(&mut self, links: &mut Links<'_>, force: bool) -> Result<(), LearnerError> {
         self.version += 1;
         let params = &self.agent.online;
-        let sample = ports
-            .weights
-            .loan_slice_uninit(params.len())
-            .map_err(port_err(&ports.run_id, "loaning the weights"))?;
-        let mut sample = sample.write_from_slice(params);
-        *sample.user_header_mut() = WeightsHeader {
+        let h = WeightsHeader {
             epoch: self.epoch,
             version: self.version,
             step: self.sgd.updates(),
             len: params.len() as u64,
         };
-        sample.send().map_err(port_err(&ports.run_id, "sending the weights"))?;
-        Ok(())
+        links.publish(&h, params, force)
     }
 
     /// The model with the run's counters.
@@ -435,19 +434,20 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, LearnerError> {
         cfg.actors.queue_batches as usize,
     );
     let ports = domain.create_learner(limits)?;
-    l.publish(&ports)?;
+    let mut links = Links::open(&ports, cfg)?;
+    l.publish(&mut links, true)?;
     let mut ingest = ingest::Ingest::new(cfg.run.episodes as u64);
     ingest.episodes = l.resumed_at;
     let limiter = limiter_for(cfg, l.min_size);
     let mut clock = Clock::new(cfg, opts.progress, &opts.run_dir, l.resumed_at);
     let trained =
-        train(opts, &limiter, &domain, &ports, &mut l, &mut ingest, &mut files, &mut clock);
+        train(opts, &limiter, &domain, &mut links, &mut l, &mut ingest, &mut files, &mut clock);
     // A write in flight finishes before anything else is written.
     let written = clock.writer.collect(true);
     let stop = trained?;
     written?;
-    say_stop(&ports, &mut clock.beat, &l);
-    wait_for_goodbyes(cfg, &domain, &ports, &mut l, &mut ingest, &mut files)?;
+    say_stop(&links, &mut clock.beat, &l);
+    wait_for_goodbyes(cfg, &domain, &mut links, &mut l, &mut ingest, &mut files)?;
     // The final drain took in what was still buffered; catch the updates up to the ratio
     // (a free-running learner has no ratio to catch up to; an interrupted run stops at once).
     while limiter.ratio > 0.0
@@ -476,11 +476,9 @@ struct Beat {
 }
 
 impl Beat {
-    fn send(&mut self, ports: &LearnerPorts, stop: bool, updates: u64) -> Result<(), ShmError> {
+    fn send(&mut self, links: &Links<'_>, stop: bool, updates: u64) -> Result<(), LearnerError> {
         self.n += 1;
-        let c = Control { beat: self.n, stop: stop as u32, learner_pid: self.pid, updates };
-        ports.control.send_copy(c).map_err(port_err(&ports.run_id, "sending the heartbeat"))?;
-        Ok(())
+        links.beat(Control { beat: self.n, stop: stop as u32, learner_pid: self.pid, updates })
     }
 }
 
@@ -490,13 +488,16 @@ fn train(
     opts: &LearnerOptions,
     limiter: &RateLimiter,
     domain: &Domain,
-    ports: &LearnerPorts,
+    links: &mut Links<'_>,
     l: &mut Learner,
     ingest: &mut ingest::Ingest,
     files: &mut RunFiles,
     clock: &mut Clock,
 ) -> Result<StopReason, LearnerError> {
     let cfg = &opts.cfg;
+    let ports = links.ports;
+    // Zenoh wakes no iceoryx2 waitset: with remote actors an idle learner looks every 2 ms.
+    let idle = if links.remote.is_some() { Duration::from_millis(2) } else { HEARTBEAT };
     let waitset = WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
         .create::<ipc::Service>()
@@ -507,7 +508,7 @@ fn train(
     loop {
         // Block for events only when there is nothing to compute; never poll in a loop.
         let busy = limiter.can_update(l.replay.inserted(), l.sgd.updates());
-        let timeout = if busy { Duration::ZERO } else { HEARTBEAT };
+        let timeout = if busy { Duration::ZERO } else { idle };
         let woke = waitset
             .wait_and_process_once_with_timeout(
                 |id| {
@@ -522,13 +523,14 @@ fn train(
         if matches!(woke, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
             return Ok(StopReason::Interrupted);
         }
+        links.poll();
         if limiter.can_insert(l.replay.inserted(), l.sgd.updates()) {
-            ingest.transitions(ports, &mut l.replay, l.scale, l.version)?;
+            ingest.transitions(links, &mut l.replay, l.scale, l.version)?;
         }
-        ingest.episodes(ports, &mut files.metrics, &files.metrics_path)?;
-        ingest.goodbyes(ports)?;
-        learn_some(cfg, limiter, ports, l, &mut clock.rows)?;
-        clock.tick(cfg, domain, ports, l, ingest, files)?;
+        ingest.episodes(links, &mut files.metrics, &files.metrics_path)?;
+        ingest.goodbyes(links)?;
+        learn_some(cfg, limiter, links, l, &mut clock.rows)?;
+        clock.tick(cfg, domain, links, l, ingest, files)?;
         if clock.solved_now(cfg, l, ingest)? {
             clock.progress.finish();
             return Ok(StopReason::Solved);
@@ -613,18 +615,18 @@ impl Clock {
         &mut self,
         cfg: &Config,
         domain: &Domain,
-        ports: &LearnerPorts,
+        links: &Links<'_>,
         l: &Learner,
         ingest: &mut ingest::Ingest,
         files: &mut RunFiles,
     ) -> Result<(), LearnerError> {
         let now = Instant::now();
         if now - self.last_beat >= HEARTBEAT {
-            self.beat.send(ports, false, l.sgd.updates())?;
+            self.beat.send(links, false, l.sgd.updates())?;
             self.last_beat = now;
             // History reaches a late subscriber (a new or restarted actor) only on the next
             // send or connection update, and broadcasts may be far apart before training starts.
-            let _ = ports.weights.update_connections();
+            let _ = links.ports.weights.update_connections();
             let ups = l.sgd.updates() as f64 / self.start.elapsed().as_secs_f64();
             let (u, r, v) = (l.sgd.updates(), l.replay.len(), l.version);
             let status = format!("{u} updates | {ups:.0} upd/s | replay {r} | v{v}");
@@ -634,7 +636,7 @@ impl Clock {
             files.learner_row(&self.rows.row(l, ingest.take_lag()))?;
             // A SIGKILLed actor leaves its ports behind; freeing them lets a restarted one in.
             clean_dead(domain);
-            if domain.alive_peers() > 0 {
+            if domain.alive_peers() + links.remote_actors() > 0 {
                 self.last_peer = now;
             }
         }
@@ -672,10 +674,10 @@ impl Clock {
 fn learn_some(
     cfg: &Config,
     limiter: &RateLimiter,
-    ports: &LearnerPorts,
+    links: &mut Links<'_>,
     l: &mut Learner,
     rows: &mut RowStats,
-) -> Result<(), ShmError> {
+) -> Result<(), LearnerError> {
     for _ in 0..16 {
         if !limiter.can_update(l.replay.inserted(), l.sgd.updates()) {
             break;
@@ -684,7 +686,7 @@ fn learn_some(
         (rows.loss_sum, rows.q_sum, rows.n) =
             (rows.loss_sum + u.loss, rows.q_sum + u.mean_q, rows.n + 1);
         if l.sgd.updates().is_multiple_of(cfg.learner.publish_every) {
-            l.publish(ports)?;
+            l.publish(links, false)?;
         }
     }
     Ok(())
@@ -700,9 +702,9 @@ fn clean_dead(domain: &Domain) {
 
 /// The stop flag, a few times over (the control channel keeps only the newest message), on the
 /// heartbeat's own counter.
-fn say_stop(ports: &LearnerPorts, beat: &mut Beat, l: &Learner) {
+fn say_stop(links: &Links<'_>, beat: &mut Beat, l: &Learner) {
     for _ in 0..3 {
-        let _ = beat.send(ports, true, l.sgd.updates());
+        let _ = beat.send(links, true, l.sgd.updates());
     }
 }
 
@@ -711,19 +713,33 @@ fn say_stop(ports: &LearnerPorts, beat: &mut Beat, l: &Learner) {
 fn wait_for_goodbyes(
     cfg: &Config,
     domain: &Domain,
-    ports: &LearnerPorts,
+    links: &mut Links<'_>,
     l: &mut Learner,
     ingest: &mut ingest::Ingest,
     files: &mut RunFiles,
 ) -> Result<(), LearnerError> {
-    let give_up = Instant::now() + Duration::from_secs(5);
+    // A remote actor flushes its batches (up to 10 s) before its goodbye.
+    let wait = if links.remote.is_some() { 12 } else { 5 };
+    let give_up = Instant::now() + Duration::from_secs(wait);
+    let mut last_beat = Instant::now();
     loop {
         // Goodbyes first: an actor sends its last word after everything else, so what it sent
         // before is in the queues when the goodbye is seen, and the drain below takes it in.
-        ingest.goodbyes(ports)?;
-        let gone = domain.alive_peers() == 0;
-        ingest.transitions(ports, &mut l.replay, l.scale, l.version)?;
-        ingest.episodes(ports, &mut files.metrics, &files.metrics_path)?;
+        ingest.goodbyes(links)?;
+        let gone = domain.alive_peers() + links.remote_actors() == 0;
+        links.poll();
+        ingest.transitions(links, &mut l.replay, l.scale, l.version)?;
+        ingest.episodes(links, &mut files.metrics, &files.metrics_path)?;
+        if last_beat.elapsed() >= HEARTBEAT {
+            // Remote actors still flushing need the stop flag and their acks repeated.
+            let _ = links.beat(Control {
+                beat: 0,
+                stop: 1,
+                learner_pid: std::process::id(),
+                updates: l.sgd.updates(),
+            });
+            last_beat = Instant::now();
+        }
         if ingest.all_said_goodbye(cfg.actors.count) || gone || Instant::now() >= give_up {
             return Ok(());
         }

@@ -42,14 +42,20 @@ pub struct Proc {
 impl Proc {
     /// Starts `colav` with `args`, stdout captured, stderr to a log file.
     pub fn start(args: &[&str], log: &Path) -> Self {
+        let mut cmd = Command::new(colav());
+        cmd.args(args);
+        Self::spawn(cmd, log)
+    }
+
+    /// Starts `cmd`, stdout captured, stderr to a log file.
+    pub fn spawn(mut cmd: Command, log: &Path) -> Self {
         let err = std::fs::File::create(log).expect("log file");
-        let child = Command::new(colav())
-            .args(args)
+        let child = cmd
             .env("COLAV_LOG", "info")
             .stdout(Stdio::piped())
             .stderr(err)
             .spawn()
-            .expect("colav starts");
+            .expect("the process starts");
         Self { child }
     }
 
@@ -149,13 +155,26 @@ pub const FAST: &[&str] = &[
 /// `colav learner` of run `id` into `dir`, sized for `actors`, stopping after `episodes`, with
 /// [`FAST`] and then `extra`; its log is `dir/learner.log`.
 pub fn learner(id: &str, dir: &Path, actors: u32, episodes: u32, extra: &[&str]) -> Proc {
+    let args = learner_args(id, dir, actors, episodes, extra);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    Proc::start(&args, &dir.join("learner.log"))
+}
+
+/// The arguments of [`learner`].
+pub fn learner_args(
+    id: &str,
+    dir: &Path,
+    actors: u32,
+    episodes: u32,
+    extra: &[&str],
+) -> Vec<String> {
     let (ep, n) = (episodes.to_string(), actors.to_string());
     let d = dir.to_str().expect("a UTF-8 path");
     let mut args =
         vec!["learner", "--run-id", id, "--run", d, "--actors", &n, "--episodes", &ep, "-q"];
     args.extend_from_slice(FAST);
     args.extend_from_slice(extra);
-    Proc::start(&args, &dir.join("learner.log"))
+    args.into_iter().map(String::from).collect()
 }
 
 /// `colav actor` `actor_id` of run `id` in its `generation`, for `episodes` or until told,
@@ -163,10 +182,27 @@ pub fn learner(id: &str, dir: &Path, actors: u32, episodes: u32, extra: &[&str])
 pub fn actor(
     id: &str,
     dir: &Path,
-    (actor_id, generation): (u32, u64),
+    process: (u32, u64),
     episodes: Option<u64>,
     extra: &[&str],
 ) -> Proc {
+    let args = actor_args(id, process, episodes, extra);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    Proc::start(&args, &actor_log(dir, process))
+}
+
+/// Where [`actor`] logs.
+pub fn actor_log(dir: &Path, (actor_id, generation): (u32, u64)) -> PathBuf {
+    dir.join(format!("actor-{actor_id}-{generation}.log"))
+}
+
+/// The arguments of [`actor`].
+pub fn actor_args(
+    id: &str,
+    (actor_id, generation): (u32, u64),
+    episodes: Option<u64>,
+    extra: &[&str],
+) -> Vec<String> {
     let (a, g) = (actor_id.to_string(), generation.to_string());
     let e = episodes.map(|e| e.to_string());
     let mut args = vec!["actor", "--run-id", id, "--actor-id", &a, "--generation", &g];
@@ -175,7 +211,114 @@ pub fn actor(
     }
     args.extend_from_slice(FAST);
     args.extend_from_slice(extra);
-    Proc::start(&args, &dir.join(format!("actor-{actor_id}-{generation}.log")))
+    args.into_iter().map(String::from).collect()
+}
+
+/// Two hosts on one machine: network namespaces joined by a veth pair, the learner's side at
+/// [`Hosts::LEARNER_IP`] and the actors' at [`Hosts::ACTORS_IP`], made for one test and removed
+/// when dropped. Processes started in them get a private /dev/shm and iceoryx2 folder, so
+/// shared memory cannot quietly carry what the network should.
+pub struct Hosts {
+    /// The learner's namespace.
+    pub learner: String,
+    /// The actors' namespace.
+    pub actors: String,
+    /// The learner's end of the veth pair.
+    pub learner_veth: String,
+}
+
+impl Hosts {
+    /// The learner's address.
+    pub const LEARNER_IP: &str = "10.77.0.1";
+    /// The actors' address.
+    pub const ACTORS_IP: &str = "10.77.0.2";
+
+    /// New namespaces named after the test. Where they cannot be made (not root, no `ip`):
+    /// None with a message if `COLAV_SKIP_NETNS=1` asks to skip, else a panic that says so.
+    pub fn new(name: &str) -> Option<Self> {
+        static N: AtomicU32 = AtomicU32::new(0);
+        let tag = format!("{}{}", std::process::id(), N.fetch_add(1, Ordering::Relaxed));
+        let h = Self {
+            learner: format!("colav-{tag}-l-{name}"),
+            actors: format!("colav-{tag}-a-{name}"),
+            learner_veth: format!("cv{tag}l"),
+        };
+        let peer = format!("cv{tag}a");
+        let steps: Vec<Vec<&str>> = vec![
+            vec!["netns", "add", &h.learner],
+            vec!["netns", "add", &h.actors],
+            vec![
+                "link",
+                "add",
+                &h.learner_veth,
+                "netns",
+                &h.learner,
+                "type",
+                "veth",
+                "peer",
+                "name",
+                &peer,
+                "netns",
+                &h.actors,
+            ],
+        ];
+        let learner_addr = format!("{}/24", Self::LEARNER_IP);
+        let actors_addr = format!("{}/24", Self::ACTORS_IP);
+        let inside: Vec<(&str, Vec<&str>)> = vec![
+            (&h.learner, vec!["addr", "add", &learner_addr, "dev", &h.learner_veth]),
+            (&h.actors, vec!["addr", "add", &actors_addr, "dev", &peer]),
+            (&h.learner, vec!["link", "set", &h.learner_veth, "up"]),
+            (&h.actors, vec!["link", "set", &peer, "up"]),
+            (&h.learner, vec!["link", "set", "lo", "up"]),
+            (&h.actors, vec!["link", "set", "lo", "up"]),
+        ];
+        let ok = |args: &[&str]| {
+            Command::new("ip").args(args).stderr(Stdio::null()).status().is_ok_and(|s| s.success())
+        };
+        let made = steps.iter().all(|s| ok(s))
+            && inside.iter().all(|(ns, s)| ok(&[&["-n", ns][..], s].concat()));
+        if made {
+            return Some(h);
+        }
+        drop(h);
+        let why = "network namespaces could not be made (the remote-actor tests need root and `ip netns`)";
+        if std::env::var("COLAV_SKIP_NETNS").as_deref() == Ok("1") {
+            eprintln!("SKIPPED: {why}; COLAV_SKIP_NETNS=1 asked to skip");
+            return None;
+        }
+        panic!("{why}; set COLAV_SKIP_NETNS=1 to skip them");
+    }
+
+    /// `program args` in namespace `ns`, with a private /dev/shm and /tmp/iceoryx2.
+    pub fn command(&self, ns: &str, program: &Path, args: &[String]) -> Command {
+        let mut c = Command::new("ip");
+        c.args(["netns", "exec", ns, "unshare", "-m", "sh", "-c"]);
+        c.arg(
+            "mount -t tmpfs colav-shm /dev/shm && mkdir -p /tmp/iceoryx2 \
+               && mount -t tmpfs colav-iox /tmp/iceoryx2 && exec \"$0\" \"$@\"",
+        );
+        c.arg(program).args(args);
+        c
+    }
+
+    /// Takes the link down or brings it up again.
+    pub fn link(&self, up: bool) {
+        let state = if up { "up" } else { "down" };
+        let ok = Command::new("ip")
+            .args(["-n", &self.learner, "link", "set", &self.learner_veth, state])
+            .status()
+            .is_ok_and(|s| s.success());
+        assert!(ok, "setting the link {state}");
+    }
+}
+
+impl Drop for Hosts {
+    fn drop(&mut self) {
+        // Removing a namespace removes its end of the veth pair, and so the pair.
+        for ns in [&self.learner, &self.actors] {
+            let _ = Command::new("ip").args(["netns", "del", ns]).stderr(Stdio::null()).status();
+        }
+    }
 }
 
 /// The learner's `learner.json`.

@@ -1,0 +1,201 @@
+//! Remote actors over Zenoh, across two network namespaces joined by a veth pair: the learner
+//! on one side, actors on the other, each with its own /dev/shm (`colav_e2e::Hosts`).
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use colav_e2e::{
+    Hosts, Proc, RunDir, actor_args, actor_log, colav, learner_args, learner_summary, run_id,
+};
+
+const PORT: u16 = 7447;
+
+fn endpoint(ip: &str, port: u16) -> String {
+    format!("tcp/{ip}:{port}")
+}
+
+/// The learner of run `id` in the learner's namespace, listening on `port`.
+fn remote_learner(
+    h: &Hosts,
+    id: &str,
+    dir: &Path,
+    actors: u32,
+    episodes: u32,
+    port: u16,
+    extra: &[&str],
+) -> Proc {
+    let listen = endpoint(Hosts::LEARNER_IP, port);
+    let mut more = vec!["--listen", &listen];
+    more.extend_from_slice(extra);
+    let args = learner_args(id, dir, actors, episodes, &more);
+    Proc::spawn(h.command(&h.learner, &colav(), &args), &dir.join("learner.log"))
+}
+
+/// Actor `actor_id` of run `id` in the actors' namespace, connecting to `to`.
+fn remote_actor(h: &Hosts, id: &str, dir: &Path, actor_id: u32, to: &str, extra: &[&str]) -> Proc {
+    let mut more = vec!["--connect", to];
+    more.extend_from_slice(extra);
+    let args = actor_args(id, (actor_id, 0), None, &more);
+    Proc::spawn(h.command(&h.actors, &colav(), &args), &actor_log(dir, (actor_id, 0)))
+}
+
+fn report(out: &str) -> serde_json::Value {
+    serde_json::from_str(out.trim()).unwrap_or_else(|e| panic!("actor report `{out}`: {e}"))
+}
+
+fn log(dir: &Path, name: &str) -> String {
+    std::fs::read_to_string(dir.join(name)).unwrap_or_default()
+}
+
+/// Waits for the actors and the learner; asserts that each actor's every transition is in the
+/// replay buffer once, and returns the learner's summary.
+fn all_delivered(
+    dir: &Path,
+    actors: &mut [Proc],
+    learner: &mut Proc,
+    episodes: u64,
+) -> serde_json::Value {
+    let mut sent = Vec::new();
+    for (i, a) in actors.iter_mut().enumerate() {
+        let (code, out) = a
+            .wait_for(Duration::from_secs(120))
+            .unwrap_or_else(|| panic!("actor {i} ends: {}", log(dir, &format!("actor-{i}-0.log"))));
+        assert_eq!(code, 0, "actor {i}: {}", log(dir, &format!("actor-{i}-0.log")));
+        sent.push(report(&out)["transitions"].as_u64().unwrap());
+    }
+    let (code, _) = learner.wait_for(Duration::from_secs(60)).expect("the learner ends");
+    assert_eq!(code, 0, "learner: {}", log(dir, "learner.log"));
+    let s = learner_summary(dir);
+    for (i, n) in sent.iter().enumerate() {
+        let d = &s["delivery"][format!("{i}.0")];
+        assert_eq!(d["transitions"].as_u64(), Some(*n), "actor {i}: all it sent arrived, once");
+        assert_eq!((d["duplicates"].as_u64(), d["gaps"].as_u64()), (Some(0), Some(0)), "actor {i}");
+        assert_eq!(d["goodbye"], true, "actor {i} said goodbye");
+        assert!(*n > 0, "actor {i} sent transitions");
+    }
+    assert_eq!(s["inserted"].as_u64(), Some(sent.iter().sum()), "nothing else was inserted");
+    assert_eq!(s["episodes"].as_u64(), Some(episodes));
+    s
+}
+
+/// Steps that cost 2 ms, so that the run outlasts the outage.
+const SLOW: &[&str] = &["--set", "env.step_cost_ms=2"];
+
+#[test]
+fn remote_actors_deliver_every_transition_once_through_a_five_second_outage() {
+    let Some(h) = Hosts::new("outage") else { return };
+    let dir = RunDir::new("remote-outage");
+    let id = run_id("outage");
+    let mut l = remote_learner(&h, &id, &dir, 2, 100, PORT, SLOW);
+    let to = endpoint(Hosts::LEARNER_IP, PORT);
+    let mut actors: Vec<Proc> = (0..2).map(|i| remote_actor(&h, &id, &dir, i, &to, SLOW)).collect();
+    // Mid-run: both actors are sending by then.
+    let started = colav_e2e::eventually(Duration::from_secs(30), || {
+        log(&dir, "learner.log").matches("a remote actor joined").count() == 2
+    });
+    assert!(started, "both actors joined: {}", log(&dir, "learner.log"));
+    std::thread::sleep(Duration::from_millis(1500));
+    h.link(false);
+    std::thread::sleep(Duration::from_secs(5));
+    h.link(true);
+    let s = all_delivered(&dir, &mut actors, &mut l, 100);
+    assert_eq!(s["stop"], "episodes_done");
+    // The outage fell mid-run: inserts stopped for seconds, then went on.
+    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let col = column(&metrics, "inserts_per_s");
+    let rates: Vec<f64> = metrics
+        .lines()
+        .filter(|l| l.starts_with("learner,"))
+        .map(|l| l.split(',').nth(col).unwrap().parse().unwrap())
+        .collect();
+    let first = rates.iter().position(|&r| r > 0.0).expect("inserts");
+    let last = rates.iter().rposition(|&r| r > 0.0).unwrap();
+    let longest_stall =
+        rates[first..=last].split(|&r| r > 0.0).map(|run| run.len()).max().unwrap_or(0);
+    assert!(longest_stall >= 15, "a stall of >= 3 s between inserts: {rates:?}");
+}
+
+#[test]
+fn remote_actors_over_a_slow_link_complete_and_report_their_policy_lag() {
+    let Some(h) = Hosts::new("delay") else { return };
+    let dir = RunDir::new("remote-delay");
+    let id = run_id("delay");
+    let mut l = remote_learner(&h, &id, &dir, 1, 30, PORT, &[]);
+    // 50 ms each way, by a relay in the actors' namespace.
+    let relay_at = format!("{}:{}", Hosts::ACTORS_IP, PORT + 1);
+    let upstream = format!("{}:{PORT}", Hosts::LEARNER_IP);
+    let relay_args = [relay_at.clone(), upstream, "50".to_string()];
+    let relay_bin = Path::new(env!("CARGO_BIN_EXE_delay-relay"));
+    let _relay = Proc::spawn(h.command(&h.actors, relay_bin, &relay_args), &dir.join("relay.log"));
+    let to = format!("tcp/{relay_at}");
+    let t = Instant::now();
+    let mut actors = vec![remote_actor(&h, &id, &dir, 0, &to, &[])];
+    let s = all_delivered(&dir, &mut actors, &mut l, 30);
+    let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
+    let header = metrics.lines().find(|l| l.starts_with("learner,") || l.starts_with("kind,"));
+    let lags: Vec<f64> = metrics
+        .lines()
+        .filter(|l| l.starts_with("learner,"))
+        .filter_map(|l| {
+            l.split(',').nth(column(&metrics, "policy_lag")).and_then(|v| v.parse().ok())
+        })
+        .collect();
+    assert!(!lags.is_empty(), "learner rows with a policy lag: {header:?}");
+    let mean = lags.iter().sum::<f64>() / lags.len() as f64;
+    eprintln!(
+        "50 ms each way: {} transitions in {:.1} s, policy lag {mean:.1} versions (mean of {} rows)",
+        s["inserted"],
+        t.elapsed().as_secs_f64(),
+        lags.len()
+    );
+    assert!(mean.is_finite() && mean >= 0.0);
+}
+
+/// The index of column `name` in metrics.csv.
+fn column(metrics: &str, name: &str) -> usize {
+    let header = metrics.lines().next().expect("a header");
+    header.split(',').position(|c| c == name).unwrap_or_else(|| panic!("no column {name}"))
+}
+
+#[test]
+fn a_remote_actor_exits_within_two_seconds_of_the_learner_dying() {
+    let Some(h) = Hosts::new("death") else { return };
+    let dir = RunDir::new("remote-death");
+    let id = run_id("death");
+    let mut l = remote_learner(&h, &id, &dir, 1, 100_000, PORT, &[]);
+    let to = endpoint(Hosts::LEARNER_IP, PORT);
+    let mut a = remote_actor(&h, &id, &dir, 0, &to, &[]);
+    let acting = colav_e2e::eventually(Duration::from_secs(30), || {
+        log(&dir, "actor-0-0.log").contains("first weights received")
+    });
+    assert!(acting, "the actor acts: {}", log(&dir, "actor-0-0.log"));
+    std::thread::sleep(Duration::from_millis(500));
+    l.kill();
+    let t = Instant::now();
+    let (code, _) = a.wait_for(Duration::from_secs(10)).expect("the actor exits by itself");
+    let took = t.elapsed();
+    eprintln!("the remote actor left {took:?} after the learner was killed");
+    assert_eq!(code, 3, "it exits saying the learner is gone: {}", log(&dir, "actor-0-0.log"));
+    assert!(took < Duration::from_secs(2), "it took {took:?}");
+}
+
+#[test]
+fn two_remote_runs_side_by_side_exchange_nothing() {
+    let Some(h) = Hosts::new("apart") else { return };
+    let (da, db) = (RunDir::new("remote-apart-a"), RunDir::new("remote-apart-b"));
+    let (ia, ib) = (run_id("apart-a"), run_id("apart-b"));
+    let mut la = remote_learner(&h, &ia, &da, 1, 20, PORT, &[]);
+    let mut lb = remote_learner(&h, &ib, &db, 1, 20, PORT + 2, &[]);
+    // Run b's actor connects to run a's router: the run ids keep them apart even there.
+    let to_a = endpoint(Hosts::LEARNER_IP, PORT);
+    let mut aa = vec![remote_actor(&h, &ia, &da, 0, &to_a, &[])];
+    let mut stray = remote_actor(&h, &ib, &db, 0, &to_a, &[]);
+    let sa = all_delivered(&da, &mut aa, &mut la, 20);
+    assert_eq!(sa["delivery"].as_object().unwrap().len(), 1, "run a heard only its own actor");
+    let (code, out) = stray.wait_for(Duration::from_secs(30)).expect("the stray actor leaves");
+    assert_eq!(code, 3, "it found no learner of its run: {}", log(&db, "actor-0-0.log"));
+    assert_eq!(report(&out)["transitions"], 0);
+    lb.kill();
+    let b_log = log(&db, "learner.log");
+    assert!(!b_log.contains("a remote actor joined"), "run b heard nobody: {b_log}");
+}
