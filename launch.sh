@@ -5,8 +5,12 @@
 #   ./launch.sh --actors N [--setting i..v] [--episodes N] [--seed S] [--config FILE]
 #               [--set section.key=value ...] [--run DIR] [--max-seconds S] [--no-eval]
 #               [--init-model FILE [--keep-optimizer]] [--init-replay FILE ...] [--until-solved]
+#               [--listen tcp/ADDR:PORT [--remote-actors M]]
 #   ./launch.sh --resume DIR [--actors N] [--episodes N] [--max-seconds S] [--no-eval]
 #
+# --listen also takes actors from other hosts over Zenoh; --remote-actors M of them (ids N to
+# N+M-1) count toward the run's goodbyes: start them there with scripts/remote-actors.sh, whose
+# command line this prints.
 # --episodes counts the episodes of all actors together (default run.episodes = 650, the paper's
 # budget). The run lives in runs/<UTC time>-<pid> unless --run names a directory. --init-model
 # starts from another run's weights, --init-replay (repeatable) fills the replay buffer from
@@ -19,9 +23,9 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 
-actors="" run="" resume="" evaluate=1
+actors="" run="" resume="" evaluate=1 listen="" remote=0
 cfg_args=() learner_args=() init_args=() episodes=()
-usage() { sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,23p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --actors) actors="$2"; shift 2 ;;
@@ -38,6 +42,8 @@ while [ $# -gt 0 ]; do
     --resume) resume="$2"; shift 2 ;;
     --no-eval) evaluate=0; shift ;;
     --until-solved) cfg_args+=(--set run.until_solved=true); shift ;;
+    --listen) listen="$2"; cfg_args+=(--set "transport.listen=$2"); shift 2 ;;
+    --remote-actors) remote="$2"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) echo "launch.sh: unknown option '$1'" >&2; usage >&2; exit 2 ;;
   esac
@@ -58,6 +64,10 @@ if [ -n "$resume" ]; then
 fi
 actors="${actors:-2}"
 case "$actors" in ''|*[!0-9]*|0) echo "launch.sh: --actors must be a positive number" >&2; exit 2 ;; esac
+case "$remote" in ''|*[!0-9]*) echo "launch.sh: --remote-actors must be a number" >&2; exit 2 ;; esac
+if [ "$remote" -gt 0 ] && [ -z "$listen" ]; then
+  echo "launch.sh: --remote-actors needs --listen tcp/ADDR:PORT for them to connect to" >&2; exit 2
+fi
 for ((k = 0; k < ${#learner_args[@]}; k += 2)); do
   if [ "${learner_args[$k]}" = --max-seconds ] &&
     ! [[ "${learner_args[$((k + 1))]}" =~ ^[0-9]*\.?[0-9]+$ && "${learner_args[$((k + 1))]}" =~ [1-9] ]]; then
@@ -75,7 +85,7 @@ fi
 run_id="$(date -u +%Y%m%d-%H%M%S)-$$"
 run="${run:-runs/$run_id}"
 # One resolved configuration for every process of the run, validated before anything is made.
-resolved="$("$bin" config "${cfg_args[@]}" "${episodes[@]}" --set "actors.count=$actors")"
+resolved="$("$bin" config "${cfg_args[@]}" "${episodes[@]}" --set "actors.count=$((actors + remote))")"
 actor_args=()
 if [ -n "$resume" ]; then
   actor_args=(--resume-from "$run/checkpoint.safetensors")
@@ -92,6 +102,9 @@ fi
 # Written whole, then renamed: an existing config.toml is never left truncated.
 printf '%s\n' "$resolved" > "$run/config.toml.tmp" && mv "$run/config.toml.tmp" "$run/config.toml"
 echo "run $run_id in $run ($actors actors)"
+if [ -n "$listen" ]; then
+  echo "remote actors: on each other host, scripts/remote-actors.sh --connect tcp/THIS_HOST:${listen##*:} --run-id $run_id --first-id $actors --actors ${remote:-1}"
+fi
 
 cleanup_domain() { "$bin" cleanup --run-id "$run_id" 2>/dev/null || true; }
 

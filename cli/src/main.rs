@@ -532,7 +532,16 @@ fn main() {
         .init();
     if let Err(e) = run(Cli::parse()) {
         eprintln!("error: {e:#}");
-        std::process::exit(1);
+        // As for a learner that went: scripts/remote-actors.sh does not restart such an actor.
+        use colav_remote::RemoteError::NoLearner;
+        let no_learner = e.chain().any(|c| {
+            matches!(c.downcast_ref(), Some(NoLearner { .. }))
+                || matches!(
+                    c.downcast_ref(),
+                    Some(colav_actor::ActorError::Remote(NoLearner { .. }))
+                )
+        });
+        std::process::exit(if no_learner { 3 } else { 1 });
     }
 }
 
@@ -1023,7 +1032,19 @@ fn learner(args: LearnerArgs) -> Result<()> {
 }
 
 fn actor(args: ActorArgs) -> Result<()> {
-    let cfg = args.cfg.resolve_with(Config::default(), |cfg| {
+    // A remote actor takes the learner's configuration unless given its own file.
+    let base = match &args.connect {
+        Some(endpoint) if args.cfg.config.is_none() => {
+            let text = colav_remote::fetch_config(
+                &args.run_id,
+                endpoint,
+                std::time::Duration::from_secs(30),
+            )?;
+            Config::from_toml_str(&text, &format!("the learner at {endpoint}"))?
+        }
+        _ => Config::default(),
+    };
+    let cfg = args.cfg.resolve_with(base, |cfg| {
         if let Some(s) = args.seed {
             cfg.run.seed = s;
         }

@@ -23,7 +23,7 @@ impl<'p> Links<'p> {
             None
         } else {
             let every = std::time::Duration::from_millis(t.weights_every_ms);
-            Some(LearnerLink::listen(&ports.run_id, &t.listen, every)?)
+            Some(LearnerLink::listen(&ports.run_id, &t.listen, every, cfg.to_toml())?)
         };
         Ok(Self { ports, remote })
     }

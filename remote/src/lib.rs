@@ -45,6 +45,18 @@ pub enum RemoteError {
         /// Zenoh's error.
         message: String,
     },
+    /// No learner of the run answered at the endpoint.
+    #[error("run `{run_id}`: no learner answered at {endpoint} within {seconds} s ({message})")]
+    NoLearner {
+        /// The run.
+        run_id: String,
+        /// Where it was looked for.
+        endpoint: String,
+        /// How long it was waited for.
+        seconds: u64,
+        /// The last word of Zenoh or the learner.
+        message: String,
+    },
     /// A message from the other side does not decode.
     #[error("run `{run_id}`: {source}")]
     Wire {
@@ -53,6 +65,20 @@ pub enum RemoteError {
         /// What is wrong with it.
         source: WireError,
     },
+}
+
+fn no_learner(
+    run_id: &str,
+    endpoint: &str,
+    timeout: Duration,
+) -> impl FnOnce(zenoh::Error) -> RemoteError {
+    let (run_id, endpoint) = (run_id.to_string(), endpoint.to_string());
+    move |e| RemoteError::NoLearner {
+        run_id,
+        endpoint,
+        seconds: timeout.as_secs(),
+        message: e.to_string(),
+    }
 }
 
 fn zerr<'a, E: std::fmt::Display>(
@@ -159,17 +185,19 @@ pub struct LearnerLink {
     pending: BTreeMap<Process, Pending>,
     live: BTreeSet<String>,
     stats: LinkStats,
-    _queryables: [Queryable<()>; 2],
+    _queryables: [Queryable<()>; 3],
     _token: LivelinessToken,
 }
 
 impl LearnerLink {
     /// Listens on `endpoint` (`tcp/ADDR:PORT`) for the actors of run `run_id`, broadcasting
-    /// weights at most every `weights_every`.
+    /// weights at most every `weights_every`, and serving the run's configuration (TOML)
+    /// to actors that ask for it.
     pub fn listen(
         run_id: &str,
         endpoint: &str,
         weights_every: Duration,
+        run_config: String,
     ) -> Result<Self, RemoteError> {
         let keys = Keys::new(run_id);
         let what = format!("listening on {endpoint}");
@@ -235,6 +263,13 @@ impl LearnerLink {
             })
             .wait()
             .map_err(zerr(run_id, "taking goodbyes"))?;
+        let config_q = session
+            .declare_queryable(keys.key("config"))
+            .callback(move |q| {
+                let _ = q.reply(q.key_expr().clone(), run_config.clone()).wait();
+            })
+            .wait()
+            .map_err(zerr(run_id, "serving the configuration"))?;
         let token = session
             .liveliness()
             .declare_token(keys.key("alive/learner"))
@@ -256,7 +291,7 @@ impl LearnerLink {
             pending: BTreeMap::new(),
             live: BTreeSet::new(),
             stats: LinkStats::default(),
-            _queryables: [latest_q, goodbye_q],
+            _queryables: [latest_q, goodbye_q, config_q],
             _token: token,
             session,
         })
@@ -425,6 +460,40 @@ impl LearnerLink {
     }
 }
 
+/// The configuration (TOML) of run `run_id` from its learner at `endpoint`, waiting up to
+/// `timeout` for it: a remote actor acts as the learner's configuration says, with no copy of
+/// the file to keep in step.
+pub fn fetch_config(
+    run_id: &str,
+    endpoint: &str,
+    timeout: Duration,
+) -> Result<String, RemoteError> {
+    let session = zenoh::open(config(run_id, None, Some((endpoint, timeout)))?)
+        .wait()
+        .map_err(no_learner(run_id, endpoint, timeout))?;
+    let start = Instant::now();
+    loop {
+        let replies = session
+            .get(Keys::new(run_id).key("config"))
+            .timeout(Duration::from_millis(500))
+            .wait()
+            .map_err(zerr(run_id, "asking for the configuration"))?;
+        if let Some(s) = replies.recv().ok().and_then(|r| r.into_result().ok()) {
+            let text = String::from_utf8_lossy(&s.payload().to_bytes()).into_owned();
+            let _ = session.close().wait();
+            return Ok(text);
+        }
+        if start.elapsed() >= timeout {
+            return Err(RemoteError::NoLearner {
+                run_id: run_id.to_string(),
+                endpoint: endpoint.to_string(),
+                seconds: timeout.as_secs(),
+                message: "a router answers, but no learner of this run".into(),
+            });
+        }
+    }
+}
+
 /// A remote actor's side: a Zenoh client of the learner's router.
 pub struct ActorLink {
     run_id: String,
@@ -458,10 +527,9 @@ impl ActorLink {
         timeout: Duration,
     ) -> Result<Self, RemoteError> {
         let keys = Keys::new(run_id);
-        let what = format!("connecting to the learner at {endpoint}");
         let session = zenoh::open(config(run_id, None, Some((endpoint, timeout)))?)
             .wait()
-            .map_err(zerr(run_id, &what))?;
+            .map_err(no_learner(run_id, endpoint, timeout))?;
         let blocking = |key: String, what: &str| {
             // A full queue waits, never drops: the default (Drop) would lose data silently.
             session

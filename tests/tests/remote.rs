@@ -129,7 +129,12 @@ fn remote_actors_over_a_slow_link_complete_and_report_their_policy_lag() {
     let _relay = Proc::spawn(h.command(&h.actors, relay_bin, &relay_args), &dir.join("relay.log"));
     let to = format!("tcp/{relay_at}");
     let t = Instant::now();
-    let mut actors = vec![remote_actor(&h, &id, &dir, 0, &to, &[])];
+    // No configuration of its own: it acts as the learner's says (FAST's small network, which
+    // the defaults would not fit).
+    let args: Vec<String> =
+        ["actor", "--run-id", &id, "--actor-id", "0", "--connect", &to].map(String::from).into();
+    let a = Proc::spawn(h.command(&h.actors, &colav(), &args), &actor_log(&dir, (0, 0)));
+    let mut actors = vec![a];
     let s = all_delivered(&dir, &mut actors, &mut l, 30);
     let metrics = std::fs::read_to_string(dir.join("metrics.csv")).unwrap();
     let header = metrics.lines().find(|l| l.starts_with("learner,") || l.starts_with("kind,"));
