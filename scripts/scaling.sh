@@ -1,79 +1,96 @@
 #!/usr/bin/env bash
-# Scaling on CPU count: runs the actor-learner system with 1, 2, ... N actors (default: up to
-# the number of cores) for a fixed wall-clock time each and records env steps/s, learner
-# updates/s, inserts/s, replay ratio and policy lag into results/scaling/scaling.csv and a plot,
-# results/scaling/scaling.svg.
-#   scripts/scaling.sh [--max-actors N] [--seconds S] [--ratio R] [--queue Q]
-# R = 0: the learner runs free; Q: actors.queue_batches, 64 by default here (the run's default,
-# 2, keeps training data fresh but holds free-running actors back; at 8 an actor still spent
-# 45 % of its time blocked on the full queue while the learner did 16 updates between drains).
+# Scaling where actors pay: the actor-learner system with 1, 2, 4, 8, 16 actors whose every step
+# costs a simulated simulator's time (env.step_cost_ms: the actor sleeps, so a 2-core machine
+# can hold many), at a V-REP-like 50 ms and a MuJoCo-like 1 ms, each for a fixed wall-clock time.
+# Records environment steps/s, learner updates/s, replay ratio, policy lag and the hours the
+# paper's 234,000 transitions take at that pace into results/scaling/step-cost.csv and a plot,
+# results/scaling/step-cost.png. As root, one more row runs the largest count as remote actors
+# over Zenoh from a second network namespace (a veth pair; each side its own /dev/shm).
+#
+#   scripts/scaling.sh [--actors "1 2 4 8 16"] [--step-cost-ms "50 1"] [--seconds S]
+#                      [--ratio R] [--queue Q] [--no-remote] [--out DIR]
+#
+# R: learner.replay_ratio (default 64, the run's: one update per transition); Q:
+# actors.queue_batches (default the run's, 2). naf.warmup is 256 here, so that the slowest
+# point (one actor at 50 ms, 20 steps/s) trains within its time. The free-running-learner table
+# of the README came from: scripts/scaling.sh --step-cost-ms 0 --actors "1 2" --ratio 0 --queue 64
 set -euo pipefail
 cd "$(dirname "$0")/.."
-max=$(nproc) seconds=30 ratio=0 queue=64
+actors="1 2 4 8 16" costs="50 1" seconds=40 ratio=64 queue=2 remote=1 out=results/scaling
+usage() { sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
-    --max-actors) max="$2"; shift 2 ;;
+    --actors) actors="$2"; shift 2 ;;
+    --step-cost-ms) costs="$2"; shift 2 ;;
     --seconds) seconds="$2"; shift 2 ;;
     --ratio) ratio="$2"; shift 2 ;;
     --queue) queue="$2"; shift 2 ;;
-    *) echo "usage: $0 [--max-actors N] [--seconds S] [--ratio R] [--queue Q]" >&2; exit 2 ;;
+    --no-remote) remote=0; shift ;;
+    --out) out="$2"; shift 2 ;;
+    -h|--help) usage; exit 0 ;;
+    *) echo "scaling.sh: unknown option '$1'" >&2; usage >&2; exit 2 ;;
   esac
 done
-out=results/scaling
-mkdir -p "$out"
-echo "actors,seconds,env_steps_per_s,updates_per_s,inserts_per_s,replay_ratio,policy_lag" > "$out/scaling.csv"
-for ((n = 1; n <= max; n++)); do
-  run="runs/scaling-$n"
-  rm -rf "$run"
-  ./launch.sh --actors "$n" --run "$run" --max-seconds "$seconds" --no-eval --episodes 1000000 \
-    --set "learner.replay_ratio=$ratio" --set "actors.queue_batches=$queue" > "$run.log" 2>&1 || { cat "$run.log"; exit 1; }
-  python3 - "$run" "$n" >> "$out/scaling.csv" <<'PY'
+cargo build --release --quiet --bin colav
+bin="$PWD/target/release/colav"
+mkdir -p "$out" runs
+csv="$out/step-cost.csv"
+echo "transport,step_cost_ms,actors,seconds,env_steps_per_s,updates_per_s,replay_ratio,policy_lag,hours_to_234k" > "$csv"
+sets() { echo --set "env.step_cost_ms=$1" --set "learner.replay_ratio=$ratio" --set "actors.queue_batches=$queue" --set naf.warmup=256; }
+
+# One CSV row from a finished run directory.
+row() {
+  python3 - "$1" "$2" "$3" "$4" >> "$csv" <<'PY'
 import csv, json, sys
-run, n = sys.argv[1], sys.argv[2]
+run, transport, cost, n = sys.argv[1:5]
 s = json.load(open(f"{run}/learner.json"))
 rows = [r for r in csv.DictReader(open(f"{run}/metrics.csv")) if r["kind"] == "learner" and r["policy_lag"]]
 lag = sum(float(r["policy_lag"]) for r in rows) / max(len(rows), 1)
 t = s["seconds"]
-# Every inserted transition is one environment step of some actor.
-print(f"{n},{t:.1f},{s['inserted'] / t:.0f},{s['updates'] / t:.0f},{s['inserted'] / t:.0f},{s['replay_ratio']:.2f},{lag:.2f}")
+steps = s["inserted"] / t  # every inserted transition is one environment step of some actor
+hours = 234000 / steps / 3600 if steps > 0 else float("inf")
+print(f"{transport},{cost},{n},{t:.1f},{steps:.1f},{s['updates'] / t:.1f},{s['replay_ratio']:.2f},{lag:.2f},{hours:.3f}")
 PY
-  tail -n 1 "$out/scaling.csv"
+  tail -n 1 "$csv"
+}
+
+for cost in $costs; do
+  for n in $actors; do
+    run="runs/scaling-$cost-ms-$n"
+    rm -rf "$run"
+    # shellcheck disable=SC2046
+    ./launch.sh --actors "$n" --run "$run" --max-seconds "$seconds" --no-eval --episodes 1000000 \
+      $(sets "$cost") > "$run.log" 2>&1 || { cat "$run.log"; exit 1; }
+    row "$run" shm "$cost" "$n"
+  done
 done
-python3 - "$out" <<'PY'
-import csv, sys
-out = sys.argv[1]
-rows = list(csv.DictReader(open(f"{out}/scaling.csv")))
-w, h, m = 660, 400, 75
-xs = [int(r["actors"]) for r in rows]
-series = [("env_steps_per_s", "#1f77b4", "env steps/s"), ("updates_per_s", "#d62728", "updates/s")]
-# A log scale: steps/s and updates/s differ by two orders of magnitude.
-import math
-vals = [float(r[k]) for r in rows for k, _, _ in series if float(r[k]) > 0]
-lo = 10 ** math.floor(math.log10(min(vals))) if vals else 1
-hi = 10 ** math.ceil(math.log10(max(vals))) if vals else 10
-def px(x): return m + (x - 1) / max(max(xs) - 1, 1) * (w - 2 * m)
-def py(y): return h - m - (math.log10(max(y, lo)) - math.log10(lo)) / (math.log10(hi) - math.log10(lo)) * (h - 2 * m)
-svg = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" font-size="12">',
-       f'<rect width="{w}" height="{h}" fill="white"/>',
-       f'<line x1="{m}" y1="{h-m}" x2="{w-m}" y2="{h-m}" stroke="black"/><line x1="{m}" y1="{m}" x2="{m}" y2="{h-m}" stroke="black"/>',
-       f'<text x="{w/2}" y="{h-15}" text-anchor="middle">actors</text>',
-       f'<text x="{w/2}" y="25" text-anchor="middle">colav scaling ({rows[0]["seconds"]} s per point; log scale)</text>']
-for x in xs:
-    svg.append(f'<text x="{px(x)}" y="{h-m+18}" text-anchor="middle">{x}</text>')
-y = lo
-while y <= hi:
-    svg.append(f'<line x1="{m}" y1="{py(y)}" x2="{w-m}" y2="{py(y)}" stroke="#ddd"/>')
-    svg.append(f'<text x="{m-6}" y="{py(y)+4}" text-anchor="end">{y:,.0f}</text>')
-    y *= 10
-for i, (key, color, label) in enumerate(series):
-    pts = " ".join(f"{px(int(r['actors']))},{py(float(r[key]))}" for r in rows)
-    svg.append(f'<polyline points="{pts}" fill="none" stroke="{color}" stroke-width="2"/>')
-    for r in rows:
-        x, y = px(int(r["actors"])), py(float(r[key]))
-        svg.append(f'<circle cx="{x}" cy="{y}" r="3" fill="{color}"/>')
-        svg.append(f'<text x="{x+6}" y="{y-6}" fill="{color}">{float(r[key]):,.0f}</text>')
-    svg.append(f'<text x="{w-m-120}" y="{m+16*i}" fill="{color}">{label}</text>')
-svg.append("</svg>")
-open(f"{out}/scaling.svg", "w").write("\n".join(svg))
-PY
-echo "wrote $out/scaling.csv and $out/scaling.svg"
+
+# The largest count again, as remote actors in another network namespace.
+if [ "$remote" = 1 ] && [ "$(id -u)" = 0 ]; then
+  cost="${costs%% *}" n="${actors##* }"
+  tag="$$" l="colav-scale-$$-l" a="colav-scale-$$-a"
+  run="runs/scaling-$cost-ms-$n-remote"
+  rm -rf "$run"
+  ip netns add "$l" && ip netns add "$a"
+  trap 'ip netns del "$l" 2>/dev/null; ip netns del "$a" 2>/dev/null' EXIT
+  ip link add "cvs${tag}l" netns "$l" type veth peer name "cvs${tag}a" netns "$a"
+  ip -n "$l" addr add 10.78.0.1/24 dev "cvs${tag}l" && ip -n "$a" addr add 10.78.0.2/24 dev "cvs${tag}a"
+  ip -n "$l" link set "cvs${tag}l" up && ip -n "$a" link set "cvs${tag}a" up
+  private='mount -t tmpfs colav-shm /dev/shm && mkdir -p /tmp/iceoryx2 && mount -t tmpfs colav-iox /tmp/iceoryx2 && exec "$0" "$@"'
+  id="scale-$$"
+  # shellcheck disable=SC2046
+  ip netns exec "$l" unshare -m sh -c "$private" "$bin" learner --run-id "$id" --run "$run" --actors "$n" \
+    --episodes 1000000 --max-seconds "$seconds" -q --listen tcp/10.78.0.1:7447 $(sets "$cost") 2> "$run.log" &
+  learner=$!
+  pids=()
+  for ((i = 0; i < n; i++)); do
+    ip netns exec "$a" unshare -m sh -c "$private" "$bin" actor --run-id "$id" --actor-id "$i" \
+      --connect tcp/10.78.0.1:7447 > /dev/null 2>> "$run.actors.log" &
+    pids+=($!)
+  done
+  wait "$learner" || { cat "$run.log"; exit 1; }
+  wait "${pids[@]}" || true
+  row "$run" zenoh "$cost" "$n"
+fi
+"$bin" plot --scaling "$csv" --out "$out"
+echo "wrote $csv and $out/step-cost.png"

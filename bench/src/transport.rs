@@ -19,6 +19,9 @@ pub enum Error {
     /// The peer process could not be started.
     #[error("cannot start the benchmark's peer process")]
     Spawn(#[source] std::io::Error),
+    /// The Zenoh transport failed.
+    #[error(transparent)]
+    Remote(Box<colav_remote::RemoteError>),
     /// The peer did not say hello in time.
     #[error("run `{0}`: the benchmark's peer did not start within 30 s")]
     NoPeer(String),
@@ -179,4 +182,146 @@ pub fn crossbeam(batches: u64, repeats: u32) -> Summary {
         sender.join().expect("sender");
     }
     Summary::of("crossbeam transitions/s", rates)
+}
+
+/// What the Zenoh benchmark measured: the same two figures as iceoryx2's, through the real
+/// links of a remote actor and the learner (`colav_remote`), acks and flow control included.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ZenohReport {
+    /// Where the learner side listened.
+    pub endpoint: String,
+    /// Transitions per second, per repeat.
+    pub transitions_per_s: Summary,
+    /// Round trip of a weight broadcast (publish, receive and decode into the actor's copy,
+    /// answer with an episode summary), microseconds.
+    pub weights_round_trip_us: Summary,
+}
+
+fn remote(e: colav_remote::RemoteError) -> Error {
+    Error::Remote(Box::new(e))
+}
+
+/// The learner side over Zenoh: listens on `endpoint`, starts `peer` (a command that runs
+/// [`transport_peer_zenoh`] with the same run id and endpoint), then times `echoes` weight
+/// broadcasts and `repeats` times `batches` batches.
+pub fn zenoh(
+    run_id: &str,
+    endpoint: &str,
+    n_params: usize,
+    (batches, repeats, echoes): (u64, u32, u32),
+    mut peer: std::process::Command,
+) -> Result<ZenohReport, Error> {
+    use colav_remote::LearnerLink;
+    let mut link =
+        LearnerLink::listen(run_id, endpoint, Duration::ZERO, String::new()).map_err(remote)?;
+    let mut child = peer.spawn().map_err(Error::Spawn)?;
+    let result = (|| {
+        let deadline = Instant::now() + Duration::from_secs(30);
+        let mut heard = None;
+        while heard.is_none() {
+            link.take_episodes(|e| heard = Some(e.episode));
+            if Instant::now() > deadline {
+                return Err(Error::NoPeer(run_id.to_string()));
+            }
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        let params: Vec<f32> = (0..n_params).map(|i| (i as f32 * 1e-3).sin()).collect();
+        let mut rtts = Vec::with_capacity(echoes as usize);
+        for v in 1..=echoes as u64 {
+            let h = WeightsHeader { epoch: 0, version: v, step: 0, len: n_params as u64 };
+            let t = Instant::now();
+            link.publish_weights(&h, &params, true).map_err(remote)?;
+            let mut answered = false;
+            while !answered {
+                link.take_episodes(|e| answered |= e.episode == v);
+                if Instant::now() > t + Duration::from_secs(10) {
+                    return Err(Error::NoPeer(run_id.to_string()));
+                }
+                std::hint::spin_loop();
+            }
+            rtts.push(t.elapsed().as_secs_f64() * 1e6);
+        }
+        // The link hands over all that arrived at once, so a repeat may take some of the next
+        // one's batches: each repeat is timed from the moment the one before it was complete.
+        let mut rates = Vec::with_capacity(repeats as usize);
+        let (mut got, mut start) = (0u64, None::<Instant>);
+        for k in 1..=repeats as u64 {
+            let (from, begun) = (got, start);
+            while got < k * batches {
+                link.poll();
+                got += link.take_batches(|b| {
+                    start.get_or_insert_with(Instant::now);
+                    black_box(b.transitions[0].reward);
+                });
+            }
+            let now = Instant::now();
+            // The first batch starts the clock, so one batch fewer was timed.
+            let timed = (got - from) - u64::from(begun.is_none());
+            let secs = (now - begun.or(start).expect("a batch arrived")).as_secs_f64();
+            rates.push((timed * BATCH as u64) as f64 / secs);
+            start = Some(now);
+        }
+        Ok(ZenohReport {
+            endpoint: endpoint.to_string(),
+            transitions_per_s: Summary::of("Zenoh transitions/s", rates),
+            weights_round_trip_us: Summary::of("Zenoh weight broadcast round trip (us)", rtts),
+        })
+    })();
+    // The peer flushes its last batches and leaves; give it a moment, then make sure.
+    wait_or_kill(&mut child, Duration::from_secs(5));
+    result
+}
+
+/// The actor side of [`zenoh`]: says hello, answers `echoes` weight broadcasts with an episode
+/// summary each, then sends `repeats` times `batches` full batches as fast as the link's window
+/// lets it.
+pub fn transport_peer_zenoh(
+    run_id: &str,
+    endpoint: &str,
+    n_params: usize,
+    (batches, repeats, echoes): (u64, u32, u32),
+) -> Result<(), Error> {
+    use colav_remote::ActorLink;
+    let mut link = ActorLink::connect(run_id, endpoint, (0, 0), 64, Duration::from_secs(30))
+        .map_err(remote)?;
+    let mut params = vec![0.0f32; n_params];
+    let episode = |v: u64| colav_shm_types::EpisodeSummary { episode: v, ..Default::default() };
+    // Hello until the first broadcast shows the learner heard it.
+    let mut version = loop {
+        link.send_episode(&episode(0)).map_err(remote)?;
+        if let Some(h) = link.take_weights(&mut params).map_err(remote)? {
+            break h.version;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    link.send_episode(&episode(version)).map_err(remote)?;
+    while version < echoes as u64 {
+        if let Some(h) = link.take_weights(&mut params).map_err(remote)?
+            && h.version > version
+        {
+            version = h.version;
+            black_box(params[0]);
+            link.send_episode(&episode(version)).map_err(remote)?;
+        }
+    }
+    let mut batch = Box::new(TransitionBatch { count: BATCH as u32, ..TransitionBatch::default() });
+    for seq in 0..repeats as u64 * batches {
+        batch.seq = seq;
+        while !link.try_send(&batch, Duration::from_millis(1)).map_err(remote)? {}
+    }
+    link.flush(Instant::now() + Duration::from_secs(10)).map_err(remote)?;
+    Ok(())
+}
+
+/// Waits up to `limit` for a child that should end by itself, then kills it.
+fn wait_or_kill(child: &mut std::process::Child, limit: Duration) {
+    let t = Instant::now();
+    while t.elapsed() < limit {
+        if child.try_wait().ok().flatten().is_some() {
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
 }

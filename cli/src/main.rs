@@ -340,7 +340,7 @@ struct ActorArgs {
 #[derive(Args)]
 struct PlotArgs {
     /// Run directories (each with metrics.csv; eval_curve.csv for the learning curve).
-    #[arg(value_name = "RUN", required_unless_present = "trace")]
+    #[arg(value_name = "RUN", required_unless_present_any = ["trace", "scaling"])]
     runs: Vec<PathBuf>,
     /// Where the PNGs go [default: each run's own directory; for the comparison of several
     /// runs, their common parent].
@@ -349,6 +349,10 @@ struct PlotArgs {
     /// A trace (--trace of eval or baseline) to draw one episode of, as trace.png.
     #[arg(long, value_name = "FILE.csv")]
     trace: Option<PathBuf>,
+    /// The CSV of scripts/scaling.sh, drawn as <its name>.png: steps/s, updates/s and hours to
+    /// 234,000 transitions against the number of actors.
+    #[arg(long, value_name = "FILE.csv")]
+    scaling: Option<PathBuf>,
     /// The trace's episode [default: its first].
     #[arg(long, requires = "trace")]
     episode: Option<u64>,
@@ -462,6 +466,13 @@ enum BenchCommand {
         /// Weight broadcasts timed.
         #[arg(long, default_value_t = 200)]
         echoes: u32,
+        /// Also through Zenoh: a remote actor's link to the learner's on this endpoint, e.g.
+        /// tcp/127.0.0.1:7450 (scripts/bench-transport-netns.sh runs it across namespaces).
+        #[arg(long, value_name = "tcp/ADDR:PORT")]
+        zenoh: Option<String>,
+        /// Run the Zenoh peer in this network namespace (`ip netns exec`), with its own /dev/shm.
+        #[arg(long, requires = "zenoh", value_name = "NS")]
+        peer_netns: Option<String>,
         /// Print JSON.
         #[arg(long)]
         json: bool,
@@ -477,6 +488,8 @@ enum BenchCommand {
         repeats: u32,
         #[arg(long)]
         echoes: u32,
+        #[arg(long)]
+        zenoh: Option<String>,
     },
     /// Checkpoint cost with a full replay buffer: the learner's stall (the copy a thread then
     /// writes), the atomic write, and a resumed run's restore.
@@ -556,12 +569,19 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench {
             what: BenchCommand::Learner { updates, repeats, batch, threads, json, cfg },
         } => bench_learner(cfg.resolve()?.config(), updates, repeats, &batch, &threads, json)?,
-        Command::Bench { what: BenchCommand::Transport { batches, repeats, echoes, json } } => {
-            bench_transport(batches, repeats, echoes, json)?
-        }
         Command::Bench {
-            what: BenchCommand::TransportPeer { run_id, batches, repeats, echoes },
-        } => colav_bench::transport::transport_peer(&run_id, batches, repeats, echoes)?,
+            what: BenchCommand::Transport { batches, repeats, echoes, zenoh, peer_netns, json },
+        } => bench_transport((batches, repeats, echoes), zenoh, peer_netns, json)?,
+        Command::Bench {
+            what: BenchCommand::TransportPeer { run_id, batches, repeats, echoes, zenoh },
+        } => match zenoh {
+            Some(endpoint) => {
+                let n_params = colav_train::layout_for(&Config::default()).n_params();
+                let sizes = (batches, repeats, echoes);
+                colav_bench::transport::transport_peer_zenoh(&run_id, &endpoint, n_params, sizes)?
+            }
+            None => colav_bench::transport::transport_peer(&run_id, batches, repeats, echoes)?,
+        },
         Command::Bench { what: BenchCommand::Checkpoint { transitions, repeats, dir, json } } => {
             bench_checkpoint(transitions, repeats, &dir, json)?
         }
@@ -605,6 +625,14 @@ fn plot(args: PlotArgs) -> Result<()> {
             args.runs.iter().filter(|r| r.join("eval_curve.csv").exists()).cloned().collect();
         anyhow::ensure!(!with_curve.is_empty(), "no run has an eval_curve.csv to compare");
         made.push(colav_plot::compare(&colav_plot::group(&with_curve), &dir.join("compare.png"))?);
+    }
+    if let Some(csv) = &args.scaling {
+        let dir = args
+            .out
+            .clone()
+            .unwrap_or_else(|| csv.parent().map(std::path::Path::to_path_buf).unwrap_or_default());
+        let name = csv.file_stem().unwrap_or_default().to_string_lossy().into_owned() + ".png";
+        made.push(colav_plot::scaling(csv, &dir.join(name))?);
     }
     if let Some(trace) = &args.trace {
         let radius = args.reach_radius.unwrap_or(Config::default().target.reach_radius);
@@ -1109,25 +1137,68 @@ fn bench_checkpoint(
     Ok(())
 }
 
-fn bench_transport(batches: u64, repeats: u32, echoes: u32, json: bool) -> Result<()> {
+fn bench_transport(
+    (batches, repeats, echoes): (u64, u32, u32),
+    zenoh: Option<String>,
+    peer_netns: Option<String>,
+    json: bool,
+) -> Result<()> {
     anyhow::ensure!(
         batches >= 2 && repeats >= 1 && echoes >= 1,
         "--batches >= 2, --repeats and --echoes >= 1"
     );
+    if let Some(e) = &zenoh {
+        let mut check = Config::default();
+        check.transport.listen = e.clone();
+        colav_episode::validate(check).context("--zenoh")?;
+    }
     let run_id = format!("bench-{}", std::process::id());
     let n_params = colav_train::layout_for(&Config::default()).n_params();
-    let mut peer = std::process::Command::new(std::env::current_exe()?);
-    peer.args(["bench", "transport-peer", "--run-id", &run_id]).args([
-        "--batches",
-        &batches.to_string(),
-        "--repeats",
-        &repeats.to_string(),
-        "--echoes",
-        &echoes.to_string(),
-    ]);
-    let r = colav_bench::transport::transport(&run_id, n_params, batches, repeats, echoes, peer)?;
+    let peer = |zenoh: Option<&str>| -> Result<std::process::Command> {
+        let exe = std::env::current_exe()?;
+        let mut c = match &peer_netns {
+            Some(ns) if zenoh.is_some() => {
+                let mut c = std::process::Command::new("ip");
+                c.args(["netns", "exec", ns, "unshare", "-m", "sh", "-c"]);
+                c.arg("mount -t tmpfs colav-shm /dev/shm && exec \"$0\" \"$@\"").arg(exe);
+                c
+            }
+            _ => std::process::Command::new(exe),
+        };
+        c.args(["bench", "transport-peer", "--run-id", &run_id]).args([
+            "--batches",
+            &batches.to_string(),
+            "--repeats",
+            &repeats.to_string(),
+            "--echoes",
+            &echoes.to_string(),
+        ]);
+        if let Some(e) = zenoh {
+            c.args(["--zenoh", e]);
+        }
+        Ok(c)
+    };
+    let r = colav_bench::transport::transport(
+        &run_id,
+        n_params,
+        batches,
+        repeats,
+        echoes,
+        peer(None)?,
+    )?;
+    let z = match &zenoh {
+        Some(e) => {
+            let sizes = (batches, repeats, echoes);
+            Some(colav_bench::transport::zenoh(&run_id, e, n_params, sizes, peer(Some(e))?)?)
+        }
+        None => None,
+    };
     if json {
-        println!("{}", serde_json::to_string_pretty(&r)?);
+        let both = serde_json::json!({ "iceoryx2": r, "zenoh": z });
+        println!(
+            "{}",
+            serde_json::to_string_pretty(if z.is_some() { &both } else { &both["iceoryx2"] })?
+        );
     } else {
         let (i, c, w) = (
             &r.iceoryx2_transitions_per_s,
@@ -1154,6 +1225,19 @@ fn bench_transport(batches: u64, repeats: u32, echoes: u32, json: bool) -> Resul
             w.min,
             w.max
         );
+        if let Some(z) = &z {
+            let (t, w) = (&z.transitions_per_s, &z.weights_round_trip_us);
+            println!(
+                "Zenoh at {}: median {:.3} M transitions/s (min {:.3}, max {:.3}); weight broadcast round trip median {:.0} us (min {:.0}, max {:.0})",
+                z.endpoint,
+                t.median / 1e6,
+                t.min / 1e6,
+                t.max / 1e6,
+                w.median,
+                w.min,
+                w.max
+            );
+        }
     }
     Ok(())
 }

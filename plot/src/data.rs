@@ -49,6 +49,11 @@ impl Table {
         Ok(self.rows.iter().map(|r| r.get(i).copied().unwrap_or(f64::NAN)).collect())
     }
 
+    /// The first column of each row, as text.
+    pub fn kinds(&self) -> &[String] {
+        &self.kinds
+    }
+
     /// Rows.
     pub fn len(&self) -> usize {
         self.rows.len()

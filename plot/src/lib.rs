@@ -81,12 +81,14 @@ struct Series<'a> {
     alpha: f64,
     /// A band around the line (low, high) per point.
     band: Option<&'a [(f64, f64, f64)]>,
+    /// A dot at each point too (a series of one point shows nothing else).
+    dots: bool,
 }
 
 impl<'a> Series<'a> {
     /// A line of `points` in `colour`.
     fn line(label: impl Into<String>, points: &'a [(f64, f64)], colour: RGBColor) -> Self {
-        Self { label: label.into(), points, colour, width: 3, alpha: 1.0, band: None }
+        Self { label: label.into(), points, colour, width: 3, alpha: 1.0, band: None, dots: false }
     }
 
     /// The same, thin and faint: raw values under their smoothed line.
@@ -108,6 +110,8 @@ struct Panel<'a> {
     y_range: Option<(f64, f64)>,
     /// The values are log10 of what is shown: the axis is labelled with the values themselves.
     log_y: bool,
+    /// The x values are log2 of what is shown (labelled 1, 2, 4, ...).
+    log2_x: bool,
     series: Vec<Series<'a>>,
     /// Horizontal reference lines with their labels.
     marks: Vec<(f64, String)>,
@@ -161,11 +165,16 @@ where
     macro_rules! body {
         ($chart:ident) => {{
             let y_fmt = |v: &f64| tick(*v, y1 - y0, p.log_y);
+            let x_fmt = |v: &f64| {
+                if p.log2_x { format!("{:.0}", 2f64.powf(*v)) } else { format!("{v:.0}") }
+            };
+            let x_labels = if p.log2_x { (x1 - x0).round() as usize + 1 } else { 10 };
             $chart
                 .configure_mesh()
                 .x_desc(p.x_label)
                 .y_desc(p.y_label)
-                .x_label_formatter(&|v: &f64| format!("{v:.0}"))
+                .x_label_formatter(&x_fmt)
+                .x_labels(x_labels)
                 .y_label_formatter(&y_fmt)
                 .y_labels(10)
                 .label_style((FONT, 18))
@@ -195,9 +204,17 @@ where
                 let ann = $chart
                     .draw_series(LineSeries::new(s.points.iter().copied(), style))
                     .map_err(e)?;
-                if !s.label.is_empty() {
+                if !s.label.is_empty() && s.width > 0 {
                     ann.label(s.label.as_str())
                         .legend(move |(x, y)| PathElement::new([(x, y), (x + 24, y)], style));
+                }
+                if s.dots {
+                    let dot = |&(x, y): &(f64, f64)| Circle::new((x, y), 6, colour.filled());
+                    let ann = $chart.draw_series(s.points.iter().map(dot)).map_err(e)?;
+                    if s.width == 0 && !s.label.is_empty() {
+                        ann.label(s.label.as_str())
+                            .legend(move |(x, y)| Circle::new((x + 12, y), 6, colour.filled()));
+                    }
                 }
             }
             let labelled = !p.marks.is_empty() || p.series.iter().any(|s| !s.label.is_empty());
@@ -277,6 +294,7 @@ pub fn training(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
             y_label: "return (sum of unscaled rewards)",
             y_range: None,
             log_y: false,
+            log2_x: false,
             series: vec![
                 Series::faint("per episode", &returns, PALETTE[0]),
                 Series::line(format!("moving mean of {w}"), &ret_s, PALETTE[0]),
@@ -290,6 +308,7 @@ pub fn training(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
             y_label: if log_loss { "mean TD loss (log scale)" } else { "mean TD loss" },
             y_range: None,
             log_y: log_loss,
+            log2_x: false,
             series: vec![
                 Series::faint("per episode", &loss, PALETTE[1]),
                 Series::line("moving mean", &loss_s, PALETTE[1]),
@@ -315,6 +334,7 @@ pub fn eval_curve(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
         y_label: "share of evaluation episodes",
         y_range: Some((-0.02, 1.02)),
         log_y: false,
+        log2_x: false,
         series: vec![
             Series::line("reach rate (tip within the radius at the end)", &reach, PALETTE[2]),
             Series::line("collision rate", &coll, PALETTE[1]),
@@ -430,6 +450,7 @@ pub fn compare(groups: &[(String, Vec<PathBuf>)], path: &Path) -> Result<PathBuf
             y_label: "reach rate",
             y_range: Some((-0.02, 1.02)),
             log_y: false,
+            log2_x: false,
             series: band_series(&reach, false),
             marks: vec![],
             legend: SeriesLabelPosition::UpperRight,
@@ -440,6 +461,7 @@ pub fn compare(groups: &[(String, Vec<PathBuf>)], path: &Path) -> Result<PathBuf
             y_label: "collision rate",
             y_range: Some((-0.02, 1.02)),
             log_y: false,
+            log2_x: false,
             series: band_series(&coll, true),
             marks: vec![],
             legend: SeriesLabelPosition::UpperRight,
@@ -472,6 +494,7 @@ pub fn trace(
             y_label: "distance (m)",
             y_range: None,
             log_y: false,
+            log2_x: false,
             series: vec![Series::line("|tip - target|", &dist, PALETTE[0])],
             marks: vec![(reach_radius, format!("reach radius {:.0} mm", reach_radius * 1000.0))],
             legend: SeriesLabelPosition::UpperRight,
@@ -482,11 +505,89 @@ pub fn trace(
             y_label: "clearance (m)",
             y_range: None,
             log_y: false,
+            log2_x: false,
             series: vec![Series::line("min over the arm's links", &clear, PALETTE[1])],
             marks: vec![(0.0, "contact".into())],
             legend: SeriesLabelPosition::UpperRight,
         },
     ];
+    chart(path, &panels)?;
+    Ok(path.to_path_buf())
+}
+
+/// One line of the scaling chart: its label, points, colour index, and whether it is the
+/// remote actors' row.
+type Line = (String, Vec<(f64, f64)>, usize, bool);
+
+/// `path`: the scaling experiment (`scripts/scaling.sh`'s CSV) in three panels against the
+/// number of actors: environment steps/s, learner updates/s, and the hours the paper's 234,000
+/// transitions take; one line per step cost over shared memory, a dot per row of remote actors.
+pub fn scaling(csv: &Path, path: &Path) -> Result<PathBuf, PlotError> {
+    let t = Table::read(csv)?;
+    let (cost, actors) = (t.column("step_cost_ms")?, t.column("actors")?);
+    let columns = ["env_steps_per_s", "updates_per_s", "hours_to_234k"];
+    let values = columns.iter().map(|c| t.column(c)).collect::<Result<Vec<_>, _>>()?;
+    let mut costs: Vec<f64> = cost.clone();
+    costs.sort_by(|a, b| b.total_cmp(a));
+    costs.dedup();
+    let kinds = t.kinds();
+    // Per panel, per (step cost, transport): the points, x as log2 of the actors.
+    let series_of = |v: &[f64], transport: &str, c: f64| -> Vec<(f64, f64)> {
+        (0..t.len())
+            .filter(|&i| kinds[i] == transport && cost[i] == c && v[i] > 0.0 && v[i].is_finite())
+            .map(|i| (actors[i].log2(), v[i].log10()))
+            .collect()
+    };
+    let points: Vec<Vec<Line>> = values
+        .iter()
+        .map(|v| {
+            let mut all = Vec::new();
+            for (k, &c) in costs.iter().enumerate() {
+                all.push((format!("{c} ms a step"), series_of(v, "shm", c), k, false));
+                let remote = series_of(v, "zenoh", c);
+                if !remote.is_empty() {
+                    all.push((format!("{c} ms, remote actors (Zenoh)"), remote, k, true));
+                }
+            }
+            all
+        })
+        .collect();
+    let titles = [
+        "environment steps per second",
+        "learner updates per second",
+        "hours to the paper's 234,000 transitions",
+    ];
+    let y_labels = ["steps/s", "updates/s", "hours"];
+    let legends = [
+        SeriesLabelPosition::LowerRight,
+        SeriesLabelPosition::LowerRight,
+        SeriesLabelPosition::UpperRight,
+    ];
+    let panels: Vec<Panel<'_>> = points
+        .iter()
+        .enumerate()
+        .map(|(p, list)| Panel {
+            title: titles[p].into(),
+            x_label: "actors",
+            y_label: y_labels[p],
+            y_range: None,
+            log_y: true,
+            log2_x: true,
+            series: list
+                .iter()
+                .map(|(label, pts, k, remote)| {
+                    let line = Series::line(label.as_str(), pts, PALETTE[k % PALETTE.len()]);
+                    if *remote {
+                        Series { width: 0, dots: true, colour: PALETTE[6], ..line }
+                    } else {
+                        Series { dots: true, ..line }
+                    }
+                })
+                .collect(),
+            marks: Vec::new(),
+            legend: legends[p].clone(),
+        })
+        .collect();
     chart(path, &panels)?;
     Ok(path.to_path_buf())
 }
