@@ -559,8 +559,8 @@ pub fn scaling(csv: &Path, path: &Path) -> Result<PathBuf, PlotError> {
     ];
     let y_labels = ["steps/s", "updates/s", "hours"];
     let legends = [
-        SeriesLabelPosition::LowerRight,
-        SeriesLabelPosition::LowerRight,
+        SeriesLabelPosition::MiddleLeft,
+        SeriesLabelPosition::MiddleLeft,
         SeriesLabelPosition::UpperRight,
     ];
     let panels: Vec<Panel<'_>> = points
