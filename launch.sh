@@ -8,9 +8,6 @@
 #               [--listen tcp/ADDR:PORT [--remote-actors M]]
 #   ./launch.sh --resume DIR [--actors N] [--episodes N] [--max-seconds S] [--no-eval]
 #
-# --listen also takes actors from other hosts over Zenoh; --remote-actors M of them (ids N to
-# N+M-1) count toward the run's goodbyes: start them there with scripts/remote-actors.sh, whose
-# command line this prints.
 # --episodes counts the episodes of all actors together (default run.episodes = 650, the paper's
 # budget). The run lives in runs/<UTC time>-<pid> unless --run names a directory. --init-model
 # starts from another run's weights, --init-replay (repeatable) fills the replay buffer from
@@ -20,12 +17,15 @@
 # or SIGTERM asks the learner to stop: it tells the actors, they send their last batches and say
 # goodbye, the model and checkpoint are saved, and the run exits 130, marked interrupted and not
 # evaluated. An actor that dies is restarted; the learner dying ends the run with its status.
+# --listen also takes actors from other hosts over Zenoh; --remote-actors M of them (ids N to
+# N+M-1) count toward the run's goodbyes: start them there with scripts/remote-actors.sh, whose
+# command line this prints.
 set -euo pipefail
 cd "$(dirname "$0")"
 
 actors="" run="" resume="" evaluate=1 listen="" remote=0
 cfg_args=() learner_args=() init_args=() episodes=()
-usage() { sed -n '2,23p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --actors) actors="$2"; shift 2 ;;
