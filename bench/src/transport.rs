@@ -212,8 +212,7 @@ pub fn zenoh(
     mut peer: std::process::Command,
 ) -> Result<ZenohReport, Error> {
     use colav_remote::LearnerLink;
-    let mut link =
-        LearnerLink::listen(run_id, endpoint, Duration::ZERO, String::new()).map_err(remote)?;
+    let mut link = LearnerLink::listen(run_id, endpoint, Duration::ZERO).map_err(remote)?;
     let mut child = peer.spawn().map_err(Error::Spawn)?;
     let result = (|| {
         let deadline = Instant::now() + Duration::from_secs(30);

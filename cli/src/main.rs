@@ -1060,17 +1060,24 @@ fn learner(args: LearnerArgs) -> Result<()> {
 }
 
 fn actor(args: ActorArgs) -> Result<()> {
-    // A remote actor takes the learner's configuration unless given its own file.
-    let base = match &args.connect {
-        Some(endpoint) if args.cfg.config.is_none() => {
-            let text = colav_remote::fetch_config(
-                &args.run_id,
-                endpoint,
-                std::time::Duration::from_secs(30),
-            )?;
-            Config::from_toml_str(&text, &format!("the learner at {endpoint}"))?
+    // A remote actor takes the learner's configuration unless given its own file, and learns
+    // from it what its actor id did before (as --resume-from tells a local one).
+    let wait = std::time::Duration::from_secs(30);
+    let (base, remote_past) = match &args.connect {
+        Some(endpoint) => {
+            let base = match &args.cfg.config {
+                Some(_) => Config::default(),
+                None => {
+                    let text = colav_remote::fetch(&args.run_id, endpoint, "config", wait)?;
+                    Config::from_toml_str(&text, &format!("the learner at {endpoint}"))?
+                }
+            };
+            let past = colav_remote::fetch(&args.run_id, endpoint, "actors", wait)?;
+            let past: std::collections::BTreeMap<u32, colav_train::checkpoint::ActorResume> =
+                serde_json::from_str(&past).context("the learner's record of its actors")?;
+            (base, past.get(&args.actor_id).copied())
         }
-        _ => Config::default(),
+        None => (Config::default(), None),
     };
     let cfg = args.cfg.resolve_with(base, |cfg| {
         if let Some(s) = args.seed {
@@ -1089,7 +1096,7 @@ fn actor(args: ActorArgs) -> Result<()> {
         .get(&args.actor_id)
         .copied()
         .unwrap_or_default(),
-        None => Default::default(),
+        None => remote_past.unwrap_or_default(),
     };
     let opts = colav_actor::ActorOptions {
         run_id: args.run_id,

@@ -435,6 +435,7 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, LearnerError> {
     );
     let ports = domain.create_learner(limits)?;
     let mut links = Links::open(&ports, cfg)?;
+    links.serve_actors(&l.resumed);
     l.publish(&mut links, true)?;
     let mut ingest = ingest::Ingest::new(cfg.run.episodes as u64);
     ingest.episodes = l.resumed_at;
@@ -633,6 +634,7 @@ impl Clock {
             self.progress.update(ingest.episodes, &status);
         }
         if (now - self.rows.at).as_secs_f64() >= cfg.learner.metrics_seconds {
+            links.serve_actors(&l.actors(ingest));
             files.learner_row(&self.rows.row(l, ingest.take_lag()))?;
             // A SIGKILLed actor leaves its ports behind; freeing them lets a restarted one in.
             clean_dead(domain);

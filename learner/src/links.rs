@@ -4,6 +4,7 @@
 
 use colav_remote::{LearnerLink, RemoteError};
 use colav_shm_types::{Control, LearnerPorts, WeightsHeader, port_err};
+use colav_train::checkpoint::ActorResume;
 
 use crate::LearnerError;
 
@@ -23,9 +24,20 @@ impl<'p> Links<'p> {
             None
         } else {
             let every = std::time::Duration::from_millis(t.weights_every_ms);
-            Some(LearnerLink::listen(&ports.run_id, &t.listen, every, cfg.to_toml())?)
+            let link = LearnerLink::listen(&ports.run_id, &t.listen, every)?;
+            link.serve("config", cfg.to_toml());
+            Some(link)
         };
         Ok(Self { ports, remote })
+    }
+
+    /// Tells remote actors what each actor id has done (`colav_train::checkpoint::ActorResume`
+    /// as JSON), so that a restarted or resumed one takes a new generation and goes on counting
+    /// its episodes, as launch.sh's `--resume-from` does for local ones.
+    pub fn serve_actors(&self, actors: &std::collections::BTreeMap<u32, ActorResume>) {
+        if let Some(r) = &self.remote {
+            r.serve("actors", serde_json::to_string(actors).expect("the map serialises"));
+        }
     }
 
     /// Takes what arrived over Zenoh into its per-actor sequences (and acknowledges it).

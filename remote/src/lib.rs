@@ -185,19 +185,19 @@ pub struct LearnerLink {
     pending: BTreeMap<Process, Pending>,
     live: BTreeSet<String>,
     stats: LinkStats,
+    documents: Arc<Mutex<BTreeMap<String, String>>>,
     _queryables: [Queryable<()>; 3],
     _token: LivelinessToken,
 }
 
 impl LearnerLink {
     /// Listens on `endpoint` (`tcp/ADDR:PORT`) for the actors of run `run_id`, broadcasting
-    /// weights at most every `weights_every`, and serving the run's configuration (TOML)
-    /// to actors that ask for it.
+    /// weights at most every `weights_every`; [`LearnerLink::serve`] adds documents for actors
+    /// to [`fetch`].
     pub fn listen(
         run_id: &str,
         endpoint: &str,
         weights_every: Duration,
-        run_config: String,
     ) -> Result<Self, RemoteError> {
         let keys = Keys::new(run_id);
         let what = format!("listening on {endpoint}");
@@ -263,13 +263,19 @@ impl LearnerLink {
             })
             .wait()
             .map_err(zerr(run_id, "taking goodbyes"))?;
-        let config_q = session
-            .declare_queryable(keys.key("config"))
+        let documents = Arc::new(Mutex::new(BTreeMap::<String, String>::new()));
+        let docs = documents.clone();
+        let docs_q = session
+            .declare_queryable(keys.key("doc/*"))
             .callback(move |q| {
-                let _ = q.reply(q.key_expr().clone(), run_config.clone()).wait();
+                let name = q.key_expr().as_str().rsplit('/').next().unwrap_or_default();
+                let text = docs.lock().expect("the documents lock").get(name).cloned();
+                if let Some(text) = text {
+                    let _ = q.reply(q.key_expr().clone(), text).wait();
+                }
             })
             .wait()
-            .map_err(zerr(run_id, "serving the configuration"))?;
+            .map_err(zerr(run_id, "serving documents"))?;
         let token = session
             .liveliness()
             .declare_token(keys.key("alive/learner"))
@@ -291,10 +297,17 @@ impl LearnerLink {
             pending: BTreeMap::new(),
             live: BTreeSet::new(),
             stats: LinkStats::default(),
-            _queryables: [latest_q, goodbye_q, config_q],
+            documents,
+            _queryables: [latest_q, goodbye_q, docs_q],
             _token: token,
             session,
         })
+    }
+
+    /// Serves `text` as document `name` (a key chunk: letters, digits, '-', '_') to actors that
+    /// [`fetch`] it, replacing what was served under that name.
+    pub fn serve(&self, name: &str, text: String) {
+        self.documents.lock().expect("the documents lock").insert(name.to_string(), text);
     }
 
     /// What the link counted.
@@ -460,12 +473,13 @@ impl LearnerLink {
     }
 }
 
-/// The configuration (TOML) of run `run_id` from its learner at `endpoint`, waiting up to
-/// `timeout` for it: a remote actor acts as the learner's configuration says, with no copy of
-/// the file to keep in step.
-pub fn fetch_config(
+/// Document `name` that the learner of run `run_id` at `endpoint` serves (its configuration,
+/// say, so that a remote actor has no copy of the file to keep in step), waiting up to
+/// `timeout` for it.
+pub fn fetch(
     run_id: &str,
     endpoint: &str,
+    name: &str,
     timeout: Duration,
 ) -> Result<String, RemoteError> {
     let session = zenoh::open(config(run_id, None, Some((endpoint, timeout)))?)
@@ -474,10 +488,10 @@ pub fn fetch_config(
     let start = Instant::now();
     loop {
         let replies = session
-            .get(Keys::new(run_id).key("config"))
+            .get(Keys::new(run_id).key(&format!("doc/{name}")))
             .timeout(Duration::from_millis(500))
             .wait()
-            .map_err(zerr(run_id, "asking for the configuration"))?;
+            .map_err(zerr(run_id, &format!("asking for the learner's {name}")))?;
         if let Some(s) = replies.recv().ok().and_then(|r| r.into_result().ok()) {
             let text = String::from_utf8_lossy(&s.payload().to_bytes()).into_owned();
             let _ = session.close().wait();
@@ -488,7 +502,7 @@ pub fn fetch_config(
                 run_id: run_id.to_string(),
                 endpoint: endpoint.to_string(),
                 seconds: timeout.as_secs(),
-                message: "a router answers, but no learner of this run".into(),
+                message: format!("a router answers, but no learner of this run serves its {name}"),
             });
         }
     }

@@ -197,10 +197,50 @@ fn two_remote_runs_side_by_side_exchange_nothing() {
     let mut stray = remote_actor(&h, &ib, &db, 0, &to_a, &[]);
     let sa = all_delivered(&da, &mut aa, &mut la, 20);
     assert_eq!(sa["delivery"].as_object().unwrap().len(), 1, "run a heard only its own actor");
-    let (code, out) = stray.wait_for(Duration::from_secs(30)).expect("the stray actor leaves");
-    assert_eq!(code, 3, "it found no learner of its run: {}", log(&db, "actor-0-0.log"));
-    assert_eq!(report(&out)["transitions"], 0);
+    // It waits 30 s for a learner of its run to answer, as a local actor waits for its own.
+    let (code, out) = stray.wait_for(Duration::from_secs(60)).expect("the stray actor leaves");
+    let said = log(&db, "actor-0-0.log");
+    assert_eq!(code, 3, "it found no learner of its run: {said}");
+    assert!(said.contains("no learner of this run"), "{said}");
+    assert!(out.trim().is_empty(), "it sent nothing: {out}");
     lb.kill();
     let b_log = log(&db, "learner.log");
     assert!(!b_log.contains("a remote actor joined"), "run b heard nobody: {b_log}");
+}
+
+#[test]
+fn a_remote_actor_started_again_takes_a_new_generation_from_the_learner() {
+    let Some(h) = Hosts::new("again") else { return };
+    let dir = RunDir::new("remote-again");
+    let id = run_id("again");
+    let mut l = remote_learner(&h, &id, &dir, 1, 12, PORT, &[]);
+    let to = endpoint(Hosts::LEARNER_IP, PORT);
+    // The same command twice, as a user restarting it would type it: --generation left out.
+    let start = |log: &str| {
+        let args: Vec<String> =
+            ["actor", "--run-id", &id, "--actor-id", "0", "--connect", &to, "--max-episodes", "4"]
+                .map(String::from)
+                .into();
+        Proc::spawn(h.command(&h.actors, &colav(), &args), &dir.join(log))
+    };
+    let mut first = start("first.log");
+    let (code, _) = first.wait_for(Duration::from_secs(60)).expect("the first actor ends");
+    assert_eq!(code, 0, "{}", log(&dir, "first.log"));
+    // The learner's record of its actors is renewed with its metrics rows (every 0.2 s here).
+    std::thread::sleep(Duration::from_millis(600));
+    let mut second = start("second.log");
+    let (code, _) = second.wait_for(Duration::from_secs(60)).expect("the second actor ends");
+    assert_eq!(code, 0, "{}", log(&dir, "second.log"));
+    std::thread::sleep(Duration::from_millis(600));
+    let mut third = start("third.log");
+    let (code, _) = third.wait_for(Duration::from_secs(60)).expect("the third actor ends");
+    let (lcode, _) = l.wait_for(Duration::from_secs(60)).expect("the learner ends");
+    assert_eq!((code, lcode), (0, 0), "{}", log(&dir, "learner.log"));
+    let s = learner_summary(&dir);
+    let delivery = s["delivery"].as_object().unwrap();
+    let keys: Vec<&String> = delivery.keys().collect();
+    assert_eq!(keys, ["0.0", "0.1", "0.2"], "each start a generation of its own");
+    for (k, d) in delivery {
+        assert_eq!((d["duplicates"].as_u64(), d["gaps"].as_u64()), (Some(0), Some(0)), "{k}");
+    }
 }
