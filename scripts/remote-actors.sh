@@ -2,15 +2,15 @@
 # Runs actors on this host for a learner on another (./launch.sh --listen there), over Zenoh.
 #
 #   scripts/remote-actors.sh --connect tcp/HOST:PORT --run-id ID [--actors M] [--first-id K]
-#                            [--set section.key=value ...]
+#                            [--set section.key=value ...] [--logs DIR]
 #
 # Actor ids K..K+M-1 (launch.sh prints the command with the ids it expects); each takes the
 # learner's configuration, with --set on top. An actor that fails is restarted as a new
 # generation; one that the learner stopped, or that found it gone (status 3), stays stopped.
-# Ctrl-C stops them all, each saying goodbye first.
+# Ctrl-C stops them all, each saying goodbye first. Their logs go to DIR (runs/remote-ID).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-connect="" run_id="" actors=1 first=0 sets=()
+connect="" run_id="" actors=1 first=0 sets=() logs=""
 usage() { sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -19,6 +19,7 @@ while [ $# -gt 0 ]; do
     --actors) actors="$2"; shift 2 ;;
     --first-id) first="$2"; shift 2 ;;
     --set) sets+=(--set "$2"); shift 2 ;;
+    --logs) logs="$2"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) echo "remote-actors.sh: unknown option '$1'" >&2; usage >&2; exit 2 ;;
   esac
@@ -33,7 +34,7 @@ else
   cargo build --release --quiet --bin colav
   bin="$PWD/target/release/colav"
 fi
-logs="runs/remote-$run_id"
+logs="${logs:-runs/remote-$run_id}"
 mkdir -p "$logs"
 declare -a pids gens done_
 start_actor() {

@@ -244,3 +244,53 @@ fn a_remote_actor_started_again_takes_a_new_generation_from_the_learner() {
         assert_eq!((d["duplicates"].as_u64(), d["gaps"].as_u64()), (Some(0), Some(0)), "{k}");
     }
 }
+
+#[test]
+fn launch_sh_with_remote_actors_from_another_host_runs_to_the_end() {
+    let Some(h) = Hosts::new("launch") else { return };
+    let dir = RunDir::new("remote-launch");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf();
+    let run = dir.join("run");
+    let listen = endpoint(Hosts::LEARNER_IP, PORT);
+    let args: Vec<String> = ["--actors", "1", "--listen", &listen, "--remote-actors", "1"]
+        .into_iter()
+        .chain(["--episodes", "40", "--no-eval", "--run", run.to_str().unwrap()])
+        .chain(colav_e2e::FAST.iter().copied())
+        .chain(SLOW.iter().copied())
+        .map(String::from)
+        .collect();
+    let mut cmd = h.command(&h.learner, &root.join("launch.sh"), &args);
+    cmd.env("COLAV_BIN", colav());
+    let mut launch = Proc::spawn(cmd, &dir.join("launch.log"));
+    // launch.sh prints the command for the other hosts; run it there as a user would.
+    let out = launch.child.stdout.take().unwrap();
+    let mut lines = std::io::BufRead::lines(std::io::BufReader::new(out));
+    let line = lines
+        .find_map(|l| {
+            l.ok()
+                .and_then(|l| l.split_once("scripts/remote-actors.sh").map(|(_, r)| r.to_string()))
+        })
+        .expect("launch.sh prints the remote actors' command");
+    let logs = dir.join("remote-logs");
+    let remote_args: Vec<String> = line
+        .replace("THIS_HOST", Hosts::LEARNER_IP)
+        .split_whitespace()
+        .map(String::from)
+        .chain(["--logs".to_string(), logs.to_str().unwrap().to_string()])
+        .collect();
+    let mut cmd = h.command(&h.actors, &root.join("scripts/remote-actors.sh"), &remote_args);
+    cmd.env("COLAV_BIN", colav()).current_dir(&*dir);
+    let mut remote = Proc::spawn(cmd, &dir.join("remote-actors.log"));
+    let (code, _) = remote.wait_for(Duration::from_secs(120)).expect("remote-actors.sh ends");
+    assert_eq!(code, 0, "{}", log(&dir, "remote-actors.log"));
+    let (code, _) = launch.wait_for(Duration::from_secs(60)).expect("launch.sh ends");
+    assert_eq!(code, 0, "{}", log(&dir, "launch.log"));
+    let s = learner_summary(&run);
+    assert_eq!(s["episodes"], 40);
+    for key in ["0.0", "1.0"] {
+        let d = &s["delivery"][key];
+        assert!(d["transitions"].as_u64().unwrap() > 0, "{key} delivered: {s}");
+        assert_eq!((d["duplicates"].as_u64(), d["gaps"].as_u64()), (Some(0), Some(0)), "{key}");
+        assert_eq!(d["goodbye"], true, "{key}");
+    }
+}
