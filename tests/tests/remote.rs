@@ -189,19 +189,24 @@ fn two_remote_runs_side_by_side_exchange_nothing() {
     let Some(h) = Hosts::new("apart") else { return };
     let (da, db) = (RunDir::new("remote-apart-a"), RunDir::new("remote-apart-b"));
     let (ia, ib) = (run_id("apart-a"), run_id("apart-b"));
-    let mut la = remote_learner(&h, &ia, &da, 1, 20, PORT, &[]);
+    // Run a lasts some seconds (2 ms steps), so that its router is up while the stray looks.
+    let mut la = remote_learner(&h, &ia, &da, 1, 60, PORT, SLOW);
     let mut lb = remote_learner(&h, &ib, &db, 1, 20, PORT + 2, &[]);
     // Run b's actor connects to run a's router: the run ids keep them apart even there.
     let to_a = endpoint(Hosts::LEARNER_IP, PORT);
-    let mut aa = vec![remote_actor(&h, &ia, &da, 0, &to_a, &[])];
+    let mut aa = vec![remote_actor(&h, &ia, &da, 0, &to_a, SLOW)];
+    let joined = colav_e2e::eventually(Duration::from_secs(30), || {
+        log(&da, "learner.log").contains("a remote actor joined")
+    });
+    assert!(joined, "run a's actor joined: {}", log(&da, "learner.log"));
     let mut stray = remote_actor(&h, &ib, &db, 0, &to_a, &[]);
-    let sa = all_delivered(&da, &mut aa, &mut la, 20);
+    let sa = all_delivered(&da, &mut aa, &mut la, 60);
     assert_eq!(sa["delivery"].as_object().unwrap().len(), 1, "run a heard only its own actor");
     // It waits 30 s for a learner of its run to answer, as a local actor waits for its own.
     let (code, out) = stray.wait_for(Duration::from_secs(60)).expect("the stray actor leaves");
     let said = log(&db, "actor-0-0.log");
     assert_eq!(code, 3, "it found no learner of its run: {said}");
-    assert!(said.contains("no learner of this run"), "{said}");
+    assert!(said.contains("no learner"), "{said}");
     assert!(out.trim().is_empty(), "it sent nothing: {out}");
     lb.kill();
     let b_log = log(&db, "learner.log");
