@@ -267,10 +267,12 @@ fn a_learner_whose_checkpoint_does_not_fit_ends_non_zero_and_keeps_the_last_one(
     let fast = quoted(colav_e2e::FAST);
     // The learner's background writer fills a 1 MiB disk as the buffer grows; the actors stay
     // outside it (their shared memory is the host's /dev/shm, the namespace only adds /mnt).
+    // They start 0.5 s after the learner, whose checkpoints of an empty buffer (every 0.05 s)
+    // fit by then: started at once, they could fill the buffer past 1 MiB before the first.
     let script = format!(
         "set -u; mount -t tmpfs -o size=1m tmpfs /mnt && \
          {bin} learner --run-id {id} --run /mnt/run --actors 2 --episodes 100000 -q {fast} \
-           --set learner.checkpoint_seconds=0.05 2> {out}/stderr & l=$!; \
+           --set learner.checkpoint_seconds=0.05 2> {out}/stderr & l=$!; sleep 0.5; \
          for a in 0 1; do {bin} actor --run-id {id} --actor-id $a {fast} > /dev/null 2>&1 & done; \
          wait $l; echo $? > {out}/status; cp -r /mnt/run {out}/run; wait",
         bin = colav().display(),
