@@ -1065,16 +1065,16 @@ fn actor(args: ActorArgs) -> Result<()> {
     let wait = std::time::Duration::from_secs(30);
     let (base, remote_past) = match &args.connect {
         Some(endpoint) => {
-            let base = match &args.cfg.config {
-                Some(_) => Config::default(),
-                None => {
-                    let text = colav_remote::fetch(&args.run_id, endpoint, "config", wait)?;
-                    Config::from_toml_str(&text, &format!("the learner at {endpoint}"))?
-                }
+            let own_config = args.cfg.config.is_some();
+            let names: &[&str] = if own_config { &["actors"] } else { &["actors", "config"] };
+            let docs = colav_remote::fetch(&args.run_id, endpoint, names, wait)?;
+            let base = match docs.get(1) {
+                Some(text) => Config::from_toml_str(text, &format!("the learner at {endpoint}"))?,
+                None => Config::default(),
             };
-            let past = colav_remote::fetch(&args.run_id, endpoint, "actors", wait)?;
+            let past = &docs[0];
             let past: std::collections::BTreeMap<u32, colav_train::checkpoint::ActorResume> =
-                serde_json::from_str(&past).context("the learner's record of its actors")?;
+                serde_json::from_str(past).context("the learner's record of its actors")?;
             (base, past.get(&args.actor_id).copied())
         }
         None => (Config::default(), None),

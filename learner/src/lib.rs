@@ -435,7 +435,7 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, LearnerError> {
     );
     let ports = domain.create_learner(limits)?;
     let mut links = Links::open(&ports, cfg)?;
-    links.serve_actors(&l.resumed);
+    links.serve_actors(|| l.resumed.clone());
     l.publish(&mut links, true)?;
     let mut ingest = ingest::Ingest::new(cfg.run.episodes as u64);
     ingest.episodes = l.resumed_at;
@@ -448,7 +448,7 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, LearnerError> {
     let stop = trained?;
     written?;
     say_stop(&links, &mut clock.beat, &l);
-    wait_for_goodbyes(cfg, &domain, &mut links, &mut l, &mut ingest, &mut files)?;
+    wait_for_goodbyes(cfg, &domain, &mut links, &mut l, &mut ingest, &mut files, &mut clock.beat)?;
     // The final drain took in what was still buffered; catch the updates up to the ratio
     // (a free-running learner has no ratio to catch up to; an interrupted run stops at once).
     while limiter.ratio > 0.0
@@ -634,7 +634,7 @@ impl Clock {
             self.progress.update(ingest.episodes, &status);
         }
         if (now - self.rows.at).as_secs_f64() >= cfg.learner.metrics_seconds {
-            links.serve_actors(&l.actors(ingest));
+            links.serve_actors(|| l.actors(ingest));
             files.learner_row(&self.rows.row(l, ingest.take_lag()))?;
             // A SIGKILLed actor leaves its ports behind; freeing them lets a restarted one in.
             clean_dead(domain);
@@ -712,6 +712,7 @@ fn say_stop(links: &Links<'_>, beat: &mut Beat, l: &Learner) {
 
 /// Takes in what the actors still send until each has said goodbye, none is alive any more,
 /// or 5 s pass (beyond an actor's own time-out for a dead learner).
+#[allow(clippy::too_many_arguments)] // the learner's parts, each its own owner, as in train()
 fn wait_for_goodbyes(
     cfg: &Config,
     domain: &Domain,
@@ -719,6 +720,7 @@ fn wait_for_goodbyes(
     l: &mut Learner,
     ingest: &mut ingest::Ingest,
     files: &mut RunFiles,
+    beat: &mut Beat,
 ) -> Result<(), LearnerError> {
     // A remote actor flushes its batches (up to 10 s) before its goodbye.
     let wait = if links.remote.is_some() { 12 } else { 5 };
@@ -734,12 +736,7 @@ fn wait_for_goodbyes(
         ingest.episodes(links, &mut files.metrics, &files.metrics_path)?;
         if last_beat.elapsed() >= HEARTBEAT {
             // Remote actors still flushing need the stop flag and their acks repeated.
-            let _ = links.beat(Control {
-                beat: 0,
-                stop: 1,
-                learner_pid: std::process::id(),
-                updates: l.sgd.updates(),
-            });
+            let _ = beat.send(links, true, l.sgd.updates());
             last_beat = Instant::now();
         }
         if ingest.all_said_goodbye(cfg.actors.count) || gone || Instant::now() >= give_up {

@@ -34,9 +34,13 @@ impl<'p> Links<'p> {
     /// Tells remote actors what each actor id has done (`colav_train::checkpoint::ActorResume`
     /// as JSON), so that a restarted or resumed one takes a new generation and goes on counting
     /// its episodes, as launch.sh's `--resume-from` does for local ones.
-    pub fn serve_actors(&self, actors: &std::collections::BTreeMap<u32, ActorResume>) {
+    /// `actors` is computed only when there is a remote link to serve it on.
+    pub fn serve_actors(
+        &self,
+        actors: impl FnOnce() -> std::collections::BTreeMap<u32, ActorResume>,
+    ) {
         if let Some(r) = &self.remote {
-            r.serve("actors", serde_json::to_string(actors).expect("the map serialises"));
+            r.serve("actors", serde_json::to_string(&actors()).expect("the map serialises"));
         }
     }
 

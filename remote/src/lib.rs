@@ -151,6 +151,21 @@ fn config(
     Ok(c)
 }
 
+/// A publisher on `key` with congestion control `cc`; `what` names it in errors.
+fn publisher(
+    session: &zenoh::Session,
+    run_id: &str,
+    key: String,
+    cc: CongestionControl,
+    what: &str,
+) -> Result<Publisher<'static>, RemoteError> {
+    session
+        .declare_publisher(key)
+        .congestion_control(cc)
+        .wait()
+        .map_err(zerr(run_id, &format!("declaring {what}")))
+}
+
 /// What arrived of one actor process, in sequence, and not yet taken in.
 #[derive(Default)]
 struct Pending {
@@ -220,17 +235,12 @@ impl LearnerLink {
             .with(FifoChannel::new(1024))
             .wait()
             .map_err(zerr(run_id, "watching remote actors"))?;
-        let publisher = |key: String, what: &str| {
-            // What goes to the actors never blocks the learner: a lost heartbeat or ack is
-            // repeated, lost weights are superseded.
-            session
-                .declare_publisher(key)
-                .congestion_control(CongestionControl::Drop)
-                .wait()
-                .map_err(zerr(run_id, what))
-        };
-        let weights = publisher(keys.key("weights"), "declaring the weight broadcast")?;
-        let control = publisher(keys.key("control"), "declaring the heartbeat")?;
+        // What goes to the actors never blocks the learner: a lost heartbeat or ack is
+        // repeated, lost weights are superseded.
+        let drop = CongestionControl::Drop;
+        let weights =
+            publisher(&session, run_id, keys.key("weights"), drop, "the weight broadcast")?;
+        let control = publisher(&session, run_id, keys.key("control"), drop, "the heartbeat")?;
         let latest = Arc::new(Mutex::new(None::<ZBytes>));
         let served = latest.clone();
         let latest_q = session
@@ -473,39 +483,45 @@ impl LearnerLink {
     }
 }
 
-/// Document `name` that the learner of run `run_id` at `endpoint` serves (its configuration,
-/// say, so that a remote actor has no copy of the file to keep in step), waiting up to
-/// `timeout` for it.
+/// Documents `names` that the learner of run `run_id` at `endpoint` serves (its configuration,
+/// say, so that a remote actor has no copy of the file to keep in step), in order, over one
+/// session, waiting up to `timeout` for them all.
 pub fn fetch(
     run_id: &str,
     endpoint: &str,
-    name: &str,
+    names: &[&str],
     timeout: Duration,
-) -> Result<String, RemoteError> {
+) -> Result<Vec<String>, RemoteError> {
     let session = zenoh::open(config(run_id, None, Some((endpoint, timeout)))?)
         .wait()
         .map_err(no_learner(run_id, endpoint, timeout))?;
     let start = Instant::now();
-    loop {
-        let replies = session
-            .get(Keys::new(run_id).key(&format!("doc/{name}")))
-            .timeout(Duration::from_millis(500))
-            .wait()
-            .map_err(zerr(run_id, &format!("asking for the learner's {name}")))?;
-        if let Some(s) = replies.recv().ok().and_then(|r| r.into_result().ok()) {
-            let text = String::from_utf8_lossy(&s.payload().to_bytes()).into_owned();
-            let _ = session.close().wait();
-            return Ok(text);
-        }
-        if start.elapsed() >= timeout {
-            return Err(RemoteError::NoLearner {
-                run_id: run_id.to_string(),
-                endpoint: endpoint.to_string(),
-                seconds: timeout.as_secs(),
-                message: format!("a router answers, but no learner of this run serves its {name}"),
-            });
+    let mut texts = Vec::with_capacity(names.len());
+    for name in names {
+        loop {
+            let replies = session
+                .get(Keys::new(run_id).key(&format!("doc/{name}")))
+                .timeout(Duration::from_millis(500))
+                .wait()
+                .map_err(zerr(run_id, &format!("asking for the learner's {name}")))?;
+            if let Some(s) = replies.recv().ok().and_then(|r| r.into_result().ok()) {
+                texts.push(String::from_utf8_lossy(&s.payload().to_bytes()).into_owned());
+                break;
+            }
+            if start.elapsed() >= timeout {
+                return Err(RemoteError::NoLearner {
+                    run_id: run_id.to_string(),
+                    endpoint: endpoint.to_string(),
+                    seconds: timeout.as_secs(),
+                    message: format!(
+                        "a router answers, but no learner of this run serves its {name}"
+                    ),
+                });
+            }
         }
     }
+    let _ = session.close().wait();
+    Ok(texts)
 }
 
 /// A remote actor's side: a Zenoh client of the learner's router.
@@ -544,16 +560,12 @@ impl ActorLink {
         let session = zenoh::open(config(run_id, None, Some((endpoint, timeout)))?)
             .wait()
             .map_err(no_learner(run_id, endpoint, timeout))?;
-        let blocking = |key: String, what: &str| {
-            // A full queue waits, never drops: the default (Drop) would lose data silently.
-            session
-                .declare_publisher(key)
-                .congestion_control(CongestionControl::Block)
-                .wait()
-                .map_err(zerr(run_id, what))
-        };
-        let batches = blocking(keys.key("transitions"), "declaring the transition sender")?;
-        let episodes = blocking(keys.key("episodes"), "declaring the episode sender")?;
+        // A full queue waits, never drops: the default (Drop) would lose data silently.
+        let block = CongestionControl::Block;
+        let batches =
+            publisher(&session, run_id, keys.key("transitions"), block, "the transition sender")?;
+        let episodes =
+            publisher(&session, run_id, keys.key("episodes"), block, "the episode sender")?;
         let latest = |key: String, what: &str| {
             session
                 .declare_subscriber(key)
