@@ -238,6 +238,31 @@ impl fmt::Display for EnvKind {
     }
 }
 
+/// What the COMAU task's state vector holds (DESIGN.md §3), stored with every model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum StateLayout {
+    /// The paper's state with the target as its offset from the tip: q, qdot, tip, target
+    /// offset, obstacle centre, obstacle velocity.
+    #[default]
+    #[serde(rename = "comau-2")]
+    Comau2,
+    /// As comau-2, with the tip's position (a function of q) replaced by where the obstacle
+    /// is from the arm's nearest point: the direction, weighted by nearness. Against an
+    /// obstacle that can come from anywhere (setting v) the network need not learn the
+    /// arm's geometry to know which way is out.
+    #[serde(rename = "comau-3")]
+    Comau3,
+}
+
+impl fmt::Display for StateLayout {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::Comau2 => "comau-2",
+            Self::Comau3 => "comau-3",
+        })
+    }
+}
+
 /// How the obstacle moves along (or off) its path.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ObstacleMotion {
@@ -273,6 +298,9 @@ pub struct EnvConfig {
     /// actor-learner system pay by sleeping (V-REP near real time: 50; MuJoCo-like: 1), so that
     /// the scaling experiment can show what actors are for. train-sync and evaluation ignore it.
     pub step_cost_ms: f64,
+    /// What the state vector holds (comau-2, the paper's; comau-3 sees the obstacle from the
+    /// arm's nearest point).
+    pub state: StateLayout,
 }
 
 impl Default for EnvConfig {
@@ -287,6 +315,7 @@ impl Default for EnvConfig {
             accel_max: [8.0, 8.0, 8.0, 20.0, 20.0, 20.0],
             end_on_collision: false,
             step_cost_ms: 0.0,
+            state: StateLayout::Comau2,
         }
     }
 }
@@ -345,6 +374,12 @@ pub struct ObstacleConfig {
     pub stop_min: f64,
     /// Random motion: longest stop, seconds.
     pub stop_max: f64,
+    /// Lower corner of the box the adversary (and a steered obstacle) keeps its centre in,
+    /// metres. The default box, x >= 0.3 in front of the robot, leaves the space behind the
+    /// base out of its reach: a refuge where an arm is safe from it (README, setting v).
+    pub adversary_min: [f64; 3],
+    /// Upper corner of that box, metres.
+    pub adversary_max: [f64; 3],
 }
 
 impl Default for ObstacleConfig {
@@ -361,6 +396,8 @@ impl Default for ObstacleConfig {
             reverse_probability: 0.5,
             stop_min: 0.5,
             stop_max: 2.0,
+            adversary_min: [0.3, -1.0, 0.3],
+            adversary_max: [1.8, 1.0, 2.2],
         }
     }
 }
@@ -948,6 +985,18 @@ impl ObstacleConfig {
             o.stop_max.is_finite() && o.stop_max >= o.stop_min,
             "must be >= obstacle.stop_min".into(),
         );
+        c.each("adversary_min", &o.adversary_min, any_finite);
+        c.each("adversary_max", &o.adversary_max, any_finite);
+        for i in 0..3 {
+            c.rule(
+                &format!("adversary_max[{i}]"),
+                o.adversary_max[i],
+                o.adversary_max[i] > o.adversary_min[i]
+                    || o.adversary_max[i].is_nan()
+                    || o.adversary_min[i].is_nan(),
+                format!("must be > obstacle.adversary_min[{i}]"),
+            );
+        }
     }
 }
 
@@ -1186,6 +1235,7 @@ mod tests {
             ("noise.min_scale=-1", "noise.min_scale"),
             ("target.random_x=[1.5, 1.0]", "target.random_x"),
             ("env.velocity_bound=[1.0, 1.0, 0.0, 1.0, 1.0, 1.0]", "env.velocity_bound[2]"),
+            ("obstacle.adversary_min=[0.3, 2.0, 0.3]", "obstacle.adversary_max[1]"),
         ];
         for (ov, field) in cases {
             let mut c = Config::default();
@@ -1195,6 +1245,17 @@ mod tests {
             let msg = validate(&c).unwrap_err().to_string();
             assert!(msg.contains(field) && msg.contains("must"), "{msg}");
         }
+    }
+
+    #[test]
+    fn a_state_layout_is_named_or_refused_with_the_known_ones() {
+        let mut c = Config::default();
+        c.apply_override("env.state=\"comau-3\"").unwrap();
+        assert_eq!(c.env.state, StateLayout::Comau3);
+        c.apply_override("env.state=comau-2").unwrap();
+        assert_eq!(c.env.state, StateLayout::Comau2);
+        let msg = c.apply_override("env.state=comau-9").unwrap_err().to_string();
+        assert!(msg.contains("comau-9") && msg.contains("comau-3"), "{msg}");
     }
 
     #[test]

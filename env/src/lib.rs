@@ -10,7 +10,7 @@ pub mod reward;
 pub mod robot;
 pub mod scenario;
 
-use colav_config::{ConfigError, FieldError, Scene};
+use colav_config::{ConfigError, FieldError, Scene, StateLayout};
 use nalgebra::Vector3;
 use rand::SeedableRng;
 
@@ -26,10 +26,26 @@ pub type SimRng = rand_pcg::Pcg64Mcg;
 /// Size of the state vector: q, qdot, tip, target (as its offset from the tip), obstacle centre,
 /// obstacle velocity.
 pub const OBS_DIM: usize = 24;
-/// Names what each entry of the state means, stored with every model so that a policy is never
-/// run on a state it was not trained on. Changed whenever [`ComauEnv::observation`] changes.
+/// Names what each entry of the default state (comau-2) means, stored with every model so
+/// that a policy is never run on a state it was not trained on. Changed whenever
+/// [`ComauEnv::observation`] changes.
 pub const STATE_LAYOUT: &str =
     "comau-2: q/pi, qdot/bound, tip, (target - tip)/0.25, obstacle, obstacle velocity/0.5";
+/// What the comau-3 state holds (see [`STATE_LAYOUT`]).
+pub const STATE_LAYOUT_3: &str = "comau-3: q/pi, qdot/bound, nearness u 0.2/(0.2 + max(d_O, 0)), \
+     (target - tip)/0.25, obstacle, obstacle velocity/0.5";
+
+/// The description stored with models of a layout.
+pub fn state_layout(layout: StateLayout) -> &'static str {
+    match layout {
+        StateLayout::Comau2 => STATE_LAYOUT,
+        StateLayout::Comau3 => STATE_LAYOUT_3,
+    }
+}
+
+/// In the comau-3 state, the obstacle's nearness d/(d + d_O) with this d, metres: 1 in
+/// contact, 0.5 at 20 cm, a resolution where evading happens.
+pub const NEARNESS_SCALE: f64 = 0.2;
 /// Size of the action vector: one normalised target velocity per joint.
 pub const ACT_DIM: usize = JOINTS;
 
@@ -298,7 +314,7 @@ impl ComauEnv {
             .fold(f64::INFINITY, f64::min)
     }
 
-    /// The scaled 24-value state (DESIGN.md §3).
+    /// The scaled 24-value state (DESIGN.md §3) of the configured layout.
     pub fn observation(&self) -> [f64; OBS_DIM] {
         let mut s = [0.0; OBS_DIM];
         let bound = &self.cfg.env.velocity_bound;
@@ -308,13 +324,29 @@ impl ComauEnv {
         }
         let (po, vo) = self.obstacle_state();
         let tip = self.frames.tip();
+        let third = match self.cfg.env.state {
+            StateLayout::Comau2 => (tip - Vector3::from(POS_CENTRE)) / POS_SCALE,
+            StateLayout::Comau3 => self.nearness(),
+        };
         for k in 0..3 {
-            s[12 + k] = (tip[k] - POS_CENTRE[k]) / POS_SCALE;
+            s[12 + k] = third[k];
             s[15 + k] = (self.target[k] - tip[k]) / TARGET_OFFSET_SCALE;
             s[18 + k] = (po[k] - POS_CENTRE[k]) / POS_SCALE;
             s[21 + k] = vo[k] / OBST_VEL_SCALE;
         }
         s
+    }
+
+    /// Where the obstacle is seen from the arm's nearest surface point (any capsule, as
+    /// [`ComauEnv::clearance`]): the unit vector toward its centre times
+    /// NEARNESS_SCALE / (NEARNESS_SCALE + max(d_O, 0)); zero without obstacle.
+    pub fn nearness(&self) -> Vector3<f64> {
+        if !self.cfg.obstacle.enabled {
+            return Vector3::zeros();
+        }
+        let (d, _, unit) =
+            scenario::closest_surface(&self.capsules, &self.obstacle.pos, self.cfg.obstacle.radius);
+        unit * (NEARNESS_SCALE / (NEARNESS_SCALE + d.max(0.0)))
     }
 
     /// The physical quantities of a state vector made by [`ComauEnv::observation`] in `scene`:

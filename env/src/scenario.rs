@@ -65,9 +65,6 @@ impl Path {
     }
 }
 
-/// Box the adversarial obstacle is kept in, metres: in front of the robot, above the floor.
-pub const ADVERSARY_BOX: ([f64; 3], [f64; 3]) = ([0.3, -1.0, 0.3], [1.8, 1.0, 2.2]);
-
 /// The obstacle's state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Obstacle {
@@ -148,7 +145,8 @@ impl Obstacle {
     }
 
     /// One step of the adversary: straight at the arm's closest point at the configured
-    /// speed, never further than to contact, kept in [`ADVERSARY_BOX`].
+    /// speed, never further than to contact, kept in the configured box
+    /// (`obstacle.adversary_min`/`adversary_max`).
     pub fn chase(&mut self, cfg: &Scene, dt: f64, capsules: &[Capsule; CAPSULES]) {
         let o = &cfg.obstacle;
         let (clearance, closest) = closest_arm_point(capsules, &self.pos, o.radius);
@@ -156,17 +154,17 @@ impl Obstacle {
         let dist = to.norm();
         let step = (o.speed * dt).min(clearance.max(0.0));
         let delta = if dist > 1e-12 { to * (step / dist) } else { Vector3::zeros() };
-        self.move_by(delta, dt);
+        self.move_by(cfg, delta, dt);
     }
 
     /// One step steered from outside (a person in the viewer): `velocity`, cut to the
-    /// configured speed, kept in [`ADVERSARY_BOX`]. Unlike the adversary it may run into the
+    /// configured speed, kept in the adversary's box. Unlike the adversary it may run into the
     /// arm: contact is what such a test looks for.
     pub fn steer(&mut self, cfg: &Scene, dt: f64, velocity: Vector3<f64>) {
         let speed = velocity.norm();
         let bound = cfg.obstacle.speed;
         let v = if speed > bound { velocity * (bound / speed) } else { velocity };
-        self.move_by(v * dt, dt);
+        self.move_by(cfg, v * dt, dt);
     }
 
     /// Takes the obstacle back onto its path at the point nearest to where it is (after it
@@ -178,10 +176,10 @@ impl Obstacle {
         self.vel = self.path_velocity(cfg.obstacle.speed);
     }
 
-    fn move_by(&mut self, delta: Vector3<f64>, dt: f64) {
+    fn move_by(&mut self, cfg: &Scene, delta: Vector3<f64>, dt: f64) {
         let before = self.pos;
         self.pos += delta;
-        let (lo, hi) = ADVERSARY_BOX;
+        let (lo, hi) = (cfg.obstacle.adversary_min, cfg.obstacle.adversary_max);
         for i in 0..3 {
             self.pos[i] = self.pos[i].clamp(lo[i], hi[i]);
         }

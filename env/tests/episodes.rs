@@ -1,6 +1,6 @@
 //! Whole-episode properties of the environment: actuator bounds, determinism, scenario shape.
 
-use colav_config::{Config, ObstacleMotion, Setting};
+use colav_config::{Config, ObstacleMotion, Setting, StateLayout};
 use colav_env::robot::{self, JOINTS};
 use colav_env::{ACT_DIM, ComauEnv, SimRng, actuate};
 
@@ -238,9 +238,13 @@ fn robot_dependent_validation_names_fields() {
 #[test]
 fn a_decoded_observation_is_the_state_it_was_made_from() {
     let mut rng = SimRng::seed_from_u64(11);
-    for (setting, obstacle) in [(Setting::IV, true), (Setting::V, true), (Setting::III, false)] {
+    let cases = [(Setting::IV, true), (Setting::V, true), (Setting::III, false)];
+    for ((setting, obstacle), layout) in
+        cases.into_iter().flat_map(|c| [(c, StateLayout::Comau2), (c, StateLayout::Comau3)])
+    {
         let mut cfg = config(setting);
         cfg.obstacle.enabled = obstacle;
+        cfg.env.state = layout;
         let mut env = ComauEnv::new(&cfg.scene()).unwrap();
         env.reset(3);
         for _ in 0..120 {
@@ -285,7 +289,7 @@ fn a_steered_obstacle_moves_as_told_no_faster_than_its_speed() {
     for _ in 0..400 {
         env.step(&[0.0; ACT_DIM]);
     }
-    assert_eq!(env.obstacle().pos.z, colav_env::scenario::ADVERSARY_BOX.0[2]);
+    assert_eq!(env.obstacle().pos.z, cfg.obstacle.adversary_min[2]);
     // Handed back, it rejoins its path and follows it again.
     env.set_drive(Drive::Setting);
     env.step(&[0.0; ACT_DIM]);
@@ -350,4 +354,53 @@ fn the_closest_line_spans_the_clearance_between_the_surfaces() {
         }
     }
     assert!(checked > 1000, "{checked}");
+}
+
+#[test]
+fn the_comau_3_state_points_from_the_arm_to_the_obstacle_by_nearness() {
+    let mut cfg = config(Setting::V);
+    cfg.env.state = StateLayout::Comau3;
+    let mut env = ComauEnv::new(&cfg.scene()).unwrap();
+    let mut rng = SimRng::seed_from_u64(5);
+    env.reset(7);
+    let (mut far, mut near) = (false, false);
+    for _ in 0..360 {
+        env.step(&random_action(&mut rng));
+        let s = env.observation();
+        let n = nalgebra::Vector3::new(s[12], s[13], s[14]);
+        let d = env.clearance();
+        let want = colav_env::NEARNESS_SCALE / (colav_env::NEARNESS_SCALE + d.max(0.0));
+        assert!((n.norm() - want).abs() < 1e-12, "|n| {} against {want} at d_O {d}", n.norm());
+        if d > 1e-3 {
+            // Moving the obstacle a little along n moves it away from the arm.
+            let (centre, _) = env.obstacle_state();
+            let moved = centre + n.normalize() * 1e-3;
+            let r = cfg.obstacle.radius;
+            let after = env
+                .capsules()
+                .iter()
+                .map(|c| colav_env::geometry::capsule_sphere(c, &moved, r).0)
+                .fold(f64::INFINITY, f64::min);
+            assert!((after - d - 1e-3).abs() < 1e-6, "clearance {d} -> {after} along n");
+        }
+        far |= d > 0.3;
+        near |= d < 0.05;
+    }
+    assert!(far && near, "the episode saw the obstacle both far and near");
+}
+
+#[test]
+fn the_adversary_box_is_the_configured_one() {
+    use colav_env::Drive;
+    for x_min in [0.3, -1.0] {
+        let mut cfg = config(Setting::V);
+        cfg.obstacle.adversary_min[0] = x_min;
+        let mut env = ComauEnv::new(&cfg.scene()).unwrap();
+        env.reset(2);
+        env.set_drive(Drive::Manual(nalgebra::Vector3::new(-1.0, 0.0, 0.0)));
+        for _ in 0..400 {
+            env.step(&[0.0; ACT_DIM]);
+        }
+        assert_eq!(env.obstacle().pos.x, x_min, "held against the box's back wall");
+    }
 }

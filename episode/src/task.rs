@@ -36,9 +36,9 @@ pub fn dims(kind: EnvKind) -> (usize, usize) {
 }
 
 /// What the state of a task's observations means (a model's `state` metadata).
-pub fn state_layout(kind: EnvKind) -> &'static str {
-    match kind {
-        EnvKind::Comau => colav_env::STATE_LAYOUT,
+pub fn state_layout(cfg: &Config) -> &'static str {
+    match cfg.env.kind {
+        EnvKind::Comau => colav_env::state_layout(cfg.env.state),
         EnvKind::Pendulum => "pendulum-1: cos theta, sin theta, theta dot",
     }
 }

@@ -85,7 +85,7 @@ pub fn model_of(
     cfg: &Config,
     counters: &[(&str, String)],
 ) -> colav_naf::model::Model {
-    let state = colav_episode::task::state_layout(cfg.env.kind);
+    let state = colav_episode::task::state_layout(cfg);
     colav_naf::model::Model::for_run(agent, cfg, state, counters)
 }
 
@@ -94,7 +94,7 @@ pub fn check_fits(
     model: &colav_naf::model::Model,
     cfg: &Config,
 ) -> Result<(), colav_naf::model::ModelError> {
-    let state = colav_episode::task::state_layout(cfg.env.kind);
+    let state = colav_episode::task::state_layout(cfg);
     model.check_fits(&layout_for(cfg), &cfg.env.kind.to_string(), state)
 }
 

@@ -119,7 +119,7 @@ fn fill_from(r: &mut Replay, path: &Path, cfg: &Config) -> Result<(), TransferEr
             format!("its experience is of `{}`, this run is `{env}`", get("env")),
         ));
     }
-    let state = colav_episode::task::state_layout(cfg.env.kind);
+    let state = colav_episode::task::state_layout(cfg);
     match meta.get("state") {
         Some(s) if s == state => {}
         Some(s) => {

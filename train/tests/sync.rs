@@ -21,6 +21,10 @@ fn a_run_writes_its_files_and_the_model_loads() {
     assert_eq!(m.adam.step, s.updates);
     assert_eq!(m.config().unwrap().unwrap(), cfg);
     colav_train::check_fits(&m, &cfg).unwrap();
+    let mut comau3 = cfg.clone();
+    comau3.env.state = colav_config::StateLayout::Comau3;
+    let err = colav_train::check_fits(&m, &comau3).unwrap_err().to_string();
+    assert!(err.contains("comau-2") && err.contains("comau-3"), "{err}");
     for state in [None, Some("comau-1: q, qdot, tip, target, obstacle, obstacle velocity")] {
         let mut other = m.clone();
         match state {

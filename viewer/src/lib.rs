@@ -226,10 +226,7 @@ fn prepare(source: Source) -> Result<Prepared, ViewError> {
             .obstacle
             .enabled
             .then_some(ObstacleSpec { radius: cfg.obstacle.radius, speed: cfg.obstacle.speed }),
-        obstacle_box: {
-            let (lo, hi) = colav_env::scenario::ADVERSARY_BOX;
-            [lo, hi]
-        },
+        obstacle_box: [cfg.obstacle.adversary_min, cfg.obstacle.adversary_max],
         pilots: Vec::new(),
         frames: None,
         file: None,

@@ -197,7 +197,7 @@ impl Live {
                 if !pos.iter().all(|x| x.is_finite()) {
                     return Err(format!("goal: pos must be finite, got {pos:?}"));
                 }
-                let (lo, hi) = colav_env::scenario::ADVERSARY_BOX;
+                let (lo, hi) = (self.cfg.obstacle.adversary_min, self.cfg.obstacle.adversary_max);
                 self.goal = Some(Vector3::from_fn(|i, _| pos[i].clamp(lo[i], hi[i])));
             }
             Command::Mode { mode } => {
