@@ -20,6 +20,10 @@ done
 runs=runs/setting-v out=results/setting-v
 mkdir -p "$runs" "$out"
 
+# The adversary's box widened to the whole workspace, behind the base too: the default box
+# (x >= 0.3) leaves a refuge behind the base where the adversary cannot follow.
+NO_REFUGE="--set obstacle.adversary_min=[-1.8,-1.8,0.3] --set obstacle.adversary_max=[1.8,1.8,2.2]"
+
 # The attempts: NAME|what it changes|train-sync arguments. FROM_IV is the iv model trained
 # first (transfer: a curriculum from iv to v); RUN:NAME is an earlier attempt's model; DEMOS
 # is the potential field's demonstrations in v under the attempt's own reward (experience
@@ -39,6 +43,12 @@ attempts=(
   "apf-demos|the paper's reward, the buffer seeded with 100 apf episodes of v|--init-replay DEMOS"
   "apf-demos-contact100|+100 in contact, the buffer seeded with 100 apf episodes of v|--set reward.contact=100 --init-replay DEMOS"
   "contact100-long|+100 in contact, three times the budget (1950 episodes)|--set reward.contact=100 --episodes 1950"
+  "near-paper|state comau-3 (the obstacle seen from the arm's nearest point), the paper's reward|--set env.state=comau-3"
+  "near-contact100|state comau-3, +100 in contact|--set env.state=comau-3 --set reward.contact=100"
+  "near-contact500|state comau-3, +500 in contact|--set env.state=comau-3 --set reward.contact=500"
+  "near-contact100-scale002|state comau-3, +100 in contact, reward.scale 0.002 (Q near 1)|--set env.state=comau-3 --set reward.contact=100 --set reward.scale=0.002"
+  "near-smooth-contact100|state comau-3, p 2, d_ref 0.3, +100 in contact|--set env.state=comau-3 --set reward.contact=100 --set reward.p=2 --set reward.d_ref=0.3"
+  "near-contact100-no-refuge|state comau-3, +100 in contact, the adversary's box over the whole workspace (scored there)|--set env.state=comau-3 --set reward.contact=100 $NO_REFUGE"
 )
 
 # evaluate RUN: its model on v and on iv, as eval-v.json and eval-iv.json, always against the
@@ -51,15 +61,15 @@ evaluate() {
 
 for seed in $seeds; do
   base="$runs/iv-base-s$seed"
-  if [ ! -f "$base/model.safetensors" ]; then
-    echo "training the iv model the from-iv attempts start from (seed $seed)"
-    train_sync "$base" iv "$seed"
-  fi
   for a in "${attempts[@]}"; do
     IFS='|' read -r name what args <<< "$a"
     [ -n "$only" ] && [ "$name" != "$only" ] && continue
     dir="$runs/$name-s$seed"
     if [ -f "$dir/eval-iv.json" ]; then echo "kept $dir"; continue; fi
+    if [[ $args == *FROM_IV* ]] && [ ! -f "$base/model.safetensors" ]; then
+      echo "training the iv model the from-iv attempts start from (seed $seed)"
+      train_sync "$base" iv "$seed"
+    fi
     # shellcheck disable=SC2086 # the attempt's arguments are words
     args=${args//FROM_IV/$base/model.safetensors}
     if [[ $args =~ RUN:([a-z0-9-]+) ]]; then
@@ -77,8 +87,13 @@ for seed in $seeds; do
     echo "$name seed $seed ($what): $(train_seconds "$dir") s"
   done
 done
-"$colav" baseline --controller apf --setting v --json > "$out/apf-v.json"
-"$colav" baseline --controller apf --setting iv --json > "$out/apf-iv.json"
+# Written beside and renamed, so that a second copy of this script reading them meanwhile
+# never sees half a file.
+"$colav" baseline --controller apf --setting v --json > "$out/apf-v.json.$$"
+"$colav" baseline --controller apf --setting iv --json > "$out/apf-iv.json.$$"
+# shellcheck disable=SC2086 # the box's --set words
+"$colav" baseline --controller apf --setting v $NO_REFUGE --json > "$out/apf-v-no-refuge.json.$$"
+for f in apf-v apf-iv apf-v-no-refuge; do mv "$out/$f.json.$$" "$out/$f.json"; done
 python3 - "$runs" "$out" "${attempts[@]}" <<'PY'
 import json, os, sys
 runs, out, attempts = sys.argv[1], sys.argv[2], sys.argv[3:]
@@ -90,8 +105,18 @@ def row(name, what, seed, v, iv, secs):
             f"{iv['reach_rate']:.2f}", secs]
 load = lambda p: json.load(open(p))
 rows.append(row("apf", "potential field", "-", load(f"{out}/apf-v.json"), load(f"{out}/apf-iv.json"), "-"))
+rows.append(row("apf-no-refuge", "potential field, the adversary's box over the whole workspace", "-",
+                load(f"{out}/apf-v-no-refuge.json"), load(f"{out}/apf-iv.json"), "-"))
+# Rows of runs no longer on this machine (runs/ is not kept in the repository) stay as the
+# table had them; a run that is here replaces its row.
+kept = {}
+if os.path.exists(f"{out}/attempts.csv"):
+    for line in open(f"{out}/attempts.csv").read().splitlines()[1:]:
+        r = [x.replace(";", ",") for x in line.split(",")]
+        kept[(r[0], r[2])] = r
 for a in attempts:
     name, what, _ = a.split("|", 2)
+    here = {}
     for d in sorted(os.listdir(runs)):
         if not d.startswith(name + "-s") or not os.path.exists(f"{runs}/{d}/eval-iv.json"):
             continue
@@ -99,7 +124,11 @@ for a in attempts:
         if not seed.isdigit():
             continue
         secs = round(load(f"{runs}/{d}/train.json")["train_seconds"])
-        rows.append(row(name, what, seed, load(f"{runs}/{d}/eval-v.json"), load(f"{runs}/{d}/eval-iv.json"), secs))
+        here[seed] = row(name, what, seed, load(f"{runs}/{d}/eval-v.json"), load(f"{runs}/{d}/eval-iv.json"), secs)
+    for (n, seed), r in kept.items():
+        if n == name and seed not in here:
+            here[seed] = r
+    rows.extend(here[k] for k in sorted(here, key=int))
 head = ["attempt", "what", "seed", "v collision", "v reach", "v time on target", "v final cm",
         "v median min clearance cm", "iv collision", "iv reach", "train s"]
 with open(f"{out}/attempts.csv", "w") as f:

@@ -1,5 +1,6 @@
 //! Grid search of the potential field's gains on the evaluation episodes of every setting, to
-//! give the baseline its best honest trade-off between reaching and avoiding.
+//! give the baseline its best honest trade-off between reaching and avoiding (chosen on i-iv;
+//! setting v, the adversary, is listed to show what other gains do there).
 //! Run: `cargo run --release -p colav-baselines --example tune_apf`
 
 use colav_baselines::{PotentialField, StraightReacher};
@@ -19,7 +20,7 @@ fn main() {
                     influence,
                     ..Default::default()
                 };
-                for s in [Setting::I, Setting::II, Setting::III, Setting::IV] {
+                for s in Setting::ALL {
                     let mut cfg = Config::default();
                     cfg.env.setting = s;
                     let mut policy = colav_eval::StateFeedback(|e: &colav_env::ComauEnv| {
