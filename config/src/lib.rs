@@ -298,8 +298,8 @@ pub struct EnvConfig {
     /// actor-learner system pay by sleeping (V-REP near real time: 50; MuJoCo-like: 1), so that
     /// the scaling experiment can show what actors are for. train-sync and evaluation ignore it.
     pub step_cost_ms: f64,
-    /// What the state vector holds (comau-2, the paper's; comau-3 sees the obstacle from the
-    /// arm's nearest point).
+    /// What the state vector holds (comau-2, the default, close to the paper's; comau-3 sees
+    /// the obstacle from the arm's nearest point).
     pub state: StateLayout,
 }
 
