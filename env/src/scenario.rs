@@ -65,6 +65,13 @@ impl Path {
     }
 }
 
+/// `p` moved into the box the adversary (and a steered obstacle) keeps its centre in
+/// (`obstacle.adversary_min` / `adversary_max`), axis by axis.
+pub fn into_adversary_box(cfg: &Scene, p: Vector3<f64>) -> Vector3<f64> {
+    let (lo, hi) = (cfg.obstacle.adversary_min, cfg.obstacle.adversary_max);
+    Vector3::from_fn(|i, _| p[i].clamp(lo[i], hi[i]))
+}
+
 /// The obstacle's state.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Obstacle {
@@ -179,10 +186,7 @@ impl Obstacle {
     fn move_by(&mut self, cfg: &Scene, delta: Vector3<f64>, dt: f64) {
         let before = self.pos;
         self.pos += delta;
-        let (lo, hi) = (cfg.obstacle.adversary_min, cfg.obstacle.adversary_max);
-        for i in 0..3 {
-            self.pos[i] = self.pos[i].clamp(lo[i], hi[i]);
-        }
+        self.pos = into_adversary_box(cfg, self.pos);
         self.vel = (self.pos - before) / dt;
     }
 

@@ -376,11 +376,7 @@ fn the_comau_3_state_points_from_the_arm_to_the_obstacle_by_nearness() {
             let (centre, _) = env.obstacle_state();
             let moved = centre + n.normalize() * 1e-3;
             let r = cfg.obstacle.radius;
-            let after = env
-                .capsules()
-                .iter()
-                .map(|c| colav_env::geometry::capsule_sphere(c, &moved, r).0)
-                .fold(f64::INFINITY, f64::min);
+            let after = colav_env::scenario::closest_surface(env.capsules(), &moved, r).0;
             assert!((after - d - 1e-3).abs() < 1e-6, "clearance {d} -> {after} along n");
         }
         far |= d > 0.3;

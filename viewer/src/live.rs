@@ -197,8 +197,8 @@ impl Live {
                 if !pos.iter().all(|x| x.is_finite()) {
                     return Err(format!("goal: pos must be finite, got {pos:?}"));
                 }
-                let (lo, hi) = (self.cfg.obstacle.adversary_min, self.cfg.obstacle.adversary_max);
-                self.goal = Some(Vector3::from_fn(|i, _| pos[i].clamp(lo[i], hi[i])));
+                let goal = Vector3::from(*pos);
+                self.goal = Some(colav_env::scenario::into_adversary_box(self.env.scene(), goal));
             }
             Command::Mode { mode } => {
                 self.mode = *mode;
