@@ -766,6 +766,12 @@ fn trace_for_render<A: colav_episode::Actor<colav_env::ComauEnv, Error = std::io
 
 fn baseline(args: BaselineArgs) -> Result<()> {
     let cfg = args.cfg.resolve()?;
+    anyhow::ensure!(
+        cfg.env.residual == colav_config::Residual::None,
+        "colav baseline runs a controller alone, but env.residual = {r} makes every action a \
+         correction to the {r} controller's: leave env.residual at none",
+        r = cfg.env.residual
+    );
     let (episodes, mut seed) = args.eval.episodes_and_seed(&cfg)?;
     let mut trace = args.eval.trace()?;
     let controller = args.controller;

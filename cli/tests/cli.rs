@@ -47,6 +47,12 @@ fn bad_values_fail_with_the_field_named() {
     let out = colav(&["baseline", "--setting", "vii"]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("vii"));
+    // A residual task's actions are corrections: a controller run alone in it would be added
+    // to its own command.
+    let out = colav(&["baseline", "--set", "env.residual=apf", "--episodes", "1"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("env.residual = apf") && err.contains("none"), "{err}");
     let out = colav(&["train-sync", "--until-solved", "--set", "run.eval_every=0"]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);

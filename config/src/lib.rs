@@ -263,6 +263,32 @@ impl fmt::Display for StateLayout {
     }
 }
 
+/// What the COMAU task's action is: the joint velocities themselves, or corrections added to a
+/// classic controller's (residual reinforcement learning, after Johannink et al. 2019 and
+/// Silver et al. 2018: the agent starts from the controller's behaviour and learns what it
+/// lacks).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Residual {
+    /// The action is the normalised joint velocity (the paper's).
+    #[default]
+    None,
+    /// The action is added to the potential field's (clipped to [-1, 1] after the sum).
+    Apf,
+    /// The action is added to the straight reacher's.
+    Straight,
+}
+
+impl fmt::Display for Residual {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::None => "none",
+            Self::Apf => "apf",
+            Self::Straight => "straight",
+        })
+    }
+}
+
 /// How the obstacle moves along (or off) its path.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ObstacleMotion {
@@ -301,6 +327,10 @@ pub struct EnvConfig {
     /// What the state vector holds (comau-2, the default, close to the paper's; comau-3 sees
     /// the obstacle from the arm's nearest point).
     pub state: StateLayout,
+    /// What an action is: `none` (the joint velocities, the paper's) or a correction added to
+    /// a classic controller's, `apf` or `straight`; the environment adds the controller's
+    /// action before it steps, so the reward's action term sees the sum.
+    pub residual: Residual,
 }
 
 impl Default for EnvConfig {
@@ -316,6 +346,7 @@ impl Default for EnvConfig {
             end_on_collision: false,
             step_cost_ms: 0.0,
             state: StateLayout::Comau2,
+            residual: Residual::None,
         }
     }
 }
@@ -1256,6 +1287,16 @@ mod tests {
         assert_eq!(c.env.state, StateLayout::Comau2);
         let msg = c.apply_override("env.state=comau-9").unwrap_err().to_string();
         assert!(msg.contains("comau-9") && msg.contains("comau-3"), "{msg}");
+    }
+
+    #[test]
+    fn a_residual_names_a_controller_or_is_refused_with_the_known_ones() {
+        let mut c = Config::default();
+        assert_eq!(c.env.residual, Residual::None);
+        c.apply_override("env.residual=apf").unwrap();
+        assert_eq!(c.env.residual, Residual::Apf);
+        let msg = c.apply_override("env.residual=pid").unwrap_err().to_string();
+        assert!(msg.contains("pid") && msg.contains("straight"), "{msg}");
     }
 
     #[test]

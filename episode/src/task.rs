@@ -1,8 +1,9 @@
 //! The environments NAF trains on, behind one small interface: the COMAU arm and, to validate
 //! the learner on a known benchmark, gymnasium's Pendulum-v1.
 
-use colav_config::{Config, ConfigError, EnvKind};
-use colav_env::{ComauEnv, StepInfo};
+use colav_baselines::Controller;
+use colav_config::{Config, ConfigError, EnvKind, Residual};
+use colav_env::{ACT_DIM, ComauEnv, StepInfo};
 use rand::{RngExt, SeedableRng};
 
 /// An environment an agent can act in.
@@ -35,11 +36,46 @@ pub fn dims(kind: EnvKind) -> (usize, usize) {
     }
 }
 
-/// What the state of a task's observations means (a model's `state` metadata).
-pub fn state_layout(cfg: &Config) -> &'static str {
+/// What the state of a task's observations means, and for a residual task what its actions
+/// mean (a model's `state` metadata: a model then never runs on a task it was not trained on).
+pub fn state_layout(cfg: &Config) -> String {
     match cfg.env.kind {
-        EnvKind::Comau => colav_env::state_layout(cfg.env.state),
-        EnvKind::Pendulum => "pendulum-1: cos theta, sin theta, theta dot",
+        EnvKind::Comau => {
+            let state = colav_env::state_layout(cfg.env.state);
+            match residual_base(cfg.env.residual) {
+                None => state.to_string(),
+                Some(c) => {
+                    format!("{state}; actions: corrections to the {} controller's", c.name())
+                }
+            }
+        }
+        EnvKind::Pendulum => "pendulum-1: cos theta, sin theta, theta dot".to_string(),
+    }
+}
+
+/// The controller a residual task's actions correct (`env.residual`).
+pub fn residual_base(residual: Residual) -> Option<Controller> {
+    match residual {
+        Residual::None => None,
+        Residual::Apf => Some(Controller::PotentialField),
+        Residual::Straight => Some(Controller::Straight),
+    }
+}
+
+/// The joint command that `action` stands for in `env`'s task: the action itself, or, in a
+/// residual task, the action (NaN entries as 0) added to the controller's and clipped to
+/// [-1, 1]. Everything that acts for an agent steps through this.
+pub fn command(env: &ComauEnv, action: &[f64]) -> [f64; ACT_DIM] {
+    let a: [f64; ACT_DIM] = std::array::from_fn(|i| action[i]);
+    match residual_base(env.scene().env.residual) {
+        None => a,
+        Some(c) => {
+            let base = c.act(env);
+            std::array::from_fn(|i| {
+                let r = if a[i].is_nan() { 0.0 } else { a[i] };
+                (base[i] + r).clamp(-1.0, 1.0)
+            })
+        }
     }
 }
 
@@ -58,7 +94,7 @@ impl Task for ComauEnv {
         ComauEnv::observe(self, out);
     }
     fn step(&mut self, action: &[f64]) -> StepInfo {
-        let a: [f64; colav_env::ACT_DIM] = std::array::from_fn(|i| action[i]);
+        let a = command(self, action);
         ComauEnv::step(self, &a)
     }
 }
@@ -167,6 +203,47 @@ impl Task for Pendulum {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn comau(setting: &str, residual: &str) -> Config {
+        let mut cfg = Config::default();
+        cfg.apply_override(&format!("env.setting={setting}")).unwrap();
+        cfg.apply_override(&format!("env.residual={residual}")).unwrap();
+        cfg
+    }
+
+    #[test]
+    fn a_residual_task_without_corrections_is_its_controller_and_corrections_move_it() {
+        for (residual, controller) in
+            [("apf", Controller::PotentialField), ("straight", Controller::Straight)]
+        {
+            let mut task = make(&comau("v", residual)).unwrap();
+            let mut alone = ComauEnv::new(&comau("v", "none").scene()).unwrap();
+            task.reset(7);
+            alone.reset(7);
+            for _ in 0..60 {
+                let a = controller.act(&alone);
+                assert_eq!(task.step(&[0.0; ACT_DIM]), alone.step(&a), "{residual}");
+            }
+            // NaN corrections are none; a correction adds to the controller's command.
+            let a = controller.act(&alone);
+            assert_eq!(task.step(&[f64::NAN; ACT_DIM]), alone.step(&a), "{residual}");
+            let b = controller.act(&alone);
+            let pushed = task.step(&[0.3, 0.0, 0.0, 0.0, 0.0, 0.0]);
+            let mut c = b;
+            c[0] = (c[0] + 0.3).clamp(-1.0, 1.0);
+            assert_eq!(pushed, alone.step(&c), "{residual}");
+            assert_ne!(c, b);
+        }
+    }
+
+    #[test]
+    fn a_residual_tasks_models_say_what_their_actions_mean() {
+        let plain = state_layout(&comau("iv", "none"));
+        assert_eq!(plain, colav_env::STATE_LAYOUT);
+        let apf = state_layout(&comau("iv", "apf"));
+        assert!(apf.starts_with(&plain) && apf.contains("corrections to the apf"), "{apf}");
+        assert_ne!(apf, state_layout(&comau("iv", "straight")));
+    }
 
     #[test]
     fn pendulum_matches_gymnasium_step_by_hand() {

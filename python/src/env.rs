@@ -90,7 +90,7 @@ impl Env {
             Phase::Running => {}
         }
         let a = finite_array(action, "action", &[ACT_DIM])?;
-        let info = self.env.step(&std::array::from_fn(|i| a[i]));
+        let info = self.env.step(&colav_episode::task::command(&self.env, &a));
         if info.done() {
             self.phase = Phase::Over;
         }
@@ -172,7 +172,7 @@ impl Slot {
         if self.ended {
             return self.reset();
         }
-        let info = self.env.step(&std::array::from_fn(|i| action[i]));
+        let info = self.env.step(&colav_episode::task::command(&self.env, action));
         self.ended = info.done();
         Row { obs: self.env.observation(), info }
     }

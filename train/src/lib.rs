@@ -86,7 +86,7 @@ pub fn model_of(
     counters: &[(&str, String)],
 ) -> colav_naf::model::Model {
     let state = colav_episode::task::state_layout(cfg);
-    colav_naf::model::Model::for_run(agent, cfg, state, counters)
+    colav_naf::model::Model::for_run(agent, cfg, &state, counters)
 }
 
 /// Checks that a model fits the task of `cfg`.
@@ -95,7 +95,7 @@ pub fn check_fits(
     cfg: &Config,
 ) -> Result<(), colav_naf::model::ModelError> {
     let state = colav_episode::task::state_layout(cfg);
-    model.check_fits(&layout_for(cfg), &cfg.env.kind.to_string(), state)
+    model.check_fits(&layout_for(cfg), &cfg.env.kind.to_string(), &state)
 }
 
 /// Checks that a model can go on training under `cfg`: it fits the task (as [`check_fits`]),

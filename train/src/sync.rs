@@ -466,7 +466,7 @@ impl RunFiles {
 pub fn replay_metadata(cfg: &Config) -> Vec<(&'static str, String)> {
     vec![
         ("env", cfg.env.kind.to_string()),
-        ("state", colav_episode::task::state_layout(cfg).to_string()),
+        ("state", colav_episode::task::state_layout(cfg)),
         ("setting", cfg.env.setting.to_string()),
         ("reward_scale", cfg.reward.scale.to_string()),
         ("config", cfg.to_toml()),

@@ -121,7 +121,7 @@ fn fill_from(r: &mut Replay, path: &Path, cfg: &Config) -> Result<(), TransferEr
     }
     let state = colav_episode::task::state_layout(cfg);
     match meta.get("state") {
-        Some(s) if s == state => {}
+        Some(s) if *s == state => {}
         Some(s) => {
             return Err(mismatch(
                 path,

@@ -49,6 +49,16 @@ impl Pilot {
         }
     }
 
+    /// The joint command its action `a` stands for: a network's action is the task's
+    /// (a correction to a controller's in a residual task, `env.residual`), a controller's is
+    /// the command itself.
+    fn command(&self, env: &ComauEnv, a: &[f64; ACT_DIM]) -> [f64; ACT_DIM] {
+        match self {
+            Pilot::Naf { .. } => colav_episode::task::command(env, a),
+            Pilot::Controller(_) => *a,
+        }
+    }
+
     fn frame(&self) -> PilotFrame {
         let version = match self {
             Pilot::Naf { policy: None, .. } => "waiting for weights".into(),
@@ -160,7 +170,7 @@ impl Live {
         self.apply_drive();
         let mut a = [0.0; ACT_DIM];
         self.pilots[self.current].act(&self.env, &mut self.obs, &mut a);
-        let info = self.env.step(&a);
+        let info = self.env.step(&self.pilots[self.current].command(&self.env, &a));
         self.action = a;
         if let Some(t) = &mut self.record {
             t.row(self.episode as u32, &self.env, &a, &info)?;
