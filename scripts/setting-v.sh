@@ -50,6 +50,10 @@ attempts=(
   "near-smooth-contact100|state comau-3, p 2, d_ref 0.3, +100 in contact|--set env.state=comau-3 --set reward.contact=100 --set reward.p=2 --set reward.d_ref=0.3"
   "near-refuge-contact100|state comau-3, +100 in contact, from near-contact500's model (which keeps to the refuge)|--set env.state=comau-3 --set reward.contact=100 --init-model RUN:near-contact500"
   "near-refuge-c1-3000|state comau-3, +500 in contact, c1 3000 (the target weighs 3x), from near-contact500's model|--set env.state=comau-3 --set reward.contact=500 --set reward.c1=3000 --init-model RUN:near-contact500"
+  "residual-apf|actions are corrections to the potential field's (residual RL), the paper's reward|--set env.residual=apf"
+  "residual-apf-contact500|corrections to the potential field's, +500 in contact|--set env.residual=apf --set reward.contact=500"
+  "residual-apf-contact50|corrections to the potential field's, +50 in contact|--set env.residual=apf --set reward.contact=50"
+  "near-residual-apf-contact500|state comau-3, corrections to the potential field's, +500 in contact|--set env.state=comau-3 --set env.residual=apf --set reward.contact=500"
   "near-contact100-no-refuge|state comau-3, +100 in contact, the adversary's box over the whole workspace (scored there)|--set env.state=comau-3 --set reward.contact=100 $NO_REFUGE"
 )
 
