@@ -53,6 +53,8 @@ attempts=(
   "residual-apf|actions are corrections to the potential field's (residual RL), the paper's reward|--set env.residual=apf"
   "residual-apf-contact500|corrections to the potential field's, +500 in contact|--set env.residual=apf --set reward.contact=500"
   "residual-apf-contact50|corrections to the potential field's, +50 in contact|--set env.residual=apf --set reward.contact=50"
+  "residual-apf-noise02|corrections to the potential field's, the paper's reward, exploration noise 0.2 (not 1)|--set env.residual=apf --set noise.scale=0.2"
+  "residual-apf-noise02-contact100|corrections to the potential field's, +100 in contact, noise 0.2|--set env.residual=apf --set noise.scale=0.2 --set reward.contact=100"
   "near-residual-apf-contact500|state comau-3, corrections to the potential field's, +500 in contact|--set env.state=comau-3 --set env.residual=apf --set reward.contact=500"
   "near-contact100-no-refuge|state comau-3, +100 in contact, the adversary's box over the whole workspace (scored there)|--set env.state=comau-3 --set reward.contact=100 $NO_REFUGE"
 )

@@ -93,6 +93,28 @@ def test_the_trajectory_equals_the_trace_of_colav_baseline(cli, tmp_path):
     assert worst < 1e-9, worst
 
 
+def test_a_residual_task_without_corrections_moves_as_the_potential_field(cli, tmp_path):
+    """With env.residual = apf an action is a correction to the potential field's: zero
+    corrections give `colav baseline --controller apf`'s episode, bit for bit, in the single
+    and the vector environment."""
+    trace = tmp_path / "apf.csv"
+    cli("baseline", "--controller", "apf", "--setting", "v", "--episodes", 1, "--trace", trace)
+    steps = [r for r in read_trace(trace) if r["episode"] == 0]
+    env = colav.ComauEnv(setting="v", overrides={"env.residual": "apf"})
+    env.reset(seed=colav.episode_seed(colav.EVAL_SEED, 0))
+    vec = colav.ComauVectorEnv(1, setting="v", overrides={"env.residual": "apf"})
+    vec.reset(seed=[colav.episode_seed(colav.EVAL_SEED, 0)])
+    for row in steps:
+        obs, *_ = env.step(np.zeros(6))
+        batch, *_ = vec.step(np.zeros((1, 6), dtype=vec.action_space.dtype))
+        assert env.state()["q"] == [row[f"q{j}"] for j in range(1, 7)]
+        assert np.array_equal(batch[0], obs.astype(batch.dtype))
+    plain = colav.ComauEnv(setting="v")
+    plain.reset(seed=colav.episode_seed(colav.EVAL_SEED, 0))
+    plain.step(np.zeros(6))
+    assert plain.state()["q"] != [steps[0][f"q{j}"] for j in range(1, 7)]
+
+
 def test_overrides_change_the_task_by_the_names_set_takes():
     env = colav.ComauEnv(setting="iv", overrides={"env.episode_steps": 50, "reward.c2": 0.0})
     assert env.episode_steps == 50
