@@ -26,27 +26,18 @@ fn main() {
                 let mut cfg = Config::default();
                 cfg.env.setting = s;
                 let switch = cfg.env.episode_steps - k;
-                let mut policy = colav_eval::StateFeedback(|e: &colav_env::ComauEnv| {
+                let act = move |e: &colav_env::ComauEnv| {
                     let state = ArmState::observed(e);
                     match (e.steps() >= switch, straight_out) {
                         (false, _) => apf.act(&state),
                         (true, true) => straight.act(&state),
                         (true, false) => weak.act(&state),
                     }
-                });
-                let r = colav_eval::evaluate(
-                    &cfg,
-                    name,
-                    episodes,
-                    cfg.run.eval_seed,
-                    &mut policy,
-                    None,
-                )
-                .unwrap();
-                println!(
-                    "{k},{name},{s},{:.2},{:.2},{:.3},{:.4}",
-                    r.collision_rate, r.reach_rate, r.time_on_target, r.mean_final_distance
-                );
+                };
+                let seed = cfg.run.eval_seed;
+                let make = || colav_eval::StateFeedback(act);
+                let r = colav_eval::evaluate_parallel(&cfg, name, episodes, seed, make).unwrap();
+                println!("{k},{name},{s},{}", r.headline_csv());
             }
         }
     }

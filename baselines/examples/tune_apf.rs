@@ -35,10 +35,7 @@ fn main() {
                         None,
                     )
                     .unwrap();
-                    println!(
-                        "{eta},{influence},{gain},{s},{:.2},{:.2},{:.3},{:.4}",
-                        r.collision_rate, r.reach_rate, r.time_on_target, r.mean_final_distance
-                    );
+                    println!("{eta},{influence},{gain},{s},{}", r.headline_csv());
                 }
             }
         }

@@ -94,6 +94,15 @@ pub struct Report {
 }
 
 impl Report {
+    /// Collision rate, reach rate, time on target and mean final distance as CSV fields (the
+    /// columns of the controller grids in `colav-baselines`' examples).
+    pub fn headline_csv(&self) -> String {
+        format!(
+            "{:.2},{:.2},{:.3},{:.4}",
+            self.collision_rate, self.reach_rate, self.time_on_target, self.mean_final_distance
+        )
+    }
+
     /// Aggregates episode results.
     pub fn from_episodes(
         policy: &str,
