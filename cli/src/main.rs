@@ -664,6 +664,7 @@ fn render(args: RenderArgs) -> Result<()> {
         }
         (None, None, Some(c)) => {
             let cfg = args.cfg.resolve()?;
+            ensure_controller_acts_alone(&cfg, "render")?;
             let mut actor = colav_eval::StateFeedback(move |e: &colav_env::ComauEnv| c.act(e));
             let (k, path) = trace_for_render(&args, &cfg, &mut actor)?;
             (cfg, path, Some(k), c.name().to_string())
@@ -764,14 +765,21 @@ fn trace_for_render<A: colav_episode::Actor<colav_env::ComauEnv, Error = std::io
     Ok((k, path))
 }
 
-fn baseline(args: BaselineArgs) -> Result<()> {
-    let cfg = args.cfg.resolve()?;
+/// Refuses to run a classic controller through a residual task (`env.residual`), where its
+/// action would be taken as a correction to a controller's and so added to one.
+fn ensure_controller_acts_alone(cfg: &Config, command: &str) -> Result<()> {
     anyhow::ensure!(
         cfg.env.residual == colav_config::Residual::None,
-        "colav baseline runs a controller alone, but env.residual = {r} makes every action a \
+        "colav {command} runs a controller alone, but env.residual = {r} makes every action a \
          correction to the {r} controller's: leave env.residual at none",
         r = cfg.env.residual
     );
+    Ok(())
+}
+
+fn baseline(args: BaselineArgs) -> Result<()> {
+    let cfg = args.cfg.resolve()?;
+    ensure_controller_acts_alone(&cfg, "baseline")?;
     let (episodes, mut seed) = args.eval.episodes_and_seed(&cfg)?;
     let mut trace = args.eval.trace()?;
     let controller = args.controller;

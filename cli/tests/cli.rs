@@ -53,6 +53,22 @@ fn bad_values_fail_with_the_field_named() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("env.residual = apf") && err.contains("none"), "{err}");
+    let dir = tmp("render-residual");
+    let gif = dir.join("e.gif");
+    let out = colav(&[
+        "render",
+        "--controller",
+        "apf",
+        "--set",
+        "env.residual=apf",
+        "--out",
+        gif.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("colav render") && err.contains("env.residual = apf"), "{err}");
+    assert!(!gif.exists() && !gif.with_extension("csv").exists());
+    std::fs::remove_dir_all(dir).unwrap();
     let out = colav(&["train-sync", "--until-solved", "--set", "run.eval_every=0"]);
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
