@@ -55,6 +55,11 @@ attempts=(
   "residual-apf-contact50|corrections to the potential field's, +50 in contact|--set env.residual=apf --set reward.contact=50"
   "residual-apf-noise02|corrections to the potential field's, the paper's reward, exploration noise 0.2 (not 1)|--set env.residual=apf --set noise.scale=0.2"
   "residual-apf-noise02-contact100|corrections to the potential field's, +100 in contact, noise 0.2|--set env.residual=apf --set noise.scale=0.2 --set reward.contact=100"
+  "residual-apf-scale01|corrections to the potential field's scaled by 0.1 (a nudge), the paper's reward|--set env.residual=apf --set env.residual_scale=0.1"
+  "residual-apf-scale01-contact100|corrections scaled by 0.1, +100 in contact|--set env.residual=apf --set env.residual_scale=0.1 --set reward.contact=100"
+  "residual-apf-scale02-contact100|corrections scaled by 0.2, +100 in contact|--set env.residual=apf --set env.residual_scale=0.2 --set reward.contact=100"
+  "residual-apf-scale01-contact30|corrections scaled by 0.1, +30 in contact|--set env.residual=apf --set env.residual_scale=0.1 --set reward.contact=30"
+  "residual-apf-scale03|corrections scaled by 0.3, the paper's reward|--set env.residual=apf --set env.residual_scale=0.3"
   "near-residual-apf-contact500|state comau-3, corrections to the potential field's, +500 in contact|--set env.state=comau-3 --set env.residual=apf --set reward.contact=500"
   "near-contact100-no-refuge|state comau-3, +100 in contact, the adversary's box over the whole workspace (scored there)|--set env.state=comau-3 --set reward.contact=100 $NO_REFUGE"
 )

@@ -331,6 +331,9 @@ pub struct EnvConfig {
     /// a classic controller's, `apf` or `straight`; the environment adds the controller's
     /// action before it steps, so the reward's action term sees the sum.
     pub residual: Residual,
+    /// In a residual task, what a correction of 1 adds to the controller's normalised
+    /// command: below 1 the agent can only nudge the controller (in (0, 1]).
+    pub residual_scale: f64,
 }
 
 impl Default for EnvConfig {
@@ -347,6 +350,7 @@ impl Default for EnvConfig {
             step_cost_ms: 0.0,
             state: StateLayout::Comau2,
             residual: Residual::None,
+            residual_scale: 1.0,
         }
     }
 }
@@ -977,6 +981,7 @@ impl EnvConfig {
         check!(c, e.episode_steps, at_least_one);
         c.each("velocity_bound", &e.velocity_bound, positive);
         c.each("accel_max", &e.accel_max, positive);
+        check!(c, e.residual_scale, rate);
         check!(c, e.step_cost_ms, |x| non_negative(x)
             .or_else(|| (*x > 10_000.0).then(|| "must be at most 10000 (10 s a step)".into())));
     }
@@ -1314,6 +1319,8 @@ mod tests {
             ("actors.learner_patience_seconds=0", "actors.learner_patience_seconds", "> 0"),
             ("learner.no_actor_seconds=-1", "learner.no_actor_seconds", "> 0"),
             ("env.step_cost_ms=-1", "env.step_cost_ms", ">= 0"),
+            ("env.residual_scale=0", "env.residual_scale", "(0, 1]"),
+            ("env.residual_scale=1.5", "env.residual_scale", "(0, 1]"),
             ("transport.listen=\"udp/1.2.3.4:5\"", "transport.listen", "tcp/HOST:PORT"),
             ("transport.connect=\"tcp/host\"", "transport.connect", "tcp/HOST:PORT"),
             ("transport.connect=\"tcp/:80\"", "transport.connect", "tcp/HOST:PORT"),

@@ -45,7 +45,13 @@ pub fn state_layout(cfg: &Config) -> String {
             match residual_base(cfg.env.residual) {
                 None => state.to_string(),
                 Some(c) => {
-                    format!("{state}; actions: corrections to the {} controller's", c.name())
+                    let base =
+                        format!("{state}; actions: corrections to the {} controller's", c.name());
+                    // Scale 1 keeps the layout the first residual models were saved with.
+                    match cfg.env.residual_scale {
+                        1.0 => base,
+                        k => format!("{base}, scaled by {k}"),
+                    }
                 }
             }
         }
@@ -63,17 +69,18 @@ pub fn residual_base(residual: Residual) -> Option<Controller> {
 }
 
 /// The joint command that `action` stands for in `env`'s task: the action itself, or, in a
-/// residual task, the action (NaN entries as 0) added to the controller's and clipped to
-/// [-1, 1]. Everything that acts for an agent steps through this.
+/// residual task, the action (NaN entries as 0) times `env.residual_scale` added to the
+/// controller's and clipped to [-1, 1]. Everything that acts for an agent steps through this.
 pub fn command(env: &ComauEnv, action: &[f64]) -> [f64; ACT_DIM] {
     let a: [f64; ACT_DIM] = std::array::from_fn(|i| action[i]);
-    match residual_base(env.scene().env.residual) {
+    let cfg = &env.scene().env;
+    match residual_base(cfg.residual) {
         None => a,
         Some(c) => {
             let base = c.act(env);
             std::array::from_fn(|i| {
                 let r = if a[i].is_nan() { 0.0 } else { a[i] };
-                (base[i] + r).clamp(-1.0, 1.0)
+                (base[i] + cfg.residual_scale * r).clamp(-1.0, 1.0)
             })
         }
     }
@@ -234,6 +241,25 @@ mod tests {
             assert_eq!(pushed, alone.step(&c), "{residual}");
             assert_ne!(c, b);
         }
+    }
+
+    #[test]
+    fn a_scaled_residual_only_nudges_its_controller() {
+        let mut cfg = comau("v", "apf");
+        cfg.apply_override("env.residual_scale=0.25").unwrap();
+        let mut task = make(&cfg).unwrap();
+        let mut alone = ComauEnv::new(&comau("v", "none").scene()).unwrap();
+        task.reset(3);
+        alone.reset(3);
+        for k in 0..40 {
+            let a = Controller::PotentialField.act(&alone);
+            let r = if k % 2 == 0 { 1.0 } else { -0.6 };
+            let c: [f64; ACT_DIM] = std::array::from_fn(|i| (a[i] + 0.25 * r).clamp(-1.0, 1.0));
+            assert_eq!(task.step(&[r; ACT_DIM]), alone.step(&c), "step {k}");
+        }
+        let scaled = state_layout(&cfg);
+        assert!(scaled.ends_with("scaled by 0.25"), "{scaled}");
+        assert_ne!(scaled, state_layout(&comau("v", "apf")));
     }
 
     #[test]
