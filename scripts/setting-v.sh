@@ -59,6 +59,8 @@ attempts=(
   "residual-apf-scale01-contact100|corrections scaled by 0.1, +100 in contact|--set env.residual=apf --set env.residual_scale=0.1 --set reward.contact=100"
   "residual-apf-scale02-contact100|corrections scaled by 0.2, +100 in contact|--set env.residual=apf --set env.residual_scale=0.2 --set reward.contact=100"
   "residual-apf-scale01-contact30|corrections scaled by 0.1, +30 in contact|--set env.residual=apf --set env.residual_scale=0.1 --set reward.contact=30"
+  "residual-apf-scale005-contact100|corrections scaled by 0.05, +100 in contact|--set env.residual=apf --set env.residual_scale=0.05 --set reward.contact=100"
+  "near-residual-apf-scale01-contact100|state comau-3, corrections scaled by 0.1, +100 in contact|--set env.state=comau-3 --set env.residual=apf --set env.residual_scale=0.1 --set reward.contact=100"
   "residual-apf-scale03|corrections scaled by 0.3, the paper's reward|--set env.residual=apf --set env.residual_scale=0.3"
   "near-residual-apf-contact500|state comau-3, corrections to the potential field's, +500 in contact|--set env.state=comau-3 --set env.residual=apf --set reward.contact=500"
   "near-contact100-no-refuge|state comau-3, +100 in contact, the adversary's box over the whole workspace (scored there)|--set env.state=comau-3 --set reward.contact=100 $NO_REFUGE"
