@@ -15,7 +15,7 @@
 //! simulator's exact state, and the decoded one end up to 2.4 mm apart in 2 of 100 episodes of
 //! setting iv), so one path is used everywhere.
 
-use colav_config::Scene;
+use colav_config::{ControllersConfig, Scene};
 use colav_env::geometry::capsule_sphere;
 use colav_env::robot::{
     CAPSULE_JOINTS, CAPSULES, Capsule, FIRST_FLOOR_CAPSULE, Frames, JOINTS, capsules,
@@ -36,6 +36,8 @@ pub struct ArmState {
     pub obstacle: Option<(Vector3<f64>, f64)>,
     /// Each joint's velocity bound (what action 1 commands), rad/s.
     pub velocity_bound: [f64; JOINTS],
+    /// The controllers' gains the scene configures.
+    pub gains: ControllersConfig,
 }
 
 impl ArmState {
@@ -55,6 +57,7 @@ impl ArmState {
             target: env.target(),
             obstacle,
             velocity_bound: scene.env.velocity_bound,
+            gains: scene.controllers,
         }
     }
 
@@ -69,6 +72,7 @@ impl ArmState {
             target: d.target,
             obstacle: d.obstacle.map(|c| (c, scene.obstacle.radius)),
             velocity_bound: scene.env.velocity_bound,
+            gains: scene.controllers,
         }
     }
 }
@@ -94,16 +98,16 @@ impl std::str::FromStr for Controller {
 }
 
 impl Controller {
-    /// The action of this controller with its default gains, on the state `env` shows.
+    /// The action of this controller with the gains of `env`'s scene, on the state `env` shows.
     pub fn act(self, env: &ComauEnv) -> [f64; ACT_DIM] {
         self.act_on(&ArmState::observed(env))
     }
 
-    /// The same, on a state that need not be a simulator's.
+    /// The same, on a state that need not be a simulator's, with its gains.
     pub fn act_on(self, s: &ArmState) -> [f64; ACT_DIM] {
         match self {
-            Self::Straight => StraightReacher::default().act(s),
-            Self::PotentialField => PotentialField::default().act(s),
+            Self::Straight => StraightReacher::new(&s.gains).act(s),
+            Self::PotentialField => PotentialField::new(&s.gains).act(s),
         }
     }
 
@@ -129,11 +133,16 @@ pub struct StraightReacher {
 
 impl Default for StraightReacher {
     fn default() -> Self {
-        Self { gain: 3.0, max_tip_speed: 0.8, damping: 0.05 }
+        Self::new(&ControllersConfig::default())
     }
 }
 
 impl StraightReacher {
+    /// The reacher with the configured gains.
+    pub fn new(k: &ControllersConfig) -> Self {
+        Self { gain: k.straight_gain, max_tip_speed: k.max_tip_speed, damping: k.damping }
+    }
+
     /// Joint velocities (rad/s) that move the tip toward the target.
     pub fn joint_velocities(&self, s: &ArmState) -> [f64; JOINTS] {
         let f = &s.frames;
@@ -170,17 +179,21 @@ pub struct PotentialField {
 
 impl Default for PotentialField {
     fn default() -> Self {
-        // The best trade-off of the grid in examples/tune_apf.rs (no collisions, most reaching).
-        Self {
-            attract: StraightReacher { gain: 10.0, ..Default::default() },
-            eta: 5e-4,
-            influence: 0.1,
-            min_clearance: 0.01,
-        }
+        Self::new(&ControllersConfig::default())
     }
 }
 
 impl PotentialField {
+    /// The field with the configured gains.
+    pub fn new(k: &ControllersConfig) -> Self {
+        Self {
+            attract: StraightReacher { gain: k.apf_gain, ..StraightReacher::new(k) },
+            eta: k.apf_eta,
+            influence: k.apf_influence,
+            min_clearance: k.apf_min_clearance,
+        }
+    }
+
     /// Joint velocities (rad/s).
     pub fn joint_velocities(&self, s: &ArmState) -> [f64; JOINTS] {
         let mut qd = self.attract.joint_velocities(s);

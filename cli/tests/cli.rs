@@ -112,6 +112,28 @@ fn baseline_json_and_trace() {
     std::fs::remove_dir_all(dir).unwrap();
 }
 
+#[test]
+fn baseline_acts_with_the_configured_gains() {
+    let run = |gains: &[&str]| {
+        let mut args = vec!["baseline", "--controller", "apf", "--setting", "v"];
+        args.extend(["--episodes", "2", "--seed", "5", "--json"]);
+        args.extend(gains);
+        let out = colav(&args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        v["min_clearance"].to_string()
+    };
+    let default = run(&[]);
+    assert_eq!(default, run(&["--set", "controllers.apf_eta=0.0005"]));
+    let tuned =
+        run(&["--set", "controllers.apf_eta=0.002", "--set", "controllers.apf_influence=0.3"]);
+    assert_ne!(default, tuned);
+    let out = colav(&["baseline", "--set", "controllers.apf_influence=0.005"]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("controllers.apf_min_clearance") && err.contains("below"), "{err}");
+}
+
 /// `colav eval` of a tiny model trained for two short episodes, with the given weights.
 fn eval_json(model: &std::path::Path, weights: &str) -> String {
     let out = colav(&[

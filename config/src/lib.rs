@@ -37,6 +37,59 @@ pub struct Config {
     pub learner: LearnerConfig,
     /// Actors on other hosts, over Zenoh.
     pub transport: TransportConfig,
+    /// The classic controllers' gains.
+    pub controllers: ControllersConfig,
+}
+
+/// The gains of the classic controllers wherever they act: `colav baseline`, `colav render
+/// --controller`, the viewer and the Python package's controllers, and the controller a
+/// residual task corrects. The defaults are the potential field's best trade-off of the grid in
+/// baselines/examples/tune_apf.rs (no collisions, most reaching, in setting iv).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllersConfig {
+    /// The straight reacher's gain on the tip-target error, 1/s.
+    pub straight_gain: f64,
+    /// The potential field's attractive gain on the tip-target error, 1/s.
+    pub apf_gain: f64,
+    /// Cap on the tip speed both command, m/s.
+    pub max_tip_speed: f64,
+    /// Damping of both controllers' least-squares inverse, metres.
+    pub damping: f64,
+    /// Strength of the potential field's repulsion (eta).
+    pub apf_eta: f64,
+    /// Clearance beyond which the potential field ignores the obstacle (rho0), metres.
+    pub apf_influence: f64,
+    /// Clearances below this count as this in the repulsion, so that it stays finite, metres.
+    pub apf_min_clearance: f64,
+}
+
+impl ControllersConfig {
+    /// `key value` for each gain that differs from its default, in field order.
+    pub fn changed(&self) -> Vec<String> {
+        let table = |k: &Self| toml::Value::try_from(k).expect("gains serialise");
+        let (mine, default) = (table(self), table(&Self::default()));
+        let default = default.as_table().expect("a table");
+        let mine = mine.as_table().expect("a table");
+        mine.iter()
+            .filter(|(k, v)| default.get(*k) != Some(v))
+            .map(|(k, v)| format!("{k} {v}"))
+            .collect()
+    }
+}
+
+impl Default for ControllersConfig {
+    fn default() -> Self {
+        Self {
+            straight_gain: 3.0,
+            apf_gain: 10.0,
+            max_tip_speed: 0.8,
+            damping: 0.05,
+            apf_eta: 5e-4,
+            apf_influence: 0.1,
+            apf_min_clearance: 0.01,
+        }
+    }
 }
 
 /// Actors on other hosts (DESIGN.md §5): the learner listens on a Zenoh endpoint besides its
@@ -794,6 +847,7 @@ impl Config {
             target: self.target.clone(),
             obstacle: self.obstacle.clone(),
             reward: self.reward.clone(),
+            controllers: self.controllers,
         }
     }
 }
@@ -832,6 +886,8 @@ pub struct Scene {
     pub obstacle: ObstacleConfig,
     /// Reward weights.
     pub reward: RewardConfig,
+    /// The classic controllers' gains (they act in the scene: a residual task's base).
+    pub controllers: ControllersConfig,
 }
 
 impl Scene {
@@ -841,6 +897,7 @@ impl Scene {
         self.target.check(&mut Checker::new("target", errors));
         self.obstacle.check(&mut Checker::new("obstacle", errors));
         self.reward.check(&mut Checker::new("reward", errors));
+        self.controllers.check(&mut Checker::new("controllers", errors));
         let (t, o) = (&self.target, &self.obstacle);
         let lowest_target = if self.env.setting.random_target() { t.random_z } else { t.fixed[2] };
         let bottom = lowest_target + o.height_above_target - o.radius;
@@ -984,6 +1041,25 @@ impl EnvConfig {
         check!(c, e.residual_scale, rate);
         check!(c, e.step_cost_ms, |x| non_negative(x)
             .or_else(|| (*x > 10_000.0).then(|| "must be at most 10000 (10 s a step)".into())));
+    }
+}
+
+impl ControllersConfig {
+    fn check(&self, c: &mut Checker) {
+        let k = self;
+        check!(c, k.straight_gain, positive);
+        check!(c, k.apf_gain, positive);
+        check!(c, k.max_tip_speed, positive);
+        check!(c, k.damping, positive);
+        check!(c, k.apf_eta, non_negative);
+        check!(c, k.apf_influence, positive);
+        check!(c, k.apf_min_clearance, positive);
+        c.rule(
+            "apf_min_clearance",
+            k.apf_min_clearance,
+            k.apf_min_clearance < k.apf_influence,
+            format!("must be below apf_influence ({})", k.apf_influence),
+        );
     }
 }
 
@@ -1321,6 +1397,13 @@ mod tests {
             ("env.step_cost_ms=-1", "env.step_cost_ms", ">= 0"),
             ("env.residual_scale=0", "env.residual_scale", "(0, 1]"),
             ("env.residual_scale=1.5", "env.residual_scale", "(0, 1]"),
+            ("controllers.apf_gain=0", "controllers.apf_gain", "> 0"),
+            ("controllers.apf_eta=-1", "controllers.apf_eta", ">= 0"),
+            (
+                "controllers.apf_min_clearance=0.2",
+                "controllers.apf_min_clearance",
+                "below apf_influence (0.1)",
+            ),
             ("transport.listen=\"udp/1.2.3.4:5\"", "transport.listen", "tcp/HOST:PORT"),
             ("transport.connect=\"tcp/host\"", "transport.connect", "tcp/HOST:PORT"),
             ("transport.connect=\"tcp/:80\"", "transport.connect", "tcp/HOST:PORT"),

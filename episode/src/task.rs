@@ -44,19 +44,25 @@ pub fn state_layout(cfg: &Config) -> String {
             let state = colav_env::state_layout(cfg.env.state);
             match residual_base(cfg.env.residual) {
                 None => state.to_string(),
-                Some(c) => {
-                    let base =
-                        format!("{state}; actions: corrections to the {} controller's", c.name());
-                    // Scale 1 keeps the layout the first residual models were saved with.
-                    match cfg.env.residual_scale {
-                        1.0 => base,
-                        k => format!("{base}, scaled by {k}"),
-                    }
-                }
+                Some(c) => format!("{state}; actions: {}", corrections(cfg, c)),
             }
         }
         EnvKind::Pendulum => "pendulum-1: cos theta, sin theta, theta dot".to_string(),
     }
+}
+
+/// What a residual task's actions are, in a model's layout. Scale 1 and the default gains
+/// keep the text the first residual models were saved with.
+fn corrections(cfg: &Config, c: Controller) -> String {
+    let mut text = format!("corrections to the {} controller's", c.name());
+    let gains = cfg.controllers.changed();
+    if !gains.is_empty() {
+        text += &format!(" (gains {})", gains.join(", "));
+    }
+    if cfg.env.residual_scale != 1.0 {
+        text += &format!(", scaled by {}", cfg.env.residual_scale);
+    }
+    text
 }
 
 /// The controller a residual task's actions correct (`env.residual`).
@@ -210,6 +216,7 @@ impl Task for Pendulum {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use colav_baselines::{ArmState, PotentialField};
 
     fn comau(setting: &str, residual: &str) -> Config {
         let mut cfg = Config::default();
@@ -260,6 +267,29 @@ mod tests {
         let scaled = state_layout(&cfg);
         assert!(scaled.ends_with("scaled by 0.25"), "{scaled}");
         assert_ne!(scaled, state_layout(&comau("v", "apf")));
+    }
+
+    #[test]
+    fn a_residual_task_corrects_the_controller_with_the_configured_gains() {
+        let mut cfg = comau("v", "apf");
+        cfg.apply_override("controllers.apf_eta=0.002").unwrap();
+        cfg.apply_override("controllers.apf_influence=0.3").unwrap();
+        let mut task = make(&cfg).unwrap();
+        let mut tuned = comau("v", "none");
+        tuned.controllers = cfg.controllers;
+        let mut alone = ComauEnv::new(&tuned.scene()).unwrap();
+        task.reset(5);
+        alone.reset(5);
+        let mut differ = 0;
+        for _ in 0..120 {
+            let a = Controller::PotentialField.act(&alone);
+            let default_gains = PotentialField::default().act(&ArmState::observed(&alone));
+            differ += usize::from(a != default_gains);
+            assert_eq!(task.step(&[0.0; ACT_DIM]), alone.step(&a));
+        }
+        assert!(differ > 0, "the tuned gains never changed an action");
+        let layout = state_layout(&cfg);
+        assert!(layout.ends_with("(gains apf_eta 0.002, apf_influence 0.3)"), "{layout}");
     }
 
     #[test]
