@@ -29,6 +29,18 @@ def test_evaluating_the_python_apf_gives_colav_baselines_metrics(cli, setting):
         assert py["collision_rate"] > 0, "the adversary catches the potential field sometimes"
 
 
+def test_the_python_apf_acts_with_the_configured_gains(cli):
+    tuned = {"controllers.apf_eta": 0.002, "controllers.apf_influence": 0.3}
+    sets = [w for k, v in tuned.items() for w in ("--set", f"{k}={v}")]
+    want = json.loads(cli("baseline", "--controller", "apf", "--setting", "v", "--episodes", 10, *sets, "--json"))
+    default = colav.evaluate(colav.controller("apf", setting="v"), setting="v", episodes=10)
+    py = colav.evaluate(colav.controller("apf", setting="v", overrides=tuned), setting="v", episodes=10)
+    assert py["mean_final_distance"] == pytest.approx(want["mean_final_distance"], rel=1e-9)
+    assert py["mean_final_distance"] != pytest.approx(default["mean_final_distance"], rel=1e-6)
+    with pytest.raises(ValueError, match="controllers.apf_min_clearance"):
+        colav.controller("apf", overrides={"controllers.apf_min_clearance": 0.5})
+
+
 def test_a_lambda_around_the_controller_is_the_same_policy():
     apf = colav.controller("apf")
     a = colav.evaluate(apf, episodes=5, seed=7, per_episode=True)
