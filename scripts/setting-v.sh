@@ -61,6 +61,7 @@ attempts=(
   "residual-apf-scale01-contact30|corrections scaled by 0.1, +30 in contact|--set env.residual=apf --set env.residual_scale=0.1 --set reward.contact=30"
   "residual-apf-scale005-contact100|corrections scaled by 0.05, +100 in contact|--set env.residual=apf --set env.residual_scale=0.05 --set reward.contact=100"
   "near-residual-apf-scale01-contact100|state comau-3, corrections scaled by 0.1, +100 in contact|--set env.state=comau-3 --set env.residual=apf --set env.residual_scale=0.1 --set reward.contact=100"
+  "residual-tuned-apf-scale01-contact100|corrections scaled by 0.1 to the tuned potential field's (eta 0.002, influence 0.3: 0.01 / 0.01 alone), +100 in contact|--set env.residual=apf --set controllers.apf_eta=0.002 --set controllers.apf_influence=0.3 --set env.residual_scale=0.1 --set reward.contact=100"
   "residual-apf-scale03|corrections scaled by 0.3, the paper's reward|--set env.residual=apf --set env.residual_scale=0.3"
   "near-residual-apf-contact500|state comau-3, corrections to the potential field's, +500 in contact|--set env.state=comau-3 --set env.residual=apf --set reward.contact=500"
   "near-contact100-no-refuge|state comau-3, +100 in contact, the adversary's box over the whole workspace (scored there)|--set env.state=comau-3 --set reward.contact=100 $NO_REFUGE"
@@ -108,7 +109,12 @@ done
 "$colav" baseline --controller apf --setting iv --json > "$out/apf-iv.json.$$"
 # shellcheck disable=SC2086 # the box's --set words
 "$colav" baseline --controller apf --setting v $NO_REFUGE --json > "$out/apf-v-no-refuge.json.$$"
-for f in apf-v apf-iv apf-v-no-refuge; do mv "$out/$f.json.$$" "$out/$f.json"; done
+TUNED="--set controllers.apf_eta=0.002 --set controllers.apf_influence=0.3"
+# shellcheck disable=SC2086 # the gains' --set words
+"$colav" baseline --controller apf --setting v $TUNED --json > "$out/apf-tuned-v.json.$$"
+# shellcheck disable=SC2086
+"$colav" baseline --controller apf --setting iv $TUNED --json > "$out/apf-tuned-iv.json.$$"
+for f in apf-v apf-iv apf-v-no-refuge apf-tuned-v apf-tuned-iv; do mv "$out/$f.json.$$" "$out/$f.json"; done
 python3 - "$runs" "$out" "${attempts[@]}" <<'PY'
 import json, os, sys
 runs, out, attempts = sys.argv[1], sys.argv[2], sys.argv[3:]
@@ -122,6 +128,8 @@ load = lambda p: json.load(open(p))
 rows.append(row("apf", "potential field", "-", load(f"{out}/apf-v.json"), load(f"{out}/apf-iv.json"), "-"))
 rows.append(row("apf-no-refuge", "potential field, the adversary's box over the whole workspace", "-",
                 load(f"{out}/apf-v-no-refuge.json"), load(f"{out}/apf-iv.json"), "-"))
+rows.append(row("apf-tuned", "potential field, the one gain setting of the grid that reaches in v (eta 0.002, influence 0.3)",
+                "-", load(f"{out}/apf-tuned-v.json"), load(f"{out}/apf-tuned-iv.json"), "-"))
 # Rows of runs no longer on this machine (runs/ is not kept in the repository) stay as the
 # table had them; a run that is here replaces its row.
 kept = {}
