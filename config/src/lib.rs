@@ -570,6 +570,12 @@ pub struct NafConfig {
     /// gradients summed in a fixed order, so a run is bit-reproducible for a given count);
     /// 0 takes every core the machine has. 1, the default, is the serial update.
     pub threads: usize,
+    /// Weight of a penalty on the greedy action's pre-tanh values beyond `mu_bound`,
+    /// mu_penalty / 2 (|z| - mu_bound)^2 per entry and sample, added to the TD loss: keeps mu
+    /// off tanh's flat tails, where its gradient vanishes (0, the default, is off).
+    pub mu_penalty: f64,
+    /// Where the penalty starts: |z| = 2 is |mu| = tanh 2 = 0.96.
+    pub mu_bound: f64,
 }
 
 impl Default for NafConfig {
@@ -592,6 +598,8 @@ impl Default for NafConfig {
             warmup: 1_000,
             updates_per_step: 1,
             threads: 1,
+            mu_penalty: 0.0,
+            mu_bound: 2.0,
         }
     }
 }
@@ -1146,6 +1154,8 @@ impl NafConfig {
         check!(c, n.average_rate, |x| rate(x).map(|m| m + " (1: evaluate the online weights)"));
         check!(c, n.grad_clip, |x| non_negative(x).map(|m| m + " (0 disables)"));
         check!(c, n.log_diag_clamp, positive);
+        check!(c, n.mu_penalty, |x| non_negative(x).map(|m| m + " (0 disables)"));
+        check!(c, n.mu_bound, positive);
         check!(c, n.replay_capacity, replay_capacity);
         c.rule(
             "replay_capacity",

@@ -326,10 +326,30 @@ multiversion! {
             for d in d_o.iter_mut() {
                 *d *= g;
             }
+            if net.hyper.mu_penalty > 0.0 {
+                loss += mu_penalty(net.hyper, &o[1..1 + act], n, &mut d_o[1..1 + act]);
+            }
         }
         backward(net.layout, net.online, obs, &mut s.ws, &mut s.grad);
         s.sums = (loss, sum_q);
     }
+}
+
+/// The penalty on pre-tanh values `z` beyond the bound, lambda / 2 (|z| - b)^2 each; its
+/// gradient, divided by the batch's size `n` like the TD terms', added into `d_z`.
+#[inline(always)]
+fn mu_penalty<T: Real>(hyper: &Hyper, z: &[T], n: f64, d_z: &mut [T]) -> f64 {
+    let (lambda, bound) = (hyper.mu_penalty, hyper.mu_bound);
+    let mut sum = 0.0;
+    for (z, d) in z.iter().zip(d_z) {
+        let z = z.to_f64();
+        let excess = z.abs() - bound;
+        if excess > 0.0 {
+            sum += 0.5 * lambda * excess * excess;
+            *d += T::from_f64(lambda * excess * z.signum() / n);
+        }
+    }
+    sum
 }
 
 impl Naf<f32> {

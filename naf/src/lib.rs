@@ -113,6 +113,10 @@ pub struct Hyper {
     pub log_diag_clamp: f64,
     /// Huber instead of squared TD error.
     pub huber_loss: bool,
+    /// Weight of the penalty on mu's pre-tanh values beyond `mu_bound` (0: none).
+    pub mu_penalty: f64,
+    /// Where that penalty starts.
+    pub mu_bound: f64,
 }
 
 impl Hyper {
@@ -126,6 +130,8 @@ impl Hyper {
             grad_clip: c.grad_clip,
             log_diag_clamp: c.log_diag_clamp,
             huber_loss: c.huber_loss,
+            mu_penalty: c.mu_penalty,
+            mu_bound: c.mu_bound,
         }
     }
 }

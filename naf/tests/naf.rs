@@ -17,6 +17,8 @@ fn hyper(huber: bool) -> Hyper {
         grad_clip: 0.0,
         log_diag_clamp: 5.0,
         huber_loss: huber,
+        mu_penalty: 0.0,
+        mu_bound: 2.0,
     }
 }
 
@@ -42,36 +44,51 @@ fn random_batch(layout: &Layout, size: usize, rng: &mut impl Rng) -> Batch<f64> 
 /// A network whose every part matters: weights large enough that V, mu and L vary, target
 /// parameters different from the online ones.
 fn random_agent(layout: &Layout, batch: usize, huber: bool, rng: &mut impl Rng) -> Naf<f64> {
+    random_agent_with(layout, batch, hyper(huber), rng)
+}
+
+fn random_agent_with(layout: &Layout, batch: usize, h: Hyper, rng: &mut impl Rng) -> Naf<f64> {
     let n = layout.n_params();
     let online: Vec<f64> = (0..n).map(|_| 0.4 * normal(rng)).collect();
     let target: Vec<f64> = (0..n).map(|_| 0.4 * normal(rng)).collect();
     let params = Params { average: online.clone(), online, target };
-    Naf::from_parts(layout.clone(), hyper(huber), batch, params, colav_naf::adam::Adam::new(0))
+    Naf::from_parts(layout.clone(), h, batch, params, colav_naf::adam::Adam::new(0))
 }
 
 #[test]
 fn loss_gradient_matches_central_differences_for_every_parameter() {
+    // The last element weighs the penalty on mu's pre-tanh values beyond 0.3 (0: off; that it
+    // adds to the loss is asserted below).
     let cases = [
-        (5, 3, vec![7, 6], 4, false),
-        (4, 1, vec![9], 5, false),
-        (6, 6, vec![8, 5], 3, true),
-        (3, 2, vec![8, 8, 8], 6, true),
+        (5, 3, vec![7, 6], 4, false, 0.0),
+        (4, 1, vec![9], 5, false, 0.0),
+        (6, 6, vec![8, 5], 3, true, 0.0),
+        (3, 2, vec![8, 8, 8], 6, true, 0.0),
+        (5, 4, vec![7, 6], 5, true, 0.7),
     ];
     // Every thread count: one (the serial pass), two, and more shares than some batches have
     // samples for (uneven shares, single-sample shares).
     let counts = [1, 2, 5];
     for (case, threads) in (0..cases.len() * 3).map(|i| (i % cases.len(), counts[i / cases.len()]))
     {
-        let (obs, act, hidden, batch, huber) = cases[case].clone();
+        let (obs, act, hidden, batch, huber, mu_penalty) = cases[case].clone();
         let seed = case;
         let mut rng = Pcg64Mcg::seed_from_u64(seed as u64);
         let layout = Layout::new(obs, act, &hidden);
-        let mut agent = random_agent(&layout, batch, huber, &mut rng);
+        let h = Hyper { mu_penalty, mu_bound: 0.3, ..hyper(huber) };
+        let mut agent = random_agent_with(&layout, batch, h, &mut rng);
         agent.set_threads(threads);
         assert_eq!(agent.threads(), threads.min(batch));
         let data = random_batch(&layout, batch, &mut rng);
-        agent.loss_and_grad(&data);
+        let (loss, _) = agent.loss_and_grad(&data);
         let analytic = agent.grad().to_vec();
+        if mu_penalty > 0.0 {
+            let mut rng = Pcg64Mcg::seed_from_u64(seed as u64);
+            let mut plain = random_agent_with(&layout, batch, hyper(huber), &mut rng);
+            plain.set_threads(threads);
+            let (without, _) = plain.loss_and_grad(&data);
+            assert!(loss > without + 0.1, "the penalty adds nothing: {loss} vs {without}");
+        }
         let h = 1e-6;
         let mut worst: f64 = 0.0;
         for k in 0..layout.n_params() {
