@@ -23,6 +23,9 @@ mkdir -p "$runs" "$out"
 # The adversary's box widened to the whole workspace, behind the base too: the default box
 # (x >= 0.3) leaves a refuge behind the base where the adversary cannot follow.
 NO_REFUGE="--set obstacle.adversary_min=[-1.8,-1.8,0.3] --set obstacle.adversary_max=[1.8,1.8,2.2]"
+# The one gain setting of the potential field's grid (baselines/examples/tune_apf.rs) that keeps
+# clear and reaches in v.
+TUNED="--set controllers.apf_eta=0.002 --set controllers.apf_influence=0.3"
 
 # The attempts: NAME|what it changes|train-sync arguments. FROM_IV is the iv model trained
 # first (transfer: a curriculum from iv to v); RUN:NAME is an earlier attempt's model; DEMOS
@@ -61,10 +64,9 @@ attempts=(
   "residual-apf-scale01-contact30|corrections scaled by 0.1, +30 in contact|--set env.residual=apf --set env.residual_scale=0.1 --set reward.contact=30"
   "residual-apf-scale005-contact100|corrections scaled by 0.05, +100 in contact|--set env.residual=apf --set env.residual_scale=0.05 --set reward.contact=100"
   "near-residual-apf-scale01-contact100|state comau-3, corrections scaled by 0.1, +100 in contact|--set env.state=comau-3 --set env.residual=apf --set env.residual_scale=0.1 --set reward.contact=100"
-  "residual-tuned-apf-scale01-contact100|corrections scaled by 0.1 to the tuned potential field's (eta 0.002, influence 0.3: 0.01 / 0.01 alone), +100 in contact|--set env.residual=apf --set controllers.apf_eta=0.002 --set controllers.apf_influence=0.3 --set env.residual_scale=0.1 --set reward.contact=100"
+  "residual-tuned-apf-scale01-contact100|corrections scaled by 0.1 to the tuned potential field's (eta 0.002, influence 0.3: 0.01 / 0.01 alone), +100 in contact|--set env.residual=apf $TUNED --set env.residual_scale=0.1 --set reward.contact=100"
   "near-contact500-mupen1|state comau-3, +500 in contact, mu's pre-tanh values penalised beyond 2 (weight 1)|--set env.state=comau-3 --set reward.contact=500 --set naf.mu_penalty=1"
   "contact100-mupen1|+100 in contact, mu's pre-tanh values penalised beyond 2 (weight 1)|--set reward.contact=100 --set naf.mu_penalty=1"
-  "residual-apf-scale03|corrections scaled by 0.3, the paper's reward|--set env.residual=apf --set env.residual_scale=0.3"
   "near-residual-apf-contact500|state comau-3, corrections to the potential field's, +500 in contact|--set env.state=comau-3 --set env.residual=apf --set reward.contact=500"
   "near-contact100-no-refuge|state comau-3, +100 in contact, the adversary's box over the whole workspace (scored there)|--set env.state=comau-3 --set reward.contact=100 $NO_REFUGE"
 )
@@ -111,7 +113,6 @@ done
 "$colav" baseline --controller apf --setting iv --json > "$out/apf-iv.json.$$"
 # shellcheck disable=SC2086 # the box's --set words
 "$colav" baseline --controller apf --setting v $NO_REFUGE --json > "$out/apf-v-no-refuge.json.$$"
-TUNED="--set controllers.apf_eta=0.002 --set controllers.apf_influence=0.3"
 # shellcheck disable=SC2086 # the gains' --set words
 "$colav" baseline --controller apf --setting v $TUNED --json > "$out/apf-tuned-v.json.$$"
 # shellcheck disable=SC2086
