@@ -6,11 +6,13 @@ tuned values for ReacherBulletEnv-v0, the arm-reaching task of its benchmark) on
 234,000), then scores the deterministic policy on the 100 evaluation episodes ``colav eval``
 uses and on 100 held-out ones. Rewards are scaled by ``reward.scale`` as colav's learner scales
 them; the observation and episodes are the task's own. Writes ``result.json`` and the model into
-``--out``. Run by scripts/peers.sh, which sets up the virtual environment this needs.
+``--out``, with a checkpoint every tenth of the budget from which a rerun with the same
+``--out`` resumes. Run by scripts/peers.sh, which sets up the virtual environment this needs.
 """
 
 import argparse
 import json
+import shutil
 import time
 from pathlib import Path
 
@@ -18,7 +20,6 @@ import gymnasium
 import numpy as np
 import torch
 from stable_baselines3 import SAC, TD3
-from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import NormalActionNoise
 
 import colav
@@ -56,17 +57,58 @@ def build(algo, hparams, env, seed):
     return cls("MlpPolicy", env, seed=seed, device="cpu", verbose=0, **kwargs)
 
 
-class Progress(BaseCallback):
-    """A line every tenth of the budget (an SB3 training takes an hour here), flushed."""
+def save_checkpoint(model, out, seconds, cpu):
+    """The model, its replay buffer and the time spent, in out/checkpoint, which is replaced whole
+    (an interrupted save leaves the previous checkpoint, in checkpoint or checkpoint.old)."""
+    new, cur, old = out / "checkpoint.new", out / "checkpoint", out / "checkpoint.old"
+    shutil.rmtree(new, ignore_errors=True)
+    new.mkdir()
+    model.save(new / "model.zip")
+    model.save_replay_buffer(new / "replay.pkl")
+    (new / "progress.json").write_text(json.dumps({"seconds": seconds, "cpu_seconds": cpu}))
+    if cur.exists():
+        shutil.rmtree(old, ignore_errors=True)
+        cur.rename(old)
+    new.rename(cur)
+    shutil.rmtree(old, ignore_errors=True)
 
-    def __init__(self, steps):
-        super().__init__()
-        self.every, self.start = max(steps // 10, 1), time.perf_counter()
 
-    def _on_step(self):
-        if self.num_timesteps % self.every == 0:
-            print(f"{self.num_timesteps} steps, {time.perf_counter() - self.start:.0f} s", flush=True)
-        return True
+def resume(algo, out, env, seed):
+    """The model, replay buffer and time of the last checkpoint in ``out``, or None. The resumed
+    run is reseeded from the seed and the step count (the generators' states are not saved), so
+    it is a run of the same budget and schedule, not the bit-identical continuation."""
+    found = [d for d in (out / "checkpoint", out / "checkpoint.old") if (d / "progress.json").exists()]
+    if not found:
+        return None
+    done = json.loads((found[0] / "progress.json").read_text())
+    model = {"sac": SAC, "td3": TD3}[algo].load(found[0] / "model.zip", env=env, device="cpu")
+    model.load_replay_buffer(found[0] / "replay.pkl")
+    model.set_random_seed(seed + model.num_timesteps)
+    return model, done
+
+
+def train(args, env):
+    """Trains to ``args.steps`` in tenths, a checkpoint after each, resuming from the last one;
+    returns the model and the wall-clock and CPU seconds of training."""
+    resumed = resume(args.algo, args.out, env, args.seed)
+    if resumed:
+        model, done = resumed
+        print(f"resuming at {model.num_timesteps} steps ({done['seconds']:.0f} s)", flush=True)
+    else:
+        model, done = build(args.algo, args.hparams, env, args.seed), {"seconds": 0.0, "cpu_seconds": 0.0}
+    seconds, cpu = done["seconds"], done["cpu_seconds"]
+    every = max(args.steps // 10, 1)
+    while model.num_timesteps < args.steps:
+        target = min((model.num_timesteps // every + 1) * every, args.steps)
+        start, cpu_start = time.perf_counter(), time.process_time()
+        # A training whose train_freq does not divide a tenth collects past it: the next tenth
+        # is shorter, so the schedule is the one of a single learn() call.
+        model.learn(total_timesteps=target - model.num_timesteps, reset_num_timesteps=False)
+        seconds += time.perf_counter() - start
+        cpu += time.process_time() - cpu_start
+        save_checkpoint(model, args.out, seconds, cpu)
+        print(f"{model.num_timesteps} steps, {seconds:.0f} s", flush=True)
+    return model, seconds, cpu
 
 
 def evaluate(model, setting, seed):
@@ -87,10 +129,7 @@ def main():
     args = p.parse_args()
     torch.set_num_threads(1)  # one training per core, as colav's are measured
     args.out.mkdir(parents=True, exist_ok=True)
-    model = build(args.algo, args.hparams, make_env(args.setting), args.seed)
-    start, cpu = time.perf_counter(), time.process_time()
-    model.learn(total_timesteps=args.steps, progress_bar=False, callback=Progress(args.steps))
-    seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
+    model, seconds, cpu = train(args, make_env(args.setting))
     model.save(args.out / "model")
     result = {
         "agent": f"SB3 {args.algo.upper()} ({args.hparams})",
@@ -102,6 +141,7 @@ def main():
                      "torch": torch.__version__},
     }
     (args.out / "result.json").write_text(json.dumps(result, indent=2))
+    shutil.rmtree(args.out / "checkpoint")  # the model is saved; its 400 MB replay is not kept
     e = result["eval"]
     print(f"{result['agent']} {args.setting} seed {args.seed}: {seconds:.0f} s, "
           f"collision {e['collision_rate']:.2f}, reach {e['reach_rate']:.2f}")

@@ -4,7 +4,8 @@
 # settings i and iv with the paper's budget (650 x 360 = 234,000 steps), 3 seeds each, beside
 # colav's NAF (`colav train-sync`, the same budget), all scored by colav's evaluation on the 100
 # evaluation episodes and on 100 held-out ones. Two trainings at a time, one per core; a run
-# whose result.json exists is kept, so an interrupted experiment goes on where it stopped.
+# whose result.json exists is kept, and an interrupted training resumes from its last checkpoint
+# (every tenth of the budget), so an interrupted experiment goes on where it stopped.
 # Writes results/peers/peers.csv and results/peers/table.md (scripts/peers_report.py).
 #
 # Sets up its own virtual environment (target/peers-venv): PyTorch (CPU wheels from
@@ -61,7 +62,7 @@ peer() {
   done_already "$dir" && return
   mkdir -p "$dir"
   "$venv/bin/python" scripts/peers.py --algo "$algo" --hparams "$hp" --setting "$setting" \
-    --seed "$seed" --steps "$steps" --out "$dir" > "$dir/log.txt" 2>&1 || { cat "$dir/log.txt"; return 1; }
+    --seed "$seed" --steps "$steps" --out "$dir" >> "$dir/log.txt" 2>&1 || { cat "$dir/log.txt"; return 1; }
   tail -1 "$dir/log.txt"
 }
 
