@@ -6,7 +6,10 @@ use colav_episode::Actor;
 use numpy::PyArray1;
 use pyo3::prelude::*;
 
+use crate::models::Controller;
 use crate::{comau_config, finite_array};
+use colav_config::{Residual, Valid};
+use pyo3::exceptions::PyValueError;
 
 /// A Python callable as the episode loop's actor. A Python exception stops the evaluation and
 /// is raised again to the caller unchanged.
@@ -62,6 +65,7 @@ pub fn evaluate(
         ));
     }
     let cfg = comau_config(setting, &overrides)?;
+    ensure_controller_acts_alone(policy, &cfg)?;
     let episodes = episodes.unwrap_or(cfg.run.eval_episodes);
     if episodes == 0 {
         return Err(pyo3::exceptions::PyValueError::new_err("episodes must be >= 1"));
@@ -78,4 +82,19 @@ pub fn evaluate(
         report.per_episode.clear();
     }
     Ok(report.to_json())
+}
+
+/// Refuses a colav controller as the policy of a residual task (`env.residual`), where its
+/// actions would be taken as corrections and so added to a controller's: `colav baseline`
+/// refuses the same.
+fn ensure_controller_acts_alone(policy: &Bound<'_, PyAny>, cfg: &Valid) -> PyResult<()> {
+    let residual = cfg.env.residual;
+    match policy.cast::<Controller>() {
+        Ok(c) if residual != Residual::None => Err(PyValueError::new_err(format!(
+            "colav.controller({:?}) acts alone, but env.residual = {residual} makes every action a \
+             correction to the {residual} controller's: leave env.residual at none to evaluate it",
+            c.borrow().name()
+        ))),
+        _ => Ok(()),
+    }
 }

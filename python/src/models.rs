@@ -183,7 +183,7 @@ impl Controller {
 
     /// The controller's name, as `colav baseline --controller` takes it.
     #[getter]
-    fn name(&self) -> &'static str {
+    pub(crate) fn name(&self) -> &'static str {
         self.controller.name()
     }
 

@@ -41,6 +41,17 @@ def test_the_python_apf_acts_with_the_configured_gains(cli):
         colav.controller("apf", overrides={"controllers.apf_min_clearance": 0.5})
 
 
+def test_a_controller_is_refused_as_the_policy_of_a_residual_task():
+    residual = {"env.residual": "apf"}
+    with pytest.raises(ValueError, match="acts alone, but env.residual = apf"):
+        colav.evaluate(colav.controller("apf"), episodes=1, overrides=residual)
+    # A policy of the residual task's own (here: no correction) is evaluated as before.
+    zero = colav.evaluate(lambda obs: np.zeros(6), episodes=3, overrides=residual)
+    alone = colav.evaluate(colav.controller("apf"), episodes=3)
+    assert zero["collision_rate"] == alone["collision_rate"]
+    assert zero["mean_final_distance"] == pytest.approx(alone["mean_final_distance"], abs=1e-9)
+
+
 def test_a_lambda_around_the_controller_is_the_same_policy():
     apf = colav.controller("apf")
     a = colav.evaluate(apf, episodes=5, seed=7, per_episode=True)
