@@ -141,6 +141,11 @@ fn config(
     // Zenoh closes a link whose blocking sends waited 5 s; a link that is down for that long
     // (TCP keeps the data) must come back with its session, not lose what was queued.
     set("transport/link/tx/queue/congestion_control/block/wait_before_close", "60000000".into())?;
+    // After an outage TCP resends on its backed-off timer, seconds after the link is back (up
+    // to 6 s after a 5 s outage from a 200 ms timeout, more on a loaded host whose timeout has
+    // grown): with Zenoh's 10 s lease such a session expired although the link was up again.
+    // 30 s keeps it; a peer that dies without closing its socket is noticed that much later.
+    set("transport/link/tx/lease", "30000".into())?;
     if let Some(l) = listen {
         set("listen/endpoints", format!("[\"{l}\"]"))?;
     }

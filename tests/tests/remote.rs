@@ -81,8 +81,11 @@ fn all_delivered(
 /// Steps that cost 2 ms, so that the run outlasts the outage.
 const SLOW: &[&str] = &["--set", "env.step_cost_ms=2"];
 
+/// Longer than Zenoh's default lease of 10 s, which ended such sessions (remote/src/lib.rs).
+const OUTAGE: Duration = Duration::from_secs(12);
+
 #[test]
-fn remote_actors_deliver_every_transition_once_through_a_five_second_outage() {
+fn remote_actors_deliver_every_transition_once_through_a_twelve_second_outage() {
     let Some(h) = Hosts::new("outage") else { return };
     let dir = RunDir::new("remote-outage");
     let id = run_id("outage");
@@ -96,7 +99,7 @@ fn remote_actors_deliver_every_transition_once_through_a_five_second_outage() {
     assert!(started, "both actors joined: {}", log(&dir, "learner.log"));
     std::thread::sleep(Duration::from_millis(1500));
     h.link(false);
-    std::thread::sleep(Duration::from_secs(5));
+    std::thread::sleep(OUTAGE);
     h.link(true);
     let s = all_delivered(&dir, &mut actors, &mut l, 100);
     assert_eq!(s["stop"], "episodes_done");
