@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The Python package's tests: a virtual environment of their own (target/py-venv) with pinned
 # gymnasium, numpy, pytest and maturin from PyPI, the package built and installed from
-# ./python as a user would (`pip install ./python`), and pytest against the colav binary.
+# ./python as a user would (`pip install ./python`, but in the dev profile), and pytest
+# against the colav binary.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -18,7 +19,10 @@ fi
 
 cargo build --locked --bin colav
 start=$(date +%s)
-# The venv's pinned maturin builds it (no download of a build environment per run).
-PATH="$PWD/$venv/bin:$PATH" "$venv/bin/pip" install -q --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps ./python
+# The venv's pinned maturin builds it (no download of a build environment per run), in the
+# dev profile that `cargo test` built: python/Cargo.toml aligns the shared crates' features,
+# so only pyo3, numpy and the package itself compile here (a user's `pip install ./python`
+# builds the release profile).
+MATURIN_PEP517_ARGS="--profile dev" PATH="$PWD/$venv/bin:$PATH" "$venv/bin/pip" install -q --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps ./python
 echo "python package built and installed in $(( $(date +%s) - start )) s"
 COLAV_BIN=target/debug/colav "$venv/bin/pytest" -q -p no:cacheprovider python/tests
