@@ -13,6 +13,7 @@ them; the observation and episodes are the task's own. Writes ``result.json`` an
 import argparse
 import json
 import shutil
+import sys
 import time
 from pathlib import Path
 
@@ -57,15 +58,22 @@ def build(algo, hparams, env, seed):
     return cls("MlpPolicy", env, seed=seed, device="cpu", verbose=0, **kwargs)
 
 
-def save_checkpoint(model, out, seconds, cpu):
+def run_key(args):
+    """What a checkpoint must match to be resumed: the same training, asked for again."""
+    return {k: getattr(args, k) for k in ("algo", "hparams", "setting", "seed", "steps")}
+
+
+def save_checkpoint(model, args, seconds, cpu):
     """The model, its replay buffer and the time spent, in out/checkpoint, which is replaced whole
     (an interrupted save leaves the previous checkpoint, in checkpoint or checkpoint.old)."""
+    out = args.out
     new, cur, old = out / "checkpoint.new", out / "checkpoint", out / "checkpoint.old"
     shutil.rmtree(new, ignore_errors=True)
     new.mkdir()
     model.save(new / "model.zip")
     model.save_replay_buffer(new / "replay.pkl")
-    (new / "progress.json").write_text(json.dumps({"seconds": seconds, "cpu_seconds": cpu}))
+    progress = {"run": run_key(args), "seconds": seconds, "cpu_seconds": cpu}
+    (new / "progress.json").write_text(json.dumps(progress))
     if cur.exists():
         shutil.rmtree(old, ignore_errors=True)
         cur.rename(old)
@@ -73,24 +81,30 @@ def save_checkpoint(model, out, seconds, cpu):
     shutil.rmtree(old, ignore_errors=True)
 
 
-def resume(algo, out, env, seed):
-    """The model, replay buffer and time of the last checkpoint in ``out``, or None. The resumed
-    run is reseeded from the seed and the step count (the generators' states are not saved), so
-    it is a run of the same budget and schedule, not the bit-identical continuation."""
+def resume(args, env):
+    """The model, replay buffer and time of the last checkpoint in ``args.out``, or None; exits
+    with a message if that checkpoint is of another training. The resumed run is reseeded from
+    the seed and the step count (the generators' states are not saved), so it is a run of the
+    same budget and schedule, not the bit-identical continuation."""
+    out = args.out
     found = [d for d in (out / "checkpoint", out / "checkpoint.old") if (d / "progress.json").exists()]
     if not found:
         return None
     done = json.loads((found[0] / "progress.json").read_text())
-    model = {"sac": SAC, "td3": TD3}[algo].load(found[0] / "model.zip", env=env, device="cpu")
+    # Checkpoints of the first resumable runs (17 Dec) do not name their training.
+    if done.get("run", run_key(args)) != run_key(args):
+        sys.exit(f"{found[0]} is a checkpoint of {done.get('run')}, not of {run_key(args)}: "
+                 "resume it with those arguments, or give another --out")
+    model = {"sac": SAC, "td3": TD3}[args.algo].load(found[0] / "model.zip", env=env, device="cpu")
     model.load_replay_buffer(found[0] / "replay.pkl")
-    model.set_random_seed(seed + model.num_timesteps)
+    model.set_random_seed(args.seed + model.num_timesteps)
     return model, done
 
 
 def train(args, env):
     """Trains to ``args.steps`` in tenths, a checkpoint after each, resuming from the last one;
     returns the model and the wall-clock and CPU seconds of training."""
-    resumed = resume(args.algo, args.out, env, args.seed)
+    resumed = resume(args, env)
     if resumed:
         model, done = resumed
         print(f"resuming at {model.num_timesteps} steps ({done['seconds']:.0f} s)", flush=True)
@@ -106,7 +120,7 @@ def train(args, env):
         model.learn(total_timesteps=target - model.num_timesteps, reset_num_timesteps=False)
         seconds += time.perf_counter() - start
         cpu += time.process_time() - cpu_start
-        save_checkpoint(model, args.out, seconds, cpu)
+        save_checkpoint(model, args, seconds, cpu)
         print(f"{model.num_timesteps} steps, {seconds:.0f} s", flush=True)
     return model, seconds, cpu
 
