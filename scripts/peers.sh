@@ -4,9 +4,12 @@
 # settings i and iv with the paper's budget (650 x 360 = 234,000 steps), 3 seeds each, beside
 # colav's NAF (`colav train-sync`, the same budget), all scored by colav's evaluation on the 100
 # evaluation episodes and on 100 held-out ones. Two trainings at a time, one per core; a run
-# whose result.json exists is kept, and an interrupted training resumes from its last checkpoint
-# (every tenth of the budget), so an interrupted experiment goes on where it stopped.
-# Writes results/peers/peers.csv and results/peers/table.md (scripts/peers_report.py).
+# is trained once: its result is kept in the repository (results/peers/runs/NAME.json, with the
+# commit it was made at), and an interrupted training resumes from its last checkpoint in
+# runs/peers (every tenth of the budget), so an interrupted experiment goes on where it stopped,
+# in a fresh checkout too. Delete results/peers/runs/NAME.json to train NAME again (after a
+# change to the task, say). Writes results/peers/peers.csv and results/peers/table.md from every
+# kept result (scripts/peers_report.py).
 #
 # Sets up its own virtual environment (target/peers-venv): PyTorch (CPU wheels from
 # download.pytorch.org when that can be reached, about 200 MB; otherwise PyPI's build, about
@@ -33,8 +36,9 @@ while [ $# -gt 0 ]; do
 done
 out=results/peers
 runs=runs/peers
-mkdir -p "$out" "$runs"
-report() { python3 scripts/peers_report.py "$runs" "$out"; }
+kept=$out/runs
+mkdir -p "$out" "$runs" "$kept"
+report() { python3 scripts/peers_report.py "$kept" "$out"; }
 if [ "$report_only" = 1 ]; then report; exit; fi
 
 . scripts/lib.sh
@@ -49,10 +53,25 @@ fi
 pip stable-baselines3==2.9.2 gymnasium==1.4.0 numpy==2.4.6 maturin==1.16.0
 PATH="$PWD/$venv/bin:$PATH" pip --no-build-isolation --force-reinstall --no-deps ./python
 
-# done_already DIR: DIR holds a result of this budget (kept, not trained again).
+# done_already DIR: a result of this budget is kept for DIR's run (not trained again).
 done_already() {
-  [ -f "$1/result.json" ] && python3 -c "import json, sys; sys.exit(json.load(open(sys.argv[1]))['steps'] != $steps)" "$1/result.json" \
-    && echo "kept $1"
+  local f="$kept/$(basename "$1").json"
+  [ -f "$f" ] && python3 -c "import json, sys; sys.exit(json.load(open(sys.argv[1]))['steps'] != $steps)" "$f" \
+    && echo "kept $f"
+}
+
+# keep DIR: DIR/result.json into the repository's results, with the commit and date it was made
+# at ("+changes" when code differed from that commit; results and docs do not count).
+keep() {
+  local commit
+  commit=$(git rev-parse --short HEAD)
+  git diff --quiet HEAD -- . ':(exclude)results' ':(exclude)*.md' || commit="$commit+changes"
+  python3 - "$1/result.json" "$kept/$(basename "$1").json" "$commit" <<'PY'
+import datetime, json, sys
+r = json.load(open(sys.argv[1]))
+r["made_at"] = {"commit": sys.argv[3], "date": datetime.date.today().isoformat()}
+open(sys.argv[2], "w").write(json.dumps(r, indent=2) + "\n")
+PY
 }
 
 # peer "ALGO HPARAMS SETTING SEED": one SB3 training, unless its result exists.
@@ -63,6 +82,7 @@ peer() {
   mkdir -p "$dir"
   "$venv/bin/python" scripts/peers.py --algo "$algo" --hparams "$hp" --setting "$setting" \
     --seed "$seed" --steps "$steps" --out "$dir" >> "$dir/log.txt" 2>&1 || { cat "$dir/log.txt"; return 1; }
+  keep "$dir"
   tail -1 "$dir/log.txt"
 }
 
@@ -87,6 +107,7 @@ json.dump({"agent": "colav NAF", "algo": "naf", "hparams": "colav defaults", "se
            "eval": pick("eval.json"), "held_out": pick("eval-heldout.json")},
           open(f"{d}/result.json", "w"), indent=2)
 PY
+  keep "$dir"
   echo "colav NAF $setting seed $seed: $(train_seconds "$dir") s"
 }
 

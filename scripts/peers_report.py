@@ -1,7 +1,8 @@
-"""The peers table: every result.json under RUNS into OUT/peers.csv (one row per training) and
-OUT/table.md (one row per agent and setting: means over its seeds, training seconds' median).
+"""The peers table: every kept result (KEPT/*.json, one per training, as scripts/peers.sh keeps
+them) into OUT/peers.csv (one row per training) and OUT/table.md (one row per agent and
+setting: means over its seeds, training seconds' median).
 
-    python3 scripts/peers_report.py runs/peers results/peers
+    python3 scripts/peers_report.py results/peers/runs results/peers
 """
 
 import csv
@@ -21,8 +22,8 @@ def summary(report):
     return {k: report[k] for k in keep} | {"min_clearance_min": report["min_clearance"]["min"]}
 
 
-def main(runs, out):
-    results = [json.loads(p.read_text()) for p in sorted(Path(runs).glob("*/result.json"))]
+def main(kept, out):
+    results = [json.loads(p.read_text()) for p in sorted(Path(kept).glob("*.json"))]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "peers.csv", "w", newline="") as f:
