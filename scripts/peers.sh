@@ -19,6 +19,7 @@
 #
 # Usage: scripts/peers.sh [--algos "sac td3"] [--hparams "defaults zoo"] [--settings "i iv"]
 #                         [--seeds "0 1 2"] [--steps 234000] [--no-naf] [--report-only]
+# (--algos "" trains colav's NAF alone, without the virtual environment.)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 algos="sac td3" hparams="defaults zoo" settings="i iv" seeds="0 1 2" steps=234000 naf=1 report_only=0
@@ -43,15 +44,19 @@ if [ "$report_only" = 1 ]; then report; exit; fi
 
 . scripts/lib.sh
 venv=target/peers-venv
-if [ ! -x "$venv/bin/python" ]; then python3 -m venv "$venv"; fi
-pip() { "$venv/bin/pip" install -q --disable-pip-version-check "$@"; }
-if ! "$venv/bin/python" -c "import torch" 2>/dev/null; then
-  echo "installing PyTorch 2.15.0 (CPU wheels if download.pytorch.org answers)"
-  pip --index-url https://download.pytorch.org/whl/cpu --timeout 15 --retries 0 torch==2.15.0 2>/dev/null \
-    || { echo "no CPU index here: PyPI's torch, ~3 GB with its NVIDIA libraries"; pip torch==2.15.0; }
-fi
-pip stable-baselines3==2.9.2 gymnasium==1.4.0 numpy==2.4.6 maturin==1.16.0
-PATH="$PWD/$venv/bin:$PATH" pip --no-build-isolation --force-reinstall --no-deps ./python
+# setup_venv: PyTorch, SB3 and this checkout's colav package in $venv (for the SB3 trainings).
+setup_venv() {
+  if [ ! -x "$venv/bin/python" ]; then python3 -m venv "$venv"; fi
+  pip() { "$venv/bin/pip" install -q --disable-pip-version-check "$@"; }
+  if ! "$venv/bin/python" -c "import torch" 2>/dev/null; then
+    echo "installing PyTorch 2.15.0 (CPU wheels if download.pytorch.org answers)"
+    pip --index-url https://download.pytorch.org/whl/cpu --timeout 15 --retries 0 torch==2.15.0 2>/dev/null \
+      || { echo "no CPU index here: PyPI's torch, ~3 GB with its NVIDIA libraries"; pip torch==2.15.0; }
+  fi
+  pip stable-baselines3==2.9.2 gymnasium==1.4.0 numpy==2.4.6 maturin==1.16.0
+  PATH="$PWD/$venv/bin:$PATH" pip --no-build-isolation --force-reinstall --no-deps ./python
+}
+if [ -n "${algos// }" ]; then setup_venv; fi
 
 # done_already DIR: a result of this budget is kept for DIR's run (not trained again).
 done_already() {
