@@ -65,16 +65,19 @@ done_already() {
     && echo "kept $f"
 }
 
-# keep DIR: DIR/result.json into the repository's results, with the commit and date it was made
-# at ("+changes" when code differed from that commit; results and docs do not count).
+# keep DIR: DIR/result.json into the repository's results, with the commit, date and CPU it was
+# made at ("+changes" when code differed from that commit; results and docs do not count): the
+# machines these scripts run on differ from one session to the next, and so do the seconds.
 keep() {
-  local commit
+  local commit cpu
   commit=$(git rev-parse --short HEAD)
   git diff --quiet HEAD -- . ':(exclude)results' ':(exclude)*.md' || commit="$commit+changes"
-  python3 - "$1/result.json" "$kept/$(basename "$1").json" "$commit" <<'PY'
+  cpu="$(sed -n 's/^model name[[:space:]]*: //p' /proc/cpuinfo | head -n 1)"
+  if grep -qw avx512f /proc/cpuinfo; then cpu="$cpu, AVX-512"; else cpu="$cpu, no AVX-512"; fi
+  python3 - "$1/result.json" "$kept/$(basename "$1").json" "$commit" "$cpu" <<'PY'
 import datetime, json, sys
 r = json.load(open(sys.argv[1]))
-r["made_at"] = {"commit": sys.argv[3], "date": datetime.date.today().isoformat()}
+r["made_at"] = {"commit": sys.argv[3], "date": datetime.date.today().isoformat(), "cpu": sys.argv[4]}
 open(sys.argv[2], "w").write(json.dumps(r, indent=2) + "\n")
 PY
 }

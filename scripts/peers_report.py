@@ -1,6 +1,6 @@
 """The peers table: every kept result (KEPT/*.json, one per training, as scripts/peers.sh keeps
 them) into OUT/peers.csv (one row per training) and OUT/table.md (one row per agent and
-setting: means over its seeds, training seconds' median).
+setting: means over its seeds, training seconds' median, and the CPUs they were trained on).
 
     python3 scripts/peers_report.py results/peers/runs results/peers
 """
@@ -22,23 +22,28 @@ def summary(report):
     return {k: report[k] for k in keep} | {"min_clearance_min": report["min_clearance"]["min"]}
 
 
+def cpu(result):
+    """The CPU a result was trained on (results kept before scripts/peers.sh recorded it: unknown)."""
+    return result.get("made_at", {}).get("cpu", "unknown")
+
+
 def main(kept, out):
     results = [json.loads(p.read_text()) for p in sorted(Path(kept).glob("*.json"))]
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "peers.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(COLUMNS + METRICS + [f"held_out_{m}" for m in METRICS])
+        w.writerow(COLUMNS + METRICS + [f"held_out_{m}" for m in METRICS] + ["cpu"])
         for r in results:
             w.writerow([r[c] for c in COLUMNS] + [r["eval"][m] for m in METRICS]
-                       + [r["held_out"][m] for m in METRICS])
+                       + [r["held_out"][m] for m in METRICS] + [cpu(r)])
     groups = {}
     for r in results:
         groups.setdefault((r["setting"], r["agent"]), []).append(r)
     lines = [
         "| setting | agent | seeds | collision | reach | time on target | final distance "
-        "| held-out collision | held-out reach | training (median) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| held-out collision | held-out reach | training (median) | CPU |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for (setting, agent), rs in sorted(groups.items(), key=lambda g: (g[0][0], g[0][1] != "colav NAF", g[0][1])):
         mean = lambda part, m: statistics.mean(r[part][m] for r in rs)  # noqa: E731
@@ -48,7 +53,8 @@ def main(kept, out):
             f"| {mean('eval', 'reach_rate'):.2f} | {mean('eval', 'time_on_target'):.2f} "
             f"| {100 * mean('eval', 'mean_final_distance'):.1f} cm "
             f"| {mean('held_out', 'collision_rate'):.2f} | {mean('held_out', 'reach_rate'):.2f} "
-            f"| {statistics.median(r['train_seconds'] for r in rs):.0f} s |"
+            f"| {statistics.median(r['train_seconds'] for r in rs):.0f} s "
+            f"| {'; '.join(sorted({cpu(r) for r in rs}))} |"
         )
     (out / "table.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
