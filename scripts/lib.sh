@@ -33,3 +33,11 @@ two_at_a_time() {
   for p in "${pids[@]}"; do wait "$p" || failed=1; done
   return $failed
 }
+
+# cpu_name: this machine's CPU model and whether it has AVX-512, for the rows of results (the
+# machines these scripts run on differ from one session to the next, and so do the seconds).
+cpu_name() {
+  local cpu
+  cpu="$(sed -n 's/^model name[[:space:]]*: //p' /proc/cpuinfo | head -n 1)"
+  if grep -qw avx512f /proc/cpuinfo; then echo "$cpu, AVX-512"; else echo "$cpu, no AVX-512"; fi
+}

@@ -66,15 +66,12 @@ done_already() {
 }
 
 # keep DIR: DIR/result.json into the repository's results, with the commit, date and CPU it was
-# made at ("+changes" when code differed from that commit; results and docs do not count): the
-# machines these scripts run on differ from one session to the next, and so do the seconds.
+# made at ("+changes" when code differed from that commit; results and docs do not count).
 keep() {
-  local commit cpu
+  local commit
   commit=$(git rev-parse --short HEAD)
   git diff --quiet HEAD -- . ':(exclude)results' ':(exclude)*.md' || commit="$commit+changes"
-  cpu="$(sed -n 's/^model name[[:space:]]*: //p' /proc/cpuinfo | head -n 1)"
-  if grep -qw avx512f /proc/cpuinfo; then cpu="$cpu, AVX-512"; else cpu="$cpu, no AVX-512"; fi
-  python3 - "$1/result.json" "$kept/$(basename "$1").json" "$commit" "$cpu" <<'PY'
+  python3 - "$1/result.json" "$kept/$(basename "$1").json" "$commit" "$(cpu_name)" <<'PY'
 import datetime, json, sys
 r = json.load(open(sys.argv[1]))
 r["made_at"] = {"commit": sys.argv[3], "date": datetime.date.today().isoformat(), "cpu": sys.argv[4]}

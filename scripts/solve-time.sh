@@ -3,7 +3,8 @@
 # (the timings need the machine to themselves), with `colav train-sync` and/or
 # `./launch.sh --actors 2`, then judges each model on the 100 evaluation episodes: solved when
 # collision 0 and reach >= 0.95 there. The stop decision itself used the stop check's own
-# episodes (run.stop_episodes), never these. Appends one row per run to results/solve/solve.csv.
+# episodes (run.stop_episodes), never these. Appends one row per run to results/solve/solve.csv
+# (with the CPU it ran on: rows before 18 Dec say "unrecorded").
 # Usage: scripts/solve-time.sh --label NAME [--seeds "0 1 2"] [--system sync|launch|both]
 #                              [-- --set section.key=value ...]
 set -euo pipefail
@@ -24,15 +25,15 @@ case "$system" in sync|launch|both) ;; *) echo "--system is sync, launch or both
 out=results/solve
 mkdir -p "$out"
 csv="$out/solve.csv"
-[ -f "$csv" ] || echo "label,system,seed,stop_episode,stop_seconds,stop_check_seconds,episodes,collision_rate,reach_rate,solved,args" > "$csv"
+[ -f "$csv" ] || echo "label,system,seed,stop_episode,stop_seconds,stop_check_seconds,episodes,collision_rate,reach_rate,solved,args,cpu" > "$csv"
 
 # row SYSTEM SEED RUN SUMMARY.json: the stop and the evaluation's verdict, as one CSV row.
 row() {
   local sys=$1 seed=$2 run=$3 summary=$4; shift 4
   "$colav" eval --model "$run/model.safetensors" --json > "$run/eval.json"
-  python3 - "$label" "$sys" "$seed" "$summary" "$run/eval.json" "$*" >> "$csv" <<'PY'
+  python3 - "$label" "$sys" "$seed" "$summary" "$run/eval.json" "$*" "$(cpu_name)" >> "$csv" <<'PY'
 import json, sys
-label, sys_, seed, summary, ev, args = sys.argv[1:]
+label, sys_, seed, summary, ev, args, cpu = sys.argv[1:]
 s, e = json.load(open(summary)), json.load(open(ev))
 ep = s.get("solved_at_episode")
 secs = s.get("solved_at_seconds")
@@ -41,7 +42,7 @@ if secs is None:
 checks = s.get("stop_check_seconds", s.get("eval_seconds", 0.0))
 ok = e["collision_rate"] == 0 and e["reach_rate"] >= 0.95
 print(f"{label},{sys_},{seed},{ep if ep is not None else ''},{secs:.1f},{checks:.1f},{s['episodes']},"
-      f"{e['collision_rate']:.2f},{e['reach_rate']:.2f},{'yes' if ok else 'no'},\"{args}\"")
+      f"{e['collision_rate']:.2f},{e['reach_rate']:.2f},{'yes' if ok else 'no'},\"{args}\",\"{cpu}\"")
 PY
   tail -n 1 "$csv"
 }
