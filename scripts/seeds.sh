@@ -26,14 +26,15 @@ train() {
 }
 two_at_a_time train $seeds -- "$@"
 csv="$out/$setting.csv"
-echo "setting,seed,weights,eval_seed,collision_rate,reach_rate,time_on_target,mean_final_distance,train_seconds" > "$csv"
+echo "setting,seed,weights,eval_seed,collision_rate,reach_rate,time_on_target,mean_final_distance,train_seconds,cpu" > "$csv"
+cpu=$(cpu_name)
 for s in $seeds; do
   run="runs/seeds-$setting-seed$s"
   secs=$(train_seconds "$run")
   for w in average online; do
     for e in 1000000 2000000; do
       "$colav" eval --model "$run/model.safetensors" --weights "$w" --seed "$e" --json \
-        | python3 -c "import json, sys; j = json.load(sys.stdin); print(f\"$setting,$s,$w,$e,{j['collision_rate']:.2f},{j['reach_rate']:.2f},{j['time_on_target']:.3f},{j['mean_final_distance']:.4f},$secs\")" \
+        | python3 -c "import json, sys; j = json.load(sys.stdin); print(f\"$setting,$s,$w,$e,{j['collision_rate']:.2f},{j['reach_rate']:.2f},{j['time_on_target']:.3f},{j['mean_final_distance']:.4f},$secs,\\\"$cpu\\\"\")" \
         >> "$csv"
     done
   done
