@@ -58,9 +58,11 @@ setup_venv() {
 }
 if [ -n "${algos// }" ]; then setup_venv; fi
 
-# done_already DIR: a result of this budget is kept for DIR's run (not trained again).
+# done_already DIR: a result of this budget is kept for DIR's run (not trained again). A result
+# finished in DIR but not kept yet (by an older peers.sh) is kept first.
 done_already() {
   local f="$kept/$(basename "$1").json"
+  if [ ! -f "$f" ] && [ -f "$1/result.json" ]; then keep "$1"; fi
   [ -f "$f" ] && python3 -c "import json, sys; sys.exit(json.load(open(sys.argv[1]))['steps'] != $steps)" "$f" \
     && echo "kept $f"
 }

@@ -23,8 +23,8 @@ def summary(report):
 
 
 def cpu(result):
-    """The CPU a result was trained on (results kept before scripts/peers.sh recorded it: unknown)."""
-    return result.get("made_at", {}).get("cpu", "unknown")
+    """The CPU a result was trained on ("unrecorded" for results kept before peers.sh recorded it)."""
+    return result.get("made_at", {}).get("cpu", "unrecorded")
 
 
 def main(kept, out):

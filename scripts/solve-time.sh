@@ -4,7 +4,7 @@
 # `./launch.sh --actors 2`, then judges each model on the 100 evaluation episodes: solved when
 # collision 0 and reach >= 0.95 there. The stop decision itself used the stop check's own
 # episodes (run.stop_episodes), never these. Appends one row per run to results/solve/solve.csv
-# (with the CPU it ran on: rows before 18 Dec say "unrecorded").
+# (with the CPU it ran on; rows made before that column existed say "unrecorded").
 # Usage: scripts/solve-time.sh --label NAME [--seeds "0 1 2"] [--system sync|launch|both]
 #                              [-- --set section.key=value ...]
 set -euo pipefail
@@ -25,13 +25,14 @@ case "$system" in sync|launch|both) ;; *) echo "--system is sync, launch or both
 out=results/solve
 mkdir -p "$out"
 csv="$out/solve.csv"
+cpu=$(cpu_name)
 [ -f "$csv" ] || echo "label,system,seed,stop_episode,stop_seconds,stop_check_seconds,episodes,collision_rate,reach_rate,solved,args,cpu" > "$csv"
 
 # row SYSTEM SEED RUN SUMMARY.json: the stop and the evaluation's verdict, as one CSV row.
 row() {
   local sys=$1 seed=$2 run=$3 summary=$4; shift 4
   "$colav" eval --model "$run/model.safetensors" --json > "$run/eval.json"
-  python3 - "$label" "$sys" "$seed" "$summary" "$run/eval.json" "$*" "$(cpu_name)" >> "$csv" <<'PY'
+  python3 - "$label" "$sys" "$seed" "$summary" "$run/eval.json" "$*" "$cpu" >> "$csv" <<'PY'
 import json, sys
 label, sys_, seed, summary, ev, args, cpu = sys.argv[1:]
 s, e = json.load(open(summary)), json.load(open(ev))
