@@ -7,7 +7,7 @@ use colav_baselines::{ArmState, PotentialField};
 use colav_config::{Config, Setting};
 use colav_env::geometry::capsule_sphere;
 use colav_env::robot::FIRST_FLOOR_CAPSULE;
-use colav_env::{ComauEnv, derive_seed};
+use colav_env::{ComauEnv, derive_seed, in_contact};
 
 fn main() {
     let apf = PotentialField::default();
@@ -25,13 +25,13 @@ fn main() {
         for k in 0..n {
             env.reset(derive_seed(cfg.run.eval_seed, k));
             for _ in 0..cfg.env.episode_steps {
-                if env.step(&apf.act(&ArmState::observed(&env))).d_obstacle > 0.0 {
+                if !in_contact(env.step(&apf.act(&ArmState::observed(&env))).d_obstacle) {
                     continue;
                 }
                 let centre = env.obstacle_state().0;
                 let hits_column = env.capsules()[..FIRST_FLOOR_CAPSULE]
                     .iter()
-                    .any(|c| capsule_sphere(c, &centre, cfg.obstacle.radius).0 <= 0.0);
+                    .any(|c| in_contact(capsule_sphere(c, &centre, cfg.obstacle.radius).0));
                 if hits_column {
                     column += 1
                 } else {

@@ -64,6 +64,17 @@ pub const OBST_VEL_SCALE: f64 = 0.5;
 /// Joint angles enter the state divided by pi; joint velocities by their velocity bound.
 pub const ANGLE_SCALE: f64 = std::f64::consts::PI;
 
+/// Surfaces at most this far apart touch, metres. The adversary stops where it touches, and
+/// the clearance it leaves there is 0 up to rounding, of either sign (about 1e-16 m): without a
+/// tolerance a catch would count as contact or not by its last bit, and a plan that let the
+/// adversary rest on the arm would score as clear.
+pub const CONTACT_TOLERANCE: f64 = 1e-9;
+
+/// Whether a clearance `d` (metres; negative when overlapping) is contact.
+pub fn in_contact(d: f64) -> bool {
+    d <= CONTACT_TOLERANCE
+}
+
 /// What one step measured, besides the next state.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct StepInfo {
@@ -296,7 +307,7 @@ impl ComauEnv {
             d_target,
             d_obstacle,
             d_floor,
-            collided: d_obstacle <= 0.0 || d_floor <= 0.0,
+            collided: in_contact(d_obstacle) || in_contact(d_floor),
             terminal: false,
             truncated: false,
         }

@@ -43,8 +43,8 @@ pub fn reward(
     let mut obstacle = -cfg.c3 * ratio.powf(cfg.p);
     // A collision is either contact, as the metrics count it: the floor is no hiding place.
     for d in [d_obstacle, d_floor] {
-        if d <= 0.0 {
-            obstacle -= cfg.contact + cfg.penetration * -d;
+        if crate::in_contact(d) {
+            obstacle -= cfg.contact + cfg.penetration * (-d).max(0.0);
         }
     }
     Reward { target: -cfg.c1 * huber(d_target, cfg.delta), action: -cfg.c2 * a2, obstacle }
@@ -97,11 +97,13 @@ mod tests {
     fn contact_and_penetration_cost_only_in_contact() {
         let cfg = RewardConfig { contact: 500.0, penetration: 2000.0, ..RewardConfig::default() };
         let paper = RewardConfig::default();
-        // Clear of it by a hair: the paper's term alone.
-        let clear = reward(&cfg, 0.0, &[0.0; 6], 1e-9, 1.0).obstacle;
-        assert_eq!(clear, reward(&paper, 0.0, &[0.0; 6], 1e-9, 1.0).obstacle);
-        // Touching: c3 + contact; 3 cm deep: 2000 * 0.03 = 60 more, growing with the depth.
+        // Clear of it by a micron: the paper's term alone.
+        let clear = reward(&cfg, 0.0, &[0.0; 6], 1e-6, 1.0).obstacle;
+        assert_eq!(clear, reward(&paper, 0.0, &[0.0; 6], 1e-6, 1.0).obstacle);
+        // Touching: c3 + contact, also where rounding leaves the clearance a hair above 0;
+        // 3 cm deep: 2000 * 0.03 = 60 more, growing with the depth.
         assert_eq!(reward(&cfg, 0.0, &[0.0; 6], 0.0, 1.0).obstacle, -560.0);
+        assert!(close(reward(&cfg, 0.0, &[0.0; 6], 5.6e-17, 1.0).obstacle, -560.0));
         assert!(close(reward(&cfg, 0.0, &[0.0; 6], -0.03, 1.0).obstacle, -620.0));
         assert!(
             reward(&cfg, 0.0, &[0.0; 6], -0.04, 1.0).obstacle

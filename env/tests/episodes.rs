@@ -155,6 +155,34 @@ fn adversary_closes_in_on_a_still_arm() {
     assert!(collided, "an adversary at 0.25 m/s reaches an arm that does not move in 18 s");
 }
 
+/// The adversary stops where it touches, so the clearance it leaves is 0 up to rounding (either
+/// sign, about 1e-16 m): a catch must count as contact whatever the last bit says.
+#[test]
+fn an_arm_the_adversary_has_caught_is_in_contact_at_every_step_after() {
+    let cfg = config(Setting::V);
+    let mut env = ComauEnv::new(&cfg.scene()).unwrap();
+    let mut caught = 0;
+    for seed in 0..40 {
+        env.reset(seed);
+        let mut since = None;
+        for step in 0..360 {
+            let info = env.step(&[0.0; 6]);
+            if since.is_none() && info.d_obstacle.abs() < 1e-6 {
+                since = Some(step);
+            }
+            if let Some(s) = since {
+                assert!(
+                    info.collided,
+                    "seed {seed}: caught at step {s}, at step {step} clearance {:e} counts as clear",
+                    info.d_obstacle
+                );
+            }
+        }
+        caught += since.is_some() as u32;
+    }
+    assert!(caught >= 30, "the adversary catches a still arm in most episodes ({caught} of 40)");
+}
+
 #[test]
 fn random_targets_stay_in_their_region_and_fixed_ones_fixed() {
     let cfg = config(Setting::III);

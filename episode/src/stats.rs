@@ -1,7 +1,7 @@
 //! What one episode measured (DESIGN.md §7), accumulated step by step from the environment's
 //! measurements, the reset's included.
 
-use colav_env::StepInfo;
+use colav_env::{StepInfo, in_contact};
 use serde::Serialize;
 
 /// One episode's statistics; the metrics row, the actor's episode payload and the evaluation
@@ -39,8 +39,8 @@ impl EpisodeStats {
             final_distance: start.d_target,
             min_distance: start.d_target,
             min_clearance: start.d_obstacle,
-            hit_obstacle: start.d_obstacle <= 0.0,
-            hit_floor: start.d_floor <= 0.0,
+            hit_obstacle: in_contact(start.d_obstacle),
+            hit_floor: in_contact(start.d_floor),
             time_on_target: 0.0,
             on_target: 0,
             reach_radius,
@@ -54,8 +54,8 @@ impl EpisodeStats {
         self.final_distance = info.d_target;
         self.min_distance = self.min_distance.min(info.d_target);
         self.min_clearance = self.min_clearance.min(info.d_obstacle);
-        self.hit_obstacle |= info.d_obstacle <= 0.0;
-        self.hit_floor |= info.d_floor <= 0.0;
+        self.hit_obstacle |= in_contact(info.d_obstacle);
+        self.hit_floor |= in_contact(info.d_floor);
         self.on_target += (info.d_target <= self.reach_radius) as u32;
         self.time_on_target = self.on_target as f64 / self.steps as f64;
     }

@@ -403,7 +403,7 @@ mod tests {
         for r in a.per_episode.iter().map(|r| &r.stats) {
             assert_eq!(r.steps, 360);
             assert!(r.min_distance <= r.final_distance);
-            assert_eq!(r.hit_obstacle, r.min_clearance <= 0.0);
+            assert_eq!(r.hit_obstacle, colav_env::in_contact(r.min_clearance));
             assert!((0.0..=1.0).contains(&r.time_on_target));
         }
         let reached = a.per_episode.iter().filter(|r| r.stats.final_distance <= 0.05).count();
