@@ -10,7 +10,7 @@
 //! [TRACE.csv]]]` (plans tried every EVERY steps, default 5; 100 episodes; a trace for `colav
 //! render --trace` and `colav view --trace`).
 
-use colav_baselines::{ArmState, PotentialField, damped_least_squares, normalise};
+use colav_baselines::{ArmState, PotentialField, inverse_kinematics, normalise};
 use colav_config::{Config, Setting};
 use colav_env::robot::{self, FIRST_FLOOR_CAPSULE, Frames, JOINTS};
 use colav_env::{ACT_DIM, ComauEnv, SimRng};
@@ -40,20 +40,12 @@ fn target_poses(target: &Vector3<f64>, start: &Q, n: usize, rng: &mut SimRng) ->
     let (lo, hi) = (robot::min_limits(), robot::max_limits());
     let mut poses: Vec<Q> = Vec::new();
     for attempt in 0..300 {
-        let mut q: Q = match attempt {
+        let start = match attempt {
             0 => *start,
             1 => robot::HOME,
             _ => std::array::from_fn(|i| rng.random_range(lo[i]..hi[i])),
         };
-        for _ in 0..200 {
-            let f = Frames::at(&q);
-            let v = target - f.tip();
-            if v.norm() < 1e-4 {
-                break;
-            }
-            let dq = damped_least_squares(&f.point_jacobian(JOINTS, &f.tip()), &v, 0.05);
-            q = std::array::from_fn(|i| (q[i] + dq[i]).clamp(lo[i], hi[i]));
-        }
+        let q = inverse_kinematics(&start, target, 200);
         let f = Frames::at(&q);
         let floor = robot::capsules(&f)[FIRST_FLOOR_CAPSULE..]
             .iter()

@@ -3,7 +3,7 @@
 //! whole volume the obstacle sweeps along its path, and reports the best clearance found.
 //! Run: `cargo run --release -p colav-baselines --example feasibility [setting]`
 
-use colav_baselines::damped_least_squares;
+use colav_baselines::inverse_kinematics;
 use colav_config::{Config, Setting};
 use colav_env::geometry::closest_on_segment;
 use colav_env::robot::{self, Frames, JOINTS};
@@ -38,18 +38,8 @@ fn main() {
         let (p0, p1) = (path.start, path.point(path.length));
         let mut best = f64::NEG_INFINITY;
         for _ in 0..400 {
-            let mut q: [f64; JOINTS] = std::array::from_fn(|i| rng.random_range(lo[i]..hi[i]));
-            for _ in 0..200 {
-                let f = Frames::at(&q);
-                let v = target - f.tip();
-                if v.norm() < 1e-4 {
-                    break;
-                }
-                let dq = damped_least_squares(&f.point_jacobian(JOINTS, &f.tip()), &v, 0.05);
-                for i in 0..JOINTS {
-                    q[i] = (q[i] + dq[i]).clamp(lo[i], hi[i]);
-                }
-            }
+            let start: [f64; JOINTS] = std::array::from_fn(|i| rng.random_range(lo[i]..hi[i]));
+            let q = inverse_kinematics(&start, &target, 200);
             let f = Frames::at(&q);
             if (f.tip() - target).norm() > 0.01 {
                 continue;

@@ -259,6 +259,28 @@ pub fn damped_least_squares(
     std::array::from_fn(|j| jac[j].dot(&w))
 }
 
+/// Inverse kinematics by damped least-squares steps from `q`, kept within the joint limits,
+/// until the tip is within 0.1 mm of `target` or `iterations` steps are spent; the pose it
+/// ends at (the tip may be off the target where that is out of reach from `q`).
+pub fn inverse_kinematics(
+    q: &[f64; JOINTS],
+    target: &Vector3<f64>,
+    iterations: u32,
+) -> [f64; JOINTS] {
+    let (lo, hi) = (colav_env::robot::min_limits(), colav_env::robot::max_limits());
+    let mut q = *q;
+    for _ in 0..iterations {
+        let f = Frames::at(&q);
+        let v = target - f.tip();
+        if v.norm() < 1e-4 {
+            break;
+        }
+        let dq = damped_least_squares(&f.point_jacobian(JOINTS, &f.tip()), &v, 0.05);
+        q = std::array::from_fn(|i| (q[i] + dq[i]).clamp(lo[i], hi[i]));
+    }
+    q
+}
+
 /// Scales joint velocities by the action bounds, shrinking the whole vector (so its direction
 /// is kept) when any entry would leave [-1, 1].
 pub fn normalise(qd: &[f64; JOINTS], bound: &[f64; JOINTS]) -> [f64; ACT_DIM] {
@@ -283,6 +305,18 @@ mod tests {
         let qd = damped_least_squares(&jac, &v, 1e-4);
         let achieved: Vector3<f64> = (0..JOINTS).map(|j| jac[j] * qd[j]).sum();
         assert!((achieved - v).norm() < 1e-5, "{achieved:?}");
+    }
+
+    #[test]
+    fn inverse_kinematics_puts_the_tip_on_a_reachable_target_within_the_limits() {
+        let target = Vector3::new(1.2, -0.3, 1.0);
+        let q = inverse_kinematics(&colav_env::robot::HOME, &target, 200);
+        assert!((Frames::at(&q).tip() - target).norm() < 1e-3);
+        let (lo, hi) = (colav_env::robot::min_limits(), colav_env::robot::max_limits());
+        assert!((0..JOINTS).all(|i| lo[i] <= q[i] && q[i] <= hi[i]));
+        // Out of reach, it stops where it can, still within the limits.
+        let far = inverse_kinematics(&colav_env::robot::HOME, &Vector3::new(5.0, 0.0, 1.0), 200);
+        assert!((Frames::at(&far).tip() - Vector3::new(5.0, 0.0, 1.0)).norm() > 2.0);
     }
 
     #[test]
