@@ -42,6 +42,10 @@ mkdir -p "$out" "$runs" "$kept"
 report() { python3 scripts/peers_report.py "$kept" "$out"; }
 if [ "$report_only" = 1 ]; then report; exit; fi
 
+# The code every training of this run is built from: the checkout as it is now, before the
+# builds (a commit made while the trainings run does not change what they ran).
+made_from=$(git rev-parse --short HEAD)
+git diff --quiet HEAD -- . ':(exclude)results' ':(exclude)*.md' || made_from="$made_from+changes"
 . scripts/lib.sh
 venv=target/peers-venv
 # setup_venv: PyTorch, SB3 and this checkout's colav package in $venv (for the SB3 trainings).
@@ -67,13 +71,11 @@ done_already() {
     && echo "kept $f"
 }
 
-# keep DIR: DIR/result.json into the repository's results, with the commit, date and CPU it was
-# made at ("+changes" when code differed from that commit; results and docs do not count).
+# keep DIR: DIR/result.json into the repository's results, with the commit its code was built
+# from ("+changes" when the checkout differed from it; results and docs do not count), the date
+# and the CPU.
 keep() {
-  local commit
-  commit=$(git rev-parse --short HEAD)
-  git diff --quiet HEAD -- . ':(exclude)results' ':(exclude)*.md' || commit="$commit+changes"
-  python3 - "$1/result.json" "$kept/$(basename "$1").json" "$commit" "$(cpu_name)" <<'PY'
+  python3 - "$1/result.json" "$kept/$(basename "$1").json" "$made_from" "$(cpu_name)" <<'PY'
 import datetime, json, sys
 r = json.load(open(sys.argv[1]))
 r["made_at"] = {"commit": sys.argv[3], "date": datetime.date.today().isoformat(), "cpu": sys.argv[4]}
