@@ -305,6 +305,24 @@ pub enum StateLayout {
     /// arm's geometry to know which way is out.
     #[serde(rename = "comau-3")]
     Comau3,
+    /// As comau-3, with the obstacle's velocity replaced by the time left, so that a policy
+    /// can time what it does to the episode's end: against an attacker (setting v) a way onto
+    /// the target is a manoeuvre of a few seconds that must end with the episode. The time
+    /// limit is then part of the task, and its last step is terminal (Pardo et al. 2018).
+    #[serde(rename = "comau-3t")]
+    Comau3t,
+}
+
+impl StateLayout {
+    /// Whether the state holds the time left, which makes the time limit terminal.
+    pub fn holds_time(self) -> bool {
+        self == Self::Comau3t
+    }
+
+    /// Whether the state sees the obstacle from the arm's nearest point (comau-3's nearness).
+    pub fn holds_nearness(self) -> bool {
+        matches!(self, Self::Comau3 | Self::Comau3t)
+    }
 }
 
 impl fmt::Display for StateLayout {
@@ -312,6 +330,7 @@ impl fmt::Display for StateLayout {
         f.write_str(match self {
             Self::Comau2 => "comau-2",
             Self::Comau3 => "comau-3",
+            Self::Comau3t => "comau-3t",
         })
     }
 }
@@ -378,7 +397,7 @@ pub struct EnvConfig {
     /// the scaling experiment can show what actors are for. train-sync and evaluation ignore it.
     pub step_cost_ms: f64,
     /// What the state vector holds (comau-2, the default, close to the paper's; comau-3 sees
-    /// the obstacle from the arm's nearest point).
+    /// the obstacle from the arm's nearest point; comau-3t also holds the time left).
     pub state: StateLayout,
     /// What an action is: `none` (the joint velocities, the paper's) or a correction added to
     /// a classic controller's, `apf` or `straight`; the environment adds the controller's
@@ -576,6 +595,11 @@ pub struct NafConfig {
     pub mu_penalty: f64,
     /// Where the penalty starts: |z| = 2 is |mu| = tanh 2 = 0.96.
     pub mu_bound: f64,
+    /// Weight of a behaviour-cloning term, bc_weight / 2 |mu(s) - a|^2 per demonstrated
+    /// transition (a controller's, from `--init-replay`), added to the TD loss as in DQfD and
+    /// DDPGfD: the agent imitates the demonstrations while it learns their values (0, the
+    /// default, is off).
+    pub bc_weight: f64,
 }
 
 impl Default for NafConfig {
@@ -600,6 +624,7 @@ impl Default for NafConfig {
             threads: 1,
             mu_penalty: 0.0,
             mu_bound: 2.0,
+            bc_weight: 0.0,
         }
     }
 }
@@ -1156,6 +1181,7 @@ impl NafConfig {
         check!(c, n.log_diag_clamp, positive);
         check!(c, n.mu_penalty, |x| non_negative(x).map(|m| m + " (0 disables)"));
         check!(c, n.mu_bound, positive);
+        check!(c, n.bc_weight, |x| non_negative(x).map(|m| m + " (0 disables)"));
         check!(c, n.replay_capacity, replay_capacity);
         c.rule(
             "replay_capacity",
@@ -1376,8 +1402,10 @@ mod tests {
         assert_eq!(c.env.state, StateLayout::Comau3);
         c.apply_override("env.state=comau-2").unwrap();
         assert_eq!(c.env.state, StateLayout::Comau2);
+        c.apply_override("env.state=comau-3t").unwrap();
+        assert_eq!(c.env.state, StateLayout::Comau3t);
         let msg = c.apply_override("env.state=comau-9").unwrap_err().to_string();
-        assert!(msg.contains("comau-9") && msg.contains("comau-3"), "{msg}");
+        assert!(msg.contains("comau-9") && msg.contains("comau-3t"), "{msg}");
     }
 
     #[test]

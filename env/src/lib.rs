@@ -35,13 +35,22 @@ pub const STATE_LAYOUT: &str =
 pub const STATE_LAYOUT_3: &str = "comau-3: q/pi, qdot/bound, nearness u 0.2/(0.2 + max(d_O, 0)), \
      (target - tip)/0.25, obstacle, obstacle velocity/0.5";
 
+/// What the comau-3t state holds (see [`STATE_LAYOUT`]).
+pub const STATE_LAYOUT_3T: &str = "comau-3t: q/pi, qdot/bound, nearness u 0.2/(0.2 + max(d_O, 0)), \
+     (target - tip)/0.25, obstacle, time left/episode, min(time left, 6 s)/6 s, obstacle speed/0.5";
+
 /// The description stored with models of a layout.
 pub fn state_layout(layout: StateLayout) -> &'static str {
     match layout {
         StateLayout::Comau2 => STATE_LAYOUT,
         StateLayout::Comau3 => STATE_LAYOUT_3,
+        StateLayout::Comau3t => STATE_LAYOUT_3T,
     }
 }
+
+/// In the comau-3t state, the time left is also given as a fraction of this many seconds, at
+/// most 1: a resolution over the last seconds, where a manoeuvre onto the target is timed.
+pub const TIME_LEFT_HORIZON: f64 = 6.0;
 
 /// In the comau-3 state, the obstacle's nearness d/(d + d_O) with this d, metres: 1 in
 /// contact, 0.5 at 20 cm, a resolution where evading happens.
@@ -128,8 +137,8 @@ pub struct Decoded {
     pub target: Vector3<f64>,
     /// The obstacle's centre, metres; `None` where the scene has no obstacle.
     pub obstacle: Option<Vector3<f64>>,
-    /// The obstacle's velocity, m/s.
-    pub obstacle_vel: Vector3<f64>,
+    /// The obstacle's velocity, m/s; `None` where the layout holds the time instead (comau-3t).
+    pub obstacle_vel: Option<Vector3<f64>>,
 }
 
 /// The checks that depend on the robot model: velocity bounds within the joints' speeds,
@@ -250,8 +259,12 @@ impl ComauEnv {
         }
         self.steps += 1;
         let mut info = self.measure(&a);
-        info.terminal = self.cfg.env.end_on_collision && info.collided;
-        info.truncated = !info.terminal && self.steps >= self.cfg.env.episode_steps;
+        let time_up = self.steps >= self.cfg.env.episode_steps;
+        // A state that holds the time left makes the time limit part of the task: nothing
+        // follows its last step, so it is not bootstrapped.
+        let time_terminal = time_up && self.cfg.env.state.holds_time();
+        info.terminal = (self.cfg.env.end_on_collision && info.collided) || time_terminal;
+        info.truncated = !info.terminal && time_up;
         self.last = info;
         info
     }
@@ -335,17 +348,34 @@ impl ComauEnv {
         }
         let (po, vo) = self.obstacle_state();
         let tip = self.frames.tip();
-        let third = match self.cfg.env.state {
-            StateLayout::Comau2 => (tip - Vector3::from(POS_CENTRE)) / POS_SCALE,
-            StateLayout::Comau3 => self.nearness(),
+        let layout = self.cfg.env.state;
+        let third = match layout.holds_nearness() {
+            false => (tip - Vector3::from(POS_CENTRE)) / POS_SCALE,
+            true => self.nearness(),
+        };
+        let last = match layout.holds_time() {
+            false => vo / OBST_VEL_SCALE,
+            true => {
+                let [episode, horizon] = self.time_left();
+                Vector3::new(episode, horizon, vo.norm() / OBST_VEL_SCALE)
+            }
         };
         for k in 0..3 {
             s[12 + k] = third[k];
             s[15 + k] = (self.target[k] - tip[k]) / TARGET_OFFSET_SCALE;
             s[18 + k] = (po[k] - POS_CENTRE[k]) / POS_SCALE;
-            s[21 + k] = vo[k] / OBST_VEL_SCALE;
+            s[21 + k] = last[k];
         }
         s
+    }
+
+    /// The time left as comau-3t holds it: as a fraction of the episode, and of
+    /// [`TIME_LEFT_HORIZON`] (at most 1).
+    fn time_left(&self) -> [f64; 2] {
+        let steps = self.cfg.env.episode_steps;
+        let left = steps.saturating_sub(self.steps) as f64;
+        let seconds = left * self.cfg.env.dt;
+        [left / steps as f64, (seconds / TIME_LEFT_HORIZON).min(1.0)]
     }
 
     /// Where the obstacle is seen from the arm's nearest surface point (any capsule, as
@@ -376,7 +406,7 @@ impl ComauEnv {
             qd,
             target: tip + v(15) * TARGET_OFFSET_SCALE,
             obstacle: scene.obstacle.enabled.then(|| centre + v(18) * POS_SCALE),
-            obstacle_vel: v(21) * OBST_VEL_SCALE,
+            obstacle_vel: (!scene.env.state.holds_time()).then(|| v(21) * OBST_VEL_SCALE),
         }
     }
 

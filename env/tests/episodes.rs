@@ -267,9 +267,9 @@ fn robot_dependent_validation_names_fields() {
 fn a_decoded_observation_is_the_state_it_was_made_from() {
     let mut rng = SimRng::seed_from_u64(11);
     let cases = [(Setting::IV, true), (Setting::V, true), (Setting::III, false)];
-    for ((setting, obstacle), layout) in
-        cases.into_iter().flat_map(|c| [(c, StateLayout::Comau2), (c, StateLayout::Comau3)])
-    {
+    for ((setting, obstacle), layout) in cases.into_iter().flat_map(|c| {
+        [(c, StateLayout::Comau2), (c, StateLayout::Comau3), (c, StateLayout::Comau3t)]
+    }) {
         let mut cfg = config(setting);
         cfg.obstacle.enabled = obstacle;
         cfg.env.state = layout;
@@ -288,7 +288,10 @@ fn a_decoded_observation_is_the_state_it_was_made_from() {
                 Some(c) => assert!((c - centre).norm() < 1e-14 && obstacle),
                 None => assert!(!obstacle),
             }
-            assert!((d.obstacle_vel - vel).norm() < 1e-14);
+            match d.obstacle_vel {
+                Some(v) => assert!((v - vel).norm() < 1e-14 && !layout.holds_time()),
+                None => assert!(layout.holds_time()),
+            }
         }
     }
 }
@@ -426,5 +429,38 @@ fn the_adversary_box_is_the_configured_one() {
             env.step(&[0.0; ACT_DIM]);
         }
         assert_eq!(env.obstacle().pos.x, x_min, "held against the box's back wall");
+    }
+}
+
+#[test]
+fn the_comau_3t_state_counts_the_time_down_and_ends_the_episode_as_terminal() {
+    for setting in [Setting::IV, Setting::V] {
+        let mut cfg = config(setting);
+        let mut with_time = cfg.clone();
+        cfg.env.state = StateLayout::Comau3;
+        with_time.env.state = StateLayout::Comau3t;
+        let (mut plain, mut timed) =
+            (ComauEnv::new(&cfg.scene()).unwrap(), ComauEnv::new(&with_time.scene()).unwrap());
+        plain.reset(4);
+        timed.reset(4);
+        let steps = cfg.env.episode_steps;
+        let mut rng = SimRng::seed_from_u64(9);
+        for k in 0..steps {
+            let (s, t) = (plain.observation(), timed.observation());
+            assert_eq!(s[..21], t[..21], "comau-3t is comau-3 up to the last three entries");
+            let left = (steps - k) as f64;
+            assert!((t[21] - left / steps as f64).abs() < 1e-12, "step {k}: {}", t[21]);
+            let horizon = (left * cfg.env.dt / colav_env::TIME_LEFT_HORIZON).min(1.0);
+            assert!((t[22] - horizon).abs() < 1e-12, "step {k}: {}", t[22]);
+            let speed = nalgebra::Vector3::new(s[21], s[22], s[23]).norm();
+            assert!((t[23] - speed).abs() < 1e-12, "step {k}: speed {} against {speed}", t[23]);
+            let a = random_action(&mut rng);
+            let (i, j) = (plain.step(&a), timed.step(&a));
+            let last = k + 1 == steps;
+            assert_eq!((i.truncated, i.terminal), (last, false), "comau-3, step {k}");
+            assert_eq!((j.truncated, j.terminal), (false, last), "comau-3t, step {k}");
+        }
+        let t = timed.observation();
+        assert_eq!((t[21], t[22]), (0.0, 0.0), "no time is left at the end");
     }
 }
