@@ -30,7 +30,9 @@ TUNED="--set controllers.apf_eta=0.002 --set controllers.apf_influence=0.3"
 # The attempts: NAME|what it changes|train-sync arguments. FROM_IV is the iv model trained
 # first (transfer: a curriculum from iv to v); RUN:NAME is an earlier attempt's model; DEMOS
 # is the potential field's demonstrations in v under the attempt's own reward (experience
-# transfer), from the run seed's demonstration stream, not the evaluation episodes.
+# transfer), from the run seed's demonstration stream, not the evaluation episodes;
+# PLANNER_DEMOS the same from the look-ahead planner (baselines/examples/escape_planner.rs),
+# 200 episodes.
 attempts=(
   "paper|the paper's reward (colav defaults)|"
   "contact500|+500 per step in contact (obstacle or floor)|--set reward.contact=500"
@@ -69,6 +71,10 @@ attempts=(
   "contact100-mupen1|+100 in contact, mu's pre-tanh values penalised beyond 2 (weight 1)|--set reward.contact=100 --set naf.mu_penalty=1"
   "near-residual-apf-contact500|state comau-3, corrections to the potential field's, +500 in contact|--set env.state=comau-3 --set env.residual=apf --set reward.contact=500"
   "near-contact100-no-refuge|state comau-3, +100 in contact, the adversary's box over the whole workspace (scored there)|--set env.state=comau-3 --set reward.contact=100 $NO_REFUGE"
+  "timed-paper|state comau-3t (comau-3 with the time left), the paper's reward|--set env.state=comau-3t"
+  "timed-contact500|state comau-3t, +500 in contact|--set env.state=comau-3t --set reward.contact=500"
+  "timed-planner-demos|state comau-3t, the paper's reward, the buffer seeded with 200 planner episodes of v|--set env.state=comau-3t --init-replay PLANNER_DEMOS"
+  "timed-planner-demos-contact100|state comau-3t, +100 in contact, the buffer seeded with 200 planner episodes of v|--set env.state=comau-3t --set reward.contact=100 --init-replay PLANNER_DEMOS"
 )
 
 # evaluate RUN: its model on v and on iv, as eval-v.json and eval-iv.json, always against the
@@ -95,7 +101,14 @@ for seed in $seeds; do
     if [[ $args =~ RUN:([a-z0-9-]+) ]]; then
       args=${args//RUN:${BASH_REMATCH[1]}/$runs/${BASH_REMATCH[1]}-s$seed/model.safetensors}
     fi
-    if [[ $args == *DEMOS* ]]; then
+    if [[ $args == *PLANNER_DEMOS* ]]; then
+      demos="$runs/$name-s$seed-demos.safetensors"
+      cargo build --release --quiet -p colav-baselines --example escape_planner
+      # shellcheck disable=SC2086 # the reward's --set words, without --init-replay PLANNER_DEMOS
+      ./target/release/examples/escape_planner 5 200 --set run.seed="$seed" \
+        ${args//--init-replay PLANNER_DEMOS/} --demos "$demos" > "$runs/$name-s$seed-demos.txt"
+      args=${args//PLANNER_DEMOS/$demos}
+    elif [[ $args == *DEMOS* ]]; then
       demos="$runs/$name-s$seed-demos.safetensors"
       # shellcheck disable=SC2086 # the reward's --set words, without --init-replay DEMOS
       "$colav" baseline --controller apf --setting v --set run.seed="$seed" --export-replay "$demos" \

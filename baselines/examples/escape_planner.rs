@@ -7,8 +7,10 @@
 //! (`MARGIN` in metres in the environment) and keeps the most clearance. It sees the future, which no policy of the state does: what it reaches bounds
 //! what a policy could, and its plans show what a policy would have to learn.
 //! Run: `cargo run --release -p colav-baselines --example escape_planner [EVERY [EPISODES
-//! [TRACE.csv]]]` (plans tried every EVERY steps, default 5; 100 episodes; a trace for `colav
-//! render --trace` and `colav view --trace`).
+//! [TRACE.csv]]] [--set KEY=VALUE]... [--demos FILE]` (plans tried every EVERY steps, default 5;
+//! 100 episodes; a trace for `colav render --trace` and `colav view --trace`; `--demos` runs the
+//! run seed's demonstration episodes instead of the evaluation ones and writes them as a replay
+//! file for `colav train-sync --init-replay`).
 
 use colav_baselines::{ArmState, PotentialField, inverse_kinematics, normalise};
 use colav_config::{Config, Setting};
@@ -156,14 +158,47 @@ impl Planner {
     }
 }
 
-fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    let number =
-        |i: usize, default: u32| args.get(i).map_or(default, |s| s.parse().expect("a number"));
-    let (every, episodes) = (number(0, 5), number(1, 100));
-    let mut trace = args.get(2).map(|p| colav_eval::Trace::create(p.as_ref()).unwrap());
+/// The command line: positional EVERY, EPISODES and TRACE.csv, then `--set KEY=VALUE` (the
+/// configuration, as `colav --set`) and `--demos FILE`.
+struct Args {
+    every: u32,
+    episodes: u32,
+    trace: Option<String>,
+    demos: Option<std::path::PathBuf>,
+    cfg: Config,
+}
+
+fn parse_args() -> Args {
     let mut cfg = Config::default();
     cfg.env.setting = Setting::V;
+    let (mut positional, mut demos) = (Vec::new(), None);
+    let mut it = std::env::args().skip(1);
+    while let Some(a) = it.next() {
+        match a.as_str() {
+            "--set" => {
+                let kv = it.next().expect("--set KEY=VALUE");
+                cfg.apply_override(&kv).unwrap_or_else(|e| panic!("--set {kv}: {e}"));
+            }
+            "--demos" => demos = Some(it.next().expect("--demos FILE").into()),
+            _ => positional.push(a),
+        }
+    }
+    let cfg = colav_episode::validate(cfg).unwrap_or_else(|e| panic!("{e}")).into_inner();
+    let number = |i: usize, default: u32| {
+        positional.get(i).map_or(default, |s: &String| s.parse().expect("a number"))
+    };
+    Args {
+        every: number(0, 5),
+        episodes: number(1, 100),
+        trace: positional.get(2).cloned(),
+        demos,
+        cfg,
+    }
+}
+
+fn main() {
+    let Args { every, episodes, trace, demos, cfg } = parse_args();
+    let mut trace = trace.map(|p| colav_eval::Trace::create(p.as_ref()).unwrap());
     let mut planner = Planner {
         field: PotentialField::new(&cfg.controllers),
         every,
@@ -182,11 +217,17 @@ fn main() {
         }
         a
     };
-    let seed = cfg.run.eval_seed;
-    let mut actor = colav_eval::StateFeedback(&mut act);
-    let r =
-        colav_eval::evaluate(&cfg, "escape-planner", episodes, seed, &mut actor, trace.as_mut())
-            .unwrap();
+    let name = "escape-planner";
+    let r = match &demos {
+        None => {
+            let mut actor = colav_eval::StateFeedback(&mut act);
+            let seed = cfg.run.eval_seed;
+            colav_eval::evaluate(&cfg, name, episodes, seed, &mut actor, trace.as_mut()).unwrap()
+        }
+        Some(path) => {
+            record(&cfg, episodes, colav_eval::StateFeedback(&mut act), path, trace.as_mut())
+        }
+    };
     println!("collision_rate,reach_rate,time_on_target,mean_final_distance");
     println!("{}", r.headline_csv());
     for (k, c) in commits.iter().enumerate() {
@@ -199,4 +240,38 @@ fn main() {
         }
     }
     println!("plans committed in {} of {episodes} episodes", commits.iter().flatten().count());
+}
+
+/// Runs the planner on the run seed's demonstration episodes (never the evaluation ones, as
+/// `colav baseline --export-replay`) and writes its transitions to `path` for `--init-replay`.
+fn record<A>(
+    cfg: &Config,
+    episodes: u32,
+    actor: A,
+    path: &std::path::Path,
+    trace: Option<&mut colav_eval::Trace>,
+) -> colav_eval::Report
+where
+    A: colav_episode::Actor<ComauEnv, Error = std::io::Error>,
+{
+    use colav_train::{replay, transfer::Recording};
+    let seed = colav_env::derive_seed(cfg.run.seed, colav_train::seeds::DEMOS);
+    let layout = colav_train::layout_for(cfg);
+    let capacity = episodes as usize * cfg.env.episode_steps as usize;
+    let mut rec = Recording {
+        actor,
+        replay: replay::Replay::new(capacity, layout.obs_dim, layout.act_dim),
+        scale: cfg.reward.scale as f32,
+    };
+    let name = "escape-planner (demonstrations)";
+    let report = colav_eval::evaluate(cfg, name, episodes, seed, &mut rec, trace).unwrap();
+    let mut meta = colav_train::sync::replay_metadata(cfg);
+    meta.push(("source", "the escape_planner example of colav-baselines".to_string()));
+    replay::file::save(&rec.replay.image(), path, &meta).unwrap();
+    eprintln!(
+        "{} transitions of {episodes} episodes (seed {seed}) written to {}",
+        rec.replay.len(),
+        path.display()
+    );
+    report
 }

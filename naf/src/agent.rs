@@ -21,6 +21,9 @@ pub struct Batch<T> {
     pub next_obs: Vec<T>,
     /// 0 for a true terminal, 1 otherwise (time-limit ends bootstrap).
     pub not_done: Vec<T>,
+    /// 1 for a demonstrated transition (a controller's, `--init-replay`), 0 otherwise: the
+    /// behaviour-cloning term (`Hyper::bc_weight`) pulls mu toward the actions of those.
+    pub demo: Vec<T>,
 }
 
 impl<T: Real> Batch<T> {
@@ -33,6 +36,7 @@ impl<T: Real> Batch<T> {
             reward: vec![T::ZERO; size],
             next_obs: vec![T::ZERO; layout.obs_dim * size],
             not_done: vec![T::ONE; size],
+            demo: vec![T::ZERO; size],
         }
     }
 }
@@ -329,6 +333,9 @@ multiversion! {
             if net.hyper.mu_penalty > 0.0 {
                 loss += mu_penalty(net.hyper, &o[1..1 + act], n, &mut d_o[1..1 + act]);
             }
+            if net.hyper.bc_weight > 0.0 && batch.demo[r.start + k] != T::ZERO {
+                loss += cloning(net.hyper.bc_weight, &o[1..1 + act], a, n, &mut d_o[1..1 + act]);
+            }
         }
         backward(net.layout, net.online, obs, &mut s.ws, &mut s.grad);
         s.sums = (loss, sum_q);
@@ -348,6 +355,23 @@ fn mu_penalty<T: Real>(hyper: &Hyper, z: &[T], n: f64, d_z: &mut [T]) -> f64 {
             sum += 0.5 * lambda * excess * excess;
             *d += T::from_f64(lambda * excess * z.signum() / n);
         }
+    }
+    sum
+}
+
+/// The behaviour-cloning term of a demonstrated transition, lambda / 2 |tanh(z) - a|^2 with
+/// `z` mu's pre-tanh values and `a` the demonstrated action; its gradient, divided by the
+/// batch's size `n` like the TD terms', added into `d_z`. NAF's advantage is never positive, so
+/// the Q filter of Nair et al. (2018), cloning only where the demonstration beats mu, would
+/// never clone: the term is unfiltered, as in DQfD's and DDPGfD's supervised losses.
+#[inline(always)]
+fn cloning<T: Real>(lambda: f64, z: &[T], a: &[T], n: f64, d_z: &mut [T]) -> f64 {
+    let mut sum = 0.0;
+    for ((z, a), d) in z.iter().zip(a).zip(d_z) {
+        let mu = z.to_f64().tanh();
+        let miss = mu - a.to_f64();
+        sum += 0.5 * lambda * miss * miss;
+        *d += T::from_f64(lambda * miss * (1.0 - mu * mu) / n);
     }
     sum
 }

@@ -117,6 +117,8 @@ pub struct Hyper {
     pub mu_penalty: f64,
     /// Where that penalty starts.
     pub mu_bound: f64,
+    /// Weight of the behaviour-cloning term on demonstrated transitions (0: none).
+    pub bc_weight: f64,
 }
 
 impl Hyper {
@@ -132,6 +134,7 @@ impl Hyper {
             huber_loss: c.huber_loss,
             mu_penalty: c.mu_penalty,
             mu_bound: c.mu_bound,
+            bc_weight: c.bc_weight,
         }
     }
 }

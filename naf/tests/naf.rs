@@ -19,6 +19,7 @@ fn hyper(huber: bool) -> Hyper {
         huber_loss: huber,
         mu_penalty: 0.0,
         mu_bound: 2.0,
+        bc_weight: 0.0,
     }
 }
 
@@ -37,6 +38,9 @@ fn random_batch(layout: &Layout, size: usize, rng: &mut impl Rng) -> Batch<f64> 
     b.reward.iter_mut().for_each(|x| *x = normal(rng));
     for (k, nd) in b.not_done.iter_mut().enumerate() {
         *nd = if k % 3 == 0 { 0.0 } else { 1.0 };
+    }
+    for (k, d) in b.demo.iter_mut().enumerate() {
+        *d = if k % 2 == 1 { 1.0 } else { 0.0 };
     }
     b
 }
@@ -57,37 +61,46 @@ fn random_agent_with(layout: &Layout, batch: usize, h: Hyper, rng: &mut impl Rng
 
 #[test]
 fn loss_gradient_matches_central_differences_for_every_parameter() {
-    // The last element weighs the penalty on mu's pre-tanh values beyond 0.3 (0: off; that it
-    // adds to the loss is asserted below).
+    // The last two elements weigh the penalty on mu's pre-tanh values beyond 0.3 and the
+    // behaviour-cloning term on the batch's demonstrated samples (0: off; that each adds to
+    // the loss is asserted below).
     let cases = [
-        (5, 3, vec![7, 6], 4, false, 0.0),
-        (4, 1, vec![9], 5, false, 0.0),
-        (6, 6, vec![8, 5], 3, true, 0.0),
-        (3, 2, vec![8, 8, 8], 6, true, 0.0),
-        (5, 4, vec![7, 6], 5, true, 0.7),
+        (5, 3, vec![7, 6], 4, false, 0.0, 0.0),
+        (4, 1, vec![9], 5, false, 0.0, 0.0),
+        (6, 6, vec![8, 5], 3, true, 0.0, 0.0),
+        (3, 2, vec![8, 8, 8], 6, true, 0.0, 0.0),
+        (5, 4, vec![7, 6], 5, true, 0.7, 0.0),
+        (4, 3, vec![6, 5], 6, false, 0.0, 1.3),
+        (5, 4, vec![7, 6], 5, true, 0.7, 0.9),
     ];
     // Every thread count: one (the serial pass), two, and more shares than some batches have
     // samples for (uneven shares, single-sample shares).
     let counts = [1, 2, 5];
     for (case, threads) in (0..cases.len() * 3).map(|i| (i % cases.len(), counts[i / cases.len()]))
     {
-        let (obs, act, hidden, batch, huber, mu_penalty) = cases[case].clone();
+        let (obs, act, hidden, batch, huber, mu_penalty, bc_weight) = cases[case].clone();
         let seed = case;
         let mut rng = Pcg64Mcg::seed_from_u64(seed as u64);
         let layout = Layout::new(obs, act, &hidden);
-        let h = Hyper { mu_penalty, mu_bound: 0.3, ..hyper(huber) };
+        let h = Hyper { mu_penalty, mu_bound: 0.3, bc_weight, ..hyper(huber) };
         let mut agent = random_agent_with(&layout, batch, h, &mut rng);
         agent.set_threads(threads);
         assert_eq!(agent.threads(), threads.min(batch));
         let data = random_batch(&layout, batch, &mut rng);
         let (loss, _) = agent.loss_and_grad(&data);
         let analytic = agent.grad().to_vec();
-        if mu_penalty > 0.0 {
+        for (weight, off) in [
+            (mu_penalty, Hyper { mu_penalty: 0.0, ..h }),
+            (bc_weight, Hyper { bc_weight: 0.0, ..h }),
+        ] {
+            if weight == 0.0 {
+                continue;
+            }
             let mut rng = Pcg64Mcg::seed_from_u64(seed as u64);
-            let mut plain = random_agent_with(&layout, batch, hyper(huber), &mut rng);
+            let mut plain = random_agent_with(&layout, batch, off, &mut rng);
             plain.set_threads(threads);
             let (without, _) = plain.loss_and_grad(&data);
-            assert!(loss > without + 0.1, "the penalty adds nothing: {loss} vs {without}");
+            assert!(loss > without + 0.1, "case {seed}: a term adds nothing: {loss} vs {without}");
         }
         let h = 1e-6;
         let mut worst: f64 = 0.0;

@@ -194,8 +194,8 @@ impl Controller {
 
 /// A replay file (`colav baseline --export-replay`, a run's replay.safetensors) as NumPy
 /// arrays, oldest transition first: obs (N, obs_dim), action (N, act_dim), reward (N,) as
-/// stored (scaled by the metadata's reward scale), next_obs, terminal (N,) bool, and the
-/// file's metadata.
+/// stored (scaled by the metadata's reward scale), next_obs, terminal (N,) bool, demo (N,)
+/// bool (a controller's demonstrated transition), and the file's metadata.
 #[pyfunction]
 pub fn load_replay<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
     let (img, meta) = colav_train::replay::file::read(&path).map_err(|e| match e {
@@ -213,6 +213,8 @@ pub fn load_replay<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, P
     d.set_item("next_obs", matrix(&img.next_obs, img.obs_dim)?)?;
     let terminal: Vec<bool> = img.terminal.iter().map(|&t| t != 0).collect();
     d.set_item("terminal", PyArray1::from_vec(py, terminal))?;
+    let demo: Vec<bool> = img.demo.iter().map(|&t| t != 0).collect();
+    d.set_item("demo", PyArray1::from_vec(py, demo))?;
     let m = PyDict::new(py);
     for (k, v) in &meta {
         m.set_item(k, v)?;

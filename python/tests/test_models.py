@@ -131,6 +131,7 @@ def test_a_replay_file_loads_as_the_transitions_it_holds(cli, tmp_path):
     assert replay["action"].shape == (40, 6) and replay["next_obs"].shape == (40, 24)
     assert replay["reward"].shape == (40,) and replay["terminal"].dtype == bool
     assert not replay["terminal"].any()
+    assert replay["demo"].dtype == bool and replay["demo"].all(), "a controller's are demonstrations"
     rows = read_trace(trace)
     scale = colav.ComauEnv().reward_scale
     expected = np.array([r["reward"] for r in rows], dtype=np.float32) * np.float32(scale)

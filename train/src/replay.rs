@@ -18,6 +18,7 @@ pub struct Replay {
     reward: Vec<f32>,
     next_obs: Vec<f32>,
     terminal: Vec<u8>,
+    demo: Vec<u8>,
 }
 
 impl Replay {
@@ -36,6 +37,7 @@ impl Replay {
             reward: vec![0.0; capacity],
             next_obs: vec![0.0; capacity * obs_dim],
             terminal: vec![0; capacity],
+            demo: vec![0; capacity],
         }
     }
 
@@ -78,7 +80,35 @@ impl Replay {
         next_obs: &[f32],
         terminal: bool,
     ) {
+        self.insert((obs, act, reward, next_obs, terminal), false);
+    }
+
+    /// Inserts one transition a controller demonstrated ([`Replay::push`] otherwise): the
+    /// behaviour-cloning term (`naf.bc_weight`) imitates these, and files keep the mark.
+    pub fn push_demonstration(
+        &mut self,
+        obs: &[f32],
+        act: &[f32],
+        reward: f32,
+        next_obs: &[f32],
+        terminal: bool,
+    ) {
+        self.insert((obs, act, reward, next_obs, terminal), true);
+    }
+
+    /// Whether transition `k`, counted from the oldest held, was demonstrated.
+    pub fn is_demonstration(&self, k: usize) -> bool {
+        assert!(k < self.len);
+        self.demo[self.ring_index(k)] != 0
+    }
+
+    fn ring_index(&self, k: usize) -> usize {
+        if self.len < self.capacity { k } else { (self.next + k) % self.capacity }
+    }
+
+    fn insert(&mut self, (obs, act, reward, next_obs, terminal): Transition<'_>, demo: bool) {
         let (i, o, a) = (self.next, self.obs_dim, self.act_dim);
+        self.demo[i] = demo as u8;
         self.obs[i * o..(i + 1) * o].copy_from_slice(obs);
         self.act[i * a..(i + 1) * a].copy_from_slice(act);
         self.reward[i] = reward;
@@ -100,6 +130,7 @@ impl Replay {
             batch.act[b * a..(b + 1) * a].copy_from_slice(&self.act[i * a..(i + 1) * a]);
             batch.reward[b] = self.reward[i];
             batch.not_done[b] = if self.terminal[i] != 0 { 0.0 } else { 1.0 };
+            batch.demo[b] = self.demo[i] as f32;
         }
     }
 
@@ -122,6 +153,7 @@ impl Replay {
             reward: oldest_first(&self.reward, start, n, 1),
             next_obs: oldest_first(&self.next_obs, start, n, o),
             terminal: oldest_first(&self.terminal, start, n, 1),
+            demo: oldest_first(&self.demo, start, n, 1),
         }
     }
 
@@ -143,11 +175,11 @@ impl Replay {
             place(&mut r.reward, &img.reward, s, n, 1);
             place(&mut r.next_obs, &img.next_obs, s, n, o);
             place(&mut r.terminal, &img.terminal, s, n, 1);
+            place(&mut r.demo, &img.demo, s, n, 1);
             (r.len, r.next) = (n, s);
         } else {
             for k in 0..n {
-                let t = img.get(k);
-                r.push(t.0, t.1, t.2, t.3, t.4);
+                r.insert(img.get(k), img.demo[k] != 0);
             }
         }
         if capacity == img.capacity {
@@ -157,9 +189,9 @@ impl Replay {
     }
 
     /// Transition `k` counted from the oldest held: (obs, act, reward, next_obs, terminal).
-    pub fn get(&self, k: usize) -> (&[f32], &[f32], f32, &[f32], bool) {
+    pub fn get(&self, k: usize) -> Transition<'_> {
         assert!(k < self.len);
-        let i = if self.len < self.capacity { k } else { (self.next + k) % self.capacity };
+        let i = self.ring_index(k);
         let (o, a) = (self.obs_dim, self.act_dim);
         (
             &self.obs[i * o..(i + 1) * o],
@@ -170,6 +202,9 @@ impl Replay {
         )
     }
 }
+
+/// One stored transition: (obs, act, reward, next_obs, terminal).
+pub type Transition<'a> = (&'a [f32], &'a [f32], f32, &'a [f32], bool);
 
 /// What a replay buffer holds, oldest first, and where its oldest transition lay in its ring.
 #[derive(Debug, Clone, PartialEq)]
@@ -194,6 +229,8 @@ pub struct ReplayImage {
     pub next_obs: Vec<f32>,
     /// `[n]`, 1 for a true terminal.
     pub terminal: Vec<u8>,
+    /// `[n]`, 1 for a demonstrated transition ([`Replay::push_demonstration`]).
+    pub demo: Vec<u8>,
 }
 
 impl ReplayImage {
@@ -208,7 +245,7 @@ impl ReplayImage {
     }
 
     /// Transition `k`, oldest first: (obs, act, reward, next_obs, terminal).
-    pub fn get(&self, k: usize) -> (&[f32], &[f32], f32, &[f32], bool) {
+    pub fn get(&self, k: usize) -> Transition<'_> {
         let (o, a) = (self.obs_dim, self.act_dim);
         (
             &self.obs[k * o..(k + 1) * o],
@@ -220,9 +257,6 @@ impl ReplayImage {
     }
 }
 
-/// `replay.safetensors` (DESIGN.md §6): the held transitions, oldest first, as tensors `obs`
-/// `[n, obs_dim]`, `action` `[n, act_dim]`, `reward` `[n]` (as inserted: scaled), `next_obs`
-/// `[n, obs_dim]`, `terminal` `[n]` (u8), with sizes and `extra` (e.g. the setting) as metadata.
 /// The in-process adder: transitions go straight into a replay buffer, rewards scaled by the
 /// learner's factor.
 pub struct ReplayAdder {
@@ -244,6 +278,10 @@ impl crate::acting::Adder for ReplayAdder {
     }
 }
 
+/// `replay.safetensors` (DESIGN.md §6): the held transitions, oldest first, as tensors `obs`
+/// `[n, obs_dim]`, `action` `[n, act_dim]`, `reward` `[n]` (as inserted: scaled), `next_obs`
+/// `[n, obs_dim]`, `terminal` `[n]` (u8), `demo` `[n]` (u8, 1 for a demonstrated transition; absent
+/// in older files, which hold none), with sizes and `extra` (e.g. the setting) as metadata.
 pub mod file {
     use std::collections::{BTreeMap, HashMap};
     use std::path::Path;
@@ -292,6 +330,7 @@ pub mod file {
             Tensor::f32(format!("{prefix}reward"), vec![n], &img.reward),
             Tensor::f32(format!("{prefix}next_obs"), vec![n, o], &img.next_obs),
             Tensor::u8(format!("{prefix}terminal"), vec![n], &img.terminal),
+            Tensor::u8(format!("{prefix}demo"), vec![n], &img.demo),
         ]
     }
 
@@ -360,6 +399,11 @@ pub mod file {
             reward: floats(tensor("reward", Dtype::F32, vec![n])?),
             next_obs: floats(tensor("next_obs", Dtype::F32, vec![n, o])?),
             terminal: tensor("terminal", Dtype::U8, vec![n])?.to_vec(),
+            // Files written before demonstrations were marked hold none.
+            demo: match st.tensor(&format!("{prefix}demo")) {
+                Ok(_) => tensor("demo", Dtype::U8, vec![n])?.to_vec(),
+                Err(_) => vec![0; n],
+            },
         })
     }
 
@@ -488,5 +532,39 @@ mod tests {
         (0..6).for_each(|k| r.push(&[0.0], &[0.0], k as f32, &[0.0], false));
         let small = Replay::from_image(&r.image(), 4);
         assert_eq!((0..4).map(|k| small.get(k).2).collect::<Vec<_>>(), vec![2.0, 3.0, 4.0, 5.0]);
+    }
+
+    #[test]
+    fn a_demonstration_keeps_its_mark_through_sampling_images_rings_and_files() {
+        // Odd rewards are demonstrations; 7 into 5 wraps the ring.
+        let mut r = Replay::new(5, 1, 1);
+        for k in 0..7 {
+            let x = k as f32;
+            if k % 2 == 1 {
+                r.push_demonstration(&[x], &[x], x, &[x], false);
+            } else {
+                r.push(&[x], &[x], x, &[x], false);
+            }
+        }
+        let marks = |q: &Replay| {
+            (0..q.len()).map(|k| (q.get(k).2, q.is_demonstration(k))).collect::<Vec<_>>()
+        };
+        let want: Vec<(f32, bool)> = (2..7).map(|k| (k as f32, k % 2 == 1)).collect();
+        assert_eq!(marks(&r), want);
+        let layout = colav_naf::Layout::new(1, 1, &[4]);
+        let mut b = Batch::<f32>::new(&layout, 128);
+        r.sample(&mut rand_pcg::Pcg64Mcg::seed_from_u64(1), &mut b);
+        for s in 0..128 {
+            assert_eq!(b.demo[s], (b.reward[s] as u32 % 2) as f32, "sample {s}");
+        }
+        assert!(b.demo.contains(&1.0) && b.demo.contains(&0.0));
+        for capacity in [5, 8, 3] {
+            let back = Replay::from_image(&r.image(), capacity);
+            assert_eq!(marks(&back), want[5 - back.len()..], "into {capacity}");
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("replay.safetensors");
+        file::save(&r.image(), &path, &[]).unwrap();
+        assert_eq!(marks(&file::load(&path, 5).unwrap()), want);
     }
 }

@@ -166,8 +166,12 @@ fn fill_from(r: &mut Replay, path: &Path, cfg: &Config) -> Result<(), TransferEr
         ));
     }
     for k in 0..img.len() {
-        let t = img.get(k);
-        r.push(t.0, t.1, t.2, t.3, t.4);
+        let (obs, act, reward, next_obs, terminal) = img.get(k);
+        if img.demo[k] != 0 {
+            r.push_demonstration(obs, act, reward, next_obs, terminal);
+        } else {
+            r.push(obs, act, reward, next_obs, terminal);
+        }
     }
     if img.len() > r.capacity() {
         tracing::warn!(file = %path.display(), transitions = img.len(), capacity = r.capacity(), "the replay buffer keeps only the newest transitions");
@@ -221,7 +225,8 @@ impl<T: ?Sized, A: Actor<T>> Actor<T> for Recording<A> {
     }
 
     fn observe(&mut self, t: &Transition<'_>) -> Result<Flow, A::Error> {
-        self.replay.push(t.obs, t.action, t.reward as f32 * self.scale, t.next_obs, t.terminal);
+        let reward = t.reward as f32 * self.scale;
+        self.replay.push_demonstration(t.obs, t.action, reward, t.next_obs, t.terminal);
         self.actor.observe(t)
     }
 
