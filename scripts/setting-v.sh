@@ -75,6 +75,11 @@ attempts=(
   "timed-contact500|state comau-3t, +500 in contact|--set env.state=comau-3t --set reward.contact=500"
   "timed-planner-demos|state comau-3t, the paper's reward, the buffer seeded with 200 planner episodes of v|--set env.state=comau-3t --init-replay PLANNER_DEMOS"
   "timed-planner-demos-contact100|state comau-3t, +100 in contact, the buffer seeded with 200 planner episodes of v|--set env.state=comau-3t --set reward.contact=100 --init-replay PLANNER_DEMOS"
+  "timed-planner-bc1|state comau-3t, the paper's reward, 200 planner episodes of v in the buffer and cloned (naf.bc_weight 1)|--set env.state=comau-3t --set naf.bc_weight=1 --init-replay PLANNER_DEMOS"
+  "timed-planner-bc1-contact100|state comau-3t, +100 in contact, 200 planner episodes of v in the buffer and cloned (naf.bc_weight 1)|--set env.state=comau-3t --set reward.contact=100 --set naf.bc_weight=1 --init-replay PLANNER_DEMOS"
+  "timed-planner-bc10-contact100|state comau-3t, +100 in contact, 200 planner episodes of v in the buffer and cloned (naf.bc_weight 10)|--set env.state=comau-3t --set reward.contact=100 --set naf.bc_weight=10 --init-replay PLANNER_DEMOS"
+  "timed-planner-bc100|state comau-3t, the paper's reward, 200 planner episodes of v in the buffer and cloned (naf.bc_weight 100)|--set env.state=comau-3t --set naf.bc_weight=100 --init-replay PLANNER_DEMOS"
+  "timed-planner-bc100-contact100|state comau-3t, +100 in contact, 200 planner episodes of v in the buffer and cloned (naf.bc_weight 100)|--set env.state=comau-3t --set reward.contact=100 --set naf.bc_weight=100 --init-replay PLANNER_DEMOS"
 )
 
 # evaluate RUN: its model on v and on iv, as eval-v.json and eval-iv.json, always against the

@@ -85,15 +85,8 @@ impl Replay {
 
     /// Inserts one transition a controller demonstrated ([`Replay::push`] otherwise): the
     /// behaviour-cloning term (`naf.bc_weight`) imitates these, and files keep the mark.
-    pub fn push_demonstration(
-        &mut self,
-        obs: &[f32],
-        act: &[f32],
-        reward: f32,
-        next_obs: &[f32],
-        terminal: bool,
-    ) {
-        self.insert((obs, act, reward, next_obs, terminal), true);
+    pub fn push_demonstration(&mut self, t: Transition<'_>) {
+        self.insert(t, true);
     }
 
     /// Whether transition `k`, counted from the oldest held, was demonstrated.
@@ -541,7 +534,7 @@ mod tests {
         for k in 0..7 {
             let x = k as f32;
             if k % 2 == 1 {
-                r.push_demonstration(&[x], &[x], x, &[x], false);
+                r.push_demonstration((&[x], &[x], x, &[x], false));
             } else {
                 r.push(&[x], &[x], x, &[x], false);
             }

@@ -166,11 +166,11 @@ fn fill_from(r: &mut Replay, path: &Path, cfg: &Config) -> Result<(), TransferEr
         ));
     }
     for k in 0..img.len() {
-        let (obs, act, reward, next_obs, terminal) = img.get(k);
+        let t = img.get(k);
         if img.demo[k] != 0 {
-            r.push_demonstration(obs, act, reward, next_obs, terminal);
+            r.push_demonstration(t);
         } else {
-            r.push(obs, act, reward, next_obs, terminal);
+            r.push(t.0, t.1, t.2, t.3, t.4);
         }
     }
     if img.len() > r.capacity() {
@@ -226,7 +226,7 @@ impl<T: ?Sized, A: Actor<T>> Actor<T> for Recording<A> {
 
     fn observe(&mut self, t: &Transition<'_>) -> Result<Flow, A::Error> {
         let reward = t.reward as f32 * self.scale;
-        self.replay.push_demonstration(t.obs, t.action, reward, t.next_obs, t.terminal);
+        self.replay.push_demonstration((t.obs, t.action, reward, t.next_obs, t.terminal));
         self.actor.observe(t)
     }
 
