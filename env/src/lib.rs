@@ -349,16 +349,16 @@ impl ComauEnv {
         let (po, vo) = self.obstacle_state();
         let tip = self.frames.tip();
         let layout = self.cfg.env.state;
-        let third = match layout.holds_nearness() {
-            false => (tip - Vector3::from(POS_CENTRE)) / POS_SCALE,
-            true => self.nearness(),
+        let third = if layout.holds_nearness() {
+            self.nearness()
+        } else {
+            (tip - Vector3::from(POS_CENTRE)) / POS_SCALE
         };
-        let last = match layout.holds_time() {
-            false => vo / OBST_VEL_SCALE,
-            true => {
-                let [episode, horizon] = self.time_left();
-                Vector3::new(episode, horizon, vo.norm() / OBST_VEL_SCALE)
-            }
+        let last = if layout.holds_time() {
+            let [episode, horizon] = self.time_left();
+            Vector3::new(episode, horizon, vo.norm() / OBST_VEL_SCALE)
+        } else {
+            vo / OBST_VEL_SCALE
         };
         for k in 0..3 {
             s[12 + k] = third[k];
