@@ -55,7 +55,8 @@ pub struct Params<T> {
 /// What one update measured.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct UpdateStats {
-    /// The TD loss before the step.
+    /// The loss before the step: the TD loss, plus the mu penalty and the cloning term when
+    /// they are on.
     pub loss: f64,
     /// Mean Q(s, a) of the batch.
     pub mean_q: f64,
