@@ -254,23 +254,15 @@ fn record<A>(
 where
     A: colav_episode::Actor<ComauEnv, Error = std::io::Error>,
 {
-    use colav_train::{replay, transfer::Recording};
     let seed = colav_env::derive_seed(cfg.run.seed, colav_train::seeds::DEMOS);
-    let layout = colav_train::layout_for(cfg);
-    let capacity = episodes as usize * cfg.env.episode_steps as usize;
-    let mut rec = Recording {
-        actor,
-        replay: replay::Replay::new(capacity, layout.obs_dim, layout.act_dim),
-        scale: cfg.reward.scale as f32,
-    };
     let name = "escape-planner (demonstrations)";
-    let report = colav_eval::evaluate(cfg, name, episodes, seed, &mut rec, trace).unwrap();
-    let mut meta = colav_train::sync::replay_metadata(cfg);
-    meta.push(("source", "the escape_planner example of colav-baselines".to_string()));
-    replay::file::save(&rec.replay.image(), path, &meta).unwrap();
+    let source = "the escape_planner example of colav-baselines".to_string();
+    let (report, transitions) = colav_train::transfer::record_demonstrations(
+        cfg, name, episodes, seed, actor, trace, path, source,
+    )
+    .unwrap();
     eprintln!(
-        "{} transitions of {episodes} episodes (seed {seed}) written to {}",
-        rec.replay.len(),
+        "{transitions} transitions of {episodes} episodes (seed {seed}) written to {}",
         path.display()
     );
     report

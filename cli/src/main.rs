@@ -796,20 +796,20 @@ fn baseline(args: BaselineArgs) -> Result<()> {
     if args.eval.seed.is_none() {
         seed = colav_env::derive_seed(cfg.run.seed, colav_train::seeds::DEMOS);
     }
-    let layout = colav_train::layout_for(&cfg);
-    let capacity = episodes as usize * cfg.env.episode_steps as usize;
-    let mut rec = colav_train::transfer::Recording {
-        actor: make(),
-        replay: colav_train::replay::Replay::new(capacity, layout.obs_dim, layout.act_dim),
-        scale: cfg.reward.scale as f32,
-    };
     let name = format!("{} (demonstrations)", controller.name());
-    let report = colav_eval::evaluate(&cfg, &name, episodes, seed, &mut rec, trace.as_mut())?;
-    let mut meta = colav_train::sync::replay_metadata(&cfg);
-    meta.push(("source", format!("colav baseline --controller {}", controller.name())));
-    colav_train::replay::file::save(&rec.replay.image(), path, &meta)?;
+    let source = format!("colav baseline --controller {}", controller.name());
+    let (report, transitions) = colav_train::transfer::record_demonstrations(
+        &cfg,
+        &name,
+        episodes,
+        seed,
+        make(),
+        trace.as_mut(),
+        path,
+        source,
+    )?;
     args.eval.print(report);
-    tracing::info!(file = %path.display(), transitions = rec.replay.len(), episodes, seed, "demonstrations written");
+    tracing::info!(file = %path.display(), transitions, episodes, seed, "demonstrations written");
     Ok(())
 }
 

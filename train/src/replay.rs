@@ -80,13 +80,7 @@ impl Replay {
         next_obs: &[f32],
         terminal: bool,
     ) {
-        self.insert((obs, act, reward, next_obs, terminal), false);
-    }
-
-    /// Inserts one transition a controller demonstrated ([`Replay::push`] otherwise): the
-    /// behaviour-cloning term (`naf.bc_weight`) imitates these, and files keep the mark.
-    pub fn push_demonstration(&mut self, t: Transition<'_>) {
-        self.insert(t, true);
+        self.push_marked((obs, act, reward, next_obs, terminal), false);
     }
 
     /// Whether transition `k`, counted from the oldest held, was demonstrated.
@@ -99,9 +93,13 @@ impl Replay {
         if self.len < self.capacity { k } else { (self.next + k) % self.capacity }
     }
 
-    fn insert(&mut self, (obs, act, reward, next_obs, terminal): Transition<'_>, demo: bool) {
+    /// Inserts one transition, marked as a controller's demonstration or not ([`Replay::push`]
+    /// is the unmarked one): the behaviour-cloning term (`naf.bc_weight`) imitates the marked
+    /// ones, and images and files keep the mark.
+    pub fn push_marked(&mut self, t: Transition<'_>, demonstrated: bool) {
+        let (obs, act, reward, next_obs, terminal) = t;
         let (i, o, a) = (self.next, self.obs_dim, self.act_dim);
-        self.demo[i] = demo as u8;
+        self.demo[i] = demonstrated as u8;
         self.obs[i * o..(i + 1) * o].copy_from_slice(obs);
         self.act[i * a..(i + 1) * a].copy_from_slice(act);
         self.reward[i] = reward;
@@ -172,7 +170,7 @@ impl Replay {
             (r.len, r.next) = (n, s);
         } else {
             for k in 0..n {
-                r.insert(img.get(k), img.demo[k] != 0);
+                r.push_marked(img.get(k), img.demo[k] != 0);
             }
         }
         if capacity == img.capacity {
@@ -222,7 +220,7 @@ pub struct ReplayImage {
     pub next_obs: Vec<f32>,
     /// `[n]`, 1 for a true terminal.
     pub terminal: Vec<u8>,
-    /// `[n]`, 1 for a demonstrated transition ([`Replay::push_demonstration`]).
+    /// `[n]`, 1 for a demonstrated transition ([`Replay::push_marked`]).
     pub demo: Vec<u8>,
 }
 
@@ -533,11 +531,7 @@ mod tests {
         let mut r = Replay::new(5, 1, 1);
         for k in 0..7 {
             let x = k as f32;
-            if k % 2 == 1 {
-                r.push_demonstration((&[x], &[x], x, &[x], false));
-            } else {
-                r.push(&[x], &[x], x, &[x], false);
-            }
+            r.push_marked((&[x], &[x], x, &[x], false), k % 2 == 1);
         }
         let marks = |q: &Replay| {
             (0..q.len()).map(|k| (q.get(k).2, q.is_demonstration(k))).collect::<Vec<_>>()

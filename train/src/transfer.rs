@@ -166,12 +166,7 @@ fn fill_from(r: &mut Replay, path: &Path, cfg: &Config) -> Result<(), TransferEr
         ));
     }
     for k in 0..img.len() {
-        let t = img.get(k);
-        if img.demo[k] != 0 {
-            r.push_demonstration(t);
-        } else {
-            r.push(t.0, t.1, t.2, t.3, t.4);
-        }
+        r.push_marked(img.get(k), img.demo[k] != 0);
     }
     if img.len() > r.capacity() {
         tracing::warn!(file = %path.display(), transitions = img.len(), capacity = r.capacity(), "the replay buffer keeps only the newest transitions");
@@ -226,7 +221,7 @@ impl<T: ?Sized, A: Actor<T>> Actor<T> for Recording<A> {
 
     fn observe(&mut self, t: &Transition<'_>) -> Result<Flow, A::Error> {
         let reward = t.reward as f32 * self.scale;
-        self.replay.push_demonstration((t.obs, t.action, reward, t.next_obs, t.terminal));
+        self.replay.push_marked((t.obs, t.action, reward, t.next_obs, t.terminal), true);
         self.actor.observe(t)
     }
 
@@ -237,4 +232,36 @@ impl<T: ?Sized, A: Actor<T>> Actor<T> for Recording<A> {
     fn end_episode(&mut self, stats: &EpisodeStats) -> Result<Flow, A::Error> {
         self.actor.end_episode(stats)
     }
+}
+
+/// Runs `actor` on episodes 0..`episodes` of the set seeded by `seed` and writes its transitions,
+/// marked as demonstrations, to `path` as a replay file for `--init-replay`, with `source` (what
+/// made them) in its metadata: `colav baseline --export-replay` and the escape planner's
+/// `--demos`. Returns the episodes' report and how many transitions were written.
+#[allow(clippy::too_many_arguments)]
+pub fn record_demonstrations<A>(
+    cfg: &Config,
+    name: &str,
+    episodes: u32,
+    seed: u64,
+    actor: A,
+    trace: Option<&mut colav_eval::Trace>,
+    path: &Path,
+    source: String,
+) -> Result<(colav_eval::Report, usize), crate::TrainError>
+where
+    A: Actor<colav_env::ComauEnv, Error = std::io::Error>,
+{
+    let layout = crate::layout_for(cfg);
+    let capacity = episodes as usize * cfg.env.episode_steps as usize;
+    let mut rec = Recording {
+        actor,
+        replay: Replay::new(capacity, layout.obs_dim, layout.act_dim),
+        scale: cfg.reward.scale as f32,
+    };
+    let report = colav_eval::evaluate(cfg, name, episodes, seed, &mut rec, trace)?;
+    let mut meta = crate::sync::replay_metadata(cfg);
+    meta.push(("source", source));
+    replay_file::save(&rec.replay.image(), path, &meta)?;
+    Ok((report, rec.replay.len()))
 }
