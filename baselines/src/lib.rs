@@ -15,6 +15,8 @@
 //! simulator's exact state, and the decoded one end up to 2.4 mm apart in 2 of 100 episodes of
 //! setting iv), so one path is used everywhere.
 
+pub mod planner;
+
 use colav_config::{ControllersConfig, Scene};
 use colav_env::geometry::capsule_sphere;
 use colav_env::robot::{
