@@ -37,12 +37,17 @@ pub struct Search {
     /// at a clearance of +0 that does not count as a collision; a plan that let it sit there
     /// would win by rounding.
     pub margin: f64,
-    /// Seeds the inverse-kinematics restarts.
+    /// Seeds the inverse-kinematics restarts (with each episode's target).
     pub seed: u64,
 }
 
-/// Up to `n` distinct poses with the tip on `target` and the moving links off the floor.
-fn target_poses(target: &Vector3<f64>, start: &Q, n: usize, rng: &mut SimRng) -> Vec<Q> {
+/// Up to `n` distinct poses with the tip on `target` and the moving links off the floor. The
+/// random restarts are seeded by `seed` and the target, so that an episode's poses do not
+/// depend on the episodes run before it (a teacher asked about one episode agrees with the
+/// planner that ran a hundred).
+fn target_poses(target: &Vector3<f64>, start: &Q, n: usize, seed: u64) -> Vec<Q> {
+    let bits = target.iter().fold(seed, |h, x| colav_env::derive_seed(h, x.to_bits()));
+    let mut rng = SimRng::seed_from_u64(bits);
     let (lo, hi) = (robot::min_limits(), robot::max_limits());
     let mut poses: Vec<Q> = Vec::new();
     for attempt in 0..300 {
@@ -167,14 +172,12 @@ pub struct Planner {
     plan: Vec<Action>,
     next: usize,
     committed: Option<(u32, &'static str)>,
-    rng: SimRng,
 }
 
 impl Planner {
     /// A planner that searches as `search` says and otherwise follows `field`.
     pub fn new(field: PotentialField, search: Search) -> Self {
-        let rng = SimRng::seed_from_u64(search.seed);
-        Self { field, search, goals: Vec::new(), plan: Vec::new(), next: 0, committed: None, rng }
+        Self { field, search, goals: Vec::new(), plan: Vec::new(), next: 0, committed: None }
     }
 
     /// The step and kind of the plan this episode committed to, if any.
@@ -185,7 +188,7 @@ impl Planner {
     /// The action in `env`'s state; step 0 starts a new episode.
     pub fn act(&mut self, env: &ComauEnv) -> Action {
         if env.steps() == 0 {
-            self.goals = target_poses(&env.target(), env.q(), POSES, &mut self.rng);
+            self.goals = target_poses(&env.target(), env.q(), POSES, self.search.seed);
             (self.plan, self.next, self.committed) = (Vec::new(), 0, None);
         }
         let due = env.steps().is_multiple_of(self.search.every);
@@ -213,14 +216,12 @@ pub struct Teacher {
     search: Search,
     goals: Vec<Q>,
     route: Option<Route>,
-    rng: SimRng,
 }
 
 impl Teacher {
     /// A teacher that searches as `search` says and otherwise follows `field`.
     pub fn new(field: PotentialField, search: Search) -> Self {
-        let rng = SimRng::seed_from_u64(search.seed);
-        Self { field, search, goals: Vec::new(), route: None, rng }
+        Self { field, search, goals: Vec::new(), route: None }
     }
 
     /// Whether the last label came from a plan (not the potential field).
@@ -231,7 +232,7 @@ impl Teacher {
     /// The teacher's action in `env`'s state; step 0 starts a new episode.
     pub fn label(&mut self, env: &ComauEnv) -> Action {
         if env.steps() == 0 {
-            self.goals = target_poses(&env.target(), env.q(), POSES, &mut self.rng);
+            self.goals = target_poses(&env.target(), env.q(), POSES, self.search.seed);
             self.route = None;
         }
         let margin = self.search.margin;
