@@ -63,7 +63,7 @@ fn parse_args() -> Args {
 fn main() {
     let Args { every, episodes, trace, demos, cfg } = parse_args();
     let mut trace = trace.map(|p| colav_eval::Trace::create(p.as_ref()).unwrap());
-    let search = Search { every, margin: margin(), seed: 7 };
+    let search = Search { every, margin: margin(), poses: 16, seed: 7 };
     let mut planner = Planner::new(PotentialField::new(&cfg.controllers), search);
     let mut commits = Vec::new();
     let mut act = |e: &ComauEnv| {
@@ -87,14 +87,16 @@ fn main() {
     println!("collision_rate,reach_rate,time_on_target,mean_final_distance");
     println!("{}", r.headline_csv());
     for (k, c) in commits.iter().enumerate() {
-        if let Some((step, kind)) = c {
+        if let Some(c) = c {
             let e = &r.per_episode[k].stats;
             println!(
-                "episode {k}: {kind} from step {step}, final distance {:.3} m",
-                e.final_distance
+                "episode {k}: {} from step {}, least clearance from then {:.3e} m, final distance {:.3} m",
+                c.kind, c.step, c.least, e.final_distance
             );
         }
     }
+    let least = commits.iter().flatten().map(|c| c.least).fold(f64::INFINITY, f64::min);
+    println!("least clearance after a plan began: {least:.3e} m");
     println!("plans committed in {} of {episodes} episodes", commits.iter().flatten().count());
 }
 

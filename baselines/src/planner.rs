@@ -23,8 +23,6 @@ type Action = [f64; ACT_DIM];
 const GAIN: f64 = 4.0;
 /// A waypoint counts as passed within this of every joint, radians.
 const PASSED: f64 = 0.05;
-/// How many inverse-kinematics poses on the target a plan may end in.
-const POSES: usize = 16;
 /// Base angles of the home-pose waypoints a plan may pass through on its way, radians.
 const VIA_BASES: [f64; 10] = [-2.6, -2.0, -1.4, -0.8, -0.3, 0.3, 0.8, 1.4, 2.0, 2.6];
 
@@ -37,6 +35,9 @@ pub struct Search {
     /// at a clearance of +0 that does not count as a collision; a plan that let it sit there
     /// would win by rounding.
     pub margin: f64,
+    /// How many inverse-kinematics poses on the target a plan may end in (the escape planner
+    /// tries 16).
+    pub poses: usize,
     /// Seeds the inverse-kinematics restarts (with each episode's target).
     pub seed: u64,
 }
@@ -146,21 +147,36 @@ fn candidates(q: &Q, goals: &[Q]) -> Vec<(&'static str, Vec<Q>)> {
     plans
 }
 
-/// The feasible plan from `env`'s state that keeps the most clearance: its kind, waypoints and
-/// actions.
-fn best_plan(
-    env: &ComauEnv,
-    goals: &[Q],
-    margin: f64,
-) -> Option<(&'static str, Vec<Q>, Vec<Action>)> {
+/// A feasible plan: what kind it is, its waypoints, its actions to the episode's end and the
+/// least clearance it keeps, metres.
+struct Plan {
+    kind: &'static str,
+    waypoints: Vec<Q>,
+    actions: Vec<Action>,
+    least: f64,
+}
+
+/// The feasible plan from `env`'s state that keeps the most clearance.
+fn best_plan(env: &ComauEnv, goals: &[Q], margin: f64) -> Option<Plan> {
     candidates(env.q(), goals)
         .into_iter()
         .filter_map(|(kind, waypoints)| {
-            let route = Route::new(waypoints.clone());
-            rollout(env, route, margin).map(|(plan, least)| (kind, waypoints, plan, least))
+            let (actions, least) = rollout(env, Route::new(waypoints.clone()), margin)?;
+            Some(Plan { kind, waypoints, actions, least })
         })
-        .max_by(|a, b| a.3.total_cmp(&b.3))
-        .map(|(kind, waypoints, plan, _)| (kind, waypoints, plan))
+        .max_by(|a, b| a.least.total_cmp(&b.least))
+}
+
+/// The plan an episode of the [`Planner`] committed to.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Commit {
+    /// The step it began at.
+    pub step: u32,
+    /// What kind of plan: direct, via home, one lure or two lures.
+    pub kind: &'static str,
+    /// The least clearance from then to the end, metres (the simulator is deterministic, so
+    /// the plan's rollout is what happens).
+    pub least: f64,
 }
 
 /// The planner acting in its own episodes: the potential field until a plan is found, then the
@@ -171,7 +187,7 @@ pub struct Planner {
     goals: Vec<Q>,
     plan: Vec<Action>,
     next: usize,
-    committed: Option<(u32, &'static str)>,
+    committed: Option<Commit>,
 }
 
 impl Planner {
@@ -180,23 +196,24 @@ impl Planner {
         Self { field, search, goals: Vec::new(), plan: Vec::new(), next: 0, committed: None }
     }
 
-    /// The step and kind of the plan this episode committed to, if any.
-    pub fn committed(&self) -> Option<(u32, &'static str)> {
+    /// The plan this episode committed to, if any.
+    pub fn committed(&self) -> Option<Commit> {
         self.committed
     }
 
     /// The action in `env`'s state; step 0 starts a new episode.
     pub fn act(&mut self, env: &ComauEnv) -> Action {
         if env.steps() == 0 {
-            self.goals = target_poses(&env.target(), env.q(), POSES, self.search.seed);
+            self.goals = target_poses(&env.target(), env.q(), self.search.poses, self.search.seed);
             (self.plan, self.next, self.committed) = (Vec::new(), 0, None);
         }
         let due = env.steps().is_multiple_of(self.search.every);
         if self.committed.is_none()
             && due
-            && let Some((kind, _, plan)) = best_plan(env, &self.goals, self.search.margin)
+            && let Some(p) = best_plan(env, &self.goals, self.search.margin)
         {
-            (self.plan, self.next, self.committed) = (plan, 0, Some((env.steps(), kind)));
+            let commit = Commit { step: env.steps(), kind: p.kind, least: p.least };
+            (self.plan, self.next, self.committed) = (p.actions, 0, Some(commit));
         }
         if self.committed.is_some() {
             self.next += 1;
@@ -232,13 +249,14 @@ impl Teacher {
     /// The teacher's action in `env`'s state; step 0 starts a new episode.
     pub fn label(&mut self, env: &ComauEnv) -> Action {
         if env.steps() == 0 {
-            self.goals = target_poses(&env.target(), env.q(), POSES, self.search.seed);
+            self.goals = target_poses(&env.target(), env.q(), self.search.poses, self.search.seed);
             self.route = None;
         }
         let margin = self.search.margin;
         let kept = self.route.take().and_then(|r| Some((rollout(env, r.clone(), margin)?.0, r)));
         let due = env.steps().is_multiple_of(self.search.every);
-        let found = || best_plan(env, &self.goals, margin).map(|(_, w, p)| (p, Route::new(w)));
+        let found =
+            || best_plan(env, &self.goals, margin).map(|p| (p.actions, Route::new(p.waypoints)));
         if let Some((plan, mut route)) = kept.or_else(|| due.then(found).flatten()) {
             route.act(env.q(), &env.scene().env.velocity_bound);
             self.route = Some(route);
