@@ -29,7 +29,7 @@ CLONE="--set env.state=comau-3t --set naf.bc_weight=1 --set reward.scale=1e-9"
 # The attempts: NAME|what it changes|dagger arguments (after 10 iterations of 25 episodes and
 # 20,000 updates each).
 attempts=(
-  "clone-3t|the student's own actions, comau-3t|--iterations 12 $CLONE"
+  "clone-3t|a plain student (its actions are the joint commands), comau-3t|--iterations 12 $CLONE"
   "clone-3t-fit|as clone-3t, 60,000 updates per iteration, naf.average_rate 1e-3|--updates 60000 --set naf.average_rate=0.001 $CLONE"
   "residual-3t|corrections to the potential field (env.residual apf), comau-3t|--set env.residual=apf $CLONE"
   "residual-3t-plans|as residual-3t, each plan's label stored 10 times, 32 target poses|--plan-weight 10 --poses 32 --set env.residual=apf $CLONE"
@@ -71,7 +71,7 @@ for a in attempts:
                      f"{v['time_on_target']:.3f}", f"{100 * v['mean_final_distance']:.1f}",
                      f"{iv['collision_rate']:.2f}", f"{iv['reach_rate']:.2f}",
                      it[-1]["seconds"], curve])
-head = ["attempt", "what", "seed", "iterations", "labels", "v collision", "v reach",
+head = ["attempt", "what", "seed", "iterations", "transitions", "v collision", "v reach",
         "v time on target", "v final cm", "iv collision", "iv reach", "seconds",
         "v collision / reach after each iteration"]
 with open(os.path.join(os.path.dirname(out), "dagger.md"), "w") as f:
