@@ -33,6 +33,7 @@ attempts=(
   "clone-3t-fit|as clone-3t, 60,000 updates per iteration, naf.average_rate 1e-3|--updates 60000 --set naf.average_rate=0.001 $CLONE"
   "residual-3t|corrections to the potential field (env.residual apf), comau-3t|--set env.residual=apf $CLONE"
   "residual-3t-long|as residual-3t, 20 iterations (500 episodes)|--iterations 20 --set env.residual=apf $CLONE"
+  "residual-3t-long-plans|as residual-3t-long, each plan's label stored 10 times|--iterations 20 --plan-weight 10 --set env.residual=apf $CLONE"
   "residual-3t-plans|as residual-3t, each plan's label stored 10 times, 32 target poses|--plan-weight 10 --poses 32 --set env.residual=apf $CLONE"
 )
 
