@@ -95,7 +95,7 @@ fn parse_args() -> Args {
 /// teacher's label of every state visited as a demonstration.
 struct Dagger<'a> {
     teacher: &'a mut Teacher,
-    student: Policy,
+    student: colav_eval::Greedy,
     beta: f64,
     rng: SimRng,
     replay: &'a mut Replay,
@@ -104,8 +104,7 @@ struct Dagger<'a> {
     /// Copies of a label that came from a plan (more weight on the rare plan labels).
     plan_weight: u32,
     from_plan: bool,
-    mu: Vec<f32>,
-    labels: u64,
+    /// Labels that came from a plan.
     planned: u64,
 }
 
@@ -120,16 +119,14 @@ impl Actor<ComauEnv> for Dagger<'_> {
     ) -> std::io::Result<()> {
         let label = correction(env, self.teacher.label(env));
         self.label = label.map(|x| x as f32);
-        self.labels += 1;
         self.from_plan = self.teacher.planning();
         self.planned += self.from_plan as u64;
-        if self.beta > 0.0 && self.rng.random::<f64>() < self.beta {
+        if self.rng.random::<f64>() < self.beta {
             act.copy_from_slice(&label);
+            Ok(())
         } else {
-            self.student.mu(obs, &mut self.mu);
-            act.iter_mut().zip(&self.mu).for_each(|(a, &m)| *a = m as f64);
+            self.student.select_action(env, obs, act)
         }
-        Ok(())
     }
 
     fn observe(&mut self, t: &Transition<'_>) -> std::io::Result<Flow> {
@@ -186,7 +183,7 @@ fn main() {
         let b = if i == 0 { 1.0 } else { beta.powi(i as i32) };
         let mut actor = Dagger {
             teacher: &mut teacher,
-            student: agent.average_policy(),
+            student: colav_eval::Greedy::new(agent.average_policy()),
             beta: b,
             rng: SimRng::seed_from_u64(rng.random()),
             replay: &mut replay,
@@ -194,14 +191,13 @@ fn main() {
             label: [0.0; ACT_DIM],
             plan_weight,
             from_plan: false,
-            mu: vec![0.0; ACT_DIM],
-            labels: 0,
             planned: 0,
         };
         let name = format!("dagger rollouts {i}");
         let seed = derive_seed(stream, i as u64);
         let run = colav_eval::evaluate(&cfg, &name, episodes, seed, &mut actor, None).unwrap();
-        let (labels, planned) = (actor.labels, actor.planned);
+        let planned = actor.planned;
+        let labels: u32 = run.per_episode.iter().map(|e| e.stats.steps).sum();
         let mut loss = 0.0;
         for u in 0..updates {
             let s = sgd.step(&mut agent, &replay);
