@@ -406,6 +406,11 @@ pub struct EnvConfig {
     /// In a residual task, what a correction of 1 adds to the controller's normalised
     /// command: below 1 the agent can only nudge the controller (in (0, 1]).
     pub residual_scale: f64,
+    /// In a residual task, a correction whose largest entry (in magnitude) is at most this
+    /// counts as none, so the controller acts alone (in [0, 1]; 0, the default, passes every
+    /// correction). A student cloned from a teacher that mostly is the controller learns
+    /// small corrections everywhere; the gate keeps only the ones it meant.
+    pub residual_gate: f64,
 }
 
 impl Default for EnvConfig {
@@ -423,6 +428,7 @@ impl Default for EnvConfig {
             state: StateLayout::Comau2,
             residual: Residual::None,
             residual_scale: 1.0,
+            residual_gate: 0.0,
         }
     }
 }
@@ -1072,6 +1078,9 @@ impl EnvConfig {
         c.each("velocity_bound", &e.velocity_bound, positive);
         c.each("accel_max", &e.accel_max, positive);
         check!(c, e.residual_scale, rate);
+        check!(c, e.residual_gate, |x| non_negative(x).or_else(
+            || (*x > 1.0).then(|| "must be at most 1 (a correction's largest entry)".into())
+        ));
         check!(c, e.step_cost_ms, |x| non_negative(x)
             .or_else(|| (*x > 10_000.0).then(|| "must be at most 10000 (10 s a step)".into())));
     }
@@ -1435,6 +1444,8 @@ mod tests {
             ("env.step_cost_ms=-1", "env.step_cost_ms", ">= 0"),
             ("env.residual_scale=0", "env.residual_scale", "(0, 1]"),
             ("env.residual_scale=1.5", "env.residual_scale", "(0, 1]"),
+            ("env.residual_gate=-0.1", "env.residual_gate", ">= 0"),
+            ("env.residual_gate=2", "env.residual_gate", "at most 1"),
             ("controllers.apf_gain=0", "controllers.apf_gain", "> 0"),
             ("controllers.apf_eta=-1", "controllers.apf_eta", ">= 0"),
             (

@@ -75,8 +75,9 @@ pub fn residual_base(residual: Residual) -> Option<Controller> {
 }
 
 /// The joint command that `action` stands for in `env`'s task: the action itself, or, in a
-/// residual task, the action (NaN entries as 0) times `env.residual_scale` added to the
-/// controller's and clipped to [-1, 1]. Everything that acts for an agent steps through this.
+/// residual task, the action (NaN entries as 0; all of it as 0 when no entry is beyond
+/// `env.residual_gate`) times `env.residual_scale` added to the controller's and clipped to
+/// [-1, 1]. Everything that acts for an agent steps through this.
 pub fn command(env: &ComauEnv, action: &[f64]) -> [f64; ACT_DIM] {
     let a: [f64; ACT_DIM] = std::array::from_fn(|i| action[i]);
     let cfg = &env.scene().env;
@@ -84,8 +85,10 @@ pub fn command(env: &ComauEnv, action: &[f64]) -> [f64; ACT_DIM] {
         None => a,
         Some(c) => {
             let base = c.act(env);
+            let r = a.map(|x| if x.is_nan() { 0.0 } else { x });
+            let gated = r.iter().all(|x| x.abs() <= cfg.residual_gate);
             std::array::from_fn(|i| {
-                let r = if a[i].is_nan() { 0.0 } else { a[i] };
+                let r = if gated { 0.0 } else { r[i] };
                 (base[i] + cfg.residual_scale * r).clamp(-1.0, 1.0)
             })
         }
@@ -267,6 +270,31 @@ mod tests {
         let scaled = state_layout(&cfg);
         assert!(scaled.ends_with("scaled by 0.25"), "{scaled}");
         assert_ne!(scaled, state_layout(&comau("v", "apf")));
+    }
+
+    #[test]
+    fn a_gated_residual_drops_only_corrections_that_are_small_in_every_joint() {
+        let mut cfg = comau("v", "apf");
+        cfg.apply_override("env.residual_gate=0.1").unwrap();
+        let mut task = make(&cfg).unwrap();
+        let mut alone = ComauEnv::new(&comau("v", "none").scene()).unwrap();
+        task.reset(5);
+        alone.reset(5);
+        let small = [0.05, -0.1, 0.0, 0.1, -0.02, 0.07];
+        let big = [0.05, 0.2, 0.0, 0.0, 0.0, 0.0];
+        for k in 0..40 {
+            let a = Controller::PotentialField.act(&alone);
+            let r = if k % 2 == 0 { small } else { big };
+            let c: [f64; ACT_DIM] =
+                std::array::from_fn(
+                    |i| {
+                        if k % 2 == 0 { a[i] } else { (a[i] + r[i]).clamp(-1.0, 1.0) }
+                    },
+                );
+            assert_eq!(task.step(&r), alone.step(&c), "step {k}");
+        }
+        // The gate is how corrections act, not what they are: the layout is the ungated one.
+        assert_eq!(state_layout(&cfg), state_layout(&comau("v", "apf")));
     }
 
     #[test]
