@@ -541,6 +541,12 @@ pub struct RewardConfig {
     /// Beyond the paper: a penalty per metre of overlap with the obstacle, per step, so that
     /// inside contact the reward points the way out. 0 is the paper's reward.
     pub penetration: f64,
+    /// Beyond the paper: the tip-target term counts only in the episode's last this many
+    /// seconds (0, the paper's, counts it at every step). Reach is judged at the episode's
+    /// end; before the window the arm is free to keep clear wherever it likes. Needs a state
+    /// that holds the time left (`env.state = "comau-3t"`), or the reward is not a function of
+    /// the state.
+    pub target_window: f64,
 }
 
 impl Default for RewardConfig {
@@ -557,6 +563,7 @@ impl Default for RewardConfig {
             scale: 0.02,
             contact: 0.0,
             penetration: 0.0,
+            target_window: 0.0,
         }
     }
 }
@@ -937,6 +944,15 @@ impl Scene {
         self.obstacle.check(&mut Checker::new("obstacle", errors));
         self.reward.check(&mut Checker::new("reward", errors));
         self.controllers.check(&mut Checker::new("controllers", errors));
+        Checker::new("reward", errors).rule(
+            "target_window",
+            self.reward.target_window,
+            self.reward.target_window <= 0.0 || self.env.state.holds_time(),
+            format!(
+                "a window needs a state that holds the time left (env.state = \"comau-3t\"), not {}",
+                self.env.state
+            ),
+        );
         let (t, o) = (&self.target, &self.obstacle);
         let lowest_target = if self.env.setting.random_target() { t.random_z } else { t.fixed[2] };
         let bottom = lowest_target + o.height_above_target - o.radius;
@@ -1166,6 +1182,7 @@ impl RewardConfig {
         check!(c, r.scale, positive);
         check!(c, r.contact, non_negative);
         check!(c, r.penetration, non_negative);
+        check!(c, r.target_window, non_negative);
     }
 }
 
@@ -1446,6 +1463,8 @@ mod tests {
             ("env.residual_scale=1.5", "env.residual_scale", "(0, 1]"),
             ("env.residual_gate=-0.1", "env.residual_gate", ">= 0"),
             ("env.residual_gate=2", "env.residual_gate", "at most 1"),
+            ("reward.target_window=-1", "reward.target_window", ">= 0"),
+            ("reward.target_window=2", "reward.target_window", "comau-3t"),
             ("controllers.apf_gain=0", "controllers.apf_gain", "> 0"),
             ("controllers.apf_eta=-1", "controllers.apf_eta", ">= 0"),
             (

@@ -313,7 +313,10 @@ impl ComauEnv {
             .iter()
             .map(capsule_floor)
             .fold(f64::INFINITY, f64::min);
-        let terms = reward::reward(&self.cfg.reward, d_target, a, d_obstacle, d_floor);
+        let mut terms = reward::reward(&self.cfg.reward, d_target, a, d_obstacle, d_floor);
+        if !self.target_counts() {
+            terms.target = 0.0;
+        }
         StepInfo {
             reward: terms.total(),
             terms,
@@ -324,6 +327,17 @@ impl ComauEnv {
             terminal: false,
             truncated: false,
         }
+    }
+
+    /// Whether the tip-target term counts at this step: always, or with `reward.target_window`
+    /// only in the episode's last that many seconds (whole control steps).
+    fn target_counts(&self) -> bool {
+        let window = self.cfg.reward.target_window;
+        if window == 0.0 {
+            return true;
+        }
+        let window_steps = (window / self.cfg.env.dt).round() as u32;
+        self.cfg.env.episode_steps.saturating_sub(self.steps) < window_steps
     }
 
     /// Minimum distance between any capsule (column included) and the obstacle's surface.

@@ -464,3 +464,31 @@ fn the_comau_3t_state_counts_the_time_down_and_ends_the_episode_as_terminal() {
         assert_eq!((t[21], t[22]), (0.0, 0.0), "no time is left at the end");
     }
 }
+
+#[test]
+fn a_target_window_counts_the_tip_term_only_in_the_episodes_last_seconds() {
+    let mut cfg = config(Setting::V);
+    cfg.env.state = StateLayout::Comau3t;
+    let mut windowed = cfg.clone();
+    windowed.reward.target_window = 1.5;
+    let (mut every, mut last) =
+        (ComauEnv::new(&cfg.scene()).unwrap(), ComauEnv::new(&windowed.scene()).unwrap());
+    every.reset(6);
+    last.reset(6);
+    let steps = cfg.env.episode_steps;
+    let mut rng = SimRng::seed_from_u64(3);
+    for k in 0..steps {
+        let a = random_action(&mut rng);
+        let (e, w) = (every.step(&a), last.step(&a));
+        assert_eq!((e.d_target, e.d_obstacle, e.collided), (w.d_target, w.d_obstacle, w.collided));
+        assert_eq!((e.terms.action, e.terms.obstacle), (w.terms.action, w.terms.obstacle));
+        // 1.5 s at 50 ms: the last 30 steps, those that end with at most 29 steps left.
+        if steps - (k + 1) < 30 {
+            assert_eq!(w.terms.target, e.terms.target, "step {k}");
+            assert!(e.terms.target < 0.0, "step {k}: the tip is off the target");
+        } else {
+            assert_eq!(w.terms.target, 0.0, "step {k}");
+        }
+        assert_eq!(w.reward, w.terms.total(), "step {k}");
+    }
+}
