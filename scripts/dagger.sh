@@ -35,6 +35,7 @@ attempts=(
   "residual-3t-long|as residual-3t, 20 iterations (500 episodes)|--iterations 20 --set env.residual=apf $CLONE"
   "residual-3t-long-plans|as residual-3t-long, each plan's label stored 10 times|--iterations 20 --plan-weight 10 --set env.residual=apf $CLONE"
   "residual-3t-plans|as residual-3t, each plan's label stored 10 times, 32 target poses|--plan-weight 10 --poses 32 --set env.residual=apf $CLONE"
+  "residual-3t-gate|as residual-3t, the student acting under env.residual_gate 0.05 in its rollouts and scores|--set env.residual=apf --set env.residual_gate=0.05 $CLONE"
 )
 
 for seed in $seeds; do

@@ -81,6 +81,9 @@ attempts=(
   "timed-planner-bc100|state comau-3t, the paper's reward, 200 planner episodes of v in the buffer and cloned (naf.bc_weight 100)|--set env.state=comau-3t --set naf.bc_weight=100 --init-replay PLANNER_DEMOS"
   "timed-planner-bc100-contact100|state comau-3t, +100 in contact, 200 planner episodes of v in the buffer and cloned (naf.bc_weight 100)|--set env.state=comau-3t --set reward.contact=100 --set naf.bc_weight=100 --init-replay PLANNER_DEMOS"
   "timed-planner-clone-only|state comau-3t, 200 planner episodes of v cloned (naf.bc_weight 1) with the TD term all but off (reward.scale 1e-9)|--set env.state=comau-3t --set reward.scale=1e-9 --set naf.bc_weight=1 --init-replay PLANNER_DEMOS"
+  "timed-window2-contact100|state comau-3t, +100 in contact, the tip term only in the last 2 s (reward.target_window)|--set env.state=comau-3t --set reward.contact=100 --set reward.target_window=2"
+  "timed-window2-contact500|state comau-3t, +500 in contact, the tip term only in the last 2 s|--set env.state=comau-3t --set reward.contact=500 --set reward.target_window=2"
+  "timed-window6-contact100|state comau-3t, +100 in contact, the tip term only in the last 6 s|--set env.state=comau-3t --set reward.contact=100 --set reward.target_window=6"
 )
 
 # evaluate RUN: its model on v and on iv, as eval-v.json and eval-iv.json, always against the

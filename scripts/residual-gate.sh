@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Setting v: the residual DAgger students (scripts/dagger.sh, runs/dagger/residual-*) acting
+# under env.residual_gate, which drops every correction whose entries are all small, so the
+# potential field acts alone there. Each student is scored on the 100 evaluation episodes of v
+# and on 100 held-out ones (seed 2000000, for choosing a gate without the evaluation episodes),
+# and for the gates of --fresh-gates on 1,000 more (seed 3000000: a collision rate of 0.07 on
+# 100 episodes is 7 +- 2.6 of them), beside the potential field alone. No training: about a
+# minute a student. Writes results/setting-v/residual-gate.csv.
+#
+# Usage: scripts/residual-gate.sh [--gates "0 0.02 0.05 0.1 0.2 0.3"] [--fresh-gates "0 0.05"]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+gates="0 0.02 0.05 0.1 0.2 0.3" fresh_gates="0 0.05"
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --gates) gates=$2; shift 2 ;;
+    --fresh-gates) fresh_gates=$2; shift 2 ;;
+    *) echo "unknown argument $1 (see the header of $0)" >&2; exit 2 ;;
+  esac
+done
+. scripts/lib.sh
+out=results/setting-v/residual-gate.csv
+score() { python3 -c "import json, sys; r = json.load(sys.stdin); print(f\"{r['collision_rate']:.2f},{r['reach_rate']:.2f}\")"; }
+fresh=(--seed 3000000 --episodes 1000)
+apf=("$colav" baseline --controller apf --setting v --json)
+{
+  echo "student,gate,v collision,v reach,held-out collision,held-out reach,1000 fresh collision,1000 fresh reach"
+  echo "apf (no student),-,$("${apf[@]}" | score),$("${apf[@]}" --seed 2000000 | score),$("${apf[@]}" "${fresh[@]}" | score)"
+  for m in runs/dagger/residual-*/model.safetensors; do
+    name=$(basename "$(dirname "$m")")
+    for g in $(printf '%s\n' $gates $fresh_gates | sort -gu); do
+      set=("$colav" eval --model "$m" --setting v --set env.residual_gate="$g" --json)
+      more=","
+      [[ " $fresh_gates " == *" $g "* ]] && more=$("${set[@]}" "${fresh[@]}" | score)
+      echo "$name,$g,$("${set[@]}" | score),$("${set[@]}" --seed 2000000 | score),$more"
+    done
+  done
+} > "$out.$$"
+mv "$out.$$" "$out"
+cat "$out"
