@@ -20,18 +20,19 @@ while [ $# -gt 0 ]; do
 done
 . scripts/lib.sh
 out=results/setting-v/residual-gate.csv
-score() { python3 -c "import json, sys; r = json.load(sys.stdin); print(f\"{r['collision_rate']:.2f},{r['reach_rate']:.2f}\")"; }
+# score [DECIMALS]: collision and reach rates of an evaluation's JSON on stdin.
+score() { python3 -c "import json, sys; r = json.load(sys.stdin); d = int(sys.argv[1]); print(f\"{r['collision_rate']:.{d}f},{r['reach_rate']:.{d}f}\")" "${1:-2}"; }
 fresh=(--seed 3000000 --episodes 1000)
 apf=("$colav" baseline --controller apf --setting v --json)
 {
   echo "student,gate,v collision,v reach,held-out collision,held-out reach,1000 fresh collision,1000 fresh reach"
-  echo "apf (no student),-,$("${apf[@]}" | score),$("${apf[@]}" --seed 2000000 | score),$("${apf[@]}" "${fresh[@]}" | score)"
+  echo "apf (no student),-,$("${apf[@]}" | score),$("${apf[@]}" --seed 2000000 | score),$("${apf[@]}" "${fresh[@]}" | score 3)"
   for m in runs/dagger/residual-*/model.safetensors; do
     name=$(basename "$(dirname "$m")")
     for g in $(printf '%s\n' $gates $fresh_gates | sort -gu); do
       set=("$colav" eval --model "$m" --setting v --set env.residual_gate="$g" --json)
       more=","
-      [[ " $fresh_gates " == *" $g "* ]] && more=$("${set[@]}" "${fresh[@]}" | score)
+      [[ " $fresh_gates " == *" $g "* ]] && more=$("${set[@]}" "${fresh[@]}" | score 3)
       echo "$name,$g,$("${set[@]}" | score),$("${set[@]}" --seed 2000000 | score),$more"
     done
   done

@@ -276,7 +276,7 @@ fn window_for(n: usize) -> usize {
     (n / 25).clamp(5, 51)
 }
 
-/// `training.png` of a run: episode return and mean TD loss per episode, raw and smoothed.
+/// `training.png` of a run: episode return and mean loss per episode, raw and smoothed.
 pub fn training(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
     let m = data::Metrics::read(&run.join("metrics.csv"))?;
     let returns = m.returns();
@@ -303,9 +303,15 @@ pub fn training(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
             legend: SeriesLabelPosition::LowerRight,
         },
         Panel {
-            title: format!("{name}: TD loss"),
+            title: format!("{name}: loss"),
             x_label: "training episode",
-            y_label: if log_loss { "mean TD loss (log scale)" } else { "mean TD loss" },
+            // The learner's loss is the TD loss plus the mu penalty and the cloning term when
+            // those are on (naf.mu_penalty, naf.bc_weight).
+            y_label: if log_loss {
+                "mean loss: TD + penalties (log scale)"
+            } else {
+                "mean loss: TD + penalties"
+            },
             y_range: None,
             log_y: log_loss,
             log2_x: false,

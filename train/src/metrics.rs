@@ -52,7 +52,8 @@ impl EpisodeRow {
 pub struct LearnerRow {
     /// Updates so far.
     pub updates: u64,
-    /// Mean TD loss since the last row.
+    /// Mean loss of the updates since the last row: the TD loss, plus the mu penalty and the
+    /// cloning term when they are on.
     pub loss: f64,
     /// Mean Q since the last row.
     pub mean_q: f64,
