@@ -5,7 +5,10 @@
 # and on 100 held-out ones (seed 2000000, for choosing a gate without the evaluation episodes),
 # and for the gates of --fresh-gates on 1,000 more (seed 3000000: a collision rate of 0.07 on
 # 100 episodes is 7 +- 2.6 of them), beside the potential field alone. No training: about a
-# minute a student. Writes results/setting-v/residual-gate.csv.
+# minute a student. Writes results/setting-v/residual-gate.csv, and
+# results/setting-v/dagger-reaches.csv: for every DAgger student (each as it acts in its own
+# configuration) and the potential field, the evaluation episodes of v it ends on the target and
+# those it collides in.
 #
 # Usage: scripts/residual-gate.sh [--gates "0 0.02 0.05 0.1 0.2 0.3"] [--fresh-gates "0 0.05"]
 set -euo pipefail
@@ -35,6 +38,26 @@ apf=("$colav" baseline --controller apf --setting v --json)
       [[ " $fresh_gates " == *" $g "* ]] && more=$("${set[@]}" "${fresh[@]}" | score 3)
       echo "$name,$g,$("${set[@]}" | score),$("${set[@]}" --seed 2000000 | score),$more"
     done
+  done
+} > "$out.$$"
+mv "$out.$$" "$out"
+cat "$out"
+# reaches: the evaluation episodes a --per-episode JSON on stdin reaches, collides in, and
+# reaches without a collision (space-separated indices).
+reaches() {
+  python3 -c '
+import json, sys
+r = json.load(sys.stdin)
+hit = {e["index"] for e in r["per_episode"] if e["hit_obstacle"] or e["hit_floor"]}
+on = {e["index"] for e in r["per_episode"] if e["final_distance"] <= r["reach_radius"]}
+print(",".join(" ".join(map(str, sorted(x))) for x in (on, hit, on - hit)))'
+}
+out=results/setting-v/dagger-reaches.csv
+{
+  echo "student,reached,collided,reached without a collision"
+  echo "apf (no student),$("${apf[@]}" --per-episode | reaches)"
+  for m in runs/dagger/*/model.safetensors; do
+    echo "$(basename "$(dirname "$m")"),$("$colav" eval --model "$m" --setting v --json --per-episode | reaches)"
   done
 } > "$out.$$"
 mv "$out.$$" "$out"

@@ -84,6 +84,8 @@ attempts=(
   "timed-window2-contact100|state comau-3t, +100 in contact, the tip term only in the last 2 s (reward.target_window)|--set env.state=comau-3t --set reward.contact=100 --set reward.target_window=2"
   "timed-window2-contact500|state comau-3t, +500 in contact, the tip term only in the last 2 s|--set env.state=comau-3t --set reward.contact=500 --set reward.target_window=2"
   "timed-window6-contact100|state comau-3t, +100 in contact, the tip term only in the last 6 s|--set env.state=comau-3t --set reward.contact=100 --set reward.target_window=6"
+  "timed-window4-contact500|state comau-3t, +500 in contact, the tip term only in the last 4 s|--set env.state=comau-3t --set reward.contact=500 --set reward.target_window=4"
+  "timed-window6-contact500|state comau-3t, +500 in contact, the tip term only in the last 6 s|--set env.state=comau-3t --set reward.contact=500 --set reward.target_window=6"
 )
 
 # evaluate RUN: its model on v and on iv, as eval-v.json and eval-iv.json, always against the
