@@ -33,10 +33,10 @@ apf=("$colav" baseline --controller apf --setting v --json)
   for m in runs/dagger/residual-*/model.safetensors; do
     name=$(basename "$(dirname "$m")")
     for g in $(printf '%s\n' $gates $fresh_gates | sort -gu); do
-      set=("$colav" eval --model "$m" --setting v --set env.residual_gate="$g" --json)
+      ev=("$colav" eval --model "$m" --setting v --set env.residual_gate="$g" --json)
       more=","
-      [[ " $fresh_gates " == *" $g "* ]] && more=$("${set[@]}" "${fresh[@]}" | score 3)
-      echo "$name,$g,$("${set[@]}" | score),$("${set[@]}" --seed 2000000 | score),$more"
+      [[ " $fresh_gates " == *" $g "* ]] && more=$("${ev[@]}" "${fresh[@]}" | score 3)
+      echo "$name,$g,$("${ev[@]}" | score),$("${ev[@]}" --seed 2000000 | score),$more"
     done
   done
 } > "$out.$$"

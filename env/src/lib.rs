@@ -337,7 +337,12 @@ impl ComauEnv {
             return true;
         }
         let window_steps = (window / self.cfg.env.dt).round() as u32;
-        self.cfg.env.episode_steps.saturating_sub(self.steps) < window_steps
+        self.steps_left() < window_steps
+    }
+
+    /// Control steps left in the episode (0 at and after its last).
+    fn steps_left(&self) -> u32 {
+        self.cfg.env.episode_steps.saturating_sub(self.steps)
     }
 
     /// Minimum distance between any capsule (column included) and the obstacle's surface.
@@ -386,10 +391,9 @@ impl ComauEnv {
     /// The time left as comau-3t holds it: as a fraction of the episode, and of
     /// [`TIME_LEFT_HORIZON`] (at most 1).
     fn time_left(&self) -> [f64; 2] {
-        let steps = self.cfg.env.episode_steps;
-        let left = steps.saturating_sub(self.steps) as f64;
+        let left = self.steps_left() as f64;
         let seconds = left * self.cfg.env.dt;
-        [left / steps as f64, (seconds / TIME_LEFT_HORIZON).min(1.0)]
+        [left / self.cfg.env.episode_steps as f64, (seconds / TIME_LEFT_HORIZON).min(1.0)]
     }
 
     /// Where the obstacle is seen from the arm's nearest surface point (any capsule, as

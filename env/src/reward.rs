@@ -6,7 +6,7 @@ use colav_config::RewardConfig;
 /// The three terms of the reward, each already negative (or zero).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Reward {
-    /// -c1 Huber_delta(d_T).
+    /// -c1 Huber_delta(d_T) (0 outside `reward.target_window`, which the simulator applies).
     pub target: f64,
     /// -c2 |a|^2 of the normalised action.
     pub action: f64,

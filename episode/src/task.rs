@@ -87,10 +87,8 @@ pub fn command(env: &ComauEnv, action: &[f64]) -> [f64; ACT_DIM] {
             let base = c.act(env);
             let r = a.map(|x| if x.is_nan() { 0.0 } else { x });
             let gated = r.iter().all(|x| x.abs() <= cfg.residual_gate);
-            std::array::from_fn(|i| {
-                let r = if gated { 0.0 } else { r[i] };
-                (base[i] + cfg.residual_scale * r).clamp(-1.0, 1.0)
-            })
+            let r = if gated { [0.0; ACT_DIM] } else { r };
+            std::array::from_fn(|i| (base[i] + cfg.residual_scale * r[i]).clamp(-1.0, 1.0))
         }
     }
 }
@@ -284,13 +282,11 @@ mod tests {
         let big = [0.05, 0.2, 0.0, 0.0, 0.0, 0.0];
         for k in 0..40 {
             let a = Controller::PotentialField.act(&alone);
-            let r = if k % 2 == 0 { small } else { big };
-            let c: [f64; ACT_DIM] =
-                std::array::from_fn(
-                    |i| {
-                        if k % 2 == 0 { a[i] } else { (a[i] + r[i]).clamp(-1.0, 1.0) }
-                    },
-                );
+            let (r, c) = if k % 2 == 0 {
+                (small, a)
+            } else {
+                (big, std::array::from_fn(|i| (a[i] + big[i]).clamp(-1.0, 1.0)))
+            };
             assert_eq!(task.step(&r), alone.step(&c), "step {k}");
         }
         // The gate is how corrections act, not what they are: the layout is the ungated one.
