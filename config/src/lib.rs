@@ -953,6 +953,16 @@ impl Scene {
                 self.env.state
             ),
         );
+        let (window, dt) = (self.reward.target_window, self.env.dt);
+        Checker::new("reward", errors).rule(
+            "target_window",
+            window,
+            window <= 0.0 || !(dt > 0.0) || (window / dt).round() >= 1.0,
+            format!(
+                "a window counts whole control steps, so it must be 0 (off) or at least half of env.dt ({:.3} s): a shorter one would never count the tip term",
+                dt / 2.0
+            ),
+        );
         let (t, o) = (&self.target, &self.obstacle);
         let lowest_target = if self.env.setting.random_target() { t.random_z } else { t.fixed[2] };
         let bottom = lowest_target + o.height_above_target - o.radius;
@@ -1484,6 +1494,18 @@ mod tests {
             let msg = validate(&c).unwrap_err().to_string();
             assert!(msg.contains(field) && msg.contains(says), "{ov}: {msg}");
         }
+    }
+
+    #[test]
+    fn a_target_window_shorter_than_half_a_step_is_refused() {
+        let mut c = Config::default();
+        c.apply_override("env.state=comau-3t").unwrap();
+        c.apply_override("reward.target_window=0.02").unwrap();
+        assert_eq!(invalid_fields(&c), vec!["reward.target_window"]);
+        let msg = validate(&c).unwrap_err().to_string();
+        assert!(msg.contains("half of env.dt (0.025 s)"), "{msg}");
+        c.apply_override("reward.target_window=0.025").unwrap();
+        assert!(invalid_fields(&c).is_empty(), "half a step rounds to one");
     }
 
     #[test]
