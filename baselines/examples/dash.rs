@@ -12,8 +12,7 @@ use colav_env::ComauEnv;
 fn main() {
     let mut cfg = Config::default();
     cfg.env.setting = Setting::V;
-    let (steps, n, radius) =
-        (cfg.env.episode_steps, cfg.run.eval_episodes, cfg.target.reach_radius);
+    let (steps, n) = (cfg.env.episode_steps, cfg.run.eval_episodes);
     println!("window s,collision,reach,reach without collision");
     for window in [0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0] {
         let window_steps = (window / cfg.env.dt).round() as u32;
@@ -22,11 +21,6 @@ fn main() {
             if dash { Controller::Straight } else { Controller::PotentialField }.act(env)
         });
         let r = colav_eval::evaluate(&cfg, "dash", n, cfg.run.eval_seed, &mut actor, None).unwrap();
-        let clean = r.per_episode.iter().filter(|e| {
-            let s = &e.stats;
-            s.final_distance <= radius && !(s.hit_obstacle || s.hit_floor)
-        });
-        let clean = clean.count() as f64 / n as f64;
-        println!("{window},{:.2},{:.2},{clean:.2}", r.collision_rate, r.reach_rate);
+        println!("{window},{:.2},{:.2},{:.2}", r.collision_rate, r.reach_rate, r.clean_reach_rate);
     }
 }

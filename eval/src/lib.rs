@@ -78,6 +78,9 @@ pub struct Report {
     pub floor_collision_rate: f64,
     /// Share of episodes ending with the tip within `reach_radius` of the target.
     pub reach_rate: f64,
+    /// Share of episodes ending within `reach_radius` with no collision in them: the reach
+    /// that counts where the obstacle can be touched on the way (an adversary's catch).
+    pub clean_reach_rate: f64,
     /// Mean share of steps with the tip within `reach_radius`.
     pub time_on_target: f64,
     /// Mean tip-target distance at the end, metres.
@@ -127,6 +130,7 @@ impl Report {
             obstacle_collision_rate: share(&|r| r.hit_obstacle),
             floor_collision_rate: share(&|r| r.hit_floor),
             reach_rate: share(&|r| r.reached()),
+            clean_reach_rate: share(&|r| r.reached() && !r.collided()),
             time_on_target: mean(&|r| r.time_on_target),
             mean_final_distance: mean(&|r| r.final_distance),
             min_clearance: Distribution::of(&clearances),
@@ -142,7 +146,7 @@ impl Report {
         format!(
             "policy {} | setting {} | {} episodes (seed {})\n\
              collision rate       {:.3}  (obstacle {:.3}, floor {:.3})\n\
-             reach rate           {:.3}  (tip within {:.0} mm at the end)\n\
+             reach rate           {:.3}  (tip within {:.0} mm at the end; {:.3} without a collision)\n\
              time on target       {:.3}\n\
              mean final distance  {:.4} m\n\
              min clearance (m)    min {:.4}  p05 {:.4}  median {:.4}  mean {:.4}  max {:.4}\n\
@@ -156,6 +160,7 @@ impl Report {
             self.floor_collision_rate,
             self.reach_rate,
             self.reach_radius * 1000.0,
+            self.clean_reach_rate,
             self.time_on_target,
             self.mean_final_distance,
             c.min,
@@ -391,6 +396,31 @@ mod tests {
     }
 
     #[test]
+    fn a_reach_in_an_episode_that_touched_is_not_a_clean_reach() {
+        let episode = |index: u32, d_target: f64, d_obstacle: f64| {
+            let at = |d_obstacle| colav_env::StepInfo {
+                d_target,
+                d_obstacle,
+                d_floor: 1.0,
+                ..Default::default()
+            };
+            let mut stats = EpisodeStats::start(&at(0.3), 0.05);
+            stats.record(&at(d_obstacle));
+            stats.record(&at(0.3));
+            EpisodeResult { index, seed: index as u64, stats }
+        };
+        let results = vec![
+            episode(0, 0.01, 0.0),  // on target, caught on the way
+            episode(1, 0.01, 0.02), // on target, clear
+            episode(2, 0.40, 0.02), // clear, off target
+            episode(3, 0.40, -0.01),
+        ];
+        let r = Report::from_episodes("p", &Config::default(), 1, results);
+        assert_eq!((r.collision_rate, r.reach_rate, r.clean_reach_rate), (0.5, 0.5, 0.25));
+        assert!(r.to_text().contains("0.250 without a collision"), "{}", r.to_text());
+    }
+
+    #[test]
     fn same_seed_same_report_and_metrics_are_consistent() {
         let mut cfg = Config::default();
         cfg.env.setting = Setting::IV;
@@ -408,11 +438,14 @@ mod tests {
         }
         let reached = a.per_episode.iter().filter(|r| r.stats.final_distance <= 0.05).count();
         assert_eq!(a.reach_rate, reached as f64 / 8.0);
+        let clean = a.per_episode.iter().filter(|r| r.stats.reached() && !r.stats.collided());
+        assert_eq!(a.clean_reach_rate, clean.count() as f64 / 8.0);
         let json: serde_json::Value = serde_json::from_str(&a.to_json()).unwrap();
         for key in [
             "episodes",
             "collision_rate",
             "reach_rate",
+            "clean_reach_rate",
             "time_on_target",
             "mean_final_distance",
             "min_clearance",

@@ -17,6 +17,7 @@ def evaluate(
     (6,), on the evaluation episodes ``colav eval`` runs: episode k is reset from
     ``episode_seed(seed, k)``, ``seed`` defaults to ``EVAL_SEED`` and ``episodes`` to 100.
     Returns ``colav eval --json``'s report as a dict: ``collision_rate``, ``reach_rate``,
+    ``clean_reach_rate`` (on target at the end of an episode without a collision),
     ``time_on_target``, ``mean_final_distance``, ``min_clearance`` (min, p05, median, mean,
     max), ``mean_return``, and with ``per_episode=True`` every episode's statistics."""
     label = name if name is not None else getattr(policy, "__name__", type(policy).__name__)

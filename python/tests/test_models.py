@@ -9,7 +9,8 @@ from conftest import read_trace
 
 import colav
 
-METRICS = ["collision_rate", "obstacle_collision_rate", "floor_collision_rate", "reach_rate"]
+METRICS = ["collision_rate", "obstacle_collision_rate", "floor_collision_rate", "reach_rate",
+           "clean_reach_rate"]
 MEASURES = ["time_on_target", "mean_final_distance", "mean_return"]
 
 
