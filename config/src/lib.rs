@@ -954,10 +954,12 @@ impl Scene {
             ),
         );
         let (window, dt) = (self.reward.target_window, self.env.dt);
+        // An invalid dt has its own error; the window is not judged against it.
+        let dt_checked = dt.is_finite() && dt > 0.0;
         Checker::new("reward", errors).rule(
             "target_window",
             window,
-            window <= 0.0 || !(dt > 0.0) || (window / dt).round() >= 1.0,
+            window <= 0.0 || !dt_checked || (window / dt).round() >= 1.0,
             format!(
                 "a window counts whole control steps, so it must be 0 (off) or at least half of env.dt ({:.3} s): a shorter one would never count the tip term",
                 dt / 2.0
