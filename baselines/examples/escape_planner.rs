@@ -7,13 +7,16 @@
 //! (`MARGIN` in metres in the environment) and keeps the most clearance. It sees the future, which no policy of the state does: what it reaches bounds
 //! what a policy could, and its plans show what a policy would have to learn.
 //! Run: `cargo run --release -p colav-baselines --example escape_planner [EVERY [EPISODES
-//! [TRACE.csv]]] [--set KEY=VALUE]... [--demos FILE]` (plans tried every EVERY steps, default 5;
+//! [TRACE.csv]]] [--set KEY=VALUE]... [--demos FILE] [--escape] [--refuge ANGLE]` (plans tried every EVERY steps, default 5;
 //! 100 episodes; a trace for `colav render --trace` and `colav view --trace`; `--demos` runs the
 //! run seed's demonstration episodes instead of the evaluation ones and writes them as a replay
-//! file for `colav train-sync --init-replay`).
+//! file for `colav train-sync --init-replay`; `--escape`: where the potential field would be
+//! caught and no plan onto the target is found, it escapes, `planner::Search::escape`;
+//! `--refuge ANGLE`: between plans it holds the home pose turned to base angle ANGLE, radians,
+//! instead of following the potential field).
 
 use colav_baselines::PotentialField;
-use colav_baselines::planner::{Planner, Search};
+use colav_baselines::planner::{Base, Planner, Search};
 use colav_config::{Config, Setting};
 use colav_env::ComauEnv;
 
@@ -29,13 +32,15 @@ struct Args {
     episodes: u32,
     trace: Option<String>,
     demos: Option<std::path::PathBuf>,
+    escape: bool,
+    refuge: Option<f64>,
     cfg: Config,
 }
 
 fn parse_args() -> Args {
     let mut cfg = Config::default();
     cfg.env.setting = Setting::V;
-    let (mut positional, mut demos) = (Vec::new(), None);
+    let (mut positional, mut demos, mut escape, mut refuge) = (Vec::new(), None, false, None);
     let mut it = std::env::args().skip(1);
     while let Some(a) = it.next() {
         match a.as_str() {
@@ -44,6 +49,10 @@ fn parse_args() -> Args {
                 cfg.apply_override(&kv).unwrap_or_else(|e| panic!("--set {kv}: {e}"));
             }
             "--demos" => demos = Some(it.next().expect("--demos FILE").into()),
+            "--escape" => escape = true,
+            "--refuge" => {
+                refuge = Some(it.next().expect("--refuge ANGLE").parse().expect("radians"))
+            }
             _ => positional.push(a),
         }
     }
@@ -56,20 +65,23 @@ fn parse_args() -> Args {
         episodes: number(1, 100),
         trace: positional.get(2).cloned(),
         demos,
+        escape,
+        refuge,
         cfg,
     }
 }
 
 fn main() {
-    let Args { every, episodes, trace, demos, cfg } = parse_args();
+    let Args { every, episodes, trace, demos, escape, refuge, cfg } = parse_args();
     let mut trace = trace.map(|p| colav_eval::Trace::create(p.as_ref()).unwrap());
-    let search = Search { every, margin: margin(), poses: 16, seed: 7 };
-    let mut planner = Planner::new(PotentialField::new(&cfg.controllers), search);
+    let search = Search { every, margin: margin(), poses: 16, seed: 7, escape };
+    let base = refuge.map_or(Base::Field(PotentialField::new(&cfg.controllers)), Base::refuge);
+    let mut planner = Planner::new(base, search);
     let mut commits = Vec::new();
     let mut act = |e: &ComauEnv| {
         let a = planner.act(e);
         if e.steps() + 1 == e.scene().env.episode_steps {
-            commits.push(planner.committed());
+            commits.push((planner.committed(), planner.escaped()));
         }
         a
     };
@@ -86,18 +98,25 @@ fn main() {
     };
     println!("collision_rate,reach_rate,time_on_target,mean_final_distance");
     println!("{}", r.headline_csv());
-    for (k, c) in commits.iter().enumerate() {
-        if let Some(c) = c {
-            let e = &r.per_episode[k].stats;
+    for (k, (c, x)) in commits.iter().enumerate() {
+        let e = &r.per_episode[k].stats;
+        for c in x.iter().chain(c) {
             println!(
-                "episode {k}: {} from step {}, least clearance from then {:.3e} m, final distance {:.3} m",
-                c.kind, c.step, c.least, e.final_distance
+                "episode {k}: {} from step {}, least clearance from then {:.3e} m, final distance {:.3} m, collided {}",
+                c.kind,
+                c.step,
+                c.least,
+                e.final_distance,
+                e.collided()
             );
         }
     }
-    let least = commits.iter().flatten().map(|c| c.least).fold(f64::INFINITY, f64::min);
-    println!("least clearance after a plan began: {least:.3e} m");
-    println!("plans committed in {} of {episodes} episodes", commits.iter().flatten().count());
+    let plans = || commits.iter().flat_map(|(c, x)| c.iter().chain(x));
+    let least = plans().map(|c| c.least).fold(f64::INFINITY, f64::min);
+    println!("least clearance after a plan or an escape began: {least:.3e} m");
+    let escapes = commits.iter().filter(|(_, x)| x.is_some()).count();
+    let onto = commits.iter().filter(|(c, _)| c.is_some()).count();
+    println!("plans committed in {onto} of {episodes} episodes, escapes in {escapes}");
 }
 
 /// Runs the planner on the run seed's demonstration episodes (never the evaluation ones, as
