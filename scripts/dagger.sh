@@ -36,6 +36,9 @@ attempts=(
   "residual-3t-long-plans|as residual-3t-long, each plan's label stored 10 times|--iterations 20 --plan-weight 10 --set env.residual=apf $CLONE"
   "residual-3t-plans|as residual-3t, each plan's label stored 10 times, 32 target poses|--plan-weight 10 --poses 32 --set env.residual=apf $CLONE"
   "residual-3t-gate|as residual-3t, the student acting under env.residual_gate 0.05 in its rollouts and scores|--set env.residual=apf --set env.residual_gate=0.05 $CLONE"
+  "residual-3t-gate-escape|as residual-3t-gate, the teacher also escaping where the field would be caught (--escape)|--escape --set env.residual=apf --set env.residual_gate=0.05 $CLONE"
+  "residual-3t-gate-escape-plans|as residual-3t-gate-escape, each label from a plan or an escape stored 10 times|--escape --plan-weight 10 --set env.residual=apf --set env.residual_gate=0.05 $CLONE"
+  "clone-3t-refuge|a plain student (as clone-3t), the teacher holding the refuge (home turned to base angle -2.6 rad) between its plans (--refuge -2.6)|--refuge -2.6 $CLONE"
 )
 
 for seed in $seeds; do

@@ -18,16 +18,20 @@
 //!
 //! Run: `cargo run --release -p colav-baselines --example dagger -- --out DIR [--iterations 8]
 //! [--episodes 25] [--updates 20000] [--beta 0] [--every 5] [--poses 16] [--plan-weight 1]
-//! [--set KEY=VALUE]...`; DIR gets
+//! [--escape] [--refuge ANGLE] [--set KEY=VALUE]...`; DIR gets
 //! dagger.csv (one row per iteration), model.safetensors (for `colav eval --model`), eval-v.json
 //! and eval-iv.json. `--beta B`: in iteration i > 0 each step follows the teacher with
 //! probability B^i instead of the student (0: the student alone, as Ross et al. recommend).
 //! `--poses N`: the teacher's plans may end in N inverse-kinematics poses on the target.
 //! `--plan-weight K`: a label that comes from a plan is stored K times (the plans' labels are
-//! a few in a hundred, among the potential field's).
+//! a few in a hundred, among the potential field's). `--escape`: the teacher also escapes
+//! where the field would be caught ([`Search::escape`]; its escapes count as plans).
+//! `--refuge ANGLE`: between plans the teacher holds the home pose turned to base angle ANGLE
+//! (radians) instead of following the potential field ([`Base::Hold`]; for a residual student
+//! its labels are still corrections to the field).
 
 use colav_baselines::PotentialField;
-use colav_baselines::planner::{Search, Teacher};
+use colav_baselines::planner::{Base, Search, Teacher};
 use colav_config::{Config, Setting};
 use colav_env::{ACT_DIM, ComauEnv, SimRng, derive_seed};
 use colav_episode::{Actor, Flow, Transition};
@@ -49,6 +53,8 @@ struct Args {
     every: u32,
     poses: usize,
     plan_weight: u32,
+    escape: bool,
+    refuge: Option<f64>,
     cfg: Config,
 }
 
@@ -64,6 +70,8 @@ fn parse_args() -> Args {
         every: 5,
         poses: 16,
         plan_weight: 1,
+        escape: false,
+        refuge: None,
         cfg: Config::default(),
     };
     let mut it = std::env::args().skip(1);
@@ -78,6 +86,8 @@ fn parse_args() -> Args {
             "--every" => a.every = value().parse().expect("--every STEPS"),
             "--poses" => a.poses = value().parse().expect("--poses N"),
             "--plan-weight" => a.plan_weight = value().parse().expect("--plan-weight K"),
+            "--escape" => a.escape = true,
+            "--refuge" => a.refuge = Some(value().parse().expect("--refuge ANGLE in radians")),
             "--set" => {
                 let kv = value();
                 cfg.apply_override(&kv).unwrap_or_else(|e| panic!("--set {kv}: {e}"));
@@ -160,15 +170,28 @@ fn scored(cfg: &Config, setting: Setting, policy: &Policy) -> colav_eval::Report
 }
 
 fn main() {
-    let Args { out, iterations, episodes, updates, beta, every, poses, plan_weight, cfg } =
-        parse_args();
+    let Args {
+        out,
+        iterations,
+        episodes,
+        updates,
+        beta,
+        every,
+        poses,
+        plan_weight,
+        escape,
+        refuge,
+        cfg,
+    } = parse_args();
     std::fs::create_dir_all(&out).unwrap();
     let (mut agent, mut sgd, _) = colav_train::fresh_learner(&cfg);
     let capacity = (iterations * episodes * cfg.env.episode_steps * plan_weight) as usize;
     let layout = colav_train::layout_for(&cfg);
     let mut replay = Replay::new(capacity, layout.obs_dim, layout.act_dim);
-    let search = Search { every, margin: MARGIN, poses, seed: derive_seed(cfg.run.seed, 7) };
-    let mut teacher = Teacher::new(PotentialField::new(&cfg.controllers), search);
+    let seed = derive_seed(cfg.run.seed, 7);
+    let search = Search { every, margin: MARGIN, poses, seed, escape };
+    let base = refuge.map_or(Base::Field(PotentialField::new(&cfg.controllers)), Base::refuge);
+    let mut teacher = Teacher::new(base, search);
     let stream = derive_seed(cfg.run.seed, colav_train::seeds::DEMOS);
     let mut rng = SimRng::seed_from_u64(derive_seed(cfg.run.seed, 8));
     let mut csv = std::fs::File::create(out.join("dagger.csv")).unwrap();
