@@ -23,18 +23,19 @@ while [ $# -gt 0 ]; do
 done
 . scripts/lib.sh
 out=results/setting-v/residual-gate.csv
-# score [DECIMALS]: collision and reach rates of an evaluation's JSON on stdin.
-score() { python3 -c "import json, sys; r = json.load(sys.stdin); d = int(sys.argv[1]); print(f\"{r['collision_rate']:.{d}f},{r['reach_rate']:.{d}f}\")" "${1:-2}"; }
+# score [DECIMALS]: collision, reach and clean reach (on target without a collision) rates of an
+# evaluation's JSON on stdin.
+score() { python3 -c "import json, sys; r = json.load(sys.stdin); d = int(sys.argv[1]); print(','.join(f'{r[k]:.{d}f}' for k in ('collision_rate', 'reach_rate', 'clean_reach_rate')))" "${1:-2}"; }
 fresh=(--seed 3000000 --episodes 1000)
 apf=("$colav" baseline --controller apf --setting v --json)
 {
-  echo "student,gate,v collision,v reach,held-out collision,held-out reach,1000 fresh collision,1000 fresh reach"
+  echo "student,gate,v collision,v reach,v clean reach,held-out collision,held-out reach,held-out clean reach,1000 fresh collision,1000 fresh reach,1000 fresh clean reach"
   echo "apf (no student),-,$("${apf[@]}" | score),$("${apf[@]}" --seed 2000000 | score),$("${apf[@]}" "${fresh[@]}" | score 3)"
   for m in runs/dagger/residual-*/model.safetensors; do
     name=$(basename "$(dirname "$m")")
     for g in $(printf '%s\n' $gates $fresh_gates | sort -gu); do
       ev=("$colav" eval --model "$m" --setting v --set env.residual_gate="$g" --json)
-      more=","
+      more=",,"
       [[ " $fresh_gates " == *" $g "* ]] && more=$("${ev[@]}" "${fresh[@]}" | score 3)
       echo "$name,$g,$("${ev[@]}" | score),$("${ev[@]}" --seed 2000000 | score),$more"
     done
