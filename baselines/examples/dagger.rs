@@ -25,7 +25,8 @@
 //! `--poses N`: the teacher's plans may end in N inverse-kinematics poses on the target.
 //! `--plan-weight K`: a label that comes from a plan is stored K times (the plans' labels are
 //! a few in a hundred, among the potential field's). `--escape`: the teacher also escapes
-//! where the field would be caught ([`Search::escape`]; its escapes count as plans).
+//! where its base controller (the field, or the refuge) would be caught ([`Search::escape`];
+//! its escapes count as plans).
 //! `--refuge ANGLE`: between plans the teacher holds the home pose turned to base angle ANGLE
 //! (radians) instead of following the potential field ([`Base::Hold`]; for a residual student
 //! its labels are still corrections to the field).

@@ -15,7 +15,7 @@ fn main() {
     let (steps, n) = (cfg.env.episode_steps, cfg.run.eval_episodes);
     println!("window s,collision,reach,reach without collision");
     for window in [0.0, 0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0] {
-        let window_steps = (window / cfg.env.dt).round() as u32;
+        let window_steps = cfg.env.whole_steps(window);
         let mut actor = colav_eval::StateFeedback(|env: &ComauEnv| {
             let dash = steps - env.steps() <= window_steps;
             if dash { Controller::Straight } else { Controller::PotentialField }.act(env)

@@ -10,8 +10,9 @@
 //! [TRACE.csv]]] [--set KEY=VALUE]... [--demos FILE] [--escape] [--refuge ANGLE]` (plans tried every EVERY steps, default 5;
 //! 100 episodes; a trace for `colav render --trace` and `colav view --trace`; `--demos` runs the
 //! run seed's demonstration episodes instead of the evaluation ones and writes them as a replay
-//! file for `colav train-sync --init-replay`; `--escape`: where the potential field would be
-//! caught and no plan onto the target is found, it escapes, `planner::Search::escape`;
+//! file for `colav train-sync --init-replay`; `--escape`: where its base controller (the field,
+//! or the refuge) would be caught and no plan onto the target is found, it escapes,
+//! `planner::Search::escape`;
 //! `--refuge ANGLE`: between plans it holds the home pose turned to base angle ANGLE, radians,
 //! instead of following the potential field).
 

@@ -10,8 +10,8 @@
 //!
 //! With [`Search::escape`] it also escapes: where the base controller's own future touches the
 //! obstacle and no plan onto the target is found, it tries moves through home poses turned to
-//! other base angles, held there or handing back to the base controller, and takes the one that keeps
-//! clear to the episode's end with the most clearance.
+//! other base angles, held there or handing back to the base controller, and takes the one
+//! that keeps clear to the episode's end with the most clearance.
 //!
 //! [`Planner`] acts in its own episodes; [`Teacher`] labels the states another policy brings the
 //! arm to (DAgger), following the plan it last chose as far as it stays feasible from there.
@@ -364,7 +364,7 @@ impl Teacher {
         Self { base, search, goals: Vec::new(), route: None }
     }
 
-    /// Whether the last label came from a plan (not the potential base).
+    /// Whether the last label came from a plan or an escape (not the base controller).
     pub fn planning(&self) -> bool {
         self.route.is_some()
     }

@@ -959,7 +959,7 @@ impl Scene {
         Checker::new("reward", errors).rule(
             "target_window",
             window,
-            window <= 0.0 || !dt_checked || (window / dt).round() >= 1.0,
+            window <= 0.0 || !dt_checked || self.env.whole_steps(window) >= 1,
             format!(
                 "a window counts whole control steps, so it must be 0 (off) or at least half of env.dt ({:.3} s): a shorter one would never count the tip term",
                 dt / 2.0
@@ -1098,6 +1098,11 @@ mod rules {
 use rules::*;
 
 impl EnvConfig {
+    /// `seconds` as whole control steps, rounded to the nearest (a `reward.target_window`, say).
+    pub fn whole_steps(&self, seconds: f64) -> u32 {
+        (seconds / self.dt).round() as u32
+    }
+
     fn check(&self, c: &mut Checker) {
         let e = self;
         check!(c, e.dt, positive);

@@ -336,8 +336,7 @@ impl ComauEnv {
         if window == 0.0 {
             return true;
         }
-        let window_steps = (window / self.cfg.env.dt).round() as u32;
-        self.steps_left() < window_steps
+        self.steps_left() < self.cfg.env.whole_steps(window)
     }
 
     /// Control steps left in the episode (0 at and after its last).
