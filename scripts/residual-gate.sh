@@ -5,8 +5,8 @@
 # and on 100 held-out ones (seed 2000000, for choosing a gate without the evaluation episodes),
 # and for the gates of --fresh-gates on 1,000 more (seed 3000000: a collision rate of 0.07 on
 # 100 episodes is 7 +- 2.6 of them), beside the potential field alone. No training: a few
-# seconds a student (1,000 episodes of v take about 1.4 s on one core). Writes results/setting-v/residual-gate.csv, and
-# results/setting-v/dagger-reaches.csv: for every DAgger student (each as it acts in its own
+# seconds a student (1,000 episodes of v take about 1.4 s on one core). Writes
+# results/setting-v/residual-gate.csv, and results/setting-v/dagger-reaches.csv: for every DAgger student (each as it acts in its own
 # configuration) and the potential field, the evaluation episodes of v it ends on the target and
 # those it collides in.
 #
