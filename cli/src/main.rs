@@ -36,7 +36,8 @@ enum Command {
     /// Draw PNG charts of runs: each run's training (return and TD loss per episode, raw and
     /// smoothed) and learning curve; with several runs, their curves on one chart, grouped by
     /// name without a trailing -s<seed>, with the mean and spread over seeds; with --trace, one
-    /// episode's tip-target distance and clearance.
+    /// episode's tip-target distance and clearance; with --scaling or --peers, the results of
+    /// scripts/scaling.sh or scripts/peers.sh.
     Plot(PlotArgs),
     /// Draw one episode as an animated GIF: the arm from the side and from above, the target,
     /// the obstacle and the shortest line to it, with tip-target distance and clearance on each
@@ -340,7 +341,7 @@ struct ActorArgs {
 #[derive(Args)]
 struct PlotArgs {
     /// Run directories (each with metrics.csv; eval_curve.csv for the learning curve).
-    #[arg(value_name = "RUN", required_unless_present_any = ["trace", "scaling"])]
+    #[arg(value_name = "RUN", required_unless_present_any = ["trace", "scaling", "peers"])]
     runs: Vec<PathBuf>,
     /// Where the PNGs go [default: each run's own directory; for the comparison of several
     /// runs, their common parent].
@@ -353,6 +354,10 @@ struct PlotArgs {
     /// 234,000 transitions against the number of actors.
     #[arg(long, value_name = "FILE.csv")]
     scaling: Option<PathBuf>,
+    /// The peers.csv of scripts/peers.sh, drawn as <its name>.png: reach and collision rate of
+    /// every training against its wall clock, one column per setting.
+    #[arg(long, value_name = "FILE.csv")]
+    peers: Option<PathBuf>,
     /// The trace's episode [default: its first].
     #[arg(long, requires = "trace")]
     episode: Option<u64>,
@@ -626,13 +631,19 @@ fn plot(args: PlotArgs) -> Result<()> {
         anyhow::ensure!(!with_curve.is_empty(), "no run has an eval_curve.csv to compare");
         made.push(colav_plot::compare(&colav_plot::group(&with_curve), &dir.join("compare.png"))?);
     }
-    if let Some(csv) = &args.scaling {
+    // A results CSV's chart: <its name>.png in --out, or beside it.
+    let png_of = |csv: &std::path::Path| {
         let dir = args
             .out
             .clone()
             .unwrap_or_else(|| csv.parent().map(std::path::Path::to_path_buf).unwrap_or_default());
-        let name = csv.file_stem().unwrap_or_default().to_string_lossy().into_owned() + ".png";
-        made.push(colav_plot::scaling(csv, &dir.join(name))?);
+        dir.join(csv.file_stem().unwrap_or_default().to_string_lossy().into_owned() + ".png")
+    };
+    if let Some(csv) = &args.scaling {
+        made.push(colav_plot::scaling(csv, &png_of(csv))?);
+    }
+    if let Some(csv) = &args.peers {
+        made.push(colav_plot::peers(csv, &png_of(csv))?);
     }
     if let Some(trace) = &args.trace {
         let radius = args.reach_radius.unwrap_or(Config::default().target.reach_radius);

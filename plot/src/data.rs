@@ -1,5 +1,6 @@
 //! The CSV files the charts read: a header naming the columns, numbers below (empty fields are
-//! NaN), as colav writes them.
+//! NaN), as colav writes them; a field in double quotes may hold commas (Python's csv module
+//! quotes the CPU's name in the peers experiment's file).
 
 use std::path::Path;
 
@@ -11,6 +12,25 @@ pub struct Table {
     header: Vec<String>,
     rows: Vec<Vec<f64>>,
     kinds: Vec<String>,
+    /// The rows as read, for [`Table::text`].
+    lines: Vec<String>,
+}
+
+/// A CSV line's fields, a field in double quotes taken whole and without its quotes.
+fn split(line: &str) -> Vec<String> {
+    if !line.contains('"') {
+        return line.split(',').map(str::to_string).collect();
+    }
+    let (mut out, mut field, mut quoted) = (Vec::new(), String::new(), false);
+    for c in line.chars() {
+        match c {
+            '"' => quoted = !quoted,
+            ',' if !quoted => out.push(std::mem::take(&mut field)),
+            c => field.push(c),
+        }
+    }
+    out.push(field);
+    out
 }
 
 impl Table {
@@ -28,12 +48,20 @@ impl Table {
             .collect();
         let mut rows = Vec::new();
         let mut kinds = Vec::new();
+        let mut raw = Vec::new();
         for l in lines.filter(|l| !l.is_empty()) {
-            let fields: Vec<&str> = l.split(',').collect();
-            kinds.push(fields[0].to_string());
-            rows.push(fields.iter().map(|f| f.trim().parse().unwrap_or(f64::NAN)).collect());
+            let f = split(l);
+            kinds.push(f[0].clone());
+            rows.push(f.iter().map(|f| f.trim().parse().unwrap_or(f64::NAN)).collect());
+            raw.push(l.to_string());
         }
-        Ok(Self { path: name, header, rows, kinds })
+        Ok(Self { path: name, header, rows, kinds, lines: raw })
+    }
+
+    /// Column `name` as text, one value per row.
+    pub fn text(&self, name: &str) -> Result<Vec<String>, PlotError> {
+        let i = self.index(name)?;
+        Ok(self.lines.iter().map(|l| split(l).into_iter().nth(i).unwrap_or_default()).collect())
     }
 
     fn index(&self, name: &str) -> Result<usize, PlotError> {

@@ -2,7 +2,8 @@
 //! raw and smoothed: the paper's Fig. 3, top), its evaluation curve (reach and collision rate
 //! against training episodes), several runs' curves with their mean and spread over seeds
 //! (Fig. 4), and one episode of a trace (tip-target distance and clearance: Fig. 3 bottom,
-//! Fig. 5), and an episode as an animated GIF of the arm ([`episode`]). Text is drawn with a
+//! Fig. 5), the scaling and peers experiments' results, and an episode as an animated GIF of
+//! the arm ([`episode`]). Text is drawn with a
 //! bundled font (DejaVu Sans), never one looked up on the system.
 
 pub mod data;
@@ -102,6 +103,17 @@ fn name_of(path: &Path) -> String {
     path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default()
 }
 
+/// What a panel's x values are.
+#[derive(Clone, Copy, PartialEq)]
+enum XScale {
+    /// The values themselves.
+    Linear,
+    /// log2 of what is shown (labelled 1, 2, 4, ...).
+    Log2,
+    /// log10 of what is shown (labelled with the values, to two significant digits).
+    Log10,
+}
+
 /// One chart panel.
 struct Panel<'a> {
     title: String,
@@ -110,8 +122,9 @@ struct Panel<'a> {
     y_range: Option<(f64, f64)>,
     /// The values are log10 of what is shown: the axis is labelled with the values themselves.
     log_y: bool,
-    /// The x values are log2 of what is shown (labelled 1, 2, 4, ...).
-    log2_x: bool,
+    x_scale: XScale,
+    /// The x axis's span [default: the points' own].
+    x_range: Option<(f64, f64)>,
     series: Vec<Series<'a>>,
     /// Horizontal reference lines with their labels.
     marks: Vec<(f64, String)>,
@@ -137,6 +150,9 @@ fn bounds(p: &Panel<'_>) -> ((f64, f64), (f64, f64)) {
     }
     if !x.0.is_finite() {
         (x, y) = ((0.0, 1.0), (0.0, 1.0));
+    }
+    if let Some(r) = p.x_range {
+        x = r;
     }
     if x.1 <= x.0 {
         x.1 = x.0 + 1.0;
@@ -165,10 +181,13 @@ where
     macro_rules! body {
         ($chart:ident) => {{
             let y_fmt = |v: &f64| tick(*v, y1 - y0, p.log_y);
-            let x_fmt = |v: &f64| {
-                if p.log2_x { format!("{:.0}", 2f64.powf(*v)) } else { format!("{v:.0}") }
+            let x_fmt = |v: &f64| match p.x_scale {
+                XScale::Linear => format!("{v:.0}"),
+                XScale::Log2 => format!("{:.0}", 2f64.powf(*v)),
+                XScale::Log10 => tick(*v, x1 - x0, true),
             };
-            let x_labels = if p.log2_x { (x1 - x0).round() as usize + 1 } else { 10 };
+            let x_labels =
+                if p.x_scale == XScale::Log2 { (x1 - x0).round() as usize + 1 } else { 10 };
             $chart
                 .configure_mesh()
                 .x_desc(p.x_label)
@@ -250,11 +269,17 @@ fn tick(v: f64, span: f64, log: bool) -> String {
 
 /// Draws panels stacked top to bottom into `path`.
 fn chart(path: &Path, panels: &[Panel<'_>]) -> Result<(), PlotError> {
+    grid(path, panels, 1)
+}
+
+/// Draws panels into `path` in rows of `columns`, left to right, then top to bottom.
+fn grid(path: &Path, panels: &[Panel<'_>], columns: usize) -> Result<(), PlotError> {
     register_font();
     let err = draw_err(path);
     let root = BitMapBackend::new(path, SIZE).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-    for (area, p) in root.split_evenly((panels.len(), 1)).iter().zip(panels) {
+    let rows = panels.len().div_ceil(columns.max(1));
+    for (area, p) in root.split_evenly((rows, columns.max(1))).iter().zip(panels) {
         draw_panel(area, p).map_err(&err)?;
     }
     root.present().map_err(|e| err(e.to_string()))
@@ -294,7 +319,8 @@ pub fn training(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
             y_label: "return (sum of unscaled rewards)",
             y_range: None,
             log_y: false,
-            log2_x: false,
+            x_scale: XScale::Linear,
+            x_range: None,
             series: vec![
                 Series::faint("per episode", &returns, PALETTE[0]),
                 Series::line(format!("moving mean of {w}"), &ret_s, PALETTE[0]),
@@ -314,7 +340,8 @@ pub fn training(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
             },
             y_range: None,
             log_y: log_loss,
-            log2_x: false,
+            x_scale: XScale::Linear,
+            x_range: None,
             series: vec![
                 Series::faint("per episode", &loss, PALETTE[1]),
                 Series::line("moving mean", &loss_s, PALETTE[1]),
@@ -340,7 +367,8 @@ pub fn eval_curve(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
         y_label: "share of evaluation episodes",
         y_range: Some((-0.02, 1.02)),
         log_y: false,
-        log2_x: false,
+        x_scale: XScale::Linear,
+        x_range: None,
         series: vec![
             Series::line("reach rate (tip within the radius at the end)", &reach, PALETTE[2]),
             Series::line("collision rate", &coll, PALETTE[1]),
@@ -456,7 +484,8 @@ pub fn compare(groups: &[(String, Vec<PathBuf>)], path: &Path) -> Result<PathBuf
             y_label: "reach rate",
             y_range: Some((-0.02, 1.02)),
             log_y: false,
-            log2_x: false,
+            x_scale: XScale::Linear,
+            x_range: None,
             series: band_series(&reach, false),
             marks: vec![],
             legend: SeriesLabelPosition::UpperRight,
@@ -467,7 +496,8 @@ pub fn compare(groups: &[(String, Vec<PathBuf>)], path: &Path) -> Result<PathBuf
             y_label: "collision rate",
             y_range: Some((-0.02, 1.02)),
             log_y: false,
-            log2_x: false,
+            x_scale: XScale::Linear,
+            x_range: None,
             series: band_series(&coll, true),
             marks: vec![],
             legend: SeriesLabelPosition::UpperRight,
@@ -500,7 +530,8 @@ pub fn trace(
             y_label: "distance (m)",
             y_range: None,
             log_y: false,
-            log2_x: false,
+            x_scale: XScale::Linear,
+            x_range: None,
             series: vec![Series::line("|tip - target|", &dist, PALETTE[0])],
             marks: vec![(reach_radius, format!("reach radius {:.0} mm", reach_radius * 1000.0))],
             legend: SeriesLabelPosition::UpperRight,
@@ -511,7 +542,8 @@ pub fn trace(
             y_label: "clearance (m)",
             y_range: None,
             log_y: false,
-            log2_x: false,
+            x_scale: XScale::Linear,
+            x_range: None,
             series: vec![Series::line("min over the arm's links", &clear, PALETTE[1])],
             marks: vec![(0.0, "contact".into())],
             legend: SeriesLabelPosition::UpperRight,
@@ -578,7 +610,8 @@ pub fn scaling(csv: &Path, path: &Path) -> Result<PathBuf, PlotError> {
             y_label: y_labels[p],
             y_range: None,
             log_y: true,
-            log2_x: true,
+            x_scale: XScale::Log2,
+            x_range: None,
             series: list
                 .iter()
                 .map(|(label, pts, k, remote)| {
@@ -596,4 +629,94 @@ pub fn scaling(csv: &Path, path: &Path) -> Result<PathBuf, PlotError> {
         .collect();
     chart(path, &panels)?;
     Ok(path.to_path_buf())
+}
+
+/// `path`: the peers experiment (`scripts/peers.sh`'s peers.csv), one column per setting: the
+/// reach rate (above) and the collision rate (below) on the 100 evaluation episodes of every
+/// training, one dot per seed, against its wall-clock training time on a log scale, one colour
+/// per agent, with the goal of settings i-iv (reach 0.95, no collision) marked.
+pub fn peers(csv: &Path, path: &Path) -> Result<PathBuf, PlotError> {
+    let t = Table::read(csv)?;
+    if t.is_empty() {
+        let message = "no training in it yet".into();
+        return Err(PlotError::Data { path: csv.display().to_string(), message });
+    }
+    let setting = t.text("setting")?;
+    let x: Vec<f64> = t.column("train_seconds")?.iter().map(|s| s.log10()).collect();
+    let rates = [t.column("reach_rate")?, t.column("collision_rate")?];
+    let (agents, settings) = (first_seen(t.kinds()), first_seen(&setting));
+    let points = |v: &[f64], s: &str, a: &str| -> Vec<(f64, f64)> {
+        (0..t.len())
+            .filter(|&i| setting[i] == s && t.kinds()[i] == a)
+            .map(|i| (x[i], v[i]))
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .collect()
+    };
+    // points[row * settings + column][agent]: the reach row, then the collision row.
+    let points: Vec<Vec<Vec<(f64, f64)>>> = rates
+        .iter()
+        .flat_map(|v| settings.iter().map(|s| agents.iter().map(|a| points(v, s, a)).collect()))
+        .collect();
+    let (lo, hi) = x
+        .iter()
+        .filter(|v| v.is_finite())
+        .fold((f64::MAX, f64::MIN), |(l, h), &v| (l.min(v), h.max(v)));
+    let x_range = Some((lo - 0.15, hi + 0.15));
+    let top = rates[1].iter().copied().filter(|v| v.is_finite()).fold(0.0, f64::max);
+    let panels: Vec<Panel<'_>> = points
+        .iter()
+        .enumerate()
+        .map(|(k, by_agent)| {
+            let (reach, s) = (k < settings.len(), &settings[k % settings.len()]);
+            Panel {
+                title: if reach {
+                    format!("setting {s}: reach rate (100 evaluation episodes)")
+                } else {
+                    format!("setting {s}: collision rate")
+                },
+                x_label: "training wall clock, s (log scale)",
+                y_label: if reach { "reach rate" } else { "collision rate" },
+                y_range: Some(if reach { (-0.02, 1.05) } else { (-0.01, (top * 1.2).max(0.05)) }),
+                log_y: false,
+                x_scale: XScale::Log10,
+                x_range,
+                series: by_agent
+                    .iter()
+                    .enumerate()
+                    .map(|(a, pts)| Series {
+                        width: 0,
+                        dots: true,
+                        ..Series::line(
+                            if reach || pts.is_empty() { "" } else { agents[a].as_str() },
+                            pts,
+                            PALETTE[a % PALETTE.len()],
+                        )
+                    })
+                    .collect(),
+                marks: vec![if reach {
+                    (0.95, "goal: reach 0.95".into())
+                } else {
+                    (0.0, "goal: no collision".into())
+                }],
+                legend: if reach {
+                    SeriesLabelPosition::LowerLeft
+                } else {
+                    SeriesLabelPosition::UpperLeft
+                },
+            }
+        })
+        .collect();
+    grid(path, &panels, settings.len())?;
+    Ok(path.to_path_buf())
+}
+
+/// The distinct values of `v`, in the order they first appear.
+fn first_seen(v: &[String]) -> Vec<String> {
+    let mut out: Vec<String> = Vec::new();
+    for s in v {
+        if !out.contains(s) {
+            out.push(s.clone());
+        }
+    }
+    out
 }
