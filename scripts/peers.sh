@@ -9,7 +9,8 @@
 # runs/peers (every tenth of the budget), so an interrupted experiment goes on where it stopped,
 # in a fresh checkout too. Delete results/peers/runs/NAME.json to train NAME again (after a
 # change to the task, say). Writes results/peers/peers.csv and results/peers/table.md from every
-# kept result (scripts/peers_report.py).
+# kept result (scripts/peers_report.py), and results/peers/peers.png (`colav plot --peers`): each
+# training's reach and collision against its wall clock.
 #
 # Sets up its own virtual environment (target/peers-venv): PyTorch (CPU wheels from
 # download.pytorch.org when that can be reached, about 200 MB; otherwise PyPI's build, about
@@ -39,7 +40,11 @@ out=results/peers
 runs=runs/peers
 kept=$out/runs
 mkdir -p "$out" "$runs" "$kept"
-report() { python3 scripts/peers_report.py "$kept" "$out"; }
+report() {
+  python3 scripts/peers_report.py "$kept" "$out"
+  cargo build --release --quiet --bin colav
+  ./target/release/colav plot --peers "$out/peers.csv" --out "$out"
+}
 if [ "$report_only" = 1 ]; then report; exit; fi
 
 # The code every training of this run is built from: the checkout as it is now, before the
