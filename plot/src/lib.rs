@@ -110,7 +110,7 @@ enum XScale {
     Linear,
     /// log2 of what is shown (labelled 1, 2, 4, ...).
     Log2,
-    /// log10 of what is shown (labelled with the values, to two significant digits).
+    /// log10 of what is shown (labelled with the values to two significant digits).
     Log10,
 }
 
@@ -184,10 +184,13 @@ where
             let x_fmt = |v: &f64| match p.x_scale {
                 XScale::Linear => format!("{v:.0}"),
                 XScale::Log2 => format!("{:.0}", 2f64.powf(*v)),
-                XScale::Log10 => tick(*v, x1 - x0, true),
+                XScale::Log10 => two_digits(10f64.powf(*v)),
             };
-            let x_labels =
-                if p.x_scale == XScale::Log2 { (x1 - x0).round() as usize + 1 } else { 10 };
+            let x_labels = match p.x_scale {
+                XScale::Linear => 10,
+                XScale::Log2 => (x1 - x0).round() as usize + 1,
+                XScale::Log10 => 6,
+            };
             $chart
                 .configure_mesh()
                 .x_desc(p.x_label)
@@ -220,12 +223,15 @@ where
                         .map_err(e)?;
                 }
                 let style = ShapeStyle::from(&colour).stroke_width(s.width);
-                let ann = $chart
-                    .draw_series(LineSeries::new(s.points.iter().copied(), style))
-                    .map_err(e)?;
-                if !s.label.is_empty() && s.width > 0 {
-                    ann.label(s.label.as_str())
-                        .legend(move |(x, y)| PathElement::new([(x, y), (x + 24, y)], style));
+                // A line of width 0 is dots alone (plotters would still draw a hairline).
+                if s.width > 0 {
+                    let ann = $chart
+                        .draw_series(LineSeries::new(s.points.iter().copied(), style))
+                        .map_err(e)?;
+                    if !s.label.is_empty() {
+                        ann.label(s.label.as_str())
+                            .legend(move |(x, y)| PathElement::new([(x, y), (x + 24, y)], style));
+                    }
                 }
                 if s.dots {
                     let dot = |&(x, y): &(f64, f64)| Circle::new((x, y), 6, colour.filled());
@@ -265,6 +271,13 @@ fn tick(v: f64, span: f64, log: bool) -> String {
     let decimals =
         if span >= 50.0 { 0 } else { (2.0 - span.log10().floor()).clamp(1.0, 6.0) as usize };
     format!("{v:.decimals$}")
+}
+
+/// `x` rounded to two significant digits (158 as 160, 0.0123 as 0.012).
+fn two_digits(x: f64) -> String {
+    let e = x.abs().log10().floor() as i32 - 1;
+    let r = (x / 10f64.powi(e)).round() * 10f64.powi(e);
+    format!("{r:.0$}", (-e).max(0) as usize)
 }
 
 /// Draws panels stacked top to bottom into `path`.
@@ -661,7 +674,8 @@ pub fn peers(csv: &Path, path: &Path) -> Result<PathBuf, PlotError> {
         .iter()
         .filter(|v| v.is_finite())
         .fold((f64::MAX, f64::MIN), |(l, h), &v| (l.min(v), h.max(v)));
-    let x_range = Some((lo - 0.15, hi + 0.15));
+    // Whole decades, so that 100 and 10,000 s are labelled where the points come near them.
+    let x_range = Some((lo.floor().min(lo - 0.15), hi.ceil().max(hi + 0.15)));
     let top = rates[1].iter().copied().filter(|v| v.is_finite()).fold(0.0, f64::max);
     let panels: Vec<Panel<'_>> = points
         .iter()
