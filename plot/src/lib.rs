@@ -3,8 +3,8 @@
 //! against training episodes), several runs' curves with their mean and spread over seeds
 //! (Fig. 4), and one episode of a trace (tip-target distance and clearance: Fig. 3 bottom,
 //! Fig. 5), the scaling and peers experiments' results, and an episode as an animated GIF of
-//! the arm ([`episode`]). Text is drawn with a
-//! bundled font (DejaVu Sans), never one looked up on the system.
+//! the arm ([`episode`]). Text is drawn with a bundled font (DejaVu Sans), never one looked up
+//! on the system.
 
 pub mod data;
 pub mod episode;
