@@ -40,18 +40,17 @@ out=results/peers
 runs=runs/peers
 kept=$out/runs
 mkdir -p "$out" "$runs" "$kept"
-report() {
-  python3 scripts/peers_report.py "$kept" "$out"
-  cargo build --release --quiet --bin colav
-  ./target/release/colav plot --peers "$out/peers.csv" --out "$out"
-}
-if [ "$report_only" = 1 ]; then report; exit; fi
-
 # The code every training of this run is built from: the checkout as it is now, before the
 # builds (a commit made while the trainings run does not change what they ran).
 made_from=$(git rev-parse --short HEAD)
 git diff --quiet HEAD -- . ':(exclude)results' ':(exclude)*.md' || made_from="$made_from+changes"
 . scripts/lib.sh
+report() {
+  python3 scripts/peers_report.py "$kept" "$out"
+  "$colav" plot --peers "$out/peers.csv" --out "$out"
+}
+if [ "$report_only" = 1 ]; then report; exit; fi
+
 venv=target/peers-venv
 # setup_venv: PyTorch, SB3 and this checkout's colav package in $venv (for the SB3 trainings).
 setup_venv() {
