@@ -261,7 +261,8 @@ where
 }
 
 /// A tick label with as many decimals as the axis's span needs; on a log axis (values are
-/// log10) the value itself, to two significant digits.
+/// log10) the value itself, with at least two significant digits and no decimals from 10 up
+/// (0.25, 2.5, 158): the scaling chart's ticks fall between round numbers.
 fn tick(v: f64, span: f64, log: bool) -> String {
     if log {
         let x = 10f64.powf(v);
