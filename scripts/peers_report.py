@@ -1,6 +1,7 @@
 """The peers table: every kept result (KEPT/*.json, one per training, as scripts/peers.sh keeps
 them) into OUT/peers.csv (one row per training) and OUT/table.md (one row per agent and
-setting: means over its seeds, training seconds' median, and the CPUs they were trained on).
+setting: means over its seeds, and training seconds' median on each CPU they were trained on,
+the medians in the order of the CPU column, since seconds on different CPUs do not compare).
 
     python3 scripts/peers_report.py results/peers/runs results/peers
 """
@@ -25,6 +26,14 @@ def summary(report):
 def cpu(result):
     """The CPU a result was trained on ("unrecorded" for results kept before peers.sh recorded it)."""
     return result.get("made_at", {}).get("cpu", "unrecorded")
+
+
+def training_medians(rs):
+    """The median training seconds of results RS on each of their CPUs, in sorted CPU order."""
+    by_cpu = {}
+    for r in rs:
+        by_cpu.setdefault(cpu(r), []).append(r["train_seconds"])
+    return "; ".join(f"{statistics.median(by_cpu[c]):.0f} s" for c in sorted(by_cpu))
 
 
 def main(kept, out):
@@ -53,8 +62,7 @@ def main(kept, out):
             f"| {mean('eval', 'reach_rate'):.2f} | {mean('eval', 'time_on_target'):.2f} "
             f"| {100 * mean('eval', 'mean_final_distance'):.1f} cm "
             f"| {mean('held_out', 'collision_rate'):.2f} | {mean('held_out', 'reach_rate'):.2f} "
-            f"| {statistics.median(r['train_seconds'] for r in rs):.0f} s "
-            f"| {'; '.join(sorted({cpu(r) for r in rs}))} |"
+            f"| {training_medians(rs)} | {'; '.join(sorted({cpu(r) for r in rs}))} |"
         )
     (out / "table.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
