@@ -28,12 +28,15 @@ def cpu(result):
     return result.get("made_at", {}).get("cpu", "unrecorded")
 
 
-def training_medians(rs):
-    """The median training seconds of results RS on each of their CPUs, in sorted CPU order."""
+def training_cells(rs):
+    """The table's last two cells for results RS: the median training seconds on each of their
+    CPUs, and those CPUs, in the same order (one grouping serves both)."""
     by_cpu = {}
     for r in rs:
         by_cpu.setdefault(cpu(r), []).append(r["train_seconds"])
-    return "; ".join(f"{statistics.median(by_cpu[c]):.0f} s" for c in sorted(by_cpu))
+    cpus = sorted(by_cpu)
+    medians = "; ".join(f"{statistics.median(by_cpu[c]):.0f} s" for c in cpus)
+    return f"{medians} | {'; '.join(cpus)}"
 
 
 def main(kept, out):
@@ -62,7 +65,7 @@ def main(kept, out):
             f"| {mean('eval', 'reach_rate'):.2f} | {mean('eval', 'time_on_target'):.2f} "
             f"| {100 * mean('eval', 'mean_final_distance'):.1f} cm "
             f"| {mean('held_out', 'collision_rate'):.2f} | {mean('held_out', 'reach_rate'):.2f} "
-            f"| {training_medians(rs)} | {'; '.join(sorted({cpu(r) for r in rs}))} |"
+            f"| {training_cells(rs)} |"
         )
     (out / "table.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
