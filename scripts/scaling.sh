@@ -3,9 +3,10 @@
 # costs a simulated simulator's time (env.step_cost_ms: the actor sleeps, so a 2-core machine
 # can hold many), at a V-REP-like 50 ms and a MuJoCo-like 1 ms, each for a fixed wall-clock time.
 # Records environment steps/s, learner updates/s, replay ratio, policy lag and the hours the
-# paper's 234,000 transitions take at that pace into results/scaling/step-cost.csv and a plot,
-# results/scaling/step-cost.png. As root, one more row runs the largest count as remote actors
-# over Zenoh from a second network namespace (a veth pair; each side its own /dev/shm).
+# paper's 234,000 transitions take at that pace into results/scaling/step-cost.csv (each row with
+# the CPU it ran on) and a plot, results/scaling/step-cost.png. As root, one more row runs the
+# largest count as remote actors over Zenoh from a second network namespace (a veth pair; each
+# side its own /dev/shm).
 #
 #   scripts/scaling.sh [--actors "1 2 4 8 16"] [--step-cost-ms "50 1"] [--seconds S]
 #                      [--ratio R] [--queue Q] [--no-remote] [--out DIR]
@@ -31,25 +32,26 @@ while [ $# -gt 0 ]; do
     *) echo "scaling.sh: unknown option '$1'" >&2; usage >&2; exit 2 ;;
   esac
 done
-cargo build --release --quiet --bin colav
-bin="$PWD/target/release/colav"
-mkdir -p "$out" runs
+. scripts/lib.sh
+bin="$PWD/$colav"
+cpu=$(cpu_name)
+mkdir -p "$out"
 csv="$out/step-cost.csv"
-echo "transport,step_cost_ms,actors,seconds,env_steps_per_s,updates_per_s,replay_ratio,policy_lag,hours_to_234k" > "$csv"
+echo "transport,step_cost_ms,actors,seconds,env_steps_per_s,updates_per_s,replay_ratio,policy_lag,hours_to_234k,cpu" > "$csv"
 sets() { echo --set "env.step_cost_ms=$1" --set "learner.replay_ratio=$ratio" --set "actors.queue_batches=$queue" --set naf.warmup=256; }
 
 # One CSV row from a finished run directory.
 row() {
-  python3 - "$1" "$2" "$3" "$4" >> "$csv" <<'PY'
+  python3 - "$1" "$2" "$3" "$4" "$cpu" >> "$csv" <<'PY'
 import csv, json, sys
-run, transport, cost, n = sys.argv[1:5]
+run, transport, cost, n, cpu = sys.argv[1:6]
 s = json.load(open(f"{run}/learner.json"))
 rows = [r for r in csv.DictReader(open(f"{run}/metrics.csv")) if r["kind"] == "learner" and r["policy_lag"]]
 lag = sum(float(r["policy_lag"]) for r in rows) / max(len(rows), 1)
 t = s["seconds"]
 steps = s["inserted"] / t  # every inserted transition is one environment step of some actor
 hours = 234000 / steps / 3600 if steps > 0 else float("inf")
-print(f"{transport},{cost},{n},{t:.1f},{steps:.1f},{s['updates'] / t:.1f},{s['replay_ratio']:.2f},{lag:.2f},{hours:.3f}")
+print(f"{transport},{cost},{n},{t:.1f},{steps:.1f},{s['updates'] / t:.1f},{s['replay_ratio']:.2f},{lag:.2f},{hours:.3f},\"{cpu}\"")
 PY
   tail -n 1 "$csv"
 }
