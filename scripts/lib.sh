@@ -1,6 +1,8 @@
 # Shared by the experiment scripts: sourced (from the repository root), not run. Builds the
-# release binary when it is missing or stale.
-cargo build --release --quiet --bin colav
+# release binary when it is missing or stale, unless the sourcing script set build_later=1 (it
+# then calls build_colav before it first runs the binary).
+build_colav() { cargo build --release --quiet --bin colav; }
+if [ "${build_later:-0}" != 1 ]; then build_colav; fi
 mkdir -p runs
 colav=./target/release/colav
 

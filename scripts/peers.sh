@@ -44,9 +44,13 @@ mkdir -p "$out" "$runs" "$kept"
 # builds (a commit made while the trainings run does not change what they ran).
 made_from=$(git rev-parse --short HEAD)
 git diff --quiet HEAD -- . ':(exclude)results' ':(exclude)*.md' || made_from="$made_from+changes"
+# The SB3 trainings alone do not run colav's binary: they start without waiting for its build
+# (some 10 minutes on a fresh clone), which then comes before the chart.
+if [ "$naf" = 0 ] && [ "$report_only" = 0 ]; then build_later=1; fi
 . scripts/lib.sh
 report() {
   python3 scripts/peers_report.py "$kept" "$out"
+  build_colav
   "$colav" plot --peers "$out/peers.csv" --out "$out"
 }
 if [ "$report_only" = 1 ]; then report; exit; fi
