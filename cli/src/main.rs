@@ -355,7 +355,8 @@ struct PlotArgs {
     #[arg(long, value_name = "FILE.csv")]
     scaling: Option<PathBuf>,
     /// The peers.csv of scripts/peers.sh, drawn as <its name>.png: reach and collision rate of
-    /// every training against its wall clock, one column per setting.
+    /// every training against its wall clock, one column per setting, a colour per agent and a
+    /// dot shape per CPU the trainings ran on.
     #[arg(long, value_name = "FILE.csv")]
     peers: Option<PathBuf>,
     /// The trace's episode [default: its first].

@@ -84,12 +84,30 @@ struct Series<'a> {
     band: Option<&'a [(f64, f64, f64)]>,
     /// A dot at each point too (a series of one point shows nothing else).
     dots: bool,
+    /// How those dots are drawn.
+    dot: Dot,
+}
+
+/// A dot's radius in pixels and whether it is filled (a ring otherwise): the peers chart tells
+/// the CPUs its trainings ran on apart by it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Dot(i32, bool);
+
+/// The dots of the first, second... CPU of the peers chart.
+const DOTS: [Dot; 4] = [Dot(6, true), Dot(7, false), Dot(3, true), Dot(10, false)];
+
+impl Dot {
+    fn at(self, (x, y): (f64, f64), colour: RGBAColor) -> Circle<(f64, f64), i32> {
+        let style = if self.1 { colour.filled() } else { colour.stroke_width(2) };
+        Circle::new((x, y), self.0, style)
+    }
 }
 
 impl<'a> Series<'a> {
     /// A line of `points` in `colour`.
     fn line(label: impl Into<String>, points: &'a [(f64, f64)], colour: RGBColor) -> Self {
-        Self { label: label.into(), points, colour, width: 3, alpha: 1.0, band: None, dots: false }
+        let (width, alpha, band, dots, dot) = (3, 1.0, None, false, DOTS[0]);
+        Self { label: label.into(), points, colour, width, alpha, band, dots, dot }
     }
 
     /// The same, thin and faint: raw values under their smoothed line.
@@ -234,11 +252,16 @@ where
                     }
                 }
                 if s.dots {
-                    let dot = |&(x, y): &(f64, f64)| Circle::new((x, y), 6, colour.filled());
-                    let ann = $chart.draw_series(s.points.iter().map(dot)).map_err(e)?;
+                    let dot = s.dot;
+                    let ann = $chart
+                        .draw_series(s.points.iter().map(|&p| dot.at(p, colour)))
+                        .map_err(e)?;
                     if s.width == 0 && !s.label.is_empty() {
-                        ann.label(s.label.as_str())
-                            .legend(move |(x, y)| Circle::new((x + 12, y), 6, colour.filled()));
+                        ann.label(s.label.as_str()).legend(move |(x, y)| {
+                            let style =
+                                if dot.1 { colour.filled() } else { colour.stroke_width(2) };
+                            Circle::new((x + 12, y), dot.0, style)
+                        });
                     }
                 }
             }
@@ -656,20 +679,27 @@ pub fn peers(csv: &Path, path: &Path) -> Result<PathBuf, PlotError> {
         return Err(PlotError::Data { path: csv.display().to_string(), message });
     }
     let setting = t.text("setting")?;
+    // Seconds from different CPUs do not compare: each CPU has its own dots (a CSV from before
+    // peers.sh recorded the CPU is one CPU).
+    let cpu = t.text("cpu").unwrap_or_else(|_| vec![String::new(); t.len()]);
     let x: Vec<f64> = t.column("train_seconds")?.iter().map(|s| s.log10()).collect();
     let rates = [t.column("reach_rate")?, t.column("collision_rate")?];
-    let (agents, settings) = (first_seen(t.kinds()), first_seen(&setting));
-    let points = |v: &[f64], s: &str, a: &str| -> Vec<(f64, f64)> {
+    let (agents, settings, cpus) = (first_seen(t.kinds()), first_seen(&setting), first_seen(&cpu));
+    let points = |v: &[f64], s: &str, a: &str, c: &str| -> Vec<(f64, f64)> {
         (0..t.len())
-            .filter(|&i| setting[i] == s && t.kinds()[i] == a)
+            .filter(|&i| setting[i] == s && t.kinds()[i] == a && cpu[i] == c)
             .map(|i| (x[i], v[i]))
             .filter(|(x, y)| x.is_finite() && y.is_finite())
             .collect()
     };
-    // points[row * settings + column][agent]: the reach row, then the collision row.
-    let points: Vec<Vec<Vec<(f64, f64)>>> = rates
+    // points[row * settings + column][agent][cpu]: the reach row, then the collision row.
+    let points: Vec<PanelDots> = rates
         .iter()
-        .flat_map(|v| settings.iter().map(|s| agents.iter().map(|a| points(v, s, a)).collect()))
+        .flat_map(|v| {
+            settings.iter().map(|s| {
+                agents.iter().map(|a| cpus.iter().map(|c| points(v, s, a, c)).collect()).collect()
+            })
+        })
         .collect();
     let (lo, hi) = x
         .iter()
@@ -695,19 +725,7 @@ pub fn peers(csv: &Path, path: &Path) -> Result<PathBuf, PlotError> {
                 log_y: false,
                 x_scale: XScale::Log10,
                 x_range,
-                series: by_agent
-                    .iter()
-                    .enumerate()
-                    .map(|(a, pts)| Series {
-                        width: 0,
-                        dots: true,
-                        ..Series::line(
-                            if reach || pts.is_empty() { "" } else { agents[a].as_str() },
-                            pts,
-                            PALETTE[a % PALETTE.len()],
-                        )
-                    })
-                    .collect(),
+                series: peers_series(by_agent, &agents, &cpus, reach),
                 marks: vec![if reach {
                     (0.95, "goal: reach 0.95".into())
                 } else {
@@ -725,6 +743,41 @@ pub fn peers(csv: &Path, path: &Path) -> Result<PathBuf, PlotError> {
     Ok(path.to_path_buf())
 }
 
+/// One panel's dots of the peers chart, `[agent][cpu]`.
+type PanelDots = Vec<Vec<Vec<(f64, f64)>>>;
+
+/// One panel's dots of the peers chart, `points[agent][cpu]`: a colour per agent, a dot per CPU.
+/// The legend, from points-less series, names the agents in the collision row (where they
+/// have trained) and, where the chart has several CPUs, this panel's CPUs in the reach row.
+fn peers_series<'a>(
+    points: &'a [Vec<Vec<(f64, f64)>>],
+    agents: &[String],
+    cpus: &[String],
+    reach: bool,
+) -> Vec<Series<'a>> {
+    let colour = |a: usize| PALETTE[a % PALETTE.len()];
+    let dots = |label: &str, pts: &'a [(f64, f64)], colour, c: usize| Series {
+        width: 0,
+        dots: true,
+        dot: DOTS[c % DOTS.len()],
+        ..Series::line(label, pts, colour)
+    };
+    let mut series = Vec::new();
+    for (a, by_cpu) in points.iter().enumerate() {
+        series.extend(by_cpu.iter().enumerate().map(|(c, pts)| dots("", pts, colour(a), c)));
+        if !reach && by_cpu.iter().any(|p| !p.is_empty()) {
+            series.push(dots(&agents[a], &[], colour(a), 0));
+        }
+    }
+    if reach && cpus.len() > 1 {
+        let grey = RGBColor(110, 110, 110);
+        let here = |c: usize| points.iter().any(|by_cpu| !by_cpu[c].is_empty());
+        let named = cpus.iter().enumerate().filter(|&(c, _)| here(c));
+        series.extend(named.map(|(c, name)| dots(name, &[], grey, c)));
+    }
+    series
+}
+
 /// The distinct values of `v`, in the order they first appear.
 fn first_seen(v: &[String]) -> Vec<String> {
     let mut out: Vec<String> = Vec::new();
@@ -734,4 +787,36 @@ fn first_seen(v: &[String]) -> Vec<String> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_peers_dots_tell_cpus_apart_and_the_legend_names_them() {
+        let p = |x: f64| vec![(x, 0.5)];
+        // Two agents, two CPUs: the second agent has run on the second CPU alone.
+        let points = vec![vec![p(2.0), p(2.1)], vec![vec![], p(3.5)]];
+        let (agents, cpus) = (["NAF".to_string(), "SAC".into()], ["A".to_string(), "B".into()]);
+        let collision = peers_series(&points, &agents, &cpus, false);
+        let drawn: Vec<(Dot, usize)> = collision
+            .iter()
+            .filter(|s| s.label.is_empty())
+            .map(|s| (s.dot, s.points.len()))
+            .collect();
+        assert_eq!(drawn, [(DOTS[0], 1), (DOTS[1], 1), (DOTS[0], 0), (DOTS[1], 1)]);
+        assert_ne!(DOTS[0], DOTS[1]);
+        let labels = |v: &[Series<'_>]| -> Vec<String> {
+            v.iter().filter(|s| !s.label.is_empty()).map(|s| s.label.clone()).collect()
+        };
+        assert_eq!(labels(&collision), ["NAF", "SAC"]);
+        assert_eq!(labels(&peers_series(&points, &agents, &cpus, true)), ["A", "B"]);
+        // A panel where only the second CPU's trainings are names that CPU alone, and a chart
+        // of one CPU names none.
+        let second_only = vec![vec![vec![], p(2.0)], vec![vec![], vec![]]];
+        assert_eq!(labels(&peers_series(&second_only, &agents, &cpus, true)), ["B"]);
+        let one_cpu = vec![vec![p(2.0)], vec![p(3.0)]];
+        assert!(labels(&peers_series(&one_cpu, &agents, &cpus[..1], true)).is_empty());
+    }
 }
