@@ -5,11 +5,12 @@
 # colav's NAF (`colav train-sync`, the same budget), all scored by colav's evaluation on the 100
 # evaluation episodes and on 100 held-out ones. Two trainings at a time, one per core; a run
 # is trained once: its result is kept in the repository (results/peers/runs/NAME.json, with the
-# commit it was made at), and an interrupted training resumes from its last checkpoint in
-# runs/peers (every tenth of the budget), so an interrupted experiment goes on where it stopped,
-# in a fresh checkout too. Delete results/peers/runs/NAME.json to train NAME again (after a
-# change to the task, say). Writes results/peers/peers.csv and results/peers/table.md from every
-# kept result (scripts/peers_report.py), and results/peers/peers.png (`colav plot --peers`): each
+# commit it was made at), so an interrupted experiment goes on where it stopped, in a fresh
+# checkout too; an interrupted training resumes from its last checkpoint (every tenth of the
+# budget) in runs/peers, which is not kept: only on the machine that made it. Delete
+# results/peers/runs/NAME.json to train NAME again (after a change to the task, say). Writes
+# results/peers/peers.csv and results/peers/table.md from every kept result
+# (scripts/peers_report.py), and results/peers/peers.png (`colav plot --peers`): each
 # training's reach and collision against its wall clock.
 #
 # Sets up its own virtual environment (target/peers-venv): PyTorch (CPU wheels from
