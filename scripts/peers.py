@@ -60,7 +60,7 @@ def build(algo, hparams, env, seed):
 
 def run_key(args):
     """What a checkpoint must match to be resumed: the same training, asked for again."""
-    return {k: getattr(args, k) for k in ("algo", "hparams", "setting", "seed", "steps")}
+    return {k: getattr(args, k) for k in ("algo", "hparams", "setting", "seed", "steps", "threads")}
 
 
 def save_checkpoint(model, args, seconds, cpu):
@@ -139,16 +139,20 @@ def main():
     p.add_argument("--setting", default="iv")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--steps", type=int, default=650 * 360)
+    p.add_argument("--threads", type=int, default=1, help="torch threads (1: one training per core)")
     p.add_argument("--out", type=Path, required=True)
     args = p.parse_args()
-    torch.set_num_threads(1)  # one training per core, as colav's are measured
+    if args.threads < 1:
+        sys.exit(f"--threads must be at least 1, not {args.threads}")
+    torch.set_num_threads(args.threads)
     args.out.mkdir(parents=True, exist_ok=True)
     model, seconds, cpu = train(args, make_env(args.setting))
     model.save(args.out / "model")
     result = {
         "agent": f"SB3 {args.algo.upper()} ({args.hparams})",
         "algo": args.algo, "hparams": args.hparams, "setting": args.setting, "seed": args.seed,
-        "steps": args.steps, "train_seconds": round(seconds, 1), "train_cpu_seconds": round(cpu, 1),
+        "steps": args.steps, "torch_threads": args.threads,
+        "train_seconds": round(seconds, 1), "train_cpu_seconds": round(cpu, 1),
         "eval": evaluate(model, args.setting, colav.EVAL_SEED),
         "held_out": evaluate(model, args.setting, colav.HELD_OUT_SEED),
         "versions": {"stable_baselines3": __import__("stable_baselines3").__version__,

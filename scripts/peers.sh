@@ -20,11 +20,15 @@
 # This is an experiment, not part of the test suite.
 #
 # Usage: scripts/peers.sh [--algos "sac td3"] [--hparams "defaults zoo"] [--settings "i iv"]
-#                         [--seeds "0 1 2"] [--steps 234000] [--no-naf] [--report-only]
+#                         [--seeds "0 1 2"] [--steps 234000] [--threads 1] [--no-naf] [--report-only]
+# --threads N gives each SB3 training N torch threads and runs the trainings one at a time: a
+# training then ends sooner (SAC with the zoo's values: 2 threads 1.33 times as fast a gradient
+# step, scripts/sb3_step_cost.py) though the grid takes longer; its CPU cell in the table says
+# so, and its seconds are not pooled with one-thread ones.
 # (--algos "" trains colav's NAF alone, without the virtual environment.)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-algos="sac td3" hparams="defaults zoo" settings="i iv" seeds="0 1 2" steps=234000 naf=1 report_only=0
+algos="sac td3" hparams="defaults zoo" settings="i iv" seeds="0 1 2" steps=234000 naf=1 report_only=0 threads=1
 while [ $# -gt 0 ]; do
   case "$1" in
     --algos) algos=$2; shift 2 ;;
@@ -32,6 +36,7 @@ while [ $# -gt 0 ]; do
     --settings) settings=$2; shift 2 ;;
     --seeds) seeds=$2; shift 2 ;;
     --steps) steps=$2; shift 2 ;;
+    --threads) threads=$2; shift 2 ;;
     --no-naf) naf=0; shift ;;
     --report-only) report_only=1; shift ;;
     *) echo "unknown argument $1 (see the header of $0)" >&2; exit 2 ;;
@@ -99,7 +104,7 @@ peer() {
   done_already "$dir" && return
   mkdir -p "$dir"
   "$venv/bin/python" scripts/peers.py --algo "$algo" --hparams "$hp" --setting "$setting" \
-    --seed "$seed" --steps "$steps" --out "$dir" >> "$dir/log.txt" 2>&1 || { cat "$dir/log.txt"; return 1; }
+    --seed "$seed" --steps "$steps" --threads "$threads" --out "$dir" >> "$dir/log.txt" 2>&1 || { cat "$dir/log.txt"; return 1; }
   keep "$dir"
   tail -1 "$dir/log.txt"
 }
@@ -137,5 +142,9 @@ for setting in $settings; do
   done
 done
 run_job() { "${1%%:*}" "${1#*:}"; }
-two_at_a_time run_job "${jobs[@]}" --
+if [ "$threads" = 1 ]; then
+  two_at_a_time run_job "${jobs[@]}" --
+else
+  for job in "${jobs[@]}"; do run_job "$job"; done
+fi
 report

@@ -24,8 +24,11 @@ def summary(report):
 
 
 def cpu(result):
-    """The CPU a result was trained on ("unrecorded" for results kept before peers.sh recorded it)."""
-    return result.get("made_at", {}).get("cpu", "unrecorded")
+    """The CPU a result was trained on ("unrecorded" for results kept before peers.sh recorded it),
+    and its torch threads where it had more than one (their seconds do not compare either)."""
+    name = result.get("made_at", {}).get("cpu", "unrecorded")
+    threads = result.get("torch_threads", 1)
+    return name if threads == 1 else f"{name}, {threads} torch threads"
 
 
 def training_cells(rs):
