@@ -97,9 +97,9 @@ struct Dot(i32, bool);
 const DOTS: [Dot; 4] = [Dot(6, true), Dot(7, false), Dot(3, true), Dot(10, false)];
 
 impl Dot {
-    fn at(self, (x, y): (f64, f64), colour: RGBAColor) -> Circle<(f64, f64), i32> {
+    fn at<C>(self, centre: C, colour: RGBAColor) -> Circle<C, i32> {
         let style = if self.1 { colour.filled() } else { colour.stroke_width(2) };
-        Circle::new((x, y), self.0, style)
+        Circle::new(centre, self.0, style)
     }
 }
 
@@ -257,11 +257,8 @@ where
                         .draw_series(s.points.iter().map(|&p| dot.at(p, colour)))
                         .map_err(e)?;
                     if s.width == 0 && !s.label.is_empty() {
-                        ann.label(s.label.as_str()).legend(move |(x, y)| {
-                            let style =
-                                if dot.1 { colour.filled() } else { colour.stroke_width(2) };
-                            Circle::new((x + 12, y), dot.0, style)
-                        });
+                        ann.label(s.label.as_str())
+                            .legend(move |(x, y)| dot.at((x + 12, y), colour));
                     }
                 }
             }
