@@ -42,6 +42,8 @@ ZOO = {
     ),
 }
 
+ALGOS = {"sac": SAC, "td3": TD3}
+
 
 def make_env(setting):
     env = colav.ComauEnv(setting=setting)
@@ -54,8 +56,14 @@ def build(algo, hparams, env, seed):
     if algo == "td3":
         noise = 0.1  # the zoo's normal noise; SB3's TD3 default has none
         kwargs["action_noise"] = NormalActionNoise(np.zeros(6), noise * np.ones(6))
-    cls = {"sac": SAC, "td3": TD3}[algo]
-    return cls("MlpPolicy", env, seed=seed, device="cpu", verbose=0, **kwargs)
+    return ALGOS[algo]("MlpPolicy", env, seed=seed, device="cpu", verbose=0, **kwargs)
+
+
+def load_checkpoint(algo, checkpoint, env):
+    """The model and replay buffer a checkpoint directory holds (save_checkpoint's)."""
+    model = ALGOS[algo].load(checkpoint / "model.zip", env=env, device="cpu")
+    model.load_replay_buffer(checkpoint / "replay.pkl")
+    return model
 
 
 def run_key(args):
@@ -95,8 +103,7 @@ def resume(args, env):
     if done.get("run", run_key(args)) != run_key(args):
         sys.exit(f"{found[0]} is a checkpoint of {done.get('run')}, not of {run_key(args)}: "
                  "resume it with those arguments, or give another --out")
-    model = {"sac": SAC, "td3": TD3}[args.algo].load(found[0] / "model.zip", env=env, device="cpu")
-    model.load_replay_buffer(found[0] / "replay.pkl")
+    model = load_checkpoint(args.algo, found[0], env)
     model.set_random_seed(args.seed + model.num_timesteps)
     return model, done
 

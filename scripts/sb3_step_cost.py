@@ -19,7 +19,6 @@ import time
 from pathlib import Path
 
 import torch
-from stable_baselines3 import SAC, TD3
 from stable_baselines3.common.logger import configure
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -39,8 +38,7 @@ def fresh_model(args, env):
 
 
 def trained_model(args, env):
-    model = {"sac": SAC, "td3": TD3}[args.algo].load(args.checkpoint / "model.zip", env=env, device="cpu")
-    model.load_replay_buffer(args.checkpoint / "replay.pkl")
+    model = peers.load_checkpoint(args.algo, args.checkpoint, env)
     model.set_logger(configure(None, []))  # model.train logs; a loaded model has no logger yet
     return model
 
