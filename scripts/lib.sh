@@ -20,21 +20,25 @@ train_seconds() {
   python3 -c "import json, sys; print(round(json.load(open(sys.argv[1]))['train_seconds']))" "$1/train.json"
 }
 
-# two_at_a_time FUNCTION ITEM... -- ARGS...: runs `FUNCTION ITEM ARGS...` for every item, two at
-# a time (one per core of the 2-core machine the figures were measured on); fails if any fails.
-two_at_a_time() {
-  local f=$1; shift
+# at_a_time N FUNCTION ITEM... -- ARGS...: runs `FUNCTION ITEM ARGS...` for every item, N at a
+# time; fails if any fails (after the others have run).
+at_a_time() {
+  local n=$1 f=$2; shift 2
   local items=()
   while [ $# -gt 0 ] && [ "$1" != -- ]; do items+=("$1"); shift; done
   [ $# -gt 0 ] && shift
   local pids=() failed=0
   for i in "${items[@]}"; do
     "$f" "$i" "$@" & pids+=($!)
-    if [ ${#pids[@]} -ge 2 ]; then wait "${pids[0]}" || failed=1; pids=("${pids[@]:1}"); fi
+    if [ ${#pids[@]} -ge "$n" ]; then wait "${pids[0]}" || failed=1; pids=("${pids[@]:1}"); fi
   done
   for p in "${pids[@]}"; do wait "$p" || failed=1; done
   return $failed
 }
+
+# two_at_a_time FUNCTION ITEM... -- ARGS...: at_a_time 2, one per core of the 2-core machine
+# the figures were measured on.
+two_at_a_time() { at_a_time 2 "$@"; }
 
 # cpu_name: this machine's CPU model and whether it has AVX-512, for the rows of results (the
 # machines these scripts run on differ from one session to the next, and so do the seconds).

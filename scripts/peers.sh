@@ -142,9 +142,7 @@ for setting in $settings; do
   done
 done
 run_job() { "${1%%:*}" "${1#*:}"; }
-if [ "$threads" = 1 ]; then
-  two_at_a_time run_job "${jobs[@]}" --
-else
-  for job in "${jobs[@]}"; do run_job "$job"; done
-fi
+# One training per core; with more threads each, one at a time.
+if [ "$threads" = 1 ]; then at_once=2; else at_once=1; fi
+at_a_time "$at_once" run_job "${jobs[@]}" --
 report
