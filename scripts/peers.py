@@ -99,8 +99,9 @@ def resume(args, env):
     if not found:
         return None
     done = json.loads((found[0] / "progress.json").read_text())
-    # Checkpoints of the first resumable runs (17 Dec) do not name their training.
-    if done.get("run", run_key(args)) != run_key(args):
+    # Checkpoints of the first resumable runs (17 Dec) do not name their training; those made
+    # before --threads (21 Dec) do not name their thread count, which was always one.
+    if {"threads": 1, **done.get("run", run_key(args))} != run_key(args):
         sys.exit(f"{found[0]} is a checkpoint of {done.get('run')}, not of {run_key(args)}: "
                  "resume it with those arguments, or give another --out")
     model = load_checkpoint(args.algo, found[0], env)
