@@ -40,10 +40,15 @@ at_a_time() {
 # the figures were measured on.
 two_at_a_time() { at_a_time 2 "$@"; }
 
-# cpu_name: this machine's CPU model and whether it has AVX-512, for the rows of results (the
-# machines these scripts run on differ from one session to the next, and so do the seconds).
+# cpu_name: this machine's CPU model, family and model numbers, and whether it has AVX-512, for
+# the rows of results (the machines these scripts run on differ from one session to the next,
+# and so do the seconds). The numbers are there because virtual machines may name two CPU
+# generations alike ("AMD EPYC" for family 25 and family 26).
 cpu_name() {
-  local cpu
+  local cpu family model
   cpu="$(sed -n 's/^model name[[:space:]]*: //p' /proc/cpuinfo | head -n 1)"
+  family="$(sed -n 's/^cpu family[[:space:]]*: //p' /proc/cpuinfo | head -n 1)"
+  model="$(sed -n 's/^model[[:space:]]*: //p' /proc/cpuinfo | head -n 1)"
+  cpu="$cpu (family $family model $model)"
   if grep -qw avx512f /proc/cpuinfo; then echo "$cpu, AVX-512"; else echo "$cpu, no AVX-512"; fi
 }
