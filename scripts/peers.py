@@ -142,7 +142,7 @@ def evaluate(model, setting, seed):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--algo", choices=["sac", "td3"], required=True)
+    p.add_argument("--algo", choices=sorted(ALGOS), required=True)
     p.add_argument("--hparams", choices=["defaults", "zoo"], default="defaults")
     p.add_argument("--setting", default="iv")
     p.add_argument("--seed", type=int, default=0)

@@ -67,7 +67,7 @@ def step_ms(model, steps, threads, flush):
 
 def main():
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--algo", choices=["sac", "td3"], default="sac")
+    p.add_argument("--algo", choices=sorted(peers.ALGOS), default="sac")
     p.add_argument("--hparams", choices=["defaults", "zoo"], default="zoo")
     p.add_argument("--setting", default="i")
     p.add_argument("--seed", type=int, default=0)
