@@ -1,4 +1,4 @@
-//! What crosses colav's process boundaries (DESIGN.md §5): fixed-size `#[repr(C)]` payloads and
+//! What crosses colav's process boundaries (docs/design.md §5): fixed-size `#[repr(C)]` payloads and
 //! one set of factory functions that create (learner) or open (actors) every service with all
 //! of its limits in one place.
 //!
@@ -448,6 +448,11 @@ impl Domain {
         let what = format!("opening the {service} queue");
         let bounded = move |info: &iceoryx2::port::BackpressureInfo| {
             if info.elapsed_time < send_wait {
+                // iceoryx2 retries at once, yielding in between: an actor whose queue is full
+                // would spin on sched_yield on the learner's core for as long as the learner
+                // takes to drain it. A sleep that doubles from 20 us to 1 ms between tries
+                // gives the core back, late by at most 1 ms of the 60-odd ms a batch waits.
+                std::thread::sleep(retry_pause(info.retries));
                 BackpressureAction::Retry
             } else {
                 BackpressureAction::DiscardDataAndFail
@@ -590,6 +595,12 @@ impl Domain {
                 .map_err(port_err(&self.run_id, "wakeup notifier"))?,
         })
     }
+}
+
+/// How long a full queue's sender sleeps before its `retries`-th try: 20 us, doubling, at
+/// most 1 ms.
+pub fn retry_pause(retries: u64) -> Duration {
+    Duration::from_micros(20u64 << retries.min(6)).min(Duration::from_millis(1))
 }
 
 #[cfg(test)]
