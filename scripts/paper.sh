@@ -8,8 +8,8 @@
 #           at several seeds;
 #   Fig. 5  clearance and tip distance over an episode of setting iv after experience transfer.
 # Writes the runs to runs/paper/, the table to results/paper/fig4.csv, the figures to docs/img/
-# and docs/results.md (figures, table, what they show, the script's wall-clock time).
-# --report-only redoes the evaluations, figures and docs/results.md from the runs already in
+# and docs/results/paper.md (figures, table, what they show, the script's wall-clock time).
+# --report-only redoes the evaluations, figures and docs/results/paper.md from the runs already in
 # runs/paper/ (the training phase's time is kept from when it ran).
 # Usage: scripts/paper.sh [--seeds "0 1 2"] [--episodes 650] [--demos 200] [--report-only]
 set -euo pipefail
@@ -95,5 +95,5 @@ cp "$root/trace.png" docs/img/fig5-episode.png
 
 seconds=$(( $(cat "$root/train-seconds") + $(date +%s) - report_start ))
 python3 scripts/paper_report.py --root "$root" --seconds "$seconds" --episodes "$episodes" \
-  --demos "$demos" --fig5-episode "$closest" --csv results/paper/fig4.csv --out docs/results.md
-echo "wrote docs/results.md; the script's time: ${seconds} s"
+  --demos "$demos" --fig5-episode "$closest" --csv results/paper/fig4.csv --out docs/results/paper.md
+echo "wrote docs/results/paper.md; the script's time: ${seconds} s"

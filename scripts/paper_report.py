@@ -110,10 +110,10 @@ def main():
             f"{m['heldout_collision']:.2f} | {m['heldout_reach']:.2f} | {m['train_seconds']:.0f} |")
     out("")
     out("Learning curves of the four settings (one seed each):\n")
-    out("![Fig. 3 curves](img/fig3-curves.png)\n")
+    out("![Fig. 3 curves](../img/fig3-curves.png)\n")
     out("Episode return and TD loss of setting iv (raw and smoothed; the other settings' are in "
-        "`img/fig3-<setting>/training.png`):\n")
-    out("![Fig. 3 training, iv](img/fig3-iv/training.png)\n")
+        "`../img/fig3-<setting>/training.png`):\n")
+    out("![Fig. 3 training, iv](../img/fig3-iv/training.png)\n")
 
     zero = json.loads((a.root / "zero-shot-iv.json").read_text())
     apf = json.loads((a.root / "apf-eval-iv.json").read_text())
@@ -149,12 +149,12 @@ def main():
         "file is byte-identical, as a seeded train-sync promises.\n" if same else
         "Seed 0 from scratch and Fig. 3's setting-iv run differ: they should not.\n"))
     out("Learning curves, mean over seeds with the band from the lowest to the highest seed:\n")
-    out("![Fig. 4](img/fig4-transfer.png)\n")
+    out("![Fig. 4](../img/fig4-transfer.png)\n")
 
     out("## Fig. 5: one episode of setting iv after experience transfer\n")
     out(f"Evaluation episode {a.fig5_episode} (the one that came closest to the obstacle) of the "
         f"experience-transfer model, seed {seeds[0]}:\n")
-    out("![Fig. 5](img/fig5-episode.png)\n")
+    out("![Fig. 5](../img/fig5-episode.png)\n")
 
     out("## What they show\n")
     out(sentences(summary, a.episodes, zero))

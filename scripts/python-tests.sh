@@ -25,4 +25,4 @@ start=$(date +%s)
 # builds the release profile).
 MATURIN_PEP517_ARGS="--profile dev" PATH="$PWD/$venv/bin:$PATH" "$venv/bin/pip" install -q --disable-pip-version-check --no-build-isolation --force-reinstall --no-deps ./python
 echo "python package built and installed in $(( $(date +%s) - start )) s"
-COLAV_BIN=target/debug/colav "$venv/bin/pytest" -q -p no:cacheprovider python/tests
+COLAV_BIN=target/debug/colav "$venv/bin/pytest" -q -p no:cacheprovider python/tests research/tests

@@ -1,4 +1,4 @@
-//! An actor (DESIGN.md §5): waits for the first weights, then runs the episode loop in its own
+//! An actor (docs/design.md §5): waits for the first weights, then runs the episode loop in its own
 //! COMAU environment with the exploring NAF policy, as train-sync does, with an adder and a
 //! weights client over a [`Link`]: [`LinkAdder`] delivers transitions in batches and each
 //! finished episode, [`LinkWeights`] picks up newer weights between steps without blocking.

@@ -1,5 +1,5 @@
 //! Two classic controllers that see the true state of the environment, so that a learned
-//! policy has honest baselines (DESIGN.md §7).
+//! policy has honest baselines (docs/design.md §7).
 //!
 //! - [`StraightReacher`]: resolved-rate control of the tip toward the target through the
 //!   tip's Jacobian, damped least squares, blind to the obstacle.
@@ -14,8 +14,6 @@
 //! potential field amplifies 1e-16 to millimetres in some episodes ([`ArmState::of`], the
 //! simulator's exact state, and the decoded one end up to 2.4 mm apart in 2 of 100 episodes of
 //! setting iv), so one path is used everywhere.
-
-pub mod planner;
 
 use colav_config::{ControllersConfig, Scene};
 use colav_env::geometry::capsule_sphere;

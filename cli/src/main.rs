@@ -1,12 +1,14 @@
 //! `colav`: trains and evaluates collision-avoiding reaching on a COMAU SMART3-S2.
 //! This binary only parses arguments and dispatches to the library crates.
 
+mod suite;
+
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use colav_baselines::Controller;
-use colav_config::{Config, EnvKind, Setting, Valid};
+use colav_config::{Behaviour, Config, EnvKind, Setting, Valid};
 
 #[derive(Parser)]
 #[command(
@@ -124,6 +126,15 @@ struct EvalOpts {
     /// Write one CSV row per step to this file (comau only).
     #[arg(long, value_name = "FILE.csv")]
     trace: Option<PathBuf>,
+    /// Run the obstacle-behaviour suite: the same episodes once per behaviour (pursuits of
+    /// the nearest point, the tip and the elbow, an interception, a loiter on the target, a
+    /// random walk, stop-and-go, a flank, setting v's adversary, and the setting's own motion);
+    /// prints one row per behaviour and writes DIR/suite.json and DIR/suite.png.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["trace", "per_episode"])]
+    suite: Option<PathBuf>,
+    /// The suite's behaviours, comma-separated [default: all but mixture].
+    #[arg(long, value_delimiter = ',', requires = "suite")]
+    behaviours: Vec<Behaviour>,
 }
 
 impl EvalOpts {
@@ -168,6 +179,10 @@ struct BaselineArgs {
     /// evaluation episodes (--seed picks another stream); the report describes them.
     #[arg(long, value_name = "FILE")]
     export_replay: Option<PathBuf>,
+    /// Pass the controller's commands through the safety filter ([safety]) too; without it
+    /// the controller acts as published, whatever safety.enabled says.
+    #[arg(long)]
+    safety_filter: bool,
     #[command(flatten)]
     eval: EvalOpts,
     #[command(flatten)]
@@ -209,7 +224,7 @@ struct TrainSyncArgs {
     cfg: ConfigArgs,
 }
 
-/// What a new training starts from: another run's knowledge (DESIGN.md §6, the paper's IV.A).
+/// What a new training starts from: another run's knowledge (docs/design.md §6, the paper's IV.A).
 #[derive(Args, Clone)]
 struct InitArgs {
     /// Model transfer: the online, target and averaged weights of this model.safetensors
@@ -341,7 +356,7 @@ struct ActorArgs {
 #[derive(Args)]
 struct PlotArgs {
     /// Run directories (each with metrics.csv; eval_curve.csv for the learning curve).
-    #[arg(value_name = "RUN", required_unless_present_any = ["trace", "scaling", "peers"])]
+    #[arg(value_name = "RUN", required_unless_present_any = ["trace", "scaling", "peers", "suite"])]
     runs: Vec<PathBuf>,
     /// Where the PNGs go [default: each run's own directory; for the comparison of several
     /// runs, their common parent].
@@ -354,11 +369,15 @@ struct PlotArgs {
     /// 234,000 transitions against the number of actors.
     #[arg(long, value_name = "FILE.csv")]
     scaling: Option<PathBuf>,
-    /// The peers.csv of scripts/peers.sh, drawn as <its name>.png: reach and collision rate of
+    /// The peers.csv of research/scripts/peers.sh, drawn as <its name>.png: reach and collision rate of
     /// every training against its wall clock, one column per setting, a colour per agent and a
     /// dot shape per CPU the trainings ran on.
     #[arg(long, value_name = "FILE.csv")]
     peers: Option<PathBuf>,
+    /// suite.json files of `eval --suite` or `baseline --suite`, drawn on one chart as
+    /// suite.png in --out (or beside the first), each labelled with its directory's name.
+    #[arg(long, value_name = "FILE.json", num_args = 1..)]
+    suite: Vec<PathBuf>,
     /// The trace's episode [default: its first].
     #[arg(long, requires = "trace")]
     episode: Option<u64>,
@@ -424,7 +443,9 @@ struct ViewArgs {
     /// Write every live step as a trace (the columns of --trace).
     #[arg(long, value_name = "FILE.csv", conflicts_with = "trace")]
     record: Option<PathBuf>,
-    /// Who moves the obstacle at the start: setting (its own motion), manual or adversary.
+    /// Who moves the obstacle at the start: setting (its own motion), manual, or a behaviour of
+    /// the suite (adversary, pursue-nearest, pursue-tip, pursue-elbow, intercept, loiter,
+    /// random-walk, stop-and-go, flank, mixture).
     #[arg(long, default_value = "setting")]
     mode: colav_viewer::protocol::Mode,
     /// Start at episode K of the evaluation set (run.eval_seed).
@@ -646,6 +667,12 @@ fn plot(args: PlotArgs) -> Result<()> {
     if let Some(csv) = &args.peers {
         made.push(colav_plot::peers(csv, &png_of(csv))?);
     }
+    if !args.suite.is_empty() {
+        let dir = args.out.clone().unwrap_or_else(|| {
+            args.suite[0].parent().map(std::path::Path::to_path_buf).unwrap_or_default()
+        });
+        made.push(suite::plot(&args.suite, &dir.join("suite.png"))?);
+    }
     if let Some(trace) = &args.trace {
         let radius = args.reach_radius.unwrap_or(Config::default().target.reach_radius);
         let dir = args.out.clone().unwrap_or_else(|| {
@@ -675,7 +702,8 @@ fn render(args: RenderArgs) -> Result<()> {
             (cfg, path, Some(k), format!("NAF {}", m.display()))
         }
         (None, None, Some(c)) => {
-            let cfg = args.cfg.resolve()?;
+            // The classic controllers act as published, as in `colav baseline`.
+            let cfg = args.cfg.resolve_with(Config::default(), |c| c.safety.enabled = false)?;
             ensure_controller_acts_alone(&cfg, "render")?;
             let mut actor = colav_eval::StateFeedback(move |e: &colav_env::ComauEnv| c.act(e));
             let (k, path) = trace_for_render(&args, &cfg, &mut actor)?;
@@ -790,12 +818,27 @@ fn ensure_controller_acts_alone(cfg: &Config, command: &str) -> Result<()> {
 }
 
 fn baseline(args: BaselineArgs) -> Result<()> {
-    let cfg = args.cfg.resolve()?;
+    let safety = args.safety_filter;
+    let cfg = args.cfg.resolve_with(Config::default(), |c| c.safety.enabled = safety)?;
     ensure_controller_acts_alone(&cfg, "baseline")?;
     let (episodes, mut seed) = args.eval.episodes_and_seed(&cfg)?;
     let mut trace = args.eval.trace()?;
     let controller = args.controller;
     let make = || colav_eval::StateFeedback(move |e: &colav_env::ComauEnv| controller.act(e));
+    if let Some(dir) = &args.eval.suite {
+        anyhow::ensure!(
+            args.export_replay.is_none(),
+            "--suite and --export-replay do not go together"
+        );
+        let name = if safety {
+            format!("{} (filtered)", controller.name())
+        } else {
+            controller.name().to_string()
+        };
+        return suite::run(&cfg, dir, &args.eval.behaviours, args.eval.json, |c| {
+            colav_eval::evaluate_parallel(c, &name, episodes, seed, make)
+        });
+    }
     let Some(path) = &args.export_replay else {
         let name = controller.name();
         let report = match trace.as_mut() {
@@ -967,6 +1010,13 @@ fn eval(args: EvalArgs) -> Result<()> {
         name += if args.weights == Weights::Online { " (online)" } else { " (target)" };
     }
     let mut policy = args.weights.of(&model);
+    if let Some(dir) = &args.eval.suite {
+        anyhow::ensure!(cfg.env.kind == EnvKind::Comau, "--suite is for the comau task");
+        let opts = &args.eval;
+        return suite::run(&cfg, dir, &opts.behaviours, opts.json, |c| {
+            colav_eval::evaluate_policy(c, &mut policy, &name, episodes, seed, None)
+        });
+    }
     match cfg.env.kind {
         EnvKind::Comau => {
             let mut trace = args.eval.trace()?;

@@ -435,7 +435,10 @@ fn view_refuses_what_it_cannot_serve_and_says_why() {
         err(&["view", "--model", "m.safetensors", "--controller", "apf"])
             .contains("cannot be used with")
     );
-    assert!(err(&["view", "--mode", "chaos"]).contains("expected manual, setting or adversary"));
+    assert!(
+        err(&["view", "--mode", "chaos"])
+            .contains("expected one of setting, manual, pursue-nearest")
+    );
     // A port already taken.
     let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
     let port = taken.local_addr().unwrap().port().to_string();

@@ -1,9 +1,9 @@
 //! One typed configuration for every colav process.
 //!
 //! Defaults are the paper's Table I (Sangiovanni et al., ECC 2018) plus the values of
-//! `shared/DESIGN.md`, except six constants measured not to learn the task and two additions
+//! `docs/design.md`, except six constants measured not to learn the task and two additions
 //! the paper does not have, `naf.average_rate` and `noise.min_scale` (`config/table1.toml`
-//! restores the paper; README says why). A configuration is built from the
+//! restores the paper; docs/results/naf-comau.md says why). A configuration is built from the
 //! defaults, then a TOML file (unknown keys are rejected), then `section.key=value` overrides,
 //! and is validated as a whole; every error names the field, the bad value and what is allowed.
 
@@ -12,6 +12,12 @@ use std::path::Path;
 use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
+
+mod behaviour;
+mod safety;
+
+pub use behaviour::Behaviour;
+pub use safety::SafetyConfig;
 
 /// The resolved configuration of a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -39,12 +45,16 @@ pub struct Config {
     pub transport: TransportConfig,
     /// The classic controllers' gains.
     pub controllers: ControllersConfig,
+    /// The safety filter between the agent and the arm. A file without this section is one
+    /// from before the filter, and has it off.
+    #[serde(default = "SafetyConfig::absent")]
+    pub safety: SafetyConfig,
 }
 
 /// The gains of the classic controllers wherever they act: `colav baseline`, `colav render
 /// --controller`, the viewer and the Python package's controllers, and the controller a
 /// residual task corrects. The defaults are the potential field's best trade-off of the grid in
-/// baselines/examples/tune_apf.rs (no collisions, most reaching, in setting iv).
+/// research/examples/tune_apf.rs (no collisions, most reaching, in setting iv).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllersConfig {
@@ -92,7 +102,7 @@ impl Default for ControllersConfig {
     }
 }
 
-/// Actors on other hosts (DESIGN.md §5): the learner listens on a Zenoh endpoint besides its
+/// Actors on other hosts (docs/design.md §5): the learner listens on a Zenoh endpoint besides its
 /// iceoryx2 services, and remote actors connect to it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -122,7 +132,7 @@ impl Default for TransportConfig {
     }
 }
 
-/// The actor processes (DESIGN.md §5).
+/// The actor processes (docs/design.md §5).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ActorsConfig {
@@ -133,7 +143,7 @@ pub struct ActorsConfig {
     /// Longest wait for room in the learner's buffer before a send is retried, milliseconds.
     pub send_wait_ms: u64,
     /// Transition batches (of 64) the learner's queue holds per actor. Small keeps the data
-    /// fresh when the replay ratio holds inserts back (README has the policy lag at 2 and 8
+    /// fresh when the replay ratio holds inserts back (docs/results/actor-learner.md has the policy lag at 2 and 8
     /// updates old); large lets a free-running learner (ratio 0) take more steps per second.
     pub queue_batches: u32,
     /// How long an actor waits for a learner that is alive but silent (stopped, or stalled by
@@ -154,7 +164,7 @@ impl Default for ActorsConfig {
     }
 }
 
-/// The learner process (DESIGN.md §5).
+/// The learner process (docs/design.md §5).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct LearnerConfig {
@@ -177,7 +187,7 @@ pub struct LearnerConfig {
 impl Default for LearnerConfig {
     fn default() -> Self {
         Self {
-            // One update per transition, as train-sync does (Algorithm 1); README, "Actor-
+            // One update per transition, as train-sync does (Algorithm 1); docs/results/actor-learner.md, "Actor-
             // learner against train-sync", says what half of that did.
             replay_ratio: 64.0,
             ratio_tolerance: 4096.0,
@@ -291,7 +301,7 @@ impl fmt::Display for EnvKind {
     }
 }
 
-/// What the COMAU task's state vector holds (DESIGN.md §3), stored with every model.
+/// What the COMAU task's state vector holds (docs/design.md §3), stored with every model.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 pub enum StateLayout {
     /// The paper's state with the target as its offset from the tip: q, qdot, tip, target
@@ -372,7 +382,7 @@ pub enum ObstacleMotion {
     Adversarial,
 }
 
-/// Simulation and episode settings (DESIGN.md §1–2).
+/// Simulation and episode settings (docs/design.md §1–2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EnvConfig {
@@ -433,7 +443,7 @@ impl Default for EnvConfig {
     }
 }
 
-/// Where the target lies (DESIGN.md §2).
+/// Where the target lies (docs/design.md §2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TargetConfig {
@@ -445,7 +455,7 @@ pub struct TargetConfig {
     pub random_y: [f64; 2],
     /// Height of the plane random targets lie on, metres.
     pub random_z: f64,
-    /// Tip within this distance of the target counts as reached (DESIGN.md §7), metres.
+    /// Tip within this distance of the target counts as reached (docs/design.md §7), metres.
     pub reach_radius: f64,
 }
 
@@ -461,7 +471,7 @@ impl Default for TargetConfig {
     }
 }
 
-/// The moving sphere and its path (DESIGN.md §2).
+/// The moving sphere and its path (docs/design.md §2).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ObstacleConfig {
@@ -489,10 +499,14 @@ pub struct ObstacleConfig {
     pub stop_max: f64,
     /// Lower corner of the box the adversary (and a steered obstacle) keeps its centre in,
     /// metres. The default box, x >= 0.3 in front of the robot, leaves the space behind the
-    /// base out of its reach: a refuge where an arm is safe from it (README, setting v).
+    /// base out of its reach: a refuge where an arm is safe from it (docs/results/setting-v.md).
     pub adversary_min: [f64; 3],
     /// Upper corner of that box, metres.
     pub adversary_max: [f64; 3],
+    /// Who moves it: `setting`, the setting's own motion, or a scripted behaviour (a pursuit,
+    /// an interception, a loiter, ...; `colav eval --suite` runs them all) or `mixture`, one
+    /// drawn per episode.
+    pub behaviour: Behaviour,
 }
 
 impl Default for ObstacleConfig {
@@ -511,6 +525,7 @@ impl Default for ObstacleConfig {
             stop_max: 2.0,
             adversary_min: [0.3, -1.0, 0.3],
             adversary_max: [1.8, 1.0, 2.2],
+            behaviour: Behaviour::Setting,
         }
     }
 }
@@ -552,7 +567,7 @@ pub struct RewardConfig {
 impl Default for RewardConfig {
     fn default() -> Self {
         // Table I but for c2 (100), d_ref (0.2) and scale (1e-3): with those the agent stalls
-        // off the target (README, "NAF on the COMAU task"; config/table1.toml restores them).
+        // off the target (docs/results/naf-comau.md; config/table1.toml restores them).
         Self {
             c1: 1000.0,
             c2: 50.0,
@@ -568,7 +583,7 @@ impl Default for RewardConfig {
     }
 }
 
-/// NAF network and learning constants (DESIGN.md §4).
+/// NAF network and learning constants (docs/design.md §4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NafConfig {
@@ -626,7 +641,7 @@ impl Default for NafConfig {
             tau: 0.005,
             // Not in the paper: the last update's greedy policy is one noisy sample; an
             // average over about the last 10,000 updates is a steadier one to evaluate
-            // (README, COMAU section, has the comparison).
+            // (docs/results/naf-comau.md has the comparison).
             average_rate: 1e-4,
             grad_clip: 1.0,
             log_diag_clamp: 5.0,
@@ -655,7 +670,7 @@ pub enum NoiseKind {
     None,
 }
 
-/// Exploration noise (DESIGN.md §4).
+/// Exploration noise (docs/design.md §4).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct NoiseConfig {
@@ -680,7 +695,7 @@ impl Default for NoiseConfig {
             scale: 1.0,
             decay: 0.01,
             // Not in Table I: a floor keeps some exploration once the decay (1 % per episode)
-            // would have all but stopped it, from about episode 230 (README, COMAU section,
+            // would have all but stopped it, from about episode 230 (docs/results/naf-comau.md,
             // has the seeds with and without it).
             min_scale: 0.1,
             theta: 0.15,
@@ -697,7 +712,7 @@ pub struct RunConfig {
     pub seed: u64,
     /// Training episodes (the paper: 650).
     pub episodes: u32,
-    /// Episodes of an evaluation (DESIGN.md §7).
+    /// Episodes of an evaluation (docs/design.md §7).
     pub eval_episodes: u32,
     /// Seed of the fixed evaluation episodes, shared by every evaluation and baseline.
     pub eval_seed: u64,
@@ -714,7 +729,7 @@ pub struct RunConfig {
     pub stop_episodes: u32,
     /// Reach rate on the stop episodes that counts as solved: above setting iv's goal (0.95),
     /// since the 100 evaluation episodes that judge the stop measure reach only to about
-    /// +-0.02 (at 0.95 on 100 stop episodes, 2 of 3 stops were wrong: README).
+    /// +-0.02 (at 0.95 on 100 stop episodes, 2 of 3 stops were wrong: docs/results/until-solved.md).
     pub solved_reach: f64,
 }
 
@@ -894,6 +909,7 @@ impl Config {
             obstacle: self.obstacle.clone(),
             reward: self.reward.clone(),
             controllers: self.controllers,
+            safety: self.safety,
         }
     }
 }
@@ -934,6 +950,8 @@ pub struct Scene {
     pub reward: RewardConfig,
     /// The classic controllers' gains (they act in the scene: a residual task's base).
     pub controllers: ControllersConfig,
+    /// The safety filter on the agent's commands.
+    pub safety: SafetyConfig,
 }
 
 impl Scene {
@@ -944,6 +962,7 @@ impl Scene {
         self.obstacle.check(&mut Checker::new("obstacle", errors));
         self.reward.check(&mut Checker::new("reward", errors));
         self.controllers.check(&mut Checker::new("controllers", errors));
+        self.safety.check(&mut Checker::new("safety", errors));
         Checker::new("reward", errors).rule(
             "target_window",
             self.reward.target_window,
@@ -1344,8 +1363,36 @@ mod tests {
         let d = Config::default();
         assert_ne!((d.reward.d_ref, d.reward.scale), (c.reward.d_ref, c.reward.scale));
         assert_eq!(c.noise.min_scale, 0.0, "Table I's noise decays without a floor");
+        assert!(!c.safety.enabled, "the paper's agent drives the arm without a safety filter");
         let (reward, naf, noise) = (d.reward.clone(), d.naf.clone(), d.noise.clone());
-        assert_eq!(Config { reward, naf, noise, ..c.clone() }, d);
+        assert_eq!(Config { reward, naf, noise, safety: d.safety, ..c.clone() }, d);
+    }
+
+    #[test]
+    fn a_file_without_a_safety_section_predates_the_filter() {
+        assert!(Config::default().safety.enabled);
+        let old = Config::from_toml_str("[env]\nsetting = \"iv\"\n", "old").unwrap();
+        assert!(
+            !old.safety.enabled,
+            "models and runs from before the filter keep acting without it"
+        );
+        let on = Config::from_toml_str("[safety]\nrate = 2.0\n", "new").unwrap();
+        assert!(on.safety.enabled && on.safety.rate == 2.0);
+        let mut c = Config::default();
+        c.apply_override("obstacle.behaviour=pursue-tip").unwrap();
+        assert_eq!(c.obstacle.behaviour, Behaviour::PursueTip);
+        let e = c.apply_override("obstacle.behaviour=chase").unwrap_err().to_string();
+        assert!(e.contains("obstacle.behaviour"), "{e}");
+        for (text, field) in [
+            ("safety.rate=0", "safety.rate"),
+            ("safety.margin=-0.1", "safety.margin"),
+            ("safety.rate=inf", "safety.rate"),
+        ] {
+            let mut c = Config::default();
+            c.apply_override(text).unwrap();
+            let errors = c.check();
+            assert!(errors.iter().any(|e| e.field == field), "{text}: {errors:?}");
+        }
     }
 
     #[test]

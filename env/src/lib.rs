@@ -1,16 +1,19 @@
-//! The COMAU SMART3-S2 reaching task with a moving obstacle (DESIGN.md §1–3).
+//! The COMAU SMART3-S2 reaching task with a moving obstacle (docs/design.md §1–3).
 //!
 //! [`ComauEnv`] steps the arm by joint target velocities through a bounded-acceleration actuator
 //! model, moves the obstacle of the configured setting, and returns the reward with its three
 //! components and the step's distances. An episode is a pure function of the configuration, the
 //! episode seed and the actions; a step allocates nothing.
 
+pub mod behaviour;
 pub mod geometry;
 pub mod reward;
 pub mod robot;
+pub mod safety;
 pub mod scenario;
 
-use colav_config::{ConfigError, FieldError, Scene, StateLayout};
+use behaviour::{Scenery, Script};
+use colav_config::{Behaviour, ConfigError, FieldError, Scene, StateLayout};
 use nalgebra::Vector3;
 use rand::SeedableRng;
 
@@ -65,7 +68,7 @@ pub const POS_CENTRE: [f64; 3] = [0.8, 0.0, 1.0];
 pub const POS_SCALE: f64 = 0.8;
 /// The target enters the state as its offset from the tip, (p_t - p_e) / TARGET_OFFSET_SCALE,
 /// metres: the same information as p_t, but the quantity the policy must drive to zero, at a
-/// resolution where the last centimetres matter (5 cm is 0.2); README, COMAU section, has
+/// resolution where the last centimetres matter (5 cm is 0.2); docs/results/naf-comau.md has
 /// what it changed.
 pub const TARGET_OFFSET_SCALE: f64 = 0.25;
 /// Obstacle velocities enter the state divided by this, m/s (twice the default speed).
@@ -113,8 +116,9 @@ impl StepInfo {
     }
 }
 
-/// Who moves the obstacle. Training and evaluation always use [`Drive::Setting`]; the viewer
-/// lets a person take over.
+/// Who moves the obstacle. Training and evaluation always use [`Drive::Setting`] (the
+/// setting's motion, or the configured `obstacle.behaviour`); the viewer lets a person take
+/// over, or picks another behaviour.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum Drive {
     /// The setting's own motion (its path, or the adversary in setting v).
@@ -124,6 +128,8 @@ pub enum Drive {
     Adversary,
     /// This velocity, m/s, cut to the obstacle's configured speed.
     Manual(Vector3<f64>),
+    /// This scripted behaviour, whatever the configuration says.
+    Behaviour(Behaviour),
 }
 
 /// What a state vector says about the world ([`ComauEnv::decode_observation`]).
@@ -185,6 +191,8 @@ pub struct ComauEnv {
     target: Vector3<f64>,
     obstacle: Obstacle,
     drive: Drive,
+    script: Script,
+    seed: u64,
     steps: u32,
     last: StepInfo,
 }
@@ -210,6 +218,8 @@ impl ComauEnv {
             target,
             obstacle,
             drive: Drive::Setting,
+            script: Script::start(Behaviour::Setting, 0),
+            seed: 0,
             steps: 0,
             last: StepInfo::default(),
         };
@@ -227,8 +237,31 @@ impl ComauEnv {
         self.target = scenario::draw_target(&self.cfg, &mut self.rng);
         self.obstacle =
             Obstacle::reset(&self.cfg, Path::for_target(&self.cfg, &self.target), &mut self.rng);
+        self.seed = seed;
+        self.start_script();
+        let start = self.script.start_position(&self.cfg, self.obstacle.pos, self.target);
+        self.obstacle.pos = start;
         self.update_geometry();
         self.last = self.measure(&[0.0; ACT_DIM]);
+    }
+
+    /// The behaviour that moves the obstacle under the current drive: the viewer's choice, or
+    /// the configuration's.
+    fn behaviour(&self) -> Behaviour {
+        match self.drive {
+            Drive::Behaviour(b) => b,
+            _ => self.cfg.obstacle.behaviour,
+        }
+    }
+
+    fn start_script(&mut self) {
+        self.script = Script::start(self.behaviour(), derive_seed(self.seed, behaviour::STREAM));
+    }
+
+    /// The behaviour the obstacle follows this episode (a mixture's draw), when the setting's
+    /// motion is not in charge of it.
+    pub fn scripted(&self) -> Behaviour {
+        self.script.behaviour()
     }
 
     /// Applies a normalised action (each entry clipped to [-1, 1]) for one control step.
@@ -251,10 +284,24 @@ impl ComauEnv {
         self.update_geometry();
         if self.cfg.obstacle.enabled {
             let dt = self.cfg.env.dt;
-            match self.drive {
-                Drive::Setting => self.obstacle.step(&self.cfg, dt, &self.capsules, &mut self.rng),
-                Drive::Adversary => self.obstacle.chase(&self.cfg, dt, &self.capsules),
-                Drive::Manual(v) => self.obstacle.steer(&self.cfg, dt, v),
+            match (self.drive, self.script.behaviour()) {
+                (Drive::Manual(v), _) => self.obstacle.steer(&self.cfg, dt, v),
+                (Drive::Adversary, _) | (_, Behaviour::Adversary) => {
+                    self.obstacle.chase(&self.cfg, dt, &self.capsules)
+                }
+                (_, Behaviour::Setting) => {
+                    self.obstacle.step(&self.cfg, dt, &self.capsules, &mut self.rng)
+                }
+                _ => {
+                    let scenery = Scenery {
+                        capsules: &self.capsules,
+                        frames: &self.frames,
+                        target: self.target,
+                    };
+                    let pos = self.obstacle.pos;
+                    let v = self.script.velocity(&self.cfg, dt, pos, &scenery);
+                    self.obstacle.steer(&self.cfg, dt, v);
+                }
             }
         }
         self.steps += 1;
@@ -273,11 +320,18 @@ impl ComauEnv {
     /// Back to [`Drive::Setting`] in a setting with a path, the obstacle rejoins its path at
     /// the nearest point.
     pub fn set_drive(&mut self, drive: Drive) {
+        if drive == self.drive {
+            return;
+        }
+        let before = self.behaviour();
+        self.drive = drive;
         let path_setting = self.obstacle.motion() != colav_config::ObstacleMotion::Adversarial;
-        if drive == Drive::Setting && self.drive != Drive::Setting && path_setting {
+        if drive == Drive::Setting && path_setting && self.behaviour() == Behaviour::Setting {
             self.obstacle.rejoin_path(&self.cfg);
         }
-        self.drive = drive;
+        if self.behaviour() != before {
+            self.start_script();
+        }
     }
 
     /// Who moves the obstacle now.
@@ -356,7 +410,7 @@ impl ComauEnv {
             .fold(f64::INFINITY, f64::min)
     }
 
-    /// The scaled 24-value state (DESIGN.md §3) of the configured layout.
+    /// The scaled 24-value state (docs/design.md §3) of the configured layout.
     pub fn observation(&self) -> [f64; OBS_DIM] {
         let mut s = [0.0; OBS_DIM];
         let bound = &self.cfg.env.velocity_bound;

@@ -1,4 +1,4 @@
-//! The reward of DESIGN.md §3, with the signs that make it a penalty:
+//! The reward of docs/design.md §3, with the signs that make it a penalty:
 //! r = -(c1 Huber_delta(d_T) + c2 |a|^2 + c3 (d_ref / (d_O + d_ref))^p).
 
 use colav_config::RewardConfig;

@@ -1,7 +1,7 @@
 //! The COMAU SMART3-S2 model: one table of Denavit-Hartenberg parameters, limits and speeds,
 //! forward kinematics of every frame, point Jacobians, and the capsules of the collision model.
 //!
-//! Provenance (DESIGN.md §1): a, alpha, d, joint limits and motor speeds come from the C3G
+//! Provenance (docs/design.md §1): a, alpha, d, joint limits and motor speeds come from the C3G
 //! open-controller configuration for the "COMAU Smart S2" of the PRISMA lab (Naples); the Pavia
 //! group's planar model (l1 = 0.65 m, l2 = sqrt(0.65^2 + 0.10^2) = 0.6576 m, l3 = 0.34 m wrist to
 //! tool tip) agrees with a2, a3, d4 and gives the tool length d6. Joint-2 limits are converted
@@ -34,7 +34,7 @@ pub struct Joint {
 
 const C3G: &str = "C3G open-controller config, COMAU Smart S2 (PRISMA lab, Naples)";
 
-/// The robot table (DESIGN.md §1), joint 1 first.
+/// The robot table (docs/design.md §1), joint 1 first.
 pub const COMAU_SMART3_S2: [Joint; JOINTS] = [
     Joint {
         a: 0.15,
@@ -210,7 +210,7 @@ pub const CAPSULES: usize = 7;
 pub const CAPSULE_NAMES: [&str; CAPSULES] =
     ["column", "shoulder", "upper_arm", "elbow_offset", "elbow", "forearm", "wrist_tool"];
 
-/// Estimated capsule radii (DESIGN.md §1; no public data): column 0.18, shoulder offset 0.14,
+/// Estimated capsule radii (docs/design.md §1; no public data): column 0.18, shoulder offset 0.14,
 /// upper arm 0.12, the elbow's two legs and the forearm 0.09, wrist and tool 0.06.
 pub const CAPSULE_RADII: [f64; CAPSULES] = [0.18, 0.14, 0.12, 0.09, 0.09, 0.09, 0.06];
 

@@ -1,4 +1,4 @@
-//! Targets and the moving obstacle of settings (i)-(v) (DESIGN.md §2).
+//! Targets and the moving obstacle of settings (i)-(v) (docs/design.md §2).
 
 use crate::SimRng;
 use colav_config::{ObstacleMotion, Scene};

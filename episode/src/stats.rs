@@ -1,4 +1,4 @@
-//! What one episode measured (DESIGN.md §7), accumulated step by step from the environment's
+//! What one episode measured (docs/design.md §7), accumulated step by step from the environment's
 //! measurements, the reset's included.
 
 use colav_env::{StepInfo, in_contact};

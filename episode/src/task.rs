@@ -77,8 +77,32 @@ pub fn residual_base(residual: Residual) -> Option<Controller> {
 /// The joint command that `action` stands for in `env`'s task: the action itself, or, in a
 /// residual task, the action (NaN entries as 0; all of it as 0 when no entry is beyond
 /// `env.residual_gate`) times `env.residual_scale` added to the controller's and clipped to
-/// [-1, 1]. Everything that acts for an agent steps through this.
+/// [-1, 1]; then, with `safety.enabled`, the safety filter's. Everything that acts for an
+/// agent steps through this.
 pub fn command(env: &ComauEnv, action: &[f64]) -> [f64; ACT_DIM] {
+    filtered(env, action).1
+}
+
+/// The command before and after the safety filter (the same without `safety.enabled`).
+fn filtered(env: &ComauEnv, action: &[f64]) -> ([f64; ACT_DIM], [f64; ACT_DIM]) {
+    let cmd = unfiltered(env, action);
+    let safety = &env.scene().safety;
+    if safety.enabled { (cmd, colav_env::safety::filter(env, safety, &cmd)) } else { (cmd, cmd) }
+}
+
+/// `safety.penalty` times the squared correction the filter made to `wanted` (as the arm
+/// would have taken it: clipped, NaN as 0), for the reward's obstacle term.
+fn correction_cost(env: &ComauEnv, wanted: &[f64; ACT_DIM], taken: &[f64; ACT_DIM]) -> f64 {
+    let penalty = env.scene().safety.penalty;
+    if penalty == 0.0 || wanted == taken {
+        return 0.0;
+    }
+    let as_taken = |x: f64| if x.is_nan() { 0.0 } else { x.clamp(-1.0, 1.0) };
+    penalty * wanted.iter().zip(taken).map(|(&w, t)| (as_taken(w) - t).powi(2)).sum::<f64>()
+}
+
+/// [`command`] before the safety filter (`safety.enabled`) has its say.
+fn unfiltered(env: &ComauEnv, action: &[f64]) -> [f64; ACT_DIM] {
     let a: [f64; ACT_DIM] = std::array::from_fn(|i| action[i]);
     let cfg = &env.scene().env;
     match residual_base(cfg.residual) {
@@ -108,8 +132,14 @@ impl Task for ComauEnv {
         ComauEnv::observe(self, out);
     }
     fn step(&mut self, action: &[f64]) -> StepInfo {
-        let a = command(self, action);
-        ComauEnv::step(self, &a)
+        let (wanted, taken) = filtered(self, action);
+        let cost = correction_cost(self, &wanted, &taken);
+        let mut info = ComauEnv::step(self, &taken);
+        if cost > 0.0 {
+            info.terms.obstacle -= cost;
+            info.reward = info.terms.total();
+        }
+        info
     }
 }
 

@@ -1,8 +1,9 @@
-//! Evaluation on a fixed set of seeded episodes (DESIGN.md §7).
+//! Evaluation on a fixed set of seeded episodes (docs/design.md §7).
 //!
 //! Episode k of an evaluation with seed S is reset with `derive_seed(S, k)`, so every policy,
 //! learned or classic, is scored on identical targets and obstacle motions.
 
+pub mod suite;
 pub mod trace;
 
 use colav_config::Config;
@@ -11,6 +12,7 @@ use colav_episode::{Actor, EpisodeStats, Observer, run_episode};
 use colav_naf::Policy;
 use serde::Serialize;
 
+pub use suite::SuiteReport;
 pub use trace::Trace;
 
 /// One evaluation episode: which it was and what it measured.
@@ -59,7 +61,7 @@ impl Distribution {
     }
 }
 
-/// The metrics of an evaluation (DESIGN.md §7).
+/// The metrics of an evaluation (docs/design.md §7).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Report {
     /// Who acted (controller name or model file).

@@ -1,4 +1,4 @@
-//! The learner (DESIGN.md §5): creates the run's services, waits on a WaitSet for actors'
+//! The learner (docs/design.md §5): creates the run's services, waits on a WaitSet for actors'
 //! transitions, ingests every one into the replay buffer exactly once ([`ingest`]), trains NAF
 //! at a configured replay ratio ([`limiter`]) or free, broadcasts the weights every K updates,
 //! beats a heartbeat, and writes metrics and checkpoints. It stops when the episodes are done,

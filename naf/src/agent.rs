@@ -298,7 +298,7 @@ multiversion! {
         let states = r.start * obs_dim..r.end * obs_dim;
         let obs = &batch.obs[states.clone()];
         // Only V is read, but the whole layer: a one-row product rounds V otherwise, and every
-        // later bit of a training with it (README, Speed).
+        // later bit of a training with it (docs/results/speed.md).
         forward(net.layout, net.target, &batch.next_obs[states], &mut s.ws_target);
         let gamma = T::from_f64(net.hyper.gamma);
         let out = s.ws_target.output();

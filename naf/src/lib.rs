@@ -1,4 +1,4 @@
-//! Normalized Advantage Functions (Gu et al., 2016) as DESIGN.md §4 specifies:
+//! Normalized Advantage Functions (Gu et al., 2016) as docs/design.md §4 specifies:
 //! Q(s, a) = V(s) - 1/2 (a - mu(s))^T L L^T (a - mu(s)), one MLP trunk with a linear output
 //! layer holding V, mu (through tanh) and the lower triangle of L (exp on its diagonal, clamped).
 //!

@@ -1,4 +1,4 @@
-//! PNG charts of colav's files (DESIGN.md §6): a run's training (episode return and TD loss,
+//! PNG charts of colav's files (docs/design.md §6): a run's training (episode return and TD loss,
 //! raw and smoothed: the paper's Fig. 3, top), its evaluation curve (reach and collision rate
 //! against training episodes), several runs' curves with their mean and spread over seeds
 //! (Fig. 4), and one episode of a trace (tip-target distance and clearance: Fig. 3 bottom,
@@ -6,6 +6,7 @@
 //! the arm ([`episode`]). Text is drawn with a bundled font (DejaVu Sans), never one looked up
 //! on the system.
 
+pub mod bars;
 pub mod data;
 pub mod episode;
 
@@ -665,7 +666,7 @@ pub fn scaling(csv: &Path, path: &Path) -> Result<PathBuf, PlotError> {
     Ok(path.to_path_buf())
 }
 
-/// `path`: the peers experiment (`scripts/peers.sh`'s peers.csv), one column per setting: the
+/// `path`: the peers experiment (`research/scripts/peers.sh`'s peers.csv), one column per setting: the
 /// reach rate (above) and the collision rate (below) on the 100 evaluation episodes of every
 /// training, one dot per seed, against its wall-clock training time on a log scale, one colour
 /// per agent, with the goal of settings i-iv (reach 0.95, no collision) marked.

@@ -30,6 +30,8 @@ fn straight_trace(path: &Path, steps: u32) -> Config {
     let mut cfg = Config::default();
     cfg.env.setting = Setting::IV;
     cfg.env.episode_steps = steps;
+    // As published: behind the safety filter it would not collide.
+    cfg.safety.enabled = false;
     let mut actor =
         colav_eval::StateFeedback(|e: &ComauEnv| colav_baselines::Controller::Straight.act(e));
     let mut trace = colav_eval::Trace::create(path).unwrap();

@@ -9,7 +9,7 @@ from .overrides import override_texts
 
 
 def observation_space():
-    """The 24-value state (DESIGN.md section 3): q/pi, qdot/bound, tip, (target - tip)/0.25,
+    """The 24-value state (docs/design.md section 3): q/pi, qdot/bound, tip, (target - tip)/0.25,
     obstacle centre, obstacle velocity/0.5; float64, as the simulator computes it."""
     return spaces.Box(-np.inf, np.inf, (_colav.OBS_DIM,), np.float64)
 

@@ -11,7 +11,15 @@ HELD_OUT_SEED = 2_000_000
 
 
 def evaluate(
-    policy, setting="iv", episodes=None, seed=None, overrides=None, per_episode=False, name=None, **more
+    policy,
+    setting="iv",
+    episodes=None,
+    seed=None,
+    overrides=None,
+    per_episode=False,
+    name=None,
+    behaviour=None,
+    **more,
 ):
     """Runs ``policy``, any callable from a float64 state of shape (24,) to an action of shape
     (6,), on the evaluation episodes ``colav eval`` runs: episode k is reset from
@@ -19,11 +27,16 @@ def evaluate(
     Returns ``colav eval --json``'s report as a dict: ``collision_rate``, ``reach_rate``,
     ``clean_reach_rate`` (on target at the end of an episode without a collision),
     ``time_on_target``, ``mean_final_distance``, ``min_clearance`` (min, p05, median, mean,
-    max), ``mean_return``, and with ``per_episode=True`` every episode's statistics."""
+    max), ``mean_return``, and with ``per_episode=True`` every episode's statistics.
+    ``behaviour`` names an obstacle behaviour of ``colav eval --suite`` ("pursue-tip",
+    "loiter", ...; ``obstacle.behaviour``). Every agent acts behind the safety filter of the
+    ``[safety]`` section, as in ``colav eval``; a ``controller`` acts as published, as in
+    ``colav baseline``, unless ``safety.enabled`` is set for it."""
     label = name if name is not None else getattr(policy, "__name__", type(policy).__name__)
-    text = _colav.evaluate(
-        policy, setting, episodes, seed, override_texts(overrides, more), str(label), per_episode
-    )
+    texts = override_texts(overrides, more)
+    if behaviour is not None:
+        texts.append(f"obstacle.behaviour={behaviour}")
+    text = _colav.evaluate(policy, setting, episodes, seed, texts, str(label), per_episode)
     return json.loads(text)
 
 

@@ -64,6 +64,14 @@ pub fn evaluate(
             "policy must be callable: obs -> action",
         ));
     }
+    // A classic controller acts as published, as in `colav baseline`, unless the overrides
+    // turn the safety filter on for it.
+    let is_controller = policy.cast::<Controller>().is_ok();
+    let overrides: Vec<String> = is_controller
+        .then(|| "safety.enabled=false".to_string())
+        .into_iter()
+        .chain(overrides)
+        .collect();
     let cfg = comau_config(setting, &overrides)?;
     ensure_controller_acts_alone(policy, &cfg)?;
     let episodes = episodes.unwrap_or(cfg.run.eval_episodes);

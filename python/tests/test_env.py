@@ -65,7 +65,8 @@ def test_the_trajectory_equals_the_trace_of_colav_baseline(cli, tmp_path):
     trace = tmp_path / "apf.csv"
     cli("baseline", "--controller", "apf", "--setting", "v", "--episodes", 2, "--trace", trace)
     rows = read_trace(trace)
-    env = colav.ComauEnv(setting="v")
+    # colav baseline's controller acts as published, without the safety filter.
+    env = colav.ComauEnv(setting="v", **{"safety.enabled": False})
     apf = colav.controller("apf", setting="v")
     worst = 0.0
     for k in (0, 1):
@@ -100,16 +101,17 @@ def test_a_residual_task_without_corrections_moves_as_the_potential_field(cli, t
     trace = tmp_path / "apf.csv"
     cli("baseline", "--controller", "apf", "--setting", "v", "--episodes", 1, "--trace", trace)
     steps = [r for r in read_trace(trace) if r["episode"] == 0]
-    env = colav.ComauEnv(setting="v", overrides={"env.residual": "apf"})
+    unfiltered = {"env.residual": "apf", "safety.enabled": False}
+    env = colav.ComauEnv(setting="v", overrides=unfiltered)
     env.reset(seed=colav.episode_seed(colav.EVAL_SEED, 0))
-    vec = colav.ComauVectorEnv(1, setting="v", overrides={"env.residual": "apf"})
+    vec = colav.ComauVectorEnv(1, setting="v", overrides=unfiltered)
     vec.reset(seed=[colav.episode_seed(colav.EVAL_SEED, 0)])
     for row in steps:
         obs, *_ = env.step(np.zeros(6))
         batch, *_ = vec.step(np.zeros((1, 6), dtype=vec.action_space.dtype))
         assert env.state()["q"] == [row[f"q{j}"] for j in range(1, 7)]
         assert np.array_equal(batch[0], obs.astype(batch.dtype))
-    plain = colav.ComauEnv(setting="v")
+    plain = colav.ComauEnv(setting="v", **{"safety.enabled": False})
     plain.reset(seed=colav.episode_seed(colav.EVAL_SEED, 0))
     plain.step(np.zeros(6))
     assert plain.state()["q"] != [steps[0][f"q{j}"] for j in range(1, 7)]

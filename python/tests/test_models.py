@@ -53,10 +53,22 @@ def test_a_controller_is_refused_as_the_policy_of_a_residual_task():
     assert zero["mean_final_distance"] == pytest.approx(alone["mean_final_distance"], abs=1e-9)
 
 
+def test_a_behaviour_is_evaluated_as_colav_eval_suite_evaluates_it(cli):
+    want = json.loads(cli("baseline", "--controller", "apf", "--set", "obstacle.behaviour=pursue-tip", "--episodes", 5, "--json"))
+    got = colav.evaluate(colav.controller("apf"), episodes=5, behaviour="pursue-tip")
+    assert got["collision_rate"] == want["collision_rate"] and got["min_clearance"] == want["min_clearance"]
+    setting = colav.evaluate(colav.controller("apf"), episodes=5)
+    assert setting["min_clearance"] != got["min_clearance"], "the behaviour moved the obstacle"
+    with pytest.raises(ValueError, match="pursue-nearest"):
+        colav.evaluate(colav.controller("apf"), episodes=1, behaviour="chase")
+
+
 def test_a_lambda_around_the_controller_is_the_same_policy():
     apf = colav.controller("apf")
     a = colav.evaluate(apf, episodes=5, seed=7, per_episode=True)
-    b = colav.evaluate(lambda obs: apf(obs), episodes=5, seed=7, per_episode=True)
+    # A controller acts without the safety filter, as in colav baseline; any other callable
+    # acts behind it unless it is turned off.
+    b = colav.evaluate(lambda obs: apf(obs), episodes=5, seed=7, per_episode=True, **{"safety.enabled": False})
     assert a["per_episode"] == b["per_episode"]
     assert [e["seed"] for e in a["per_episode"]] == [colav.episode_seed(7, k) for k in range(5)]
 

@@ -1,4 +1,4 @@
-//! colav's actors on other hosts (DESIGN.md §5): the actor-learner contract of the
+//! colav's actors on other hosts (docs/design.md §5): the actor-learner contract of the
 //! shared-memory transport, over Zenoh's TCP transport.
 //!
 //! The learner listens as a Zenoh router; remote actors connect as clients (multicast and

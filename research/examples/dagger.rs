@@ -16,7 +16,7 @@
 //! field that give the teacher's command, 0 wherever the teacher is the field, so the student
 //! has the field's behaviour for free and learns only where the planner departs from it.
 //!
-//! Run: `cargo run --release -p colav-baselines --example dagger -- --out DIR [--iterations 8]
+//! Run: `cargo run --release -p colav-research --example dagger -- --out DIR [--iterations 8]
 //! [--episodes 25] [--updates 20000] [--beta 0] [--every 5] [--poses 16] [--plan-weight 1]
 //! [--escape] [--refuge ANGLE] [--set KEY=VALUE]...`; DIR gets
 //! dagger.csv (one row per iteration), model.safetensors (for `colav eval --model`), eval-v.json
@@ -32,11 +32,11 @@
 //! its labels are still corrections to the field).
 
 use colav_baselines::PotentialField;
-use colav_baselines::planner::{Base, Search, Teacher};
 use colav_config::{Config, Setting};
 use colav_env::{ACT_DIM, ComauEnv, SimRng, derive_seed};
 use colav_episode::{Actor, Flow, Transition};
 use colav_naf::Policy;
+use colav_research::planner::{Base, Search, Teacher};
 use colav_train::replay::Replay;
 use rand::{RngExt, SeedableRng};
 use std::io::Write;
@@ -61,6 +61,8 @@ struct Args {
 
 fn parse_args() -> Args {
     let mut cfg = Config::default();
+    // Its results were made without the safety filter (docs/design.md §3.1).
+    cfg.safety.enabled = false;
     cfg.env.setting = Setting::V;
     let mut a = Args {
         out: PathBuf::new(),
@@ -93,7 +95,7 @@ fn parse_args() -> Args {
                 let kv = value();
                 cfg.apply_override(&kv).unwrap_or_else(|e| panic!("--set {kv}: {e}"));
             }
-            _ => panic!("unknown argument {flag} (see the header of baselines/examples/dagger.rs)"),
+            _ => panic!("unknown argument {flag} (see the header of research/examples/dagger.rs)"),
         }
     }
     assert!(!a.out.as_os_str().is_empty(), "--out DIR is required");

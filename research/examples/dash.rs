@@ -3,7 +3,7 @@
 //! episode's end, so this is the simplest timed strategy a policy that knows the time left
 //! (comau-3t) could learn under `reward.target_window`: it shows which windows leave time to
 //! reach without handing the adversary the arm. Scored on the 100 evaluation episodes of v.
-//! Run: `cargo run --release -p colav-baselines --example dash`
+//! Run: `cargo run --release -p colav-research --example dash`
 
 use colav_baselines::Controller;
 use colav_config::{Config, Setting};
@@ -11,6 +11,8 @@ use colav_env::ComauEnv;
 
 fn main() {
     let mut cfg = Config::default();
+    // Its results were made without the safety filter (docs/design.md §3.1).
+    cfg.safety.enabled = false;
     cfg.env.setting = Setting::V;
     let (steps, n) = (cfg.env.episode_steps, cfg.run.eval_episodes);
     println!("window s,collision,reach,reach without collision");

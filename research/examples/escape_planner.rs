@@ -6,7 +6,7 @@
 //! It commits to the plan that ends on the target, never comes within 1 cm of the obstacle
 //! (`MARGIN` in metres in the environment) and keeps the most clearance. It sees the future, which no policy of the state does: what it reaches bounds
 //! what a policy could, and its plans show what a policy would have to learn.
-//! Run: `cargo run --release -p colav-baselines --example escape_planner [EVERY [EPISODES
+//! Run: `cargo run --release -p colav-research --example escape_planner [EVERY [EPISODES
 //! [TRACE.csv]]] [--set KEY=VALUE]... [--demos FILE] [--escape] [--refuge ANGLE]` (plans tried every EVERY steps, default 5;
 //! 100 episodes; a trace for `colav render --trace` and `colav view --trace`; `--demos` runs the
 //! run seed's demonstration episodes instead of the evaluation ones and writes them as a replay
@@ -17,9 +17,9 @@
 //! instead of following the potential field).
 
 use colav_baselines::PotentialField;
-use colav_baselines::planner::{Base, Planner, Search};
 use colav_config::{Config, Setting};
 use colav_env::ComauEnv;
+use colav_research::planner::{Base, Planner, Search};
 
 /// The least clearance a plan may come to, metres (`MARGIN` in the environment, default 1 cm).
 fn margin() -> f64 {
@@ -40,6 +40,8 @@ struct Args {
 
 fn parse_args() -> Args {
     let mut cfg = Config::default();
+    // Its results were made without the safety filter (docs/design.md §3.1).
+    cfg.safety.enabled = false;
     cfg.env.setting = Setting::V;
     let (mut positional, mut demos, mut escape, mut refuge) = (Vec::new(), None, false, None);
     let mut it = std::env::args().skip(1);

@@ -4,7 +4,7 @@
 //! reacher, or the potential field with its repulsion cut tenfold. Scored on the 100
 //! evaluation episodes of v (and iv, to see what the switch costs where the obstacle keeps to
 //! its path).
-//! Run: `cargo run --release -p colav-baselines --example excursion`
+//! Run: `cargo run --release -p colav-research --example excursion`
 
 use colav_baselines::{ArmState, PotentialField, StraightReacher};
 use colav_config::{Config, Setting};
@@ -24,6 +24,8 @@ fn main() {
             }
             for s in [Setting::V, Setting::IV] {
                 let mut cfg = Config::default();
+                // Its results were made without the safety filter (docs/design.md §3.1).
+                cfg.safety.enabled = false;
                 cfg.env.setting = s;
                 let switch = cfg.env.episode_steps - k;
                 let act = move |e: &colav_env::ComauEnv| {

@@ -1,7 +1,7 @@
 //! Is the task solvable? For each evaluation target, searches (random restarts + damped least
 //! squares IK) for a pose with the tip on the target whose every capsule stays clear of the
 //! whole volume the obstacle sweeps along its path, and reports the best clearance found.
-//! Run: `cargo run --release -p colav-baselines --example feasibility [setting]`
+//! Run: `cargo run --release -p colav-research --example feasibility [setting]`
 
 use colav_baselines::inverse_kinematics;
 use colav_config::{Config, Setting};
@@ -25,6 +25,8 @@ fn main() {
     let setting: Setting =
         std::env::args().nth(1).map(|s| s.parse().unwrap()).unwrap_or(Setting::IV);
     let mut cfg = Config::default();
+    // Its results were made without the safety filter (docs/design.md §3.1).
+    cfg.safety.enabled = false;
     cfg.env.setting = setting;
     let mut env = ComauEnv::new(&cfg.scene()).unwrap();
     let (lo, hi) = (robot::min_limits(), robot::max_limits());

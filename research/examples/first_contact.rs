@@ -1,7 +1,7 @@
 //! Where the potential field's contacts in setting v begin: with the arm, or with the robot's
 //! column (the adversary steers at the arm's closest point and does not go around the column),
 //! for the default adversary box and for one over the whole workspace (no refuge behind the
-//! base). Run: `cargo run --release -p colav-baselines --example first_contact`
+//! base). Run: `cargo run --release -p colav-research --example first_contact`
 
 use colav_baselines::{ArmState, PotentialField};
 use colav_config::{Config, Setting};
@@ -15,6 +15,8 @@ fn main() {
         [("default box", None), ("whole workspace", Some(([-1.8, -1.8, 0.3], [1.8, 1.8, 2.2])))];
     for (name, bounds) in boxes {
         let mut cfg = Config::default();
+        // Its results were made without the safety filter (docs/design.md §3.1).
+        cfg.safety.enabled = false;
         cfg.env.setting = Setting::V;
         if let Some((lo, hi)) = bounds {
             (cfg.obstacle.adversary_min, cfg.obstacle.adversary_max) = (lo, hi);

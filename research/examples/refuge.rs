@@ -3,15 +3,17 @@
 //! behind the base, out of reach of the adversary's box, the adversary never touches the arm.
 //! Scored on the 100 evaluation episodes of v: collision rate and the episodes' least
 //! clearance, against the potential field, which retreats to about the same place.
-//! Run: `cargo run --release -p colav-baselines --example refuge`
+//! Run: `cargo run --release -p colav-research --example refuge`
 
 use colav_baselines::Controller;
-use colav_baselines::planner::Base;
 use colav_config::{Config, Setting};
 use colav_env::ComauEnv;
+use colav_research::planner::Base;
 
 fn main() {
     let mut cfg = Config::default();
+    // Its results were made without the safety filter (docs/design.md §3.1).
+    cfg.safety.enabled = false;
     cfg.env.setting = Setting::V;
     let (n, seed) = (cfg.run.eval_episodes, cfg.run.eval_seed);
     println!("controller,collision,reach,least clearance min cm,median cm");

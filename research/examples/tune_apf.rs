@@ -1,7 +1,7 @@
 //! Grid search of the potential field's gains on the evaluation episodes of every setting, to
 //! give the baseline its best honest trade-off between reaching and avoiding (chosen on i-iv;
 //! setting v, the adversary, is listed to show what other gains do there).
-//! Run: `cargo run --release -p colav-baselines --example tune_apf`
+//! Run: `cargo run --release -p colav-research --example tune_apf`
 
 use colav_baselines::{PotentialField, StraightReacher};
 use colav_config::{Config, Setting};
@@ -22,6 +22,8 @@ fn main() {
                 };
                 for s in Setting::ALL {
                     let mut cfg = Config::default();
+                    // Its results were made without the safety filter (docs/design.md §3.1).
+                    cfg.safety.enabled = false;
                     cfg.env.setting = s;
                     let mut policy = colav_eval::StateFeedback(|e: &colav_env::ComauEnv| {
                         apf.act(&colav_baselines::ArmState::observed(e))

@@ -2,12 +2,12 @@
 # The README's COMAU table: trains settings i-iv with `colav train-sync` (650 episodes of 360
 # steps, the paper's budget, defaults unless --config/--set are given), evaluates each final
 # policy on the 100 evaluation episodes, runs both baselines on the same episodes, and writes
-# results/comau/results.csv (one row per setting and controller, with each training's
+# research/results/comau/results.csv (one row per setting and controller, with each training's
 # wall-clock). Runs two trainings at a time (one per core).
-# Usage: scripts/comau.sh [--seed S] [--out DIR] [--settings "i ii iii iv"] [-- TRAIN-SYNC ARGS...]
+# Usage: research/scripts/comau.sh [--seed S] [--out DIR] [--settings "i ii iii iv"] [-- TRAIN-SYNC ARGS...]
 set -euo pipefail
-cd "$(dirname "$0")/.."
-seed=0 out=results/comau settings="i ii iii iv"
+cd "$(dirname "$0")/../.."
+seed=0 out=research/results/comau settings="i ii iii iv"
 while [ $# -gt 0 ]; do
   case "$1" in
     --seed) seed=$2; shift 2 ;;

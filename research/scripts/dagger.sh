@@ -1,15 +1,15 @@
 #!/usr/bin/env bash
-# Setting v by DAgger, with the escape planner as the teacher (baselines/examples/dagger.rs):
+# Setting v by DAgger, with the escape planner as the teacher (research/examples/dagger.rs):
 # the student acts, the planner labels every state it visits, the student is trained on all the
 # labels so far; each attempt scored on the 100 evaluation episodes of v and of iv after every
 # iteration. A run whose evaluations exist is kept, so the script goes on where it stopped.
-# Writes results/setting-v/dagger/NAME-sSEED.csv (each iteration of a run) and
-# results/setting-v/dagger.md (the last iteration of each run: what the run ends with; no
+# Writes research/results/setting-v/dagger/NAME-sSEED.csv (each iteration of a run) and
+# research/results/setting-v/dagger.md (the last iteration of each run: what the run ends with; no
 # iteration is picked by its scores).
 #
-# Usage: scripts/dagger.sh [--seeds "0"] [--only NAME]
+# Usage: research/scripts/dagger.sh [--seeds "0"] [--only NAME]
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 seeds="0" only=""
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -18,8 +18,8 @@ while [ $# -gt 0 ]; do
     *) echo "unknown argument $1 (see the header of $0)" >&2; exit 2 ;;
   esac
 done
-cargo build --release --quiet -p colav-baselines --example dagger
-runs=runs/dagger out=results/setting-v/dagger
+cargo build --release --quiet -p colav-research --example dagger
+runs=runs/dagger out=research/results/setting-v/dagger
 mkdir -p "$runs" "$out"
 
 # Plain imitation: the labels learnt through the cloning term alone (reward.scale 1e-9 leaves

@@ -7,7 +7,7 @@ tuned values for ReacherBulletEnv-v0, the arm-reaching task of its benchmark) on
 uses and on 100 held-out ones. Rewards are scaled by ``reward.scale`` as colav's learner scales
 them; the observation and episodes are the task's own. Writes ``result.json`` and the model into
 ``--out``, with a checkpoint every tenth of the budget from which a rerun with the same
-``--out`` resumes. Run by scripts/peers.sh, which sets up the virtual environment this needs.
+``--out`` resumes. Run by research/scripts/peers.sh, which sets up the virtual environment this needs.
 """
 
 import argparse

@@ -4,13 +4,13 @@
 # settings i and iv with the paper's budget (650 x 360 = 234,000 steps), 3 seeds each, beside
 # colav's NAF (`colav train-sync`, the same budget), all scored by colav's evaluation on the 100
 # evaluation episodes and on 100 held-out ones. Two trainings at a time, one per core; a run
-# is trained once: its result is kept in the repository (results/peers/runs/NAME.json, with the
+# is trained once: its result is kept in the repository (research/results/peers/runs/NAME.json, with the
 # commit it was made at), so an interrupted experiment goes on where it stopped, in a fresh
 # checkout too; an interrupted training resumes from its last checkpoint (every tenth of the
 # budget) in runs/peers, which is not kept: only on the machine that made it. Delete
-# results/peers/runs/NAME.json to train NAME again (after a change to the task, say). Writes
-# results/peers/peers.csv and results/peers/table.md from every kept result
-# (scripts/peers_report.py), and results/peers/peers.png (`colav plot --peers`): each
+# research/results/peers/runs/NAME.json to train NAME again (after a change to the task, say). Writes
+# research/results/peers/peers.csv and research/results/peers/table.md from every kept result
+# (research/scripts/peers_report.py), and research/results/peers/peers.png (`colav plot --peers`): each
 # training's reach and collision against its wall clock.
 #
 # Sets up its own virtual environment (target/peers-venv): PyTorch (CPU wheels from
@@ -19,15 +19,15 @@
 # same), stable-baselines3, and this repository's colav package (pip install ./python).
 # This is an experiment, not part of the test suite.
 #
-# Usage: scripts/peers.sh [--algos "sac td3"] [--hparams "defaults zoo"] [--settings "i iv"]
+# Usage: research/scripts/peers.sh [--algos "sac td3"] [--hparams "defaults zoo"] [--settings "i iv"]
 #                         [--seeds "0 1 2"] [--steps 234000] [--threads 1] [--no-naf] [--report-only]
 # --threads N gives each SB3 training N torch threads and runs the trainings one at a time: a
 # training then ends sooner (SAC with the zoo's values: 2 threads 1.33 times as fast a gradient
-# step, scripts/sb3_step_cost.py) though the grid takes longer; its CPU cell in the table says
+# step, research/scripts/sb3_step_cost.py) though the grid takes longer; its CPU cell in the table says
 # so, and its seconds are not pooled with one-thread ones.
 # (--algos "" trains colav's NAF alone, without the virtual environment.)
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 algos="sac td3" hparams="defaults zoo" settings="i iv" seeds="0 1 2" steps=234000 naf=1 report_only=0 threads=1
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -42,7 +42,7 @@ while [ $# -gt 0 ]; do
     *) echo "unknown argument $1 (see the header of $0)" >&2; exit 2 ;;
   esac
 done
-out=results/peers
+out=research/results/peers
 runs=runs/peers
 kept=$out/runs
 mkdir -p "$out" "$runs" "$kept"
@@ -55,7 +55,7 @@ git diff --quiet HEAD -- . ':(exclude)results' ':(exclude)*.md' || made_from="$m
 if [ "$naf" = 0 ] && [ "$report_only" = 0 ]; then build_later=1; fi
 . scripts/lib.sh
 report() {
-  python3 scripts/peers_report.py "$kept" "$out"
+  python3 research/scripts/peers_report.py "$kept" "$out"
   build_colav
   "$colav" plot --peers "$out/peers.csv" --out "$out"
 }
@@ -103,7 +103,7 @@ peer() {
   local dir="$runs/$algo-$hp-$setting-s$seed"
   done_already "$dir" && return
   mkdir -p "$dir"
-  "$venv/bin/python" scripts/peers.py --algo "$algo" --hparams "$hp" --setting "$setting" \
+  "$venv/bin/python" research/scripts/peers.py --algo "$algo" --hparams "$hp" --setting "$setting" \
     --seed "$seed" --steps "$steps" --threads "$threads" --out "$dir" >> "$dir/log.txt" 2>&1 || { cat "$dir/log.txt"; return 1; }
   keep "$dir"
   tail -1 "$dir/log.txt"

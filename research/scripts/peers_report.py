@@ -1,9 +1,9 @@
-"""The peers table: every kept result (KEPT/*.json, one per training, as scripts/peers.sh keeps
+"""The peers table: every kept result (KEPT/*.json, one per training, as research/scripts/peers.sh keeps
 them) into OUT/peers.csv (one row per training) and OUT/table.md (one row per agent and
 setting: means over its seeds, and training seconds' median on each CPU they were trained on,
 the medians in the order of the CPU column, since seconds on different CPUs do not compare).
 
-    python3 scripts/peers_report.py results/peers/runs results/peers
+    python3 research/scripts/peers_report.py research/results/peers/runs research/results/peers
 """
 
 import csv

@@ -2,13 +2,13 @@
 # Validates NAF on Pendulum-v1: trains seeds 0..4 for 50,000 steps each (250 episodes of 200)
 # with `colav train-sync --env pendulum`, then writes every seed's learning curve (greedy
 # evaluation every 5,000 steps on 10 fixed episodes) and final 20-episode evaluation into
-# results/pendulum/, each final row with the CPU it ran on. Usage: scripts/pendulum.sh [SEEDS...]
+# research/results/pendulum/, each final row with the CPU it ran on. Usage: research/scripts/pendulum.sh [SEEDS...]
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 . scripts/lib.sh
 seeds=("${@:-0 1 2 3 4}")
 read -r -a seeds <<< "${seeds[*]}"
-out=results/pendulum
+out=research/results/pendulum
 mkdir -p "$out"
 cpu=$(cpu_name)
 echo "seed,episode,steps,updates,train_seconds,mean_return" > "$out/curves.csv"

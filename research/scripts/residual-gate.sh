@@ -1,18 +1,18 @@
 #!/usr/bin/env bash
-# Setting v: the residual DAgger students (scripts/dagger.sh, runs/dagger/residual-*) acting
+# Setting v: the residual DAgger students (research/scripts/dagger.sh, runs/dagger/residual-*) acting
 # under env.residual_gate, which drops every correction whose entries are all small, so the
 # potential field acts alone there. Each student is scored on the 100 evaluation episodes of v
 # and on 100 held-out ones (seed 2000000, for choosing a gate without the evaluation episodes),
 # and for the gates of --fresh-gates on 1,000 more (seed 3000000: a collision rate of 0.07 on
 # 100 episodes is 7 +- 2.6 of them), beside the potential field alone. No training: a few
 # seconds a student (1,000 episodes of v take about 1.4 s on one core). Writes
-# results/setting-v/residual-gate.csv, and results/setting-v/dagger-reaches.csv: for every DAgger student (each as it acts in its own
+# research/results/setting-v/residual-gate.csv, and research/results/setting-v/dagger-reaches.csv: for every DAgger student (each as it acts in its own
 # configuration) and the potential field, the evaluation episodes of v it ends on the target and
 # those it collides in.
 #
-# Usage: scripts/residual-gate.sh [--gates "0 0.02 0.05 0.1 0.2 0.3"] [--fresh-gates "0 0.05"]
+# Usage: research/scripts/residual-gate.sh [--gates "0 0.02 0.05 0.1 0.2 0.3"] [--fresh-gates "0 0.05"]
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 gates="0 0.02 0.05 0.1 0.2 0.3" fresh_gates="0 0.05"
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -22,7 +22,7 @@ while [ $# -gt 0 ]; do
   esac
 done
 . scripts/lib.sh
-out=results/setting-v/residual-gate.csv
+out=research/results/setting-v/residual-gate.csv
 # score [DECIMALS]: collision, reach and clean reach (on target without a collision) rates of an
 # evaluation's JSON on stdin.
 score() { python3 -c "import json, sys; r = json.load(sys.stdin); d = int(sys.argv[1]); print(','.join(f'{r[k]:.{d}f}' for k in ('collision_rate', 'reach_rate', 'clean_reach_rate')))" "${1:-2}"; }
@@ -53,7 +53,7 @@ hit = {e["index"] for e in r["per_episode"] if e["hit_obstacle"] or e["hit_floor
 on = {e["index"] for e in r["per_episode"] if e["final_distance"] <= r["reach_radius"]}
 print(",".join(" ".join(map(str, sorted(x))) for x in (on, hit, on - hit)))'
 }
-out=results/setting-v/dagger-reaches.csv
+out=research/results/setting-v/dagger-reaches.csv
 {
   echo "student,reached,collided,reached without a collision"
   echo "apf (no student),$("${apf[@]}" --per-episode | reaches)"

@@ -1,15 +1,15 @@
 """What one Stable-Baselines3 gradient step costs on this CPU, and whether a training's state
 changes it: the time of ``model.train`` (the gradient steps of a training's own code path) for a
 fresh model, with one torch thread and with two, and with subnormal floats flushed to zero;
-with ``--checkpoint`` (a checkpoint scripts/peers.py keeps in runs/peers/NAME/checkpoint while it
+with ``--checkpoint`` (a checkpoint research/scripts/peers.py keeps in runs/peers/NAME/checkpoint while it
 trains) the same for that trained model on its own replay buffer. The cases alternate, round by
 round, and each prints its median over the rounds, with how many of the model's stored floats
 (weights, gradients, Adam's moments) are subnormal.
 
-    target/peers-venv/bin/python scripts/sb3_step_cost.py --algo sac --hparams zoo \
+    target/peers-venv/bin/python research/scripts/sb3_step_cost.py --algo sac --hparams zoo \
         [--checkpoint runs/peers/sac-zoo-i-s0/checkpoint]
 
-(target/peers-venv is the virtual environment scripts/peers.sh sets up.)
+(target/peers-venv is the virtual environment research/scripts/peers.sh sets up.)
 """
 
 import argparse
@@ -76,7 +76,7 @@ def main():
     p.add_argument("--rounds", type=int, default=5)
     args = p.parse_args()
     if args.checkpoint and not (args.checkpoint / "model.zip").exists():
-        sys.exit(f"{args.checkpoint} holds no model.zip: give a checkpoint directory of scripts/peers.py")
+        sys.exit(f"{args.checkpoint} holds no model.zip: give a checkpoint directory of research/scripts/peers.py")
     env = peers.make_env(args.setting)
     models = {"fresh": fresh_model(args, env)}
     if args.checkpoint:

@@ -3,11 +3,11 @@
 # episodes, defaults unless TRAIN-SYNC ARGS are given; two trainings at a time, one per core),
 # then evaluates each model with its averaged weights (what colav eval uses) and with its last
 # online weights, on the 100 evaluation episodes and on 100 held-out ones (eval seed 2000000),
-# and writes results/seeds/<setting>.csv (one row per seed, weights and episode set).
-# Usage: scripts/seeds.sh [--setting iv] [--seeds "0 1 2 3"] [--out DIR] [-- TRAIN-SYNC ARGS...]
+# and writes research/results/seeds/<setting>.csv (one row per seed, weights and episode set).
+# Usage: research/scripts/seeds.sh [--setting iv] [--seeds "0 1 2 3"] [--out DIR] [-- TRAIN-SYNC ARGS...]
 set -euo pipefail
-cd "$(dirname "$0")/.."
-setting=iv seeds="0 1 2 3" out=results/seeds
+cd "$(dirname "$0")/../.."
+setting=iv seeds="0 1 2 3" out=research/results/seeds
 while [ $# -gt 0 ]; do
   case "$1" in
     --setting) setting=$2; shift 2 ;;

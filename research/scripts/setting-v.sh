@@ -3,11 +3,11 @@
 # is a train-sync run on setting v (650 episodes, the paper's budget, unless it says), scored on the 100
 # evaluation episodes of v and of iv (the same model, --setting iv), beside the potential field.
 # A run whose evaluations exist is kept, so the script goes on where it stopped. Writes
-# results/setting-v/attempts.csv and table.md.
+# research/results/setting-v/attempts.csv and table.md.
 #
-# Usage: scripts/setting-v.sh [--seeds "0"] [--only NAME]
+# Usage: research/scripts/setting-v.sh [--seeds "0"] [--only NAME]
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 seeds="0" only=""
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -17,13 +17,13 @@ while [ $# -gt 0 ]; do
   esac
 done
 . scripts/lib.sh
-runs=runs/setting-v out=results/setting-v
+runs=runs/setting-v out=research/results/setting-v
 mkdir -p "$runs" "$out"
 
 # The adversary's box widened to the whole workspace, behind the base too: the default box
 # (x >= 0.3) leaves a refuge behind the base where the adversary cannot follow.
 NO_REFUGE="--set obstacle.adversary_min=[-1.8,-1.8,0.3] --set obstacle.adversary_max=[1.8,1.8,2.2]"
-# The one gain setting of the potential field's grid (baselines/examples/tune_apf.rs) that keeps
+# The one gain setting of the potential field's grid (research/examples/tune_apf.rs) that keeps
 # clear and reaches in v.
 TUNED="--set controllers.apf_eta=0.002 --set controllers.apf_influence=0.3"
 
@@ -31,7 +31,7 @@ TUNED="--set controllers.apf_eta=0.002 --set controllers.apf_influence=0.3"
 # first (transfer: a curriculum from iv to v); RUN:NAME is an earlier attempt's model; DEMOS
 # is the potential field's demonstrations in v under the attempt's own reward (experience
 # transfer), from the run seed's demonstration stream, not the evaluation episodes;
-# PLANNER_DEMOS the same from the look-ahead planner (baselines/examples/escape_planner.rs),
+# PLANNER_DEMOS the same from the look-ahead planner (research/examples/escape_planner.rs),
 # 200 episodes.
 attempts=(
   "paper|the paper's reward (colav defaults)|"
@@ -114,7 +114,7 @@ for seed in $seeds; do
     fi
     if [[ $args == *PLANNER_DEMOS* ]]; then
       demos="$runs/$name-s$seed-demos.safetensors"
-      cargo build --release --quiet -p colav-baselines --example escape_planner
+      cargo build --release --quiet -p colav-research --example escape_planner
       # shellcheck disable=SC2086 # the reward's --set words, without --init-replay PLANNER_DEMOS
       ./target/release/examples/escape_planner 5 200 --set run.seed="$seed" \
         ${args//--init-replay PLANNER_DEMOS/} --demos "$demos" > "$runs/$name-s$seed-demos.txt"

@@ -3,12 +3,12 @@
 # (the timings need the machine to themselves), with `colav train-sync` and/or
 # `./launch.sh --actors 2`, then judges each model on the 100 evaluation episodes: solved when
 # collision 0 and reach >= 0.95 there. The stop decision itself used the stop check's own
-# episodes (run.stop_episodes), never these. Appends one row per run to results/solve/solve.csv
+# episodes (run.stop_episodes), never these. Appends one row per run to research/results/solve/solve.csv
 # (with the CPU it ran on; rows made before that column existed say "unrecorded").
-# Usage: scripts/solve-time.sh --label NAME [--seeds "0 1 2"] [--system sync|launch|both]
+# Usage: research/scripts/solve-time.sh --label NAME [--seeds "0 1 2"] [--system sync|launch|both]
 #                              [-- --set section.key=value ...]
 set -euo pipefail
-cd "$(dirname "$0")/.."
+cd "$(dirname "$0")/../.."
 label="" seeds="0 1 2" system=both
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -22,7 +22,7 @@ done
 [ -n "$label" ] || { echo "--label NAME is required (it names the rows)" >&2; exit 2; }
 case "$system" in sync|launch|both) ;; *) echo "--system is sync, launch or both" >&2; exit 2 ;; esac
 . scripts/lib.sh
-out=results/solve
+out=research/results/solve
 mkdir -p "$out"
 csv="$out/solve.csv"
 cpu=$(cpu_name)

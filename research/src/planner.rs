@@ -16,7 +16,7 @@
 //! [`Planner`] acts in its own episodes; [`Teacher`] labels the states another policy brings the
 //! arm to (DAgger), following the plan it last chose as far as it stays feasible from there.
 
-use crate::{ArmState, PotentialField, inverse_kinematics, normalise};
+use colav_baselines::{ArmState, PotentialField, inverse_kinematics, normalise};
 use colav_env::robot::{self, FIRST_FLOOR_CAPSULE, Frames, JOINTS};
 use colav_env::{ACT_DIM, ComauEnv, SimRng};
 use nalgebra::Vector3;

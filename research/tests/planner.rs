@@ -1,15 +1,18 @@
 //! The escape planner as a teacher: along the planner's own episode it labels every state with
 //! the action the planner took there; and what its escapes and its refuge do in setting v.
 
-use colav_baselines::planner::{Base, Planner, Search, Teacher};
 use colav_baselines::{Controller, PotentialField};
 use colav_config::{Config, Setting};
 use colav_env::ComauEnv;
 use colav_episode::EpisodeStats;
+use colav_research::planner::{Base, Planner, Search, Teacher};
 
 fn setting_v() -> Config {
     let mut cfg = Config::default();
     cfg.env.setting = Setting::V;
+    // The planner's findings were made without the safety filter, which would change its
+    // base controller's episodes.
+    cfg.safety.enabled = false;
     colav_episode::validate(cfg).unwrap().into_inner()
 }
 
@@ -47,7 +50,7 @@ fn search(escape: bool) -> Search {
 fn the_teacher_labels_the_planners_own_episode_with_the_planners_actions() {
     let cfg = setting_v();
     let field = Base::Field(PotentialField::new(&cfg.controllers));
-    // Evaluation episode 9 of v: the planner commits to a lure at step 210 (README, "A planner
+    // Evaluation episode 9 of v: the planner commits to a lure at step 210 (docs/results/setting-v.md, "A planner
     // that looks ahead").
     let (ep, planner, planned) = beside_a_teacher(&cfg, field, search(false), 9);
     let commit = planner.committed().expect("a plan");

@@ -1,11 +1,11 @@
-"""scripts/peers_report.py, which makes the README's peers table from the kept results: seconds
+"""research/scripts/peers_report.py, which makes the README's peers table from the kept results: seconds
 are pooled only within one CPU and thread count, and the table names them."""
 
 import importlib.util
 import json
 from pathlib import Path
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "peers_report.py"
+SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "peers_report.py"
 spec = importlib.util.spec_from_file_location("peers_report", SCRIPT)
 peers_report = importlib.util.module_from_spec(spec)
 spec.loader.exec_module(peers_report)

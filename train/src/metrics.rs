@@ -1,4 +1,4 @@
-//! `metrics.csv` (DESIGN.md §6): one row per finished episode and learner rows, under one
+//! `metrics.csv` (docs/design.md §6): one row per finished episode and learner rows, under one
 //! header; fields that do not apply to a row are left empty.
 
 use std::io::{BufWriter, Write};

@@ -1,4 +1,4 @@
-//! Exploration noise (DESIGN.md §4): Ornstein-Uhlenbeck or Brownian, per action dimension,
+//! Exploration noise (docs/design.md §4): Ornstein-Uhlenbeck or Brownian, per action dimension,
 //! scaled by `scale * (1 - decay)^episode`.
 
 use colav_config::{NoiseConfig, NoiseKind};

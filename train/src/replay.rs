@@ -269,7 +269,7 @@ impl crate::acting::Adder for ReplayAdder {
     }
 }
 
-/// `replay.safetensors` (DESIGN.md §6): the held transitions, oldest first, as tensors `obs`
+/// `replay.safetensors` (docs/design.md §6): the held transitions, oldest first, as tensors `obs`
 /// `[n, obs_dim]`, `action` `[n, act_dim]`, `reward` `[n]` (as inserted: scaled), `next_obs`
 /// `[n, obs_dim]`, `terminal` `[n]` (u8), `demo` `[n]` (u8, 1 for a demonstrated transition; absent
 /// in older files, which hold none), with sizes and `extra` (e.g. the setting) as metadata.

@@ -6,7 +6,8 @@
 //! became two capsules (its clearances, so its obstacle rewards, changed; the tiny
 //! configuration's hashes did not); the learning curves' when the evaluation policy's layers
 //! became fused multiply-adds over input-major weights (same maths, other roundings of the
-//! returns; the tensors' hashes did not change).
+//! returns; the tensors' hashes did not change). The safety filter (on in the defaults) has a
+//! case of its own; the older cases run without it and keep their hashes.
 
 mod common;
 
@@ -43,6 +44,16 @@ fn fingerprint(cfg: &Config) -> (u64, u64) {
     (fnv(tensors), fnv(stable.into_bytes()))
 }
 
+/// `cfg` without the safety filter: the fixtures from before it, which it must not change.
+fn unfiltered(mut cfg: Config) -> Config {
+    cfg.safety.enabled = false;
+    cfg
+}
+
+/// The defaults with the safety filter, as the build that added it first printed them (the
+/// filter at rate 4 with its correction penalty).
+const FILTERED: (u64, u64) = (0xe6f245775392f1e2, 0xa7bdada7ab8b7955);
+
 /// The defaults' network, batch and episode length, three episodes and an evaluation.
 fn defaults_short() -> Config {
     let mut c = Config::default();
@@ -56,9 +67,14 @@ fn defaults_short() -> Config {
 #[test]
 fn train_sync_is_bit_identical_to_the_build_before_the_refactor() {
     let cases = [
-        ("comau tiny", tiny(EnvKind::Comau), (0xef0f77bd9e3e4548, 0xd08e0d9dccda34fe)),
+        ("comau tiny", unfiltered(tiny(EnvKind::Comau)), (0xef0f77bd9e3e4548, 0xd08e0d9dccda34fe)),
         ("pendulum tiny", tiny(EnvKind::Pendulum), (0x360bc63c5b6d9420, 0x24e18f72d3e9e602)),
-        ("comau defaults, 3 episodes", defaults_short(), (0xf63604a93da94e7f, 0xa18750e35eeb5ad8)),
+        (
+            "comau defaults, 3 episodes",
+            unfiltered(defaults_short()),
+            (0xf63604a93da94e7f, 0xa18750e35eeb5ad8),
+        ),
+        ("comau defaults with the safety filter", defaults_short(), FILTERED),
     ];
     let print = std::env::var_os("COLAV_PRINT_FIXTURE").is_some();
     for (name, cfg, want) in cases {

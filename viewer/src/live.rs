@@ -147,7 +147,7 @@ impl Live {
     fn apply_drive(&mut self) {
         let drive = match self.mode {
             Mode::Setting => Drive::Setting,
-            Mode::Adversary => Drive::Adversary,
+            Mode::Behaviour(b) => Drive::Behaviour(b),
             Mode::Manual => Drive::Manual(self.manual_velocity()),
         };
         self.env.set_drive(drive);

@@ -3,6 +3,7 @@
 //! paused, so a page that joins sees the scene at once), and an `error` frame for a command it
 //! refused. A page sends commands; the server owns the simulation, a page only draws and asks.
 
+use colav_config::Behaviour;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -59,16 +60,52 @@ pub enum Command {
     },
 }
 
-/// Who moves the obstacle.
+/// Who moves the obstacle: the person at the page (`manual`), the setting's own motion
+/// (`setting`), or one of the scripted behaviours by its name (`adversary`, `pursue-tip`,
+/// `loiter`, ...; docs/design.md §2.1).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[serde(try_from = "String", into = "String")]
 pub enum Mode {
     /// The person at the page.
     Manual,
     /// The setting's own motion.
     Setting,
+    /// A scripted behaviour, whatever the setting.
+    Behaviour(Behaviour),
+}
+
+impl Mode {
     /// Setting v's attacker, whatever the setting.
-    Adversary,
+    pub const ADVERSARY: Mode = Mode::Behaviour(Behaviour::Adversary);
+
+    /// Every mode, in the order the page's menu lists them.
+    pub fn all() -> Vec<Mode> {
+        let scripted = Behaviour::ALL.into_iter().filter(|b| *b != Behaviour::Setting);
+        [Mode::Setting, Mode::Manual].into_iter().chain(scripted.map(Mode::Behaviour)).collect()
+    }
+}
+
+impl std::fmt::Display for Mode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Mode::Manual => f.write_str("manual"),
+            Mode::Setting => f.write_str("setting"),
+            Mode::Behaviour(b) => f.write_str(b.name()),
+        }
+    }
+}
+
+impl From<Mode> for String {
+    fn from(m: Mode) -> String {
+        m.to_string()
+    }
+}
+
+impl TryFrom<String> for Mode {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, String> {
+        s.parse()
+    }
 }
 
 impl std::str::FromStr for Mode {
@@ -77,8 +114,10 @@ impl std::str::FromStr for Mode {
         match s {
             "manual" => Ok(Mode::Manual),
             "setting" => Ok(Mode::Setting),
-            "adversary" => Ok(Mode::Adversary),
-            o => Err(format!("unknown mode `{o}`: expected manual, setting or adversary")),
+            o => o.parse::<Behaviour>().map(Mode::Behaviour).map_err(|_| {
+                let names: Vec<String> = Mode::all().iter().map(Mode::to_string).collect();
+                format!("unknown mode `{o}`: expected one of {}", names.join(", "))
+            }),
         }
     }
 }
@@ -257,7 +296,7 @@ mod tests {
         let c: Command = serde_json::from_str(r#"{"cmd":"steer","dir":[1,0,-0.5]}"#).unwrap();
         assert_eq!(c, Command::Steer { dir: [1.0, 0.0, -0.5] });
         let c: Command = serde_json::from_str(r#"{"cmd":"mode","mode":"adversary"}"#).unwrap();
-        assert_eq!(c, Command::Mode { mode: Mode::Adversary });
+        assert_eq!(c, Command::Mode { mode: Mode::ADVERSARY });
         assert_eq!(serde_json::from_str::<Command>(r#"{"cmd":"pause"}"#).unwrap(), Command::Pause);
         for bad in [
             r#"{"cmd":"fly"}"#,
@@ -269,5 +308,17 @@ mod tests {
         ] {
             assert!(serde_json::from_str::<Command>(bad).is_err(), "{bad} parsed");
         }
+    }
+
+    #[test]
+    fn every_mode_round_trips_and_the_page_offers_each() {
+        let page = include_str!("../web/index.html");
+        for m in Mode::all() {
+            let text = serde_json::to_string(&m).unwrap();
+            assert_eq!(serde_json::from_str::<Mode>(&text).unwrap(), m);
+            assert!(page.contains(&format!("<option value=\"{m}\">")), "the menu lacks {m}");
+        }
+        let e = "chase".parse::<Mode>().unwrap_err();
+        assert!(e.contains("pursue-tip") && e.contains("manual"), "{e}");
     }
 }

@@ -1,0 +1,48 @@
+//! The safety filter's settings (docs/design.md, "The safety filter").
+
+use serde::{Deserialize, Serialize};
+
+use crate::Checker;
+
+/// A control-barrier-function filter between the agent and the arm: each step it changes the
+/// commanded joint velocities as little as it can so that no capsule's clearance to the
+/// obstacle can shrink faster than `rate` times its excess over `margin`, whatever way an
+/// obstacle at the speed it moves (at least `obstacle.speed`) turns next.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SafetyConfig {
+    /// Filter the commands of everything that acts through the task (training, evaluation,
+    /// the viewer's network pilot; `colav baseline` turns it off unless asked, so that the
+    /// classic controllers act as published).
+    pub enabled: bool,
+    /// The clearance the filter keeps, metres.
+    pub margin: f64,
+    /// How fast the clearance may close toward the margin, per second (the barrier's class-K
+    /// gain): lower starts evading further out.
+    pub rate: f64,
+    /// A penalty per step on the filter's correction, penalty |u_filtered - u_agent|^2 in
+    /// normalised units, added to the reward's obstacle term: without it an agent trained
+    /// behind the filter learns to lean on it (docs/results/main-command.md).
+    pub penalty: f64,
+}
+
+impl Default for SafetyConfig {
+    fn default() -> Self {
+        Self { enabled: true, margin: 0.05, rate: 4.0, penalty: 100.0 }
+    }
+}
+
+impl SafetyConfig {
+    /// What a configuration without a `[safety]` section means: every model, replay file and
+    /// run made before the filter existed trained and was judged without one.
+    pub fn absent() -> Self {
+        Self { enabled: false, ..Self::default() }
+    }
+
+    pub(crate) fn check(&self, c: &mut Checker) {
+        let s = self;
+        c.field("margin", &s.margin, crate::rules::non_negative);
+        c.field("rate", &s.rate, crate::rules::positive);
+        c.field("penalty", &s.penalty, crate::rules::non_negative);
+    }
+}

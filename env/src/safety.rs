@@ -1,0 +1,173 @@
+//! The safety filter (docs/design.md, "The safety filter"): a control barrier function on
+//! each moving capsule's clearance to the obstacle, solved as the smallest change to the
+//! commanded joint velocities.
+//!
+//! With d_k the clearance of capsule k, p_k the point of its axis nearest the obstacle's
+//! centre c and n_k the unit vector from p_k to c, the clearance changes as
+//! d_k' = n_k . c' - n_k . J_k(p_k) q', and n_k . c' >= -v for an obstacle of speed v that may
+//! turn any way. The filter asks, for every k,
+//!
+//!   -n_k . J_k q'  >=  v - rate (d_k - margin),
+//!
+//! so that d_k can close on the margin no faster than exponentially, at `rate`, whatever the
+//! obstacle does. q' is the velocity the arm reaches by the end of the step: a command inside
+//! what the actuators reach in one step (|q' - q'_now| <= a_max dt, |q'| <= bound). Of the
+//! velocities that satisfy every row it takes the one nearest the agent's (in normalised
+//! units), by Dykstra's alternating projections; where no velocity can satisfy a row (the
+//! obstacle is faster than the arm can flee there), the row asks for the best the arm can do.
+//! The filter is the identity whenever the agent's command already satisfies every row.
+
+use colav_config::SafetyConfig;
+use nalgebra::Vector3;
+
+use crate::ComauEnv;
+use crate::geometry::capsule_sphere;
+use crate::robot::{self, CAPSULE_JOINTS, CAPSULES, Capsule, FIRST_FLOOR_CAPSULE, Frames, JOINTS};
+
+/// Rows: one per moving capsule.
+pub const ROWS: usize = CAPSULES - FIRST_FLOOR_CAPSULE;
+/// Dykstra sweeps at most; each sweep projects on every row and the box (nearly parallel
+/// rows take thousands).
+pub const SWEEPS: usize = 5000;
+/// The iteration ends when a sweep moves the solution less than this (normalised units) and
+/// no row is violated by more than it.
+pub const TOLERANCE: f64 = 1e-10;
+
+/// One barrier row, `g . u >= bound` in normalised joint velocities u = q' / velocity_bound.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Row {
+    /// The clearance's rate of change per unit of each normalised joint velocity, m/s.
+    pub g: [f64; JOINTS],
+    /// The least rate it may have, m/s.
+    pub bound: f64,
+    /// The capsule's clearance now, metres.
+    pub clearance: f64,
+}
+
+/// The gradient of capsule `k`'s clearance to a sphere at `centre` with respect to the joint
+/// angles, m/rad: -n . J(p) with p the axis point nearest the centre (the nearest point moves
+/// along the axis too, but to first order that does not change the distance).
+pub fn clearance_gradient(
+    frames: &Frames,
+    capsule: &Capsule,
+    k: usize,
+    centre: &Vector3<f64>,
+    radius: f64,
+) -> (f64, [f64; JOINTS]) {
+    let (d, p) = capsule_sphere(capsule, centre, radius);
+    let out = centre - p;
+    let n = if out.norm() > 1e-12 { out.normalize() } else { Vector3::z() };
+    let jac = frames.point_jacobian(CAPSULE_JOINTS[k], &p);
+    (d, std::array::from_fn(|j| -n.dot(&jac[j])))
+}
+
+/// The normalised velocities the arm can have at the end of the next step: the bound, what
+/// its acceleration limit reaches from its velocity now, and no faster toward a joint limit
+/// than reaches it within the step (the actuator stops a joint there).
+pub fn reachable(env: &ComauEnv) -> ([f64; JOINTS], [f64; JOINTS]) {
+    let e = &env.scene().env;
+    let (q, qd) = (env.q(), env.qd());
+    let (q_lo, q_hi) = (robot::min_limits(), robot::max_limits());
+    let lo = std::array::from_fn(|i| {
+        let b = e.velocity_bound[i];
+        let to_limit = ((q_lo[i] - q[i]) / e.dt / b).min(0.0);
+        let v = ((qd[i] - e.accel_max[i] * e.dt) / b).max(-1.0).max(to_limit);
+        v.min(1.0)
+    });
+    let hi = std::array::from_fn(|i| {
+        let b = e.velocity_bound[i];
+        let to_limit = ((q_hi[i] - q[i]) / e.dt / b).max(0.0);
+        let v = ((qd[i] + e.accel_max[i] * e.dt) / b).min(1.0).min(to_limit);
+        v.max(lo[i])
+    });
+    (lo, hi)
+}
+
+/// The barrier rows of `env`'s state; the speed assumed is the obstacle's configured one, or
+/// its speed now where that is more.
+pub fn rows(env: &ComauEnv, cfg: &SafetyConfig) -> [Row; ROWS] {
+    let scene = env.scene();
+    let (centre, vel) = env.obstacle_state();
+    let speed = scene.obstacle.speed.max(vel.norm());
+    let bound = &scene.env.velocity_bound;
+    std::array::from_fn(|r| {
+        let k = FIRST_FLOOR_CAPSULE + r;
+        let (d, grad) =
+            clearance_gradient(env.frames(), &env.capsules()[k], k, &centre, scene.obstacle.radius);
+        let g = std::array::from_fn(|j| grad[j] * bound[j]);
+        Row { g, bound: speed - cfg.rate * (d - cfg.margin), clearance: d }
+    })
+}
+
+/// The command `action` (normalised, as [`ComauEnv::step`] takes it) filtered for `env`'s
+/// state: `action` itself where it satisfies every row, else the nearest command that does,
+/// inside what the actuators reach in one step.
+pub fn filter(env: &ComauEnv, cfg: &SafetyConfig, action: &[f64; JOINTS]) -> [f64; JOINTS] {
+    if !env.scene().obstacle.enabled {
+        return *action;
+    }
+    let (lo, hi) = reachable(env);
+    let nominal: [f64; JOINTS] = std::array::from_fn(|i| {
+        let a = if action[i].is_nan() { 0.0 } else { action[i] };
+        a.clamp(lo[i], hi[i])
+    });
+    let mut rows = rows(env, cfg);
+    if rows.iter().all(|r| dot(&r.g, &nominal) >= r.bound) {
+        return *action;
+    }
+    for r in &mut rows {
+        r.bound = r.bound.min(attainable(&r.g, &lo, &hi));
+    }
+    project(&nominal, &rows, &lo, &hi)
+}
+
+/// What a row asks where the box cannot give it: a little less than the most the box gives
+/// (strictly inside, so that the rows together stay feasible more often).
+fn attainable(g: &[f64; JOINTS], lo: &[f64; JOINTS], hi: &[f64; JOINTS]) -> f64 {
+    let best: f64 = (0..JOINTS).map(|j| (g[j] * lo[j]).max(g[j] * hi[j])).sum();
+    best - 0.05 * best.abs()
+}
+
+/// Dykstra's projection of `x0` onto the intersection of the rows' half-spaces and the box:
+/// the nearest point of it where they intersect; it always ends inside the box.
+pub fn project(
+    x0: &[f64; JOINTS],
+    rows: &[Row; ROWS],
+    lo: &[f64; JOINTS],
+    hi: &[f64; JOINTS],
+) -> [f64; JOINTS] {
+    let mut x = *x0;
+    let mut incr = [[0.0; JOINTS]; ROWS + 1];
+    for _ in 0..SWEEPS {
+        let start = x;
+        for (r, row) in rows.iter().enumerate() {
+            let y: [f64; JOINTS] = std::array::from_fn(|j| x[j] + incr[r][j]);
+            x = onto_half_space(&y, row);
+            incr[r] = std::array::from_fn(|j| y[j] - x[j]);
+        }
+        let y: [f64; JOINTS] = std::array::from_fn(|j| x[j] + incr[ROWS][j]);
+        x = std::array::from_fn(|j| y[j].clamp(lo[j], hi[j]));
+        incr[ROWS] = std::array::from_fn(|j| y[j] - x[j]);
+        let moved: f64 = (0..JOINTS).map(|j| (x[j] - start[j]).powi(2)).sum();
+        // Dykstra's iterate can stand still for a sweep while its increments still change:
+        // it has converged only where it is also feasible.
+        let feasible = rows.iter().all(|r| dot(&r.g, &x) >= r.bound - TOLERANCE);
+        if moved < TOLERANCE * TOLERANCE && feasible {
+            break;
+        }
+    }
+    x
+}
+
+fn onto_half_space(y: &[f64; JOINTS], row: &Row) -> [f64; JOINTS] {
+    let gg = dot(&row.g, &row.g);
+    let gap = row.bound - dot(&row.g, y);
+    if gap <= 0.0 || gg < 1e-18 {
+        return *y;
+    }
+    std::array::from_fn(|j| y[j] + row.g[j] * (gap / gg))
+}
+
+fn dot(a: &[f64; JOINTS], b: &[f64; JOINTS]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
