@@ -56,19 +56,9 @@ impl Behaviour {
         Behaviour::Mixture,
     ];
 
-    /// What a [`Behaviour::Mixture`] episode draws from, uniformly.
-    pub const MIXED: [Behaviour; 10] = [
-        Behaviour::Setting,
-        Behaviour::PursueNearest,
-        Behaviour::PursueTip,
-        Behaviour::PursueElbow,
-        Behaviour::Intercept,
-        Behaviour::Loiter,
-        Behaviour::RandomWalk,
-        Behaviour::StopAndGo,
-        Behaviour::Flank,
-        Behaviour::Adversary,
-    ];
+    /// What a [`Behaviour::Mixture`] episode draws from, uniformly: every behaviour before it
+    /// in [`Behaviour::ALL`], where it comes last.
+    pub const MIXED: &'static [Behaviour] = Behaviour::ALL.split_at(Behaviour::ALL.len() - 1).0;
 
     /// The name used in files and on the command line.
     pub fn name(self) -> &'static str {
@@ -119,5 +109,6 @@ mod tests {
         let e = "chase".parse::<Behaviour>().unwrap_err();
         assert!(e.contains("pursue-nearest") && e.contains("chase"), "{e}");
         assert!(!Behaviour::MIXED.contains(&Behaviour::Mixture));
+        assert_eq!(Behaviour::MIXED.len(), Behaviour::ALL.len() - 1);
     }
 }

@@ -28,7 +28,7 @@ pub struct SafetyConfig {
 
 impl Default for SafetyConfig {
     fn default() -> Self {
-        Self { enabled: true, margin: 0.05, rate: 4.0, penalty: 100.0 }
+        Self { enabled: true, margin: 0.05, rate: 8.0, penalty: 100.0 }
     }
 }
 

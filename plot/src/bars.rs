@@ -71,23 +71,22 @@ where
     DB::ErrorType: 'static,
 {
     let n = policies.len().max(1);
-    let slots = rows.len() * n;
+    // Two y units a bar, counted from the top: a behaviour's name stands at its group's
+    // middle, an integer whether the group holds an odd or an even number of bars.
+    let units = 2 * rows.len() * n;
     let mut chart = ChartBuilder::on(area)
         .caption(caption, (FONT, 22))
         .margin(14)
         .x_label_area_size(40)
         .y_label_area_size(if names { 170 } else { 10 })
-        .build_cartesian_2d(0.0..1.0f64, 0.0..slots as f64)
+        .build_cartesian_2d(0.0..1.0f64, 0.0..units as f64)
         .map_err(|x| x.to_string())?;
-    // Integer y values are the bars' boundaries, counted from the top: a behaviour's name goes
-    // on the middle boundary of its group.
     let label = |y: &f64| {
-        let from_top = slots as i64 - y.round() as i64;
-        let half = (n / 2) as i64;
-        let named = names && (y - y.round()).abs() < 1e-6 && from_top >= half;
-        let r = (from_top - half) / n as i64;
-        if named && (from_top - half) % n as i64 == 0 {
-            rows.get(r as usize).cloned().unwrap_or_default()
+        let from_top = units as i64 - y.round() as i64;
+        let group = 2 * n as i64;
+        let named = names && (y - y.round()).abs() < 1e-6 && from_top >= n as i64;
+        if named && (from_top - n as i64) % group == 0 {
+            rows.get(((from_top - n as i64) / group) as usize).cloned().unwrap_or_default()
         } else {
             String::new()
         }
@@ -96,7 +95,7 @@ where
         .configure_mesh()
         .disable_y_mesh()
         .light_line_style(WHITE)
-        .y_labels(slots + 1)
+        .y_labels(units + 1)
         .y_label_formatter(&label)
         .x_label_formatter(&|x| format!("{x:.1}"))
         .label_style((FONT, 17))
@@ -105,8 +104,8 @@ where
     for (k, p) in policies.iter().enumerate() {
         let colour = PALETTE[k % PALETTE.len()];
         let bars = values(p).iter().enumerate().map(|(r, &v)| {
-            let top = slots as f64 - (r * n + k) as f64;
-            Rectangle::new([(0.0, top - 0.85), (v.max(0.004), top - 0.15)], colour.filled())
+            let top = (units - 2 * (r * n + k)) as f64;
+            Rectangle::new([(0.0, top - 1.7), (v.max(0.004), top - 0.3)], colour.filled())
         });
         chart
             .draw_series(bars)
@@ -115,7 +114,7 @@ where
             .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 16, y + 6)], colour.filled()));
     }
     for r in 1..rows.len() {
-        let y = slots as f64 - (r * n) as f64;
+        let y = (units - 2 * r * n) as f64;
         chart
             .draw_series(std::iter::once(PathElement::new(
                 vec![(0.0, y), (1.0, y)],

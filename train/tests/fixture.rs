@@ -51,8 +51,8 @@ fn unfiltered(mut cfg: Config) -> Config {
 }
 
 /// The defaults with the safety filter, as the build that added it first printed them (the
-/// filter at rate 4 with its correction penalty).
-const FILTERED: (u64, u64) = (0xe6f245775392f1e2, 0xa7bdada7ab8b7955);
+/// filter at rate 8 with its correction penalty).
+const FILTERED: (u64, u64) = (0x79085911a5d954c1, 0x342c9de8a30f13db);
 
 /// The defaults' network, batch and episode length, three episodes and an evaluation.
 fn defaults_short() -> Config {
