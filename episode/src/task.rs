@@ -249,10 +249,13 @@ mod tests {
     use super::*;
     use colav_baselines::{ArmState, PotentialField};
 
+    /// Without the safety filter: these tests are about what a residual action means, which
+    /// the filter's own tests do not need to repeat.
     fn comau(setting: &str, residual: &str) -> Config {
         let mut cfg = Config::default();
         cfg.apply_override(&format!("env.setting={setting}")).unwrap();
         cfg.apply_override(&format!("env.residual={residual}")).unwrap();
+        cfg.safety.enabled = false;
         cfg
     }
 
@@ -321,6 +324,36 @@ mod tests {
         }
         // The gate is how corrections act, not what they are: the layout is the ungated one.
         assert_eq!(state_layout(&cfg), state_layout(&comau("v", "apf")));
+    }
+
+    #[test]
+    fn the_filter_charges_its_correction_to_the_obstacle_term_and_nothing_else() {
+        let mut cfg = Config::default();
+        cfg.obstacle.behaviour = colav_config::Behaviour::PursueNearest;
+        let mut task = ComauEnv::new(&cfg.scene()).unwrap();
+        let mut bare = task.clone();
+        Task::reset(&mut task, 1);
+        bare.reset(1);
+        let mut corrected = 0;
+        for k in 0..360 {
+            let a = [if k % 40 < 20 { 0.8 } else { -0.8 }, 0.3, -0.3, 0.0, 0.5, 0.0];
+            let (wanted, taken) = filtered(&task, &a);
+            let cost = correction_cost(&task, &wanted, &taken);
+            let info = Task::step(&mut task, &a);
+            let plain = bare.step(&taken);
+            assert_eq!(info.terms.target, plain.terms.target);
+            assert_eq!(info.terms.action, plain.terms.action);
+            assert_eq!(info.terms.obstacle, plain.terms.obstacle - cost, "step {k}");
+            assert_eq!(info.reward, info.terms.total());
+            if wanted != taken {
+                corrected += 1;
+                let d: f64 = wanted.iter().zip(&taken).map(|(w, t)| (w - t).powi(2)).sum();
+                assert!((cost - cfg.safety.penalty * d).abs() < 1e-9 * (1.0 + cost), "step {k}");
+            } else {
+                assert_eq!(cost, 0.0);
+            }
+        }
+        assert!(corrected > 0, "the pursuit never made the filter act");
     }
 
     #[test]

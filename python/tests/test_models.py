@@ -46,8 +46,10 @@ def test_a_controller_is_refused_as_the_policy_of_a_residual_task():
     residual = {"env.residual": "apf"}
     with pytest.raises(ValueError, match="acts alone, but env.residual = apf"):
         colav.evaluate(colav.controller("apf"), episodes=1, overrides=residual)
-    # A policy of the residual task's own (here: no correction) is evaluated as before.
-    zero = colav.evaluate(lambda obs: np.zeros(6), episodes=3, overrides=residual)
+    # A policy of the residual task's own (here: no correction) is evaluated as before; it acts
+    # behind the safety filter unless that is off, and the controller alone acts without it.
+    unfiltered = {**residual, "safety.enabled": False}
+    zero = colav.evaluate(lambda obs: np.zeros(6), episodes=3, overrides=unfiltered)
     alone = colav.evaluate(colav.controller("apf"), episodes=3)
     assert zero["collision_rate"] == alone["collision_rate"]
     assert zero["mean_final_distance"] == pytest.approx(alone["mean_final_distance"], abs=1e-9)
