@@ -124,8 +124,6 @@ pub enum Drive {
     /// The setting's own motion (its path, or the adversary in setting v).
     #[default]
     Setting,
-    /// The adversary of setting v, whatever the setting.
-    Adversary,
     /// This velocity, m/s, cut to the obstacle's configured speed.
     Manual(Vector3<f64>),
     /// This scripted behaviour, whatever the configuration says.
@@ -264,9 +262,9 @@ impl ComauEnv {
         self.script.behaviour()
     }
 
-    /// Applies a normalised action (each entry clipped to [-1, 1]) for one control step.
+    /// Applies a normalised action (as [`as_applied`] makes it) for one control step.
     pub fn step(&mut self, action: &[f64; ACT_DIM]) -> StepInfo {
-        let a = action.map(|x| if x.is_nan() { 0.0 } else { x.clamp(-1.0, 1.0) });
+        let a = as_applied(action);
         let bound = &self.cfg.env.velocity_bound;
         let cmd: [f64; JOINTS] = std::array::from_fn(|i| a[i] * bound[i]);
         let h = self.cfg.env.dt / self.cfg.env.substeps as f64;
@@ -286,9 +284,7 @@ impl ComauEnv {
             let dt = self.cfg.env.dt;
             match (self.drive, self.script.behaviour()) {
                 (Drive::Manual(v), _) => self.obstacle.steer(&self.cfg, dt, v),
-                (Drive::Adversary, _) | (_, Behaviour::Adversary) => {
-                    self.obstacle.chase(&self.cfg, dt, &self.capsules)
-                }
+                (_, Behaviour::Adversary) => self.obstacle.chase(&self.cfg, dt, &self.capsules),
                 (_, Behaviour::Setting) => {
                     self.obstacle.step(&self.cfg, dt, &self.capsules, &mut self.rng)
                 }
@@ -539,6 +535,11 @@ impl ComauEnv {
     pub fn scene(&self) -> &Scene {
         &self.cfg
     }
+}
+
+/// A normalised action as the arm applies it: each entry clipped to [-1, 1], NaN as 0.
+pub fn as_applied(action: &[f64; ACT_DIM]) -> [f64; ACT_DIM] {
+    action.map(|x| if x.is_nan() { 0.0 } else { x.clamp(-1.0, 1.0) })
 }
 
 /// One actuator sub-step of `h` seconds: each joint's velocity moves toward its command by at

@@ -107,10 +107,8 @@ pub fn filter(env: &ComauEnv, cfg: &SafetyConfig, action: &[f64; JOINTS]) -> [f6
         return *action;
     }
     let (lo, hi) = reachable(env);
-    let nominal: [f64; JOINTS] = std::array::from_fn(|i| {
-        let a = if action[i].is_nan() { 0.0 } else { action[i] };
-        a.clamp(lo[i], hi[i])
-    });
+    let applied = crate::as_applied(action);
+    let nominal: [f64; JOINTS] = std::array::from_fn(|i| applied[i].clamp(lo[i], hi[i]));
     let mut rows = rows(env, cfg);
     if rows.iter().all(|r| dot(&r.g, &nominal) >= r.bound) {
         return *action;

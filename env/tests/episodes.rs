@@ -334,7 +334,7 @@ fn the_adversary_drive_chases_the_arm_in_a_path_setting() {
     use colav_env::Drive;
     let mut env = ComauEnv::new(&config(Setting::III).scene()).unwrap();
     env.reset(2);
-    env.set_drive(Drive::Adversary);
+    env.set_drive(Drive::Behaviour(colav_config::Behaviour::Adversary));
     let start = env.clearance();
     for _ in 0..40 {
         env.step(&[0.0; ACT_DIM]);

@@ -97,8 +97,8 @@ fn correction_cost(env: &ComauEnv, wanted: &[f64; ACT_DIM], taken: &[f64; ACT_DI
     if penalty == 0.0 || wanted == taken {
         return 0.0;
     }
-    let as_taken = |x: f64| if x.is_nan() { 0.0 } else { x.clamp(-1.0, 1.0) };
-    penalty * wanted.iter().zip(taken).map(|(&w, t)| (as_taken(w) - t).powi(2)).sum::<f64>()
+    let applied = colav_env::as_applied(wanted);
+    penalty * applied.iter().zip(taken).map(|(w, t)| (w - t).powi(2)).sum::<f64>()
 }
 
 /// [`command`] before the safety filter (`safety.enabled`) has its say.
