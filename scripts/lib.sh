@@ -1,10 +1,12 @@
 # Shared by the experiment scripts: sourced (from the repository root), not run. Builds the
 # release binary when it is missing or stale, unless the sourcing script set build_later=1 (it
-# then calls build_colav before it first runs the binary).
-build_colav() { cargo build --release --quiet --bin colav; }
+# then calls build_colav before it first runs the binary). COLAV_BIN names a binary to use as it
+# is instead (launch.sh takes it too), so that an experiment keeps one build while the sources
+# change beside it.
+build_colav() { [ -n "${COLAV_BIN:-}" ] || cargo build --release --quiet --bin colav; }
 if [ "${build_later:-0}" != 1 ]; then build_colav; fi
 mkdir -p runs
-colav=./target/release/colav
+colav=${COLAV_BIN:-./target/release/colav}
 
 # train_sync RUN SETTING SEED [TRAIN-SYNC ARGS...]: a fresh train-sync run into RUN, its output
 # in RUN.log (printed if it fails).

@@ -17,6 +17,13 @@ pub struct SafetyConfig {
     pub enabled: bool,
     /// The clearance the filter keeps, metres.
     pub margin: f64,
+    /// The height above the floor the filter keeps every moving capsule at, metres: the floor
+    /// is a barrier like the obstacle, so that the arm does not flee an obstacle into a corner.
+    pub floor_margin: f64,
+    /// How much the obstacle's velocity may change within a step, m/s: the filter assumes it
+    /// moves as it did over the last step, give or take this. Twice `obstacle.speed` or more
+    /// is the worst case (any way, at full speed, whatever it did before).
+    pub turn: f64,
     /// How fast the clearance may close toward the margin, per second (the barrier's class-K
     /// gain): lower starts evading further out.
     pub rate: f64,
@@ -28,7 +35,14 @@ pub struct SafetyConfig {
 
 impl Default for SafetyConfig {
     fn default() -> Self {
-        Self { enabled: true, margin: 0.05, rate: 8.0, penalty: 100.0 }
+        Self {
+            enabled: true,
+            margin: 0.05,
+            floor_margin: 0.2,
+            turn: 0.1,
+            rate: 12.0,
+            penalty: 100.0,
+        }
     }
 }
 
@@ -42,6 +56,8 @@ impl SafetyConfig {
     pub(crate) fn check(&self, c: &mut Checker) {
         let s = self;
         c.field("margin", &s.margin, crate::rules::non_negative);
+        c.field("floor_margin", &s.floor_margin, crate::rules::non_negative);
+        c.field("turn", &s.turn, crate::rules::non_negative);
         c.field("rate", &s.rate, crate::rules::positive);
         c.field("penalty", &s.penalty, crate::rules::non_negative);
     }

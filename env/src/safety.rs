@@ -4,13 +4,18 @@
 //!
 //! With d_k the clearance of capsule k, p_k the point of its axis nearest the obstacle's
 //! centre c and n_k the unit vector from p_k to c, the clearance changes as
-//! d_k' = n_k . c' - n_k . J_k(p_k) q', and n_k . c' >= -v for an obstacle of speed v that may
-//! turn any way. The filter asks, for every k,
+//! d_k' = n_k . c' - n_k . J_k(p_k) q', and n_k . c' >= -a_k, with a_k = min(turn - n_k . v, s)
+//! for an obstacle now moving at v, of speed bound s, whose velocity may change by `turn`
+//! within a step ([`approach`]; a turn of 2 s is the worst case, a_k = s). The filter asks, for
+//! every k,
 //!
-//!   -n_k . J_k q'  >=  v - rate (d_k - margin),
+//!   -n_k . J_k q'  >=  a_k - rate (d_k - margin),
 //!
 //! so that d_k can close on the margin no faster than exponentially, at `rate`, whatever the
-//! obstacle does. q' is the velocity the arm reaches by the end of the step: a command inside
+//! obstacle does. The floor is a barrier too: with f_k the height of capsule k's lowest point
+//! above the floor, f_k' = z . J_k(p_low) q' >= -rate (f_k - margin); without it an obstacle
+//! that presses down drives the arm into the floor (most of the filtered policy's collisions
+//! under a pursuit were floor contacts: docs/results/main-command.md). q' is the velocity the arm reaches by the end of the step: a command inside
 //! what the actuators reach in one step (|q' - q'_now| <= a_max dt, |q'| <= bound). Of the
 //! velocities that satisfy every row it takes the one nearest the agent's (in normalised
 //! units), by Dykstra's alternating projections; where no velocity can satisfy a row (the
@@ -21,11 +26,14 @@ use colav_config::SafetyConfig;
 use nalgebra::Vector3;
 
 use crate::ComauEnv;
-use crate::geometry::capsule_sphere;
+use crate::geometry::{capsule_floor, capsule_sphere};
 use crate::robot::{self, CAPSULE_JOINTS, CAPSULES, Capsule, FIRST_FLOOR_CAPSULE, Frames, JOINTS};
 
-/// Rows: one per moving capsule.
-pub const ROWS: usize = CAPSULES - FIRST_FLOOR_CAPSULE;
+/// The moving capsules: every one but the column.
+pub const MOVING: usize = CAPSULES - FIRST_FLOOR_CAPSULE;
+/// Rows: per moving capsule its clearance to the obstacle (the first [`MOVING`]), then its
+/// height above the floor.
+pub const ROWS: usize = 2 * MOVING;
 /// Dykstra sweeps at most; each sweep projects on every row and the box (nearly parallel
 /// rows take thousands).
 pub const SWEEPS: usize = 5000;
@@ -54,11 +62,40 @@ pub fn clearance_gradient(
     centre: &Vector3<f64>,
     radius: f64,
 ) -> (f64, [f64; JOINTS]) {
+    let (d, g, _) = clearance_and_normal(frames, capsule, k, centre, radius);
+    (d, g)
+}
+
+/// [`clearance_gradient`], and the unit vector n from the capsule toward the centre.
+fn clearance_and_normal(
+    frames: &Frames,
+    capsule: &Capsule,
+    k: usize,
+    centre: &Vector3<f64>,
+    radius: f64,
+) -> (f64, [f64; JOINTS], Vector3<f64>) {
     let (d, p) = capsule_sphere(capsule, centre, radius);
     let out = centre - p;
     let n = if out.norm() > 1e-12 { out.normalize() } else { Vector3::z() };
     let jac = frames.point_jacobian(CAPSULE_JOINTS[k], &p);
-    (d, std::array::from_fn(|j| -n.dot(&jac[j])))
+    (d, std::array::from_fn(|j| -n.dot(&jac[j])), n)
+}
+
+/// How fast an obstacle moving at `vel` (its speed bounded by `speed`) may close on a point
+/// whose outward direction toward it is `n`, when its velocity may change by `turn` within a
+/// step: the least n . c' over every c' with |c' - vel| <= turn and |c'| <= speed is
+/// max(n . vel - turn, -speed), so the approach is min(turn - n . vel, speed). A turn of twice
+/// the speed or more is the worst case: any way, at full speed.
+pub fn approach(n: &Vector3<f64>, vel: &Vector3<f64>, speed: f64, turn: f64) -> f64 {
+    (turn - n.dot(vel)).min(speed)
+}
+
+/// Capsule `k`'s height above the floor (its surface's lowest point) and the gradient of it
+/// with respect to the joint angles, m/rad: z . J(p) at its lower end p.
+pub fn floor_gradient(frames: &Frames, capsule: &Capsule, k: usize) -> (f64, [f64; JOINTS]) {
+    let low = if capsule.a.z <= capsule.b.z { capsule.a } else { capsule.b };
+    let jac = frames.point_jacobian(CAPSULE_JOINTS[k], &low);
+    (capsule_floor(capsule), std::array::from_fn(|j| jac[j].z))
 }
 
 /// The normalised velocities the arm can have at the end of the next step: the bound, what
@@ -83,19 +120,27 @@ pub fn reachable(env: &ComauEnv) -> ([f64; JOINTS], [f64; JOINTS]) {
     (lo, hi)
 }
 
-/// The barrier rows of `env`'s state; the speed assumed is the obstacle's configured one, or
-/// its speed now where that is more.
+/// The barrier rows of `env`'s state (obstacle, then floor); the obstacle's speed bound
+/// assumed is its configured one, or its speed now where that is more, and its velocity may
+/// change by `safety.turn` from what it was over the last step ([`approach`]).
 pub fn rows(env: &ComauEnv, cfg: &SafetyConfig) -> [Row; ROWS] {
     let scene = env.scene();
     let (centre, vel) = env.obstacle_state();
     let speed = scene.obstacle.speed.max(vel.norm());
     let bound = &scene.env.velocity_bound;
     std::array::from_fn(|r| {
-        let k = FIRST_FLOOR_CAPSULE + r;
-        let (d, grad) =
-            clearance_gradient(env.frames(), &env.capsules()[k], k, &centre, scene.obstacle.radius);
+        let k = FIRST_FLOOR_CAPSULE + r % MOVING;
+        let capsule = &env.capsules()[k];
+        let (d, grad, approach, margin) = if r < MOVING {
+            let (d, g, n) =
+                clearance_and_normal(env.frames(), capsule, k, &centre, scene.obstacle.radius);
+            (d, g, approach(&n, &vel, speed, cfg.turn), cfg.margin)
+        } else {
+            let (d, g) = floor_gradient(env.frames(), capsule, k);
+            (d, g, 0.0, cfg.floor_margin)
+        };
         let g = std::array::from_fn(|j| grad[j] * bound[j]);
-        Row { g, bound: speed - cfg.rate * (d - cfg.margin), clearance: d }
+        Row { g, bound: approach - cfg.rate * (d - margin), clearance: d }
     })
 }
 

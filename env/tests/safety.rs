@@ -13,6 +13,23 @@ fn random_pose(rng: &mut SimRng) -> [f64; JOINTS] {
     std::array::from_fn(|i| rng.random_range(lo[i] * 0.9..hi[i] * 0.9))
 }
 
+/// d value / d q_j at `q` by central differences (step 1e-6 rad); `value` sees the pose's frames
+/// and capsules.
+fn central_difference(
+    q: &[f64; JOINTS],
+    j: usize,
+    value: impl Fn(&Frames, &[robot::Capsule; CAPSULES]) -> f64,
+) -> f64 {
+    let h = 1e-6;
+    let at = |s: f64| {
+        let mut q2 = *q;
+        q2[j] += s;
+        let f2 = Frames::at(&q2);
+        value(&f2, &robot::capsules(&f2))
+    };
+    (at(h) - at(-h)) / (2.0 * h)
+}
+
 #[test]
 fn the_clearance_gradient_matches_finite_differences() {
     let mut rng = SimRng::seed_from_u64(5);
@@ -29,14 +46,9 @@ fn the_clearance_gradient_matches_finite_differences() {
         for k in FIRST_FLOOR_CAPSULE..CAPSULES {
             let (d, g) = safety::clearance_gradient(&f, &caps[k], k, &centre, 0.1);
             for j in 0..JOINTS {
-                let h = 1e-6;
-                let at = |s: f64| {
-                    let mut q2 = q;
-                    q2[j] += s;
-                    let f2 = Frames::at(&q2);
-                    safety::clearance_gradient(&f2, &robot::capsules(&f2)[k], k, &centre, 0.1).0
-                };
-                let fd = (at(h) - at(-h)) / (2.0 * h);
+                let fd = central_difference(&q, j, |f, caps| {
+                    safety::clearance_gradient(f, &caps[k], k, &centre, 0.1).0
+                });
                 // Where the nearest axis point jumps between an end and the interior the
                 // distance has a kink; away from kinks the two agree to the FD's precision.
                 assert!(
@@ -49,6 +61,37 @@ fn the_clearance_gradient_matches_finite_differences() {
         }
     }
     assert_eq!(checked, 300 * (CAPSULES - FIRST_FLOOR_CAPSULE) * JOINTS);
+}
+
+#[test]
+fn the_floor_gradient_matches_finite_differences() {
+    let mut rng = SimRng::seed_from_u64(6);
+    let mut checked = 0;
+    for _ in 0..300 {
+        let q = random_pose(&mut rng);
+        let f = Frames::at(&q);
+        let caps = robot::capsules(&f);
+        for k in FIRST_FLOOR_CAPSULE..CAPSULES {
+            let (h0, g) = safety::floor_gradient(&f, &caps[k], k);
+            assert_eq!(h0, colav_env::geometry::capsule_floor(&caps[k]));
+            // The lower end switches where both ends are level: a kink, skipped.
+            if (caps[k].a.z - caps[k].b.z).abs() < 1e-4 {
+                continue;
+            }
+            for j in 0..JOINTS {
+                let fd =
+                    central_difference(&q, j, |f, caps| safety::floor_gradient(f, &caps[k], k).0);
+                assert!(
+                    (fd - g[j]).abs() < 1e-6 * (1.0 + g[j].abs()),
+                    "capsule {k}, joint {j}: {fd} vs {}",
+                    g[j]
+                );
+                checked += 1;
+            }
+        }
+    }
+    // The shoulder offset is level in every pose: its ends tie, and its height is constant.
+    assert!(checked > 300 * (CAPSULES - FIRST_FLOOR_CAPSULE) * JOINTS / 2, "{checked}");
 }
 
 /// Random rows that `feasible` satisfies with room to spare.
@@ -116,8 +159,12 @@ fn the_filter_keeps_the_action_bounds_and_leaves_a_clear_arm_alone() {
                 let (lo, hi) = safety::reachable(&env);
                 assert!((0..JOINTS).all(|j| out[j] >= lo[j] - 1e-12 && out[j] <= hi[j] + 1e-12));
             }
-            if rows.iter().all(|r| r.clearance > 1.0) {
-                assert_eq!(out, a, "far from the obstacle the filter does nothing");
+            let (lo, hi) = safety::reachable(&env);
+            let nominal: [f64; JOINTS] = std::array::from_fn(|j| a[j].clamp(lo[j], hi[j]));
+            let holds =
+                |r: &Row| r.g.iter().zip(&nominal).map(|(g, u)| g * u).sum::<f64>() >= r.bound;
+            if rows.iter().all(holds) {
+                assert_eq!(out, a, "where the command keeps every barrier the filter does nothing");
             }
             env.step(&out);
         }

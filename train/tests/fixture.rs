@@ -7,7 +7,8 @@
 //! configuration's hashes did not); the learning curves' when the evaluation policy's layers
 //! became fused multiply-adds over input-major weights (same maths, other roundings of the
 //! returns; the tensors' hashes did not change). The safety filter (on in the defaults) has a
-//! case of its own; the older cases run without it and keep their hashes.
+//! case of its own (renewed when the filter changed: see [`FILTERED`]); the older cases run
+//! without it and keep their hashes.
 
 mod common;
 
@@ -50,9 +51,10 @@ fn unfiltered(mut cfg: Config) -> Config {
     cfg
 }
 
-/// The defaults with the safety filter, as the build that added it first printed them (the
-/// filter at rate 8 with its correction penalty).
-const FILTERED: (u64, u64) = (0x79085911a5d954c1, 0x342c9de8a30f13db);
+/// The defaults with the safety filter. Renewed when the filter gained its floor rows and the
+/// obstacle's observed velocity (`safety.turn`), and its rate went from 8 to 12: the build
+/// that made those changes printed these.
+const FILTERED: (u64, u64) = (0x9905f05e286c0322, 0x65a03b9d49afbf03);
 
 /// The defaults' network, batch and episode length, three episodes and an evaluation.
 fn defaults_short() -> Config {
