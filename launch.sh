@@ -5,7 +5,7 @@
 #   ./launch.sh --actors N [--setting i..v] [--episodes N] [--seed S] [--config FILE]
 #               [--set section.key=value ...] [--run DIR] [--max-seconds S] [--no-eval]
 #               [--init-model FILE [--keep-optimizer]] [--init-replay FILE ...] [--until-solved]
-#               [--listen tcp/ADDR:PORT [--remote-actors M]]
+#               [--listen tcp/ADDR:PORT [--remote-actors M] [--insecure]]
 #   ./launch.sh --resume DIR [--actors N] [--episodes N] [--max-seconds S] [--no-eval]
 #
 # --episodes counts the episodes of all actors together (default run.episodes = 650, the paper's
@@ -19,15 +19,20 @@
 # evaluated. An actor that dies is restarted; the learner dying ends the run with its status.
 # --listen also takes actors from other hosts over Zenoh; --remote-actors M of them (ids N to
 # N+M-1) count toward the run's goodbyes: start them there with scripts/remote-actors.sh, whose
-# command line this prints.
+# command line this prints. The run gets its own credentials (RUN/remote-credentials, a random
+# password): only actors that prove them may connect; copy the file to the other hosts.
+# --insecure listens without them, which beyond loopback lets anyone who reaches the port in.
 set -euo pipefail
 cd "$(dirname "$0")"
 
-actors="" run="" resume="" evaluate=1 listen="" remote=0
+actors="" run="" resume="" evaluate=1 listen="" remote=0 insecure=0
 cfg_args=() learner_args=() init_args=() episodes=()
-usage() { sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,24p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
+    --actors|--setting|--episodes|--seed|--config|--set|--run|--max-seconds|--init-model|\
+    --init-replay|--resume|--listen|--remote-actors)
+      if [ $# -lt 2 ]; then echo "launch.sh: $1 needs a value" >&2; usage >&2; exit 2; fi ;;&
     --actors) actors="$2"; shift 2 ;;
     --setting) cfg_args+=(--setting "$2"); shift 2 ;;
     --episodes) episodes=(--set "run.episodes=$2"); shift 2 ;;
@@ -44,6 +49,7 @@ while [ $# -gt 0 ]; do
     --until-solved) cfg_args+=(--set run.until_solved=true); shift ;;
     --listen) listen="$2"; cfg_args+=(--set "transport.listen=$2"); shift 2 ;;
     --remote-actors) remote="$2"; shift 2 ;;
+    --insecure) insecure=1; cfg_args+=(--set transport.insecure=true); shift ;;
     -h|--help) usage; exit 0 ;;
     *) echo "launch.sh: unknown option '$1'" >&2; usage >&2; exit 2 ;;
   esac
@@ -84,26 +90,42 @@ else
 fi
 run_id="$(date -u +%Y%m%d-%H%M%S)-$$"
 run="${run:-runs/$run_id}"
-# One resolved configuration for every process of the run, validated before anything is made.
-resolved="$("$bin" config "${cfg_args[@]}" "${episodes[@]}" --set "actors.count=$((actors + remote))")"
+# A listening run gets credentials of its own (kept aside until the run directory exists).
+creds_args=() creds=""
+if [ -n "$listen" ] && [ "$insecure" = 0 ] && [ -z "$resume" ]; then
+  creds="$(mktemp)"
+  trap 'rm -f "$creds"' EXIT
+  printf 'colav-actor:%s\n' "$(od -An -tx1 -N16 /dev/urandom | tr -d ' \n')" > "$creds"
+  creds_args=(--set "transport.credentials=$creds")
+fi
+# What the run starts from (the run directory, the checkpoint to resume, the transfer files,
+# the credentials) is checked by the learner's own checks before anything is created or touched.
+"$bin" learner --check --run-id "$run_id" --run "$run" "${cfg_args[@]}" "${episodes[@]}" \
+  --set "actors.count=$((actors + remote))" "${creds_args[@]}" "${learner_args[@]}" "${init_args[@]}" || exit 2
 actor_args=()
 if [ -n "$resume" ]; then
   actor_args=(--resume-from "$run/checkpoint.safetensors")
   echo "resuming run $run ($actors actors)"
 else
-  for f in metrics.csv model.safetensors replay.safetensors learner.json checkpoint.safetensors; do
-    if [ -e "$run/$f" ]; then
-      echo "launch.sh: $run already holds a run ($f exists); nothing in it was changed: choose another --run, or continue it with --resume $run" >&2
-      exit 2
-    fi
-  done
   mkdir -p "$run"
+  if [ -n "$creds" ]; then
+    mv "$creds" "$run/remote-credentials" && chmod 600 "$run/remote-credentials"
+    creds_args=(--set "transport.credentials=$PWD/$run/remote-credentials")
+    case "$run" in /*) creds_args=(--set "transport.credentials=$run/remote-credentials") ;; esac
+  fi
 fi
+# One resolved configuration for every process of the run.
+resolved="$("$bin" config "${cfg_args[@]}" "${episodes[@]}" --set "actors.count=$((actors + remote))" "${creds_args[@]}")"
 # Written whole, then renamed: an existing config.toml is never left truncated.
 printf '%s\n' "$resolved" > "$run/config.toml.tmp" && mv "$run/config.toml.tmp" "$run/config.toml"
 echo "run $run_id in $run ($actors actors)"
 if [ -n "$listen" ]; then
-  echo "remote actors: on each other host, scripts/remote-actors.sh --connect tcp/THIS_HOST:${listen##*:} --run-id $run_id --first-id $actors --actors ${remote:-1}"
+  secret="$(sed -n 's/^credentials = "\(.*\)"$/\1/p' "$run/config.toml")"
+  if [ -n "$secret" ]; then
+    echo "remote actors: copy $secret to each other host (it admits them), then there: scripts/remote-actors.sh --connect tcp/THIS_HOST:${listen##*:} --run-id $run_id --first-id $actors --actors ${remote:-1} --credentials $secret"
+  else
+    echo "remote actors (no credentials: anyone who reaches the port is let in): on each other host, scripts/remote-actors.sh --connect tcp/THIS_HOST:${listen##*:} --run-id $run_id --first-id $actors --actors ${remote:-1}"
+  fi
 fi
 
 cleanup_domain() { "$bin" cleanup --run-id "$run_id" 2>/dev/null || true; }
@@ -111,7 +133,7 @@ cleanup_domain() { "$bin" cleanup --run-id "$run_id" 2>/dev/null || true; }
 declare -a pids gens
 start_actor() {
   local i=$1
-  "$bin" actor --run-id "$run_id" --actor-id "$i" --generation "${gens[$i]}" --config "$run/config.toml" "${actor_args[@]}" \
+  "$bin" actor --die-with-parent $$ --run-id "$run_id" --actor-id "$i" --generation "${gens[$i]}" --config "$run/config.toml" "${actor_args[@]}" \
     >> "$run/actor-$i.log" 2>&1 &
   pids[$i]=$!
 }
@@ -131,7 +153,7 @@ stop_all() {
 }
 trap 'echo "interrupted: stopping the run (the model is saved; $run/learner.json says interrupted)"; stop_all; exit 130' INT TERM
 
-"$bin" learner --run-id "$run_id" --run "$run" --config "$run/config.toml" "${learner_args[@]}" "${init_args[@]}" &
+"$bin" learner --die-with-parent $$ --run-id "$run_id" --run "$run" --config "$run/config.toml" "${learner_args[@]}" "${init_args[@]}" &
 learner=$!
 for ((i = 0; i < actors; i++)); do gens[$i]=0; start_actor "$i"; done
 

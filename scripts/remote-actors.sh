@@ -2,16 +2,17 @@
 # Runs actors on this host for a learner on another (./launch.sh --listen there), over Zenoh.
 #
 #   scripts/remote-actors.sh --connect tcp/HOST:PORT --run-id ID [--actors M] [--first-id K]
-#                            [--set section.key=value ...] [--logs DIR]
+#                            [--credentials FILE] [--set section.key=value ...] [--logs DIR]
 #
 # Actor ids K..K+M-1 (launch.sh prints the command with the ids it expects); each takes the
 # learner's configuration, with --set on top. An actor that fails is restarted as a new
 # generation; one that the learner stopped, or that found it gone (status 3), stays stopped.
 # Ctrl-C stops them all, each saying goodbye first. Their logs go to DIR (runs/remote-ID).
+# --credentials names the run's credentials file (launch.sh --listen prints where it is).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-connect="" run_id="" actors=1 first=0 sets=() logs=""
-usage() { sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'; }
+connect="" run_id="" actors=1 first=0 sets=() logs="" creds=()
+usage() { sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --connect) connect="$2"; shift 2 ;;
@@ -20,6 +21,7 @@ while [ $# -gt 0 ]; do
     --first-id) first="$2"; shift 2 ;;
     --set) sets+=(--set "$2"); shift 2 ;;
     --logs) logs="$2"; shift 2 ;;
+    --credentials) creds=(--credentials "$2"); shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) echo "remote-actors.sh: unknown option '$1'" >&2; usage >&2; exit 2 ;;
   esac
@@ -39,7 +41,7 @@ mkdir -p "$logs"
 declare -a pids gens done_
 start_actor() {
   local i=$1
-  "$bin" actor --run-id "$run_id" --actor-id "$i" --generation "${gens[$i]}" --connect "$connect" "${sets[@]}" \
+  "$bin" actor --run-id "$run_id" --actor-id "$i" --generation "${gens[$i]}" --connect "$connect" "${creds[@]}" "${sets[@]}" \
     >> "$logs/actor-$i.log" 2>&1 &
   pids[$i]=$!
 }

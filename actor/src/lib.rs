@@ -336,8 +336,13 @@ pub fn run_actor(opts: &ActorOptions) -> Result<ActorReport, ActorError> {
         colav_shm_types::termination_requested();
         let process = (opts.actor_id, opts.generation());
         let window = opts.cfg.transport.window_batches as u64;
+        let creds = match opts.cfg.transport.credentials.as_str() {
+            "" => None,
+            path => Some(colav_remote::Credentials::read(std::path::Path::new(path))?),
+        };
+        let wait = Duration::from_secs(30);
         let link =
-            ActorLink::connect(&opts.run_id, endpoint, process, window, Duration::from_secs(30))?;
+            ActorLink::connect(&opts.run_id, endpoint, process, window, wait, creds.as_ref())?;
         tracing::info!(endpoint, actor = opts.actor_id, "connected to the learner");
         let mut link = ZenohLink { link, beat: Heartbeat::new(patience), params: Vec::new() };
         return run_on(opts, &mut link);

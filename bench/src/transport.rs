@@ -212,7 +212,7 @@ pub fn zenoh(
     mut peer: std::process::Command,
 ) -> Result<ZenohReport, Error> {
     use colav_remote::LearnerLink;
-    let mut link = LearnerLink::listen(run_id, endpoint, Duration::ZERO).map_err(remote)?;
+    let mut link = LearnerLink::listen(run_id, endpoint, Duration::ZERO, None).map_err(remote)?;
     let mut child = peer.spawn().map_err(Error::Spawn)?;
     let result = (|| {
         let deadline = Instant::now() + Duration::from_secs(30);
@@ -281,7 +281,7 @@ pub fn transport_peer_zenoh(
     (batches, repeats, echoes): (u64, u32, u32),
 ) -> Result<(), Error> {
     use colav_remote::ActorLink;
-    let mut link = ActorLink::connect(run_id, endpoint, (0, 0), 64, Duration::from_secs(30))
+    let mut link = ActorLink::connect(run_id, endpoint, (0, 0), 64, Duration::from_secs(30), None)
         .map_err(remote)?;
     let mut params = vec![0.0f32; n_params];
     let episode = |v: u64| colav_shm_types::EpisodeSummary { episode: v, ..Default::default() };

@@ -312,6 +312,16 @@ struct LearnerArgs {
     /// Go on from the run directory's checkpoint.safetensors (launch.sh --resume).
     #[arg(long, conflicts_with_all = ["init_model", "init_replay"])]
     resume: bool,
+    /// End (as on SIGTERM: model and checkpoint saved) when the process PID, this one's
+    /// parent, ends; launch.sh passes its own, so that a launch.sh killed outright leaves
+    /// nothing running.
+    #[arg(long, value_name = "PID")]
+    die_with_parent: Option<u32>,
+    /// Only check what the run would start from (run id, configuration, run directory,
+    /// checkpoint or transfer files), write nothing and exit: launch.sh runs this before it
+    /// creates or touches anything.
+    #[arg(long)]
+    check: bool,
     /// Also take actors from other hosts over Zenoh on this endpoint, e.g. tcp/0.0.0.0:7447
     /// [config: transport.listen]. --actors counts them with the local ones; actor ids must
     /// differ across hosts.
@@ -328,6 +338,14 @@ struct ActorArgs {
     /// Id of the run to join (the learner's --run-id).
     #[arg(long)]
     run_id: String,
+    /// End (as on SIGTERM) when the process PID, this one's parent, ends (launch.sh passes
+    /// its own).
+    #[arg(long, value_name = "PID")]
+    die_with_parent: Option<u32>,
+    /// With --connect: the run's credentials file (one line user:password), copied from the
+    /// learner's run directory (launch.sh --listen writes it there and prints where).
+    #[arg(long, value_name = "FILE", requires = "connect")]
+    credentials: Option<PathBuf>,
     /// This actor's index (its seeds and noise scale follow from it).
     #[arg(long)]
     actor_id: u32,
@@ -692,8 +710,7 @@ fn render(args: RenderArgs) -> Result<()> {
     let (cfg, trace, episode, who) = match (&args.trace, &args.model, args.controller) {
         (Some(t), _, _) => (args.cfg.resolve()?, t.clone(), args.episode, file_name(t)),
         (None, Some(m), _) => {
-            let model = colav_naf::model::Model::load(m)?;
-            let base = model.config().transpose()?.unwrap_or_default();
+            let (model, base) = colav_train::load_model(m)?;
             let cfg = args.cfg.resolve_with(base, |_| {})?;
             colav_train::check_fits(&model, &cfg)?;
             anyhow::ensure!(cfg.env.kind == EnvKind::Comau, "render draws the comau task only");
@@ -737,8 +754,7 @@ fn view(args: ViewArgs) -> Result<()> {
         colav_viewer::Source::Replay { cfg, trace: trace.clone() }
     } else {
         let (base, mut pilots, follow, model) = if let Some(m) = &args.model {
-            let model = colav_naf::model::Model::load(m)?;
-            let base = model.config().transpose()?.unwrap_or_default();
+            let (model, base) = colav_train::load_model(m)?;
             let version = model.extra.get("updates").map_or("?".into(), |u| format!("{u} updates"));
             let name = format!("NAF {}", m.display());
             let pilot =
@@ -776,11 +792,11 @@ fn view(args: ViewArgs) -> Result<()> {
         }
     };
     let opts = colav_viewer::Options { host: args.host, port: args.port, speed: args.speed };
-    colav_viewer::run(source, opts, |addr| {
+    colav_viewer::run(source, opts, |addr, url| {
         if !addr.ip().is_loopback() {
-            tracing::warn!(%addr, "serving beyond this machine: anyone who reaches it can steer the obstacle");
+            tracing::warn!(%addr, "serving beyond this machine: only the printed URL's token lets a page steer");
         }
-        println!("colav view: open http://{addr}/ (Ctrl-C to stop)");
+        println!("colav view: open {url} (Ctrl-C to stop)");
     })?;
     if let Some(r) = &args.record {
         println!("trace written: {}", r.display());
@@ -997,11 +1013,7 @@ fn finish_train_sync(
 }
 
 fn eval(args: EvalArgs) -> Result<()> {
-    let model = colav_naf::model::Model::load(&args.model)?;
-    let base = match model.config() {
-        Some(c) => c?,
-        None => Config::default(),
-    };
+    let (model, base) = colav_train::load_model(&args.model)?;
     let cfg = args.cfg.resolve_with(base, |_| {})?;
     colav_train::check_fits(&model, &cfg)?;
     let (episodes, seed) = args.eval.episodes_and_seed(&cfg)?;
@@ -1075,6 +1087,9 @@ fn evaluate_model(
 }
 
 fn learner(args: LearnerArgs) -> Result<()> {
+    if let Some(parent) = args.die_with_parent {
+        die_with_parent(parent)?;
+    }
     let cfg = args.cfg.resolve_with(Config::default(), |cfg| {
         if let Some(a) = args.actors {
             cfg.actors.count = a;
@@ -1095,14 +1110,16 @@ fn learner(args: LearnerArgs) -> Result<()> {
             "--max-seconds must be a finite number > 0, not {m}"
         );
     }
-    tracing::info!(
-        run_id = args.run_id,
-        setting = %cfg.env.setting,
-        actors = cfg.actors.count,
-        episodes = cfg.run.episodes,
-        dir = %args.run.display(),
-        "learner starts"
-    );
+    if !args.check {
+        tracing::info!(
+            run_id = args.run_id,
+            setting = %cfg.env.setting,
+            actors = cfg.actors.count,
+            episodes = cfg.run.episodes,
+            dir = %args.run.display(),
+            "learner starts"
+        );
+    }
     let opts = colav_learner::LearnerOptions {
         run_id: args.run_id,
         cfg,
@@ -1112,6 +1129,10 @@ fn learner(args: LearnerArgs) -> Result<()> {
         init: args.init.init(),
         resume: args.resume,
     };
+    if args.check {
+        colav_learner::check(&opts)?;
+        return Ok(());
+    }
     let s = colav_learner::run_learner(&opts)?;
     tracing::info!(
         stop = ?s.stop,
@@ -1135,7 +1156,25 @@ fn learner(args: LearnerArgs) -> Result<()> {
     }
 }
 
+/// Asks the kernel for SIGTERM when the parent ends, which stops this process as Ctrl-C
+/// would. `parent` is the process that should be the parent: if it is not (it ended before the
+/// request took effect, and this process was adopted), this one ends at once.
+fn die_with_parent(parent: u32) -> Result<()> {
+    // SAFETY: PR_SET_PDEATHSIG takes a signal number and sets only this process's own
+    // parent-death signal; no memory is passed.
+    let r = unsafe { libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM as libc::c_ulong) };
+    anyhow::ensure!(r == 0, "prctl(PR_SET_PDEATHSIG): {}", std::io::Error::last_os_error());
+    anyhow::ensure!(
+        std::os::unix::process::parent_id() == parent,
+        "process {parent}, which started this one, has already ended"
+    );
+    Ok(())
+}
+
 fn actor(args: ActorArgs) -> Result<()> {
+    if let Some(parent) = args.die_with_parent {
+        die_with_parent(parent)?;
+    }
     // A remote actor takes the learner's configuration unless given its own file, and learns
     // from it what its actor id did before (as --resume-from tells a local one).
     let wait = std::time::Duration::from_secs(30);
@@ -1143,7 +1182,11 @@ fn actor(args: ActorArgs) -> Result<()> {
         Some(endpoint) => {
             let own_config = args.cfg.config.is_some();
             let names: &[&str] = if own_config { &["actors"] } else { &["actors", "config"] };
-            let docs = colav_remote::fetch(&args.run_id, endpoint, names, wait)?;
+            let creds = match &args.credentials {
+                Some(p) => Some(colav_remote::Credentials::read(p)?),
+                None => None,
+            };
+            let docs = colav_remote::fetch(&args.run_id, endpoint, names, wait, creds.as_ref())?;
             let base = match docs.get(1) {
                 Some(text) => Config::from_toml_str(text, &format!("the learner at {endpoint}"))?,
                 None => Config::default(),
@@ -1161,6 +1204,9 @@ fn actor(args: ActorArgs) -> Result<()> {
         }
         if let Some(c) = &args.connect {
             cfg.transport.connect = c.clone();
+            // The learner's own file is the learner's: an actor proves what it was given.
+            cfg.transport.credentials =
+                args.credentials.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
         }
     })?;
     let resumed = match &args.resume_from {

@@ -119,6 +119,12 @@ pub struct TransportConfig {
     /// Shortest time between two weight broadcasts to remote actors, milliseconds (each is the
     /// whole network, 320 KB at the default size, to every remote actor).
     pub weights_every_ms: u64,
+    /// A file of one line `user:password` (launch.sh --listen makes one per run): the learner
+    /// admits only Zenoh sessions that prove it, and a remote actor proves it; empty: none.
+    pub credentials: String,
+    /// Listen beyond loopback without credentials: anyone who reaches the port can read the
+    /// run and send it data. Refused unless this says so.
+    pub insecure: bool,
 }
 
 impl Default for TransportConfig {
@@ -128,6 +134,8 @@ impl Default for TransportConfig {
             connect: String::new(),
             window_batches: 8,
             weights_every_ms: 50,
+            credentials: String::new(),
+            insecure: false,
         }
     }
 }
@@ -1081,6 +1089,15 @@ mod rules {
         (!(r[0].is_finite() && r[1].is_finite() && r[0] <= r[1]))
             .then(|| "must be a finite [low, high] with low <= high".into())
     }
+    /// The longest wait a configuration may name: a week. Beyond it a value is a typo, and
+    /// past about 5.8e11 years it no longer converts to a `Duration` at all.
+    pub const MAX_SECONDS: f64 = 7.0 * 24.0 * 3600.0;
+    /// A wait in seconds: finite, > 0 and at most [`MAX_SECONDS`].
+    pub fn seconds(x: &f64) -> Option<String> {
+        positive(x).or_else(|| {
+            (*x > MAX_SECONDS).then(|| format!("must be at most {MAX_SECONDS} (a week)"))
+        })
+    }
     pub fn at_least_one<T: PartialOrd + From<u8>>(x: &T) -> Option<String> {
         (*x < T::from(1)).then(|| "must be >= 1".into())
     }
@@ -1286,10 +1303,11 @@ impl ActorsConfig {
             .iter()
             .any(|x| non_negative(x).is_some())
             .then(|| "must all be finite and >= 0".into()));
-        check!(c, a.send_wait_ms, at_least_one);
+        check!(c, a.send_wait_ms, |n| (!(1..=60_000).contains(n))
+            .then(|| "must be in 1..=60000".into()));
         check!(c, a.queue_batches, |n| (!(1..=1024).contains(n))
             .then(|| "must be in 1..=1024".into()));
-        check!(c, a.learner_patience_seconds, positive);
+        check!(c, a.learner_patience_seconds, seconds);
     }
 }
 
@@ -1301,6 +1319,16 @@ impl TransportConfig {
         check!(c, t.window_batches, |n| (!(1..=1024).contains(n))
             .then(|| "must be in 1..=1024".into()));
         check!(c, t.weights_every_ms, |n| (*n > 60_000).then(|| "must be at most 60000".into()));
+        let open = !t.listen.is_empty()
+            && endpoint(&t.listen).is_none()
+            && !is_loopback(&t.listen)
+            && t.credentials.is_empty();
+        c.rule(
+            "insecure",
+            t.insecure,
+            !open || t.insecure,
+            "must be true to listen beyond this machine (transport.listen) without transport.credentials: give credentials (launch.sh --listen makes them), or say --insecure".into(),
+        );
     }
 }
 
@@ -1310,10 +1338,19 @@ impl LearnerConfig {
         check!(c, l.replay_ratio, |x| non_negative(x).map(|m| m + " (0 runs free)"));
         check!(c, l.ratio_tolerance, positive);
         check!(c, l.publish_every, at_least_one);
-        check!(c, l.checkpoint_seconds, positive);
-        check!(c, l.metrics_seconds, positive);
-        check!(c, l.no_actor_seconds, positive);
+        check!(c, l.checkpoint_seconds, seconds);
+        check!(c, l.metrics_seconds, seconds);
+        check!(c, l.no_actor_seconds, seconds);
     }
+}
+
+/// Whether a Zenoh endpoint `tcp/HOST:PORT` listens on this machine only.
+pub fn is_loopback(endpoint: &str) -> bool {
+    let host = endpoint
+        .strip_prefix("tcp/")
+        .and_then(|a| a.rsplit_once(':'))
+        .map_or("", |(h, _)| h.trim_start_matches('[').trim_end_matches(']'));
+    host == "localhost" || host.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback())
 }
 
 /// Reads a value as TOML; anything that is not TOML is taken as a bare string.
@@ -1327,6 +1364,16 @@ fn parse_toml_value(raw: &str) -> toml::Value {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn loopback_endpoints_are_told_apart() {
+        for e in ["tcp/127.0.0.1:7447", "tcp/localhost:1", "tcp/[::1]:7447", "tcp/127.3.2.1:9"] {
+            assert!(is_loopback(e), "{e}");
+        }
+        for e in ["tcp/0.0.0.0:7447", "tcp/10.0.0.2:7447", "tcp/example.com:7447", "tcp/[::]:1"] {
+            assert!(!is_loopback(e), "{e}");
+        }
+    }
+
     use super::*;
 
     /// The section checks alone (the robot's come from colav-env).
@@ -1522,6 +1569,10 @@ mod tests {
             ("reward.c1=inf", "reward.c1", "finite"),
             ("actors.learner_patience_seconds=0", "actors.learner_patience_seconds", "> 0"),
             ("learner.no_actor_seconds=-1", "learner.no_actor_seconds", "> 0"),
+            ("actors.learner_patience_seconds=1e300", "actors.learner_patience_seconds", "a week"),
+            ("learner.checkpoint_seconds=1e12", "learner.checkpoint_seconds", "a week"),
+            ("actors.send_wait_ms=100000", "actors.send_wait_ms", "1..=60000"),
+            ("transport.listen=tcp/0.0.0.0:7447", "transport.insecure", "--insecure"),
             ("env.step_cost_ms=-1", "env.step_cost_ms", ">= 0"),
             ("env.residual_scale=0", "env.residual_scale", "(0, 1]"),
             ("env.residual_scale=1.5", "env.residual_scale", "(0, 1]"),

@@ -5,7 +5,7 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-use colav_shm_types::{EpisodeSummary, Goodbye, ShmError, TransitionBatch, port_err};
+use colav_shm_types::{EpisodeSummary, Goodbye, Rejection, ShmError, TransitionBatch, port_err};
 use colav_train::metrics::{EpisodeRow, Metrics};
 use colav_train::replay::Replay;
 
@@ -37,6 +37,28 @@ pub struct Delivery {
 /// An actor process: its id and generation.
 pub type Process = (u32, u64);
 
+/// What the learner admits from its actors.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Admission {
+    /// Actor ids run from 0 to this, less one.
+    pub actors: u32,
+    /// The furthest a batch's sequence number may run ahead of the one expected.
+    pub window: u64,
+    /// The most steps an episode has.
+    pub max_steps: u64,
+}
+
+impl Admission {
+    /// What a run of `cfg` admits: its actors, the larger of its two transports' windows.
+    pub fn for_run(cfg: &colav_config::Config) -> Self {
+        Self {
+            actors: cfg.actors.count,
+            window: cfg.actors.queue_batches.max(cfg.transport.window_batches) as u64,
+            max_steps: cfg.env.episode_steps as u64,
+        }
+    }
+}
+
 /// The learner's account of every actor process.
 #[derive(Debug, Default)]
 pub struct Ingest {
@@ -44,14 +66,43 @@ pub struct Ingest {
     /// Episodes recorded (at most the budget).
     pub episodes: u64,
     budget: u64,
+    admit: Admission,
+    rejected: BTreeMap<Rejection, u64>,
     lag_sum: f64,
     lag_n: u64,
 }
 
 impl Ingest {
-    /// An account that records at most `budget` episodes.
-    pub fn new(budget: u64) -> Self {
-        Self { budget, ..Self::default() }
+    /// An account that records at most `budget` episodes, of what `admit` lets in.
+    pub fn new(budget: u64, admit: Admission) -> Self {
+        Self { budget, admit, ..Self::default() }
+    }
+
+    /// Payloads refused, per cause (`learner.json`): every cause, zeros included.
+    pub fn rejected(&self) -> BTreeMap<String, u64> {
+        Rejection::ALL
+            .iter()
+            .map(|r| (r.name().to_string(), self.rejected.get(r).copied().unwrap_or(0)))
+            .collect()
+    }
+
+    /// Counts a refusal; logs the first of each cause and then every thousandth, so that a
+    /// flood of them cannot flood the log.
+    fn reject(&mut self, why: Rejection, what: &str, actor: u32, generation: u64) {
+        let n = self.rejected.entry(why).or_default();
+        *n += 1;
+        if *n == 1 || n.is_multiple_of(1000) {
+            tracing::warn!(actor, generation, cause = %why, refused = *n, "{what} refused");
+        }
+    }
+
+    /// The batch's own check, then its actor id.
+    fn admissible(&self, b: &TransitionBatch) -> Result<(), Rejection> {
+        b.check()?;
+        if b.actor_id >= self.admit.actors {
+            return Err(Rejection::Actor);
+        }
+        Ok(())
     }
 
     /// Per actor process, `"<id>.<generation>"`, what it delivered (`learner.json`).
@@ -73,6 +124,12 @@ impl Ingest {
 
     /// Books batch `b` against its sender's sequence; false for a duplicate, to be dropped.
     fn book(&mut self, b: &TransitionBatch, version: u64) -> bool {
+        let window = self.admit.window;
+        let known = self.delivery.get(&(b.actor_id, b.generation)).map_or(0, |d| d.next_seq);
+        if b.seq > known.saturating_add(window) {
+            self.reject(Rejection::Sequence, "batch", b.actor_id, b.generation);
+            return false;
+        }
         let d = self.delivery.entry((b.actor_id, b.generation)).or_default();
         let expect = &mut d.next_seq;
         if b.seq < *expect {
@@ -141,6 +198,10 @@ impl Ingest {
         scale: f32,
         version: u64,
     ) -> u64 {
+        if let Err(why) = self.admissible(b) {
+            self.reject(why, "batch", b.actor_id, b.generation);
+            return 0;
+        }
         if !self.book(b, version) {
             return 0;
         }
@@ -181,6 +242,12 @@ impl Ingest {
         metrics: &mut Metrics,
         path: &Path,
     ) -> Result<(), LearnerError> {
+        let known = if e.actor_id < self.admit.actors { Ok(()) } else { Err(Rejection::Actor) };
+        let admissible = e.check(self.admit.max_steps).and(known);
+        if let Err(why) = admissible {
+            self.reject(why, "episode summary", e.actor_id, e.generation as u64);
+            return Ok(());
+        }
         // Its batches may still wait in their queue, held back by the rate limiter.
         self.delivery.entry((e.actor_id, e.generation as u64)).or_default().episodes += 1;
         if self.episodes >= self.budget {
@@ -216,6 +283,10 @@ impl Ingest {
     }
 
     fn goodbye(&mut self, g: &Goodbye) {
+        if g.actor_id >= self.admit.actors {
+            self.reject(Rejection::Actor, "goodbye", g.actor_id, g.generation as u64);
+            return;
+        }
         self.delivery.entry((g.actor_id, g.generation as u64)).or_default().goodbye = true;
         tracing::info!(
             actor = g.actor_id,
@@ -234,5 +305,89 @@ impl Ingest {
         let said: BTreeSet<u32> =
             self.delivery.iter().filter(|(_, d)| d.goodbye).map(|(p, _)| p.0).collect();
         !pending && said.len() >= actors as usize
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use colav_shm_types::{ACT, OBS};
+
+    fn ingest() -> Ingest {
+        Ingest::new(100, Admission { actors: 2, window: 8, max_steps: 360 })
+    }
+
+    fn batch(actor: u32, seq: u64) -> TransitionBatch {
+        let mut b =
+            TransitionBatch { actor_id: actor, seq, count: 4, ..TransitionBatch::default() };
+        for t in &mut b.transitions[..4] {
+            t.reward = -1.0;
+            t.obs[0] = 0.1;
+        }
+        b
+    }
+
+    fn replay() -> Replay {
+        Replay::new(10_000, OBS, ACT)
+    }
+
+    #[test]
+    fn a_forged_sequence_jump_leaves_the_real_actors_delivery_complete() {
+        let (mut i, mut r) = (ingest(), replay());
+        for seq in 0..5 {
+            assert_eq!(i.insert(&batch(0, seq), &mut r, 1.0, 0), 4);
+        }
+        // Far beyond the window: refused, and the counter stays where the real actor is.
+        assert_eq!(i.insert(&batch(0, 20_000), &mut r, 1.0, 0), 0);
+        assert_eq!(i.insert(&batch(0, u64::MAX), &mut r, 1.0, 0), 0);
+        for seq in 5..10 {
+            assert_eq!(i.insert(&batch(0, seq), &mut r, 1.0, 0), 4, "real batch {seq}");
+        }
+        let d = &i.delivery()["0.0"];
+        assert_eq!((d.batches, d.transitions, d.duplicates, d.gaps), (10, 40, 0, 0));
+        assert_eq!(i.rejected()["sequence"], 2);
+        assert_eq!(r.len(), 40);
+    }
+
+    #[test]
+    fn no_non_finite_value_or_stranger_reaches_the_replay_buffer() {
+        let (mut i, mut r) = (ingest(), replay());
+        let mut nan = batch(1, 0);
+        nan.transitions[3].next_obs[7] = f32::NAN;
+        let mut huge = batch(1, 0);
+        huge.transitions[0].reward = 1e30;
+        let stranger = batch(7, 0);
+        for b in [&nan, &huge, &stranger] {
+            assert_eq!(i.insert(b, &mut r, 1.0, 0), 0);
+        }
+        assert_eq!(r.len(), 0, "nothing was inserted");
+        assert!(i.delivery().is_empty(), "no counter was touched");
+        let rej = i.rejected();
+        assert_eq!((rej["non_finite"], rej["out_of_range"], rej["actor"]), (1, 1, 1));
+        // The same actor's real batch 0 is still taken.
+        assert_eq!(i.insert(&batch(1, 0), &mut r, 1.0, 0), 4);
+    }
+
+    #[test]
+    fn a_forged_episode_summary_is_not_recorded() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("metrics.csv");
+        let mut metrics = Metrics::create(&path).unwrap();
+        let mut i = ingest();
+        let good = EpisodeSummary { actor_id: 0, steps: 360, ret: -5.0, ..Default::default() };
+        let forged = [
+            EpisodeSummary { ret: f64::NAN, ..good },
+            EpisodeSummary { actor_id: 9, ..good },
+            EpisodeSummary { steps: 1_000_000, ..good },
+            EpisodeSummary { hit_obstacle: 3, ..good },
+        ];
+        for e in &forged {
+            i.episode(e, &mut metrics, &path).unwrap();
+        }
+        assert_eq!(i.episodes, 0);
+        i.episode(&good, &mut metrics, &path).unwrap();
+        assert_eq!(i.episodes, 1);
+        let rej = i.rejected();
+        assert_eq!(rej.values().sum::<u64>(), 4, "{rej:?}");
     }
 }

@@ -80,6 +80,8 @@ pub struct LearnerSummary {
     pub replay_ratio: f64,
     /// Per actor id and generation, `"<id>.<generation>"`.
     pub delivery: std::collections::BTreeMap<String, Delivery>,
+    /// Batches, episode summaries and goodbyes refused, per cause.
+    pub rejected: std::collections::BTreeMap<String, u64>,
     /// Why it stopped.
     pub stop: StopReason,
     /// Episodes the run had done when this learner resumed it (0 for a fresh run).
@@ -145,9 +147,19 @@ pub enum LearnerError {
     /// The stop check's evaluation failed.
     #[error(transparent)]
     StopCheck(#[from] colav_train::TrainError),
+    /// An update diverged.
+    #[error(transparent)]
+    Diverged(#[from] colav_train::Diverged),
     /// The run to resume is done.
-    #[error("the run has recorded all its {0} episodes; give more with --episodes to go on")]
-    Finished(u64),
+    #[error(
+        "the run has recorded {done} episodes, as many as the {asked} it is to have; give more with --episodes to go on"
+    )]
+    Finished {
+        /// Episodes the checkpoint recorded.
+        done: u64,
+        /// run.episodes.
+        asked: u64,
+    },
     /// A run file could not be written.
     #[error("cannot write {path}")]
     Io {
@@ -402,30 +414,64 @@ pub fn run_learner(opts: &LearnerOptions) -> Result<LearnerSummary, LearnerError
     result
 }
 
-fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, LearnerError> {
+/// Where a learner starts from, checked whole.
+#[allow(clippy::large_enum_variant)] // one of them, once a run
+enum Start {
+    /// A fresh run, with what the transfer files give it.
+    Fresh(colav_train::transfer::Loaded),
+    /// A run going on from its checkpoint.
+    Resume(colav_train::checkpoint::Checkpoint<LearnerState>),
+}
+
+/// Every check the learner makes before it writes anything: the run id, the task, the
+/// credentials file (with `transport.credentials`), the run directory (a fresh run's holds no run; a resumed run's checkpoint fits the configuration
+/// and has episodes left) and the transfer files. `colav learner --check` (which launch.sh
+/// runs before it creates or touches anything) makes exactly these.
+pub fn check(opts: &LearnerOptions) -> Result<(), LearnerError> {
+    preflight(opts).map(|_| ())
+}
+
+fn preflight(opts: &LearnerOptions) -> Result<Start, LearnerError> {
     let cfg = &opts.cfg;
+    colav_shm_types::check_run_id(&opts.run_id)?;
     if cfg.env.kind != EnvKind::Comau {
         return Err(LearnerError::NotComau);
     }
-    let (mut l, mut files) = if opts.resume {
+    links::credentials(&cfg.transport.credentials)?;
+    if opts.resume {
         let path = opts.run_dir.join(colav_train::checkpoint::FILE);
         let ck = colav_train::checkpoint::load::<LearnerState>(&path, LEARNER_KIND)?;
         colav_train::check_trains(&ck.model, cfg)?;
         if ck.state.episodes >= cfg.run.episodes as u64 {
-            return Err(LearnerError::Finished(ck.state.episodes));
+            return Err(LearnerError::Finished {
+                done: ck.state.episodes,
+                asked: cfg.run.episodes as u64,
+            });
         }
-        let files = RunFiles::reopen(&opts.run_dir, cfg, &ck.state)?;
-        tracing::info!(
-            episodes = ck.state.episodes,
-            updates = ck.state.sgd.updates,
-            replay = ck.replay.len(),
-            "resuming from the checkpoint"
-        );
-        (Learner::restore(cfg, ck), files)
+        Ok(Start::Resume(ck))
     } else {
-        let loaded = opts.init.load(cfg)?;
-        let files = RunFiles::create(&opts.run_dir, cfg)?;
-        (Learner::start(cfg, loaded), files)
+        colav_train::metrics::check_fresh(&opts.run_dir)?;
+        Ok(Start::Fresh(opts.init.load(cfg)?))
+    }
+}
+
+fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, LearnerError> {
+    let cfg = &opts.cfg;
+    let (mut l, mut files) = match preflight(opts)? {
+        Start::Resume(ck) => {
+            let files = RunFiles::reopen(&opts.run_dir, cfg, &ck.state)?;
+            tracing::info!(
+                episodes = ck.state.episodes,
+                updates = ck.state.sgd.updates,
+                replay = ck.replay.len(),
+                "resuming from the checkpoint"
+            );
+            (Learner::restore(cfg, ck), files)
+        }
+        Start::Fresh(loaded) => {
+            let files = RunFiles::create(&opts.run_dir, cfg)?;
+            (Learner::start(cfg, loaded), files)
+        }
     };
     let domain = Domain::join(&opts.run_id)?;
     let limits = Limits::for_run(
@@ -437,7 +483,7 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, LearnerError> {
     let mut links = Links::open(&ports, cfg)?;
     links.serve_actors(|| l.resumed.clone());
     l.publish(&mut links, true)?;
-    let mut ingest = ingest::Ingest::new(cfg.run.episodes as u64);
+    let mut ingest = ingest::Ingest::new(cfg.run.episodes as u64, ingest::Admission::for_run(cfg));
     ingest.episodes = l.resumed_at;
     let limiter = limiter_for(cfg, l.min_size);
     let mut clock = Clock::new(cfg, opts.progress, &opts.run_dir, l.resumed_at);
@@ -455,7 +501,7 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, LearnerError> {
         && stop != StopReason::Interrupted
         && limiter.can_update(l.replay.inserted(), l.sgd.updates())
     {
-        l.sgd.step(&mut l.agent, &l.replay);
+        l.sgd.step(&mut l.agent, &l.replay)?;
     }
     finish(opts, &l, &mut ingest, &mut files, stop, &mut clock)
 }
@@ -684,7 +730,7 @@ fn learn_some(
         if !limiter.can_update(l.replay.inserted(), l.sgd.updates()) {
             break;
         }
-        let u = l.sgd.step(&mut l.agent, &l.replay);
+        let u = l.sgd.step(&mut l.agent, &l.replay)?;
         (rows.loss_sum, rows.q_sum, rows.n) =
             (rows.loss_sum + u.loss, rows.q_sum + u.mean_q, rows.n + 1);
         if l.sgd.updates().is_multiple_of(cfg.learner.publish_every) {
@@ -776,6 +822,7 @@ fn finish(
         replay_ratio: (l.sgd.updates() * cfg.naf.batch_size as u64) as f64
             / l.replay.inserted().max(1) as f64,
         delivery: ingest.delivery(),
+        rejected: ingest.rejected(),
         stop,
         resumed_at: l.resumed_at,
         solved_at_episode: clock.stop_check.solved.map(|s| s.0),

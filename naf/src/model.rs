@@ -32,6 +32,16 @@ pub enum ModelError {
     /// The model does not fit the task it is asked to act in.
     #[error("{0}")]
     Mismatch(String),
+    /// A parameter is NaN or infinite: a diverged training, never written and never acted on.
+    #[error("tensor `{tensor}` holds a non-finite value ({value} at flat index {index})")]
+    NonFinite {
+        /// The tensor's name in the file.
+        tensor: String,
+        /// Its first non-finite entry.
+        index: usize,
+        /// That entry.
+        value: f32,
+    },
     /// The file is not a valid colav model.
     #[error("{path}: not a valid colav model file: {message}")]
     Invalid {
@@ -176,8 +186,27 @@ impl Model {
 
     /// Writes the file atomically: to a temporary file beside it, then renamed over it, so a
     /// crash never leaves a half-written model.
+    /// A model with a non-finite parameter is refused: the file keeps its last finite model.
     pub fn save(&self, path: &Path) -> Result<(), ModelError> {
+        self.check_finite()?;
         Ok(crate::tensors::write_atomic(path, &self.tensors(), &self.metadata())?)
+    }
+
+    /// The first non-finite parameter, named as in the file, if there is one.
+    pub fn check_finite(&self) -> Result<(), ModelError> {
+        let flats = [&self.online, &self.target, &self.average, &self.adam.m, &self.adam.v];
+        for (group, flat) in GROUPS.iter().zip(flats) {
+            let mut start = 0;
+            for (name, shape) in tensor_names(&self.layout, group) {
+                let len: usize = shape.iter().product();
+                let part = &flat[start..start + len];
+                if let Some(index) = part.iter().position(|x| !x.is_finite()) {
+                    return Err(ModelError::NonFinite { tensor: name, index, value: part[index] });
+                }
+                start += len;
+            }
+        }
+        Ok(())
     }
 
     /// Reads and checks a model file.
@@ -276,6 +305,8 @@ impl Model {
         let extra = meta.into_iter().filter(|(k, _)| !reserved.contains(&k.as_str())).collect();
         let [online, target, average, m, v]: [Vec<f32>; 5] =
             flats.try_into().expect("one flat vector per group");
-        Ok(Self { layout, online, target, average, adam: Adam { m, v, step }, extra })
+        let model = Self { layout, online, target, average, adam: Adam { m, v, step }, extra };
+        model.check_finite().map_err(|e| e.to_string())?;
+        Ok(model)
     }
 }

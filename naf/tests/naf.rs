@@ -457,3 +457,31 @@ fn every_kind_of_bad_model_file_is_rejected_clearly() {
     let e = Model::load(&dir.path().join("absent.safetensors")).unwrap_err().to_string();
     assert!(e.contains("absent.safetensors"), "{e}");
 }
+
+#[test]
+fn a_model_with_a_non_finite_weight_is_neither_read_nor_written() {
+    let m = trained_model();
+    for (tensor, bad) in [
+        ("average.l2.weight", f32::NAN),
+        ("online.l1.bias", f32::INFINITY),
+        ("adam.v.l3.bias", f32::NEG_INFINITY),
+    ] {
+        let bytes = rewrite(&m, |tensors, _| {
+            let t = tensors.iter_mut().find(|t| t.0 == tensor).unwrap();
+            t.2[4..8].copy_from_slice(&bad.to_le_bytes());
+        });
+        let err = Model::from_bytes(&bytes).expect_err(tensor);
+        assert!(err.contains(&format!("tensor `{tensor}`")) && err.contains("non-finite"), "{err}");
+        assert!(err.contains("flat index 1"), "names where: {err}");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("model.safetensors");
+    m.save(&path).unwrap();
+    let before = std::fs::read(&path).unwrap();
+    let mut diverged = m.clone();
+    let n = diverged.average.len();
+    diverged.average[n - 1] = f32::NAN;
+    let e = diverged.save(&path).unwrap_err().to_string();
+    assert!(e.contains("average.l") && e.contains("NaN"), "{e}");
+    assert_eq!(std::fs::read(&path).unwrap(), before, "the last finite model is kept");
+}

@@ -6,11 +6,14 @@ use std::path::Path;
 
 use crate::PlotError;
 
+/// Columns where +inf is a value: the clearance to an obstacle that is not there.
+const INFINITE_ALLOWED: [&str; 2] = ["min_clearance", "d_obstacle"];
+
 /// A CSV file as columns of numbers, and its first column as text (a row's kind).
 pub struct Table {
     path: String,
     header: Vec<String>,
-    rows: Vec<Vec<f64>>,
+    rows: Vec<Vec<String>>,
     kinds: Vec<String>,
     /// The rows as read, for [`Table::text`].
     lines: Vec<String>,
@@ -52,10 +55,21 @@ impl Table {
         for l in lines.filter(|l| !l.is_empty()) {
             let f = split(l);
             kinds.push(f[0].clone());
-            rows.push(f.iter().map(|f| f.trim().parse().unwrap_or(f64::NAN)).collect());
+            rows.push(f.iter().map(|f| f.trim().to_string()).collect());
             raw.push(l.to_string());
         }
         Ok(Self { path: name, header, rows, kinds, lines: raw })
+    }
+
+    /// Reads `path` and checks that every column but `text` ones holds numbers only (see
+    /// [`Table::column`]): a file that would draw a NaN, an infinity or a typo is refused,
+    /// naming its line and column.
+    pub fn read_numbers(path: &Path, text: &[&str]) -> Result<Self, PlotError> {
+        let t = Self::read(path)?;
+        for name in t.header.iter().filter(|h| !text.contains(&h.as_str())) {
+            t.column(name)?;
+        }
+        Ok(t)
     }
 
     /// Column `name` as text, one value per row.
@@ -71,10 +85,33 @@ impl Table {
         })
     }
 
-    /// Column `name`, one value per row.
+    /// Column `name`, one value per row: NaN where a row leaves it empty (a row of another
+    /// kind); an error naming the row and column where a field is not a finite number (+inf
+    /// is one only for an absent obstacle's clearance).
     pub fn column(&self, name: &str) -> Result<Vec<f64>, PlotError> {
         let i = self.index(name)?;
-        Ok(self.rows.iter().map(|r| r.get(i).copied().unwrap_or(f64::NAN)).collect())
+        let infinite_ok = INFINITE_ALLOWED.contains(&name);
+        self.rows
+            .iter()
+            .enumerate()
+            .map(|(r, row)| {
+                let field = row.get(i).map_or("", String::as_str);
+                if field.is_empty() {
+                    return Ok(f64::NAN);
+                }
+                match field.parse::<f64>() {
+                    Ok(x) if x.is_finite() || (infinite_ok && x == f64::INFINITY) => Ok(x),
+                    _ => Err(PlotError::Data {
+                        path: self.path.clone(),
+                        // Line 1 is the header.
+                        message: format!(
+                            "line {}, column `{name}`: `{field}` is not a finite number",
+                            r + 2
+                        ),
+                    }),
+                }
+            })
+            .collect()
     }
 
     /// The first column of each row, as text.
@@ -114,7 +151,7 @@ pub struct Metrics {
 impl Metrics {
     /// Reads a run's `metrics.csv`.
     pub fn read(path: &Path) -> Result<Self, PlotError> {
-        let table = Table::read(path)?;
+        let table = Table::read_numbers(path, &["kind"])?;
         if !table.kinds.iter().any(|k| k == "episode") {
             return Err(PlotError::Data {
                 path: table.path.clone(),
@@ -163,7 +200,7 @@ pub struct Curve {
 impl Curve {
     /// Reads a run's `eval_curve.csv`.
     pub fn read(path: &Path) -> Result<Self, PlotError> {
-        let table = Table::read(path)?;
+        let table = Table::read_numbers(path, &[])?;
         if table.is_empty() {
             return Err(PlotError::Data {
                 path: table.path.clone(),

@@ -33,7 +33,7 @@ pub struct Frame {
 /// Episode `episode` of `trace` (the first in the file if `None`), one frame per step, and
 /// the episode's number.
 pub fn frames(trace: &Path, episode: Option<u64>) -> Result<(u64, Vec<Frame>), PlotError> {
-    let t = Table::read(trace)?;
+    let t = Table::read_numbers(trace, &[])?;
     let col = |name: &str| t.column(name);
     let (k, rows) = t.episode_rows(episode)?;
     let q: Vec<Vec<f64>> = (1..=6).map(|j| col(&format!("q{j}"))).collect::<Result<_, _>>()?;

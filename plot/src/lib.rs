@@ -550,7 +550,7 @@ pub fn trace(
     reach_radius: f64,
     path: &Path,
 ) -> Result<PathBuf, PlotError> {
-    let t = Table::read(file)?;
+    let t = Table::read_numbers(file, &[])?;
     let (k, rows) = t.episode_rows(episode)?;
     let (step, d_t, d_o) = (t.column("step")?, t.column("d_target")?, t.column("d_obstacle")?);
     let pts = |v: &[f64]| -> Vec<(f64, f64)> {

@@ -165,3 +165,34 @@ fn the_peers_chart_puts_each_agent_s_seeds_in_its_setting_s_column() {
     let err = colav_plot::peers(&csv, &png).unwrap_err().to_string();
     assert!(err.contains("no column `setting`"), "{err}");
 }
+
+#[test]
+fn a_non_finite_or_unparsable_number_is_refused_naming_its_line_and_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = dir.path().join("bad");
+    for (bad, column) in [
+        ("NaN", "return"),
+        ("inf", "return"),
+        ("-inf", "min_clearance"),
+        ("1.2.3", "min_clearance"),
+    ] {
+        write_run(&run, 0.0);
+        let path = run.join("metrics.csv");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let mut lines: Vec<String> = text.lines().map(String::from).collect();
+        let header: Vec<&str> = lines[0].split(',').collect();
+        let i = header.iter().position(|h| *h == column).unwrap();
+        let mut f: Vec<String> = lines[5].split(',').map(String::from).collect();
+        f[i] = bad.into();
+        lines[5] = f.join(",");
+        std::fs::write(&path, lines.join("\n") + "\n").unwrap();
+        let e = colav_plot::run_plots(&run, &run).unwrap_err().to_string();
+        assert!(e.contains("line 6") && e.contains(column) && e.contains(bad), "{bad}: {e}");
+    }
+    // An absent obstacle's clearance is +inf, and a row of another kind leaves fields empty.
+    write_run(&run, 0.0);
+    let path = run.join("metrics.csv");
+    let text = std::fs::read_to_string(&path).unwrap().replace(",0.02,0,", ",inf,0,");
+    std::fs::write(&path, text).unwrap();
+    colav_plot::run_plots(&run, &run).expect("+inf clearances and empty fields are data");
+}

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use colav_baselines::ArmState;
 use colav_config::Scene;
 use colav_env::{ACT_DIM, OBS_DIM};
-use colav_naf::model::{Model, ModelError};
+use colav_naf::model::ModelError;
 use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
@@ -75,7 +75,11 @@ impl Policy {
     #[staticmethod]
     #[pyo3(signature = (path, weights="average"))]
     fn load(path: PathBuf, weights: &str) -> PyResult<Self> {
-        let model = Model::load(&path).map_err(model_error)?;
+        // The CLI's own checks: a valid model, finite weights, a configuration that parses.
+        let (model, _) = colav_train::load_model(&path).map_err(|e| match e {
+            colav_train::TrainError::Model(m) => model_error(m),
+            other => PyValueError::new_err(format!("{}: {}", path.display(), chain(&other))),
+        })?;
         let params = match weights {
             "average" => model.average,
             "online" => model.online,

@@ -158,3 +158,42 @@ def test_a_replay_file_loads_as_the_transitions_it_holds(cli, tmp_path):
     for k in (0, 1):
         first, _ = env.reset(seed=colav.episode_seed(77, k))
         assert np.array_equal(replay["obs"][20 * k], first.astype(np.float32)), k
+
+
+def _edit_safetensors(src, dst, tensor=None, metadata=None):
+    """Copies a safetensors file, a NaN written into `tensor`'s first value, or `metadata`
+    entries replaced (the same-length header rewritten in place)."""
+    import struct
+
+    data = bytearray(open(src, "rb").read())
+    (n,) = struct.unpack("<Q", data[:8])
+    header = json.loads(data[8 : 8 + n])
+    if tensor is not None:
+        start = 8 + n + header[tensor]["data_offsets"][0]
+        data[start : start + 4] = struct.pack("<f", float("nan"))
+    if metadata is not None:
+        header["__metadata__"].update(metadata)
+        text = json.dumps(header).encode()
+        data = bytearray(struct.pack("<Q", len(text))) + text + data[8 + n :]
+    open(dst, "wb").write(bytes(data))
+
+
+def test_a_model_with_a_nan_weight_or_a_broken_configuration_is_refused_as_the_cli_does(colav_bin, tmp_path, trained):
+    import subprocess
+
+    def cli(*args):
+        return subprocess.run([colav_bin, *map(str, args)], capture_output=True, text=True)
+
+    model, _ = trained
+    nan = tmp_path / "nan.safetensors"
+    _edit_safetensors(model, nan, tensor="average.l2.weight")
+    with pytest.raises(ValueError, match="average.l2.weight"):
+        colav.Policy.load(nan)
+    p = cli("eval", "--model", nan, "--episodes", 1)
+    assert p.returncode != 0 and "average.l2.weight" in p.stderr, p.stderr
+    broken = tmp_path / "broken.safetensors"
+    _edit_safetensors(model, broken, metadata={"config": "[naf]\nhidden = 'many'\n"})
+    with pytest.raises(ValueError, match="configuration|metadata"):
+        colav.Policy.load(broken)
+    p = cli("eval", "--model", broken, "--episodes", 1)
+    assert p.returncode != 0, p.stdout

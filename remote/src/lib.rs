@@ -14,7 +14,10 @@
 //! `transport.weights_every_ms`) and served for the latest by a queryable, so a new actor acts
 //! with current weights at once; presence is by liveliness tokens.
 
+mod auth;
 pub mod wire;
+
+pub use auth::Credentials;
 
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::sync::{Arc, Mutex};
@@ -55,6 +58,14 @@ pub enum RemoteError {
         /// How long it was waited for.
         seconds: u64,
         /// The last word of Zenoh or the learner.
+        message: String,
+    },
+    /// A credentials file that cannot be used.
+    #[error("credentials file {path}: {message}")]
+    Credentials {
+        /// The file.
+        path: String,
+        /// What is wrong.
         message: String,
     },
     /// A message from the other side does not decode.
@@ -130,8 +141,21 @@ fn config(
     run_id: &str,
     listen: Option<&str>,
     connect: Option<(&str, Duration)>,
+    creds: Option<&Credentials>,
 ) -> Result<zenoh::Config, RemoteError> {
     let mut c = zenoh::Config::default();
+    if let Some(creds) = creds {
+        let r = if listen.is_some() {
+            auth::router(&mut c, run_id, creds)
+        } else {
+            auth::client(&mut c, creds)
+        };
+        r.map_err(|message| RemoteError::Zenoh {
+            run_id: run_id.to_string(),
+            what: "configuring Zenoh's authentication".into(),
+            message,
+        })?;
+    }
     let mut set = |key: &str, value: String| {
         c.insert_json5(key, &value).map_err(zerr(run_id, &format!("configuring Zenoh ({key})")))
     };
@@ -218,10 +242,11 @@ impl LearnerLink {
         run_id: &str,
         endpoint: &str,
         weights_every: Duration,
+        creds: Option<&Credentials>,
     ) -> Result<Self, RemoteError> {
         let keys = Keys::new(run_id);
         let what = format!("listening on {endpoint}");
-        let session = zenoh::open(config(run_id, Some(endpoint), None)?)
+        let session = zenoh::open(config(run_id, Some(endpoint), None, creds)?)
             .wait()
             .map_err(zerr(run_id, &what))?;
         let fifo = |key: String, what: &str| {
@@ -496,8 +521,9 @@ pub fn fetch(
     endpoint: &str,
     names: &[&str],
     timeout: Duration,
+    creds: Option<&Credentials>,
 ) -> Result<Vec<String>, RemoteError> {
-    let session = zenoh::open(config(run_id, None, Some((endpoint, timeout)))?)
+    let session = zenoh::open(config(run_id, None, Some((endpoint, timeout)), creds)?)
         .wait()
         .map_err(no_learner(run_id, endpoint, timeout))?;
     let start = Instant::now();
@@ -560,9 +586,10 @@ impl ActorLink {
         process: Process,
         window: u64,
         timeout: Duration,
+        creds: Option<&Credentials>,
     ) -> Result<Self, RemoteError> {
         let keys = Keys::new(run_id);
-        let session = zenoh::open(config(run_id, None, Some((endpoint, timeout)))?)
+        let session = zenoh::open(config(run_id, None, Some((endpoint, timeout)), creds)?)
             .wait()
             .map_err(no_learner(run_id, endpoint, timeout))?;
         // A full queue waits, never drops: the default (Drop) would lose data silently.

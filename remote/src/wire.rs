@@ -326,4 +326,29 @@ mod tests {
         bad[24..32].copy_from_slice(&3u64.to_le_bytes());
         assert!(decode_weights(&bad, &mut [0.0; 4]).is_err(), "a header that disagrees");
     }
+
+    proptest::proptest! {
+        /// No input makes a decoder panic; whatever the batch decoder takes in, encoding gives
+        /// back the same bytes (nothing was invented on the way).
+        #[test]
+        fn no_bytes_make_a_decoder_panic(bytes in proptest::collection::vec(proptest::prelude::any::<u8>(), 0..(BATCH_HEAD + 3 * TRANSITION))) {
+            if let Ok(b) = decode_batch(&bytes) {
+                proptest::prop_assert_eq!(encode_batch(&b), bytes.clone());
+            }
+            let _ = decode_episode(&bytes);
+            let _ = decode_goodbye(&bytes);
+            let _ = decode_control(&bytes);
+            let _ = decode_ack(&bytes);
+            let _ = decode_weights(&bytes, &mut [0.0; 4]);
+        }
+
+        /// A real batch head with any count and any body length.
+        #[test]
+        fn a_batch_head_with_any_count_never_panics(count in proptest::prelude::any::<u32>(), extra in 0usize..(2 * TRANSITION)) {
+            let mut bytes = encode_batch(&batch(2));
+            bytes[4..8].copy_from_slice(&count.to_le_bytes());
+            bytes.resize(bytes.len() + extra, 0xff);
+            let _ = decode_batch(&bytes);
+        }
+    }
 }

@@ -226,7 +226,7 @@ fn main() {
         let labels: u32 = run.per_episode.iter().map(|e| e.stats.steps).sum();
         let mut loss = 0.0;
         for u in 0..updates {
-            let s = sgd.step(&mut agent, &replay);
+            let s = sgd.step(&mut agent, &replay).expect("a finite update");
             if u >= updates.saturating_sub(1000) {
                 loss += s.loss / 1000f64.min(updates as f64);
             }

@@ -15,6 +15,9 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2_bb_posix::signal::SignalHandler;
 
+mod check;
+pub use check::{MAX_OBS, MAX_REWARD, Rejection};
+
 /// State size of the COMAU task.
 pub const OBS: usize = 24;
 /// Action size of the COMAU task.

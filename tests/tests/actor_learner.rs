@@ -198,9 +198,10 @@ fn two_runs_side_by_side_exchange_nothing() {
     let _ga = DomainGuard(ia.clone());
     let _gb = DomainGuard(ib.clone());
     let mut la = learner(&ia, &da, 8, &[]);
-    let mut lb = learner(&ib, &db, 8, &[]);
+    // Run b's only actor is id 7 (of 8 ids), so that a mix-up would show in the ids.
+    let mut lb = learner_of(&ib, &db, 8, 8, &[]);
     let mut aa = actor(&ia, &da, 0, 0);
-    let mut ab = actor(&ib, &db, 7, 0);
+    let mut ab = actor_for(&ib, &db, 7, 0, None);
     let (_, out_a) = aa.wait_for(Duration::from_secs(120)).expect("actor a ends");
     let (_, out_b) = ab.wait_for(Duration::from_secs(120)).expect("actor b ends");
     la.wait_for(Duration::from_secs(60)).expect("learner a ends");

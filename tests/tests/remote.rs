@@ -14,7 +14,19 @@ fn endpoint(ip: &str, port: u16) -> String {
     format!("tcp/{ip}:{port}")
 }
 
-/// The learner of run `id` in the learner's namespace, listening on `port`.
+/// The run's credentials file in `dir`, made on first use as launch.sh makes one.
+fn creds(dir: &Path) -> String {
+    let p = dir.join("remote-credentials");
+    if !p.exists() {
+        let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap();
+        let secret = format!("{:016x}{:016x}", std::process::id(), nanos.as_nanos() as u64);
+        std::fs::write(&p, format!("colav-actor:{secret}\n")).unwrap();
+    }
+    p.to_str().unwrap().to_string()
+}
+
+/// The learner of run `id` in the learner's namespace, listening on `port` with the run's
+/// credentials.
 fn remote_learner(
     h: &Hosts,
     id: &str,
@@ -25,15 +37,18 @@ fn remote_learner(
     extra: &[&str],
 ) -> Proc {
     let listen = endpoint(Hosts::LEARNER_IP, port);
-    let mut more = vec!["--listen", &listen];
+    let secret = format!("transport.credentials={}", creds(dir));
+    let mut more = vec!["--listen", &listen, "--set", &secret];
     more.extend_from_slice(extra);
     let args = learner_args(id, dir, actors, episodes, &more);
     Proc::spawn(h.command(&h.learner, &colav(), &args), &dir.join("learner.log"))
 }
 
-/// Actor `actor_id` of run `id` in the actors' namespace, connecting to `to`.
+/// Actor `actor_id` of run `id` in the actors' namespace, connecting to `to` with the run's
+/// credentials.
 fn remote_actor(h: &Hosts, id: &str, dir: &Path, actor_id: u32, to: &str, extra: &[&str]) -> Proc {
-    let mut more = vec!["--connect", to];
+    let secret = creds(dir);
+    let mut more = vec!["--connect", to, "--credentials", &secret];
     more.extend_from_slice(extra);
     let args = actor_args(id, (actor_id, 0), None, &more);
     Proc::spawn(h.command(&h.actors, &colav(), &args), &actor_log(dir, (actor_id, 0)))
@@ -134,8 +149,11 @@ fn remote_actors_over_a_slow_link_complete_and_report_their_policy_lag() {
     let t = Instant::now();
     // No configuration of its own: it acts as the learner's says (FAST's small network, which
     // the defaults would not fit).
+    let secret = creds(&dir);
     let args: Vec<String> =
-        ["actor", "--run-id", &id, "--actor-id", "0", "--connect", &to].map(String::from).into();
+        ["actor", "--run-id", &id, "--actor-id", "0", "--connect", &to, "--credentials", &secret]
+            .map(String::from)
+            .into();
     let a = Proc::spawn(h.command(&h.actors, &colav(), &args), &actor_log(&dir, (0, 0)));
     let mut actors = vec![a];
     let s = all_delivered(&dir, &mut actors, &mut l, 30);
@@ -203,6 +221,12 @@ fn two_remote_runs_side_by_side_exchange_nothing() {
     });
     assert!(joined, "run a's actor joined: {}", log(&da, "learner.log"));
     let mut stray = remote_actor(&h, &ib, &db, 0, &to_a, &[]);
+    // Run a's own id, without its credentials: Zenoh refuses the session, nothing is read.
+    let bare: Vec<String> =
+        ["actor", "--run-id", &ia, "--actor-id", "0", "--connect", &to_a, "--generation", "9"]
+            .map(String::from)
+            .into();
+    let mut stranger = Proc::spawn(h.command(&h.actors, &colav(), &bare), &da.join("stranger.log"));
     let sa = all_delivered(&da, &mut aa, &mut la, 60);
     assert_eq!(sa["delivery"].as_object().unwrap().len(), 1, "run a heard only its own actor");
     // It waits 30 s for a learner of its run to answer, as a local actor waits for its own.
@@ -211,6 +235,9 @@ fn two_remote_runs_side_by_side_exchange_nothing() {
     assert_eq!(code, 3, "it found no learner of its run: {said}");
     assert!(said.contains("no learner"), "{said}");
     assert!(out.trim().is_empty(), "it sent nothing: {out}");
+    let (code, out) = stranger.wait_for(Duration::from_secs(60)).expect("the stranger leaves");
+    assert_eq!(code, 3, "no session without the credentials: {}", log(&da, "stranger.log"));
+    assert!(out.trim().is_empty(), "the stranger got nothing: {out}");
     lb.kill();
     let b_log = log(&db, "learner.log");
     assert!(!b_log.contains("a remote actor joined"), "run b heard nobody: {b_log}");
@@ -224,11 +251,23 @@ fn a_remote_actor_started_again_takes_a_new_generation_from_the_learner() {
     let mut l = remote_learner(&h, &id, &dir, 1, 12, PORT, &[]);
     let to = endpoint(Hosts::LEARNER_IP, PORT);
     // The same command twice, as a user restarting it would type it: --generation left out.
+    let secret = creds(&dir);
     let start = |log: &str| {
-        let args: Vec<String> =
-            ["actor", "--run-id", &id, "--actor-id", "0", "--connect", &to, "--max-episodes", "4"]
-                .map(String::from)
-                .into();
+        let args: Vec<String> = [
+            "actor",
+            "--run-id",
+            &id,
+            "--actor-id",
+            "0",
+            "--connect",
+            &to,
+            "--max-episodes",
+            "4",
+            "--credentials",
+            &secret,
+        ]
+        .map(String::from)
+        .into();
         Proc::spawn(h.command(&h.actors, &colav(), &args), &dir.join(log))
     };
     let mut first = start("first.log");

@@ -6,7 +6,8 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use colav_e2e::{
-    DomainGuard, FAST, Proc, RunDir, actor, colav, eventually, learner, learner_summary, run_id,
+    DomainGuard, FAST, Proc, RunDir, actor, colav, eventually, learner, learner_summary,
+    processes_with, run_id,
 };
 
 fn signal(pid: u32, sig: &str) {
@@ -18,19 +19,6 @@ fn episodes_recorded(dir: &Path) -> usize {
     std::fs::read_to_string(dir.join("metrics.csv"))
         .map(|m| m.lines().filter(|l| l.starts_with("episode,")).count())
         .unwrap_or(0)
-}
-
-/// Processes whose command line holds `needle` (this test's run id).
-fn processes_with(needle: &str) -> Vec<u32> {
-    let mut found = Vec::new();
-    for e in std::fs::read_dir("/proc").unwrap().flatten() {
-        let Ok(pid) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
-        let cmd = std::fs::read(e.path().join("cmdline")).unwrap_or_default();
-        if String::from_utf8_lossy(&cmd).contains(needle) && pid != std::process::id() {
-            found.push(pid);
-        }
-    }
-    found
 }
 
 fn launch(dir: &Path, extra: &[&str]) -> std::process::Child {

@@ -60,6 +60,9 @@ pub enum CheckpointError {
     /// Writing failed; the previous checkpoint is unchanged.
     #[error(transparent)]
     Write(#[from] WriteError),
+    /// The model to be saved holds a NaN or an infinity; nothing was written.
+    #[error(transparent)]
+    Model(#[from] colav_naf::model::ModelError),
     /// The file is not a checkpoint this build can resume.
     #[error("{path}: cannot resume from it: {message}")]
     Invalid {
@@ -89,6 +92,7 @@ pub fn save<S: Serialize>(
     replay: &ReplayImage,
     state: &S,
 ) -> Result<(), CheckpointError> {
+    model.check_finite()?;
     let mut tensors = model.tensors();
     tensors.extend(replay_file::tensors(replay, REPLAY));
     let mut meta: BTreeMap<String, String> = model.metadata();

@@ -47,6 +47,9 @@ pub enum TrainError {
     /// A transfer file was refused.
     #[error(transparent)]
     Transfer(#[from] transfer::TransferError),
+    /// An update diverged.
+    #[error(transparent)]
+    Diverged(#[from] Diverged),
     /// The run to resume has done all its episodes.
     #[error("{dir} has done all its {episodes} episodes; give more with --episodes to go on")]
     Finished {
@@ -87,6 +90,18 @@ pub fn model_of(
 ) -> colav_naf::model::Model {
     let state = colav_episode::task::state_layout(cfg);
     colav_naf::model::Model::for_run(agent, cfg, &state, counters)
+}
+
+/// A model file to act with, and the configuration it was trained under (the defaults for a
+/// model that names none): the checks `colav eval`, `render`, `view` and Python's
+/// `Policy.load` all make. Refused: a file that is no valid model, one with a non-finite
+/// weight (naming the tensor), one whose configuration does not parse or validate.
+pub fn load_model(
+    path: &std::path::Path,
+) -> Result<(colav_naf::model::Model, colav_config::Config), TrainError> {
+    let model = colav_naf::model::Model::load(path)?;
+    let cfg = model.config().transpose()?.unwrap_or_default();
+    Ok((model, cfg))
 }
 
 /// Checks that a model fits the task of `cfg`.
@@ -152,6 +167,21 @@ pub struct Sgd {
     updates: u64,
 }
 
+/// An update that made the loss or the gradient non-finite: training stops there, and the
+/// model and checkpoint files keep their last finite state.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[error(
+    "update {update} diverged (loss {loss}, gradient norm {grad_norm}); the run stops, its model and checkpoint files keep their last finite state"
+)]
+pub struct Diverged {
+    /// The update.
+    pub update: u64,
+    /// Its loss.
+    pub loss: f64,
+    /// Its gradient's norm before clipping.
+    pub grad_norm: f64,
+}
+
 impl Sgd {
     /// Minibatches of `batch_size` for `layout`, sampled from `seed`.
     pub fn new(layout: &Layout, batch_size: usize, seed: u64) -> Self {
@@ -162,11 +192,16 @@ impl Sgd {
         }
     }
 
-    /// One update of `agent` from `replay`.
-    pub fn step(&mut self, agent: &mut Naf<f32>, replay: &Replay) -> UpdateStats {
+    /// One update of `agent` from `replay`; an update whose loss or gradient is not finite is
+    /// an error, for the weights it leaves are no policy (nothing may save them).
+    pub fn step(&mut self, agent: &mut Naf<f32>, replay: &Replay) -> Result<UpdateStats, Diverged> {
         replay.sample(&mut self.rng, &mut self.batch);
         self.updates += 1;
-        agent.update(&self.batch)
+        let u = agent.update(&self.batch);
+        if !(u.loss.is_finite() && u.grad_norm.is_finite()) {
+            return Err(Diverged { update: self.updates, loss: u.loss, grad_norm: u.grad_norm });
+        }
+        Ok(u)
     }
 
     /// Updates so far.

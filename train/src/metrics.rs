@@ -106,9 +106,7 @@ pub fn create_run(
     dir: &Path,
     cfg: &colav_config::Config,
 ) -> Result<(Metrics, std::path::PathBuf), RunDirError> {
-    if let Some(file) = RUN_FILES.into_iter().find(|f| dir.join(f).exists()) {
-        return Err(RunDirError::Exists { dir: dir.display().to_string(), file });
-    }
+    check_fresh(dir)?;
     let at = |p: &Path| {
         let path = p.display().to_string();
         move |source| RunDirError::Io { path, source }
@@ -118,6 +116,15 @@ pub fn create_run(
     let metrics_path = dir.join("metrics.csv");
     let metrics = Metrics::create(&metrics_path).map_err(at(&metrics_path))?;
     Ok((metrics, metrics_path))
+}
+
+/// `dir` holds no run yet (it may not exist): the check [`create_run`] makes, alone, so that a
+/// caller can make it before it writes anything.
+pub fn check_fresh(dir: &Path) -> Result<(), RunDirError> {
+    match RUN_FILES.into_iter().find(|f| dir.join(f).exists()) {
+        Some(file) => Err(RunDirError::Exists { dir: dir.display().to_string(), file }),
+        None => Ok(()),
+    }
 }
 
 /// Writes `config.toml` atomically (a temporary file renamed over it), so that a failed write

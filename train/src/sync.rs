@@ -75,7 +75,7 @@ impl VariableClient<Naf<f32>, ReplayAdder> for InProcessLearner {
     ) -> Result<Flow, TrainError> {
         if adder.replay.len() >= self.start {
             for _ in 0..self.per_step {
-                let u = self.sgd.step(agent, &adder.replay);
+                let u = self.sgd.step(agent, &adder.replay)?;
                 self.loss_sum += u.loss;
                 self.q_sum += u.mean_q;
             }

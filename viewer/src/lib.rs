@@ -8,6 +8,7 @@
 //! the protocol is in [`protocol`].
 
 pub mod assets;
+pub mod guard;
 pub mod live;
 pub mod protocol;
 pub mod replay;
@@ -16,11 +17,11 @@ use std::net::{IpAddr, SocketAddr};
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::{Duration, SystemTime};
+use std::time::{Duration, Instant, SystemTime};
 
 use axum::extract::State as Extract;
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
-use axum::http::Uri;
+use axum::http::{HeaderMap, Uri};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
 use colav_config::Config;
@@ -89,6 +90,9 @@ pub struct Options {
     pub speed: f64,
 }
 
+/// The least time between two state frames that commands (not the clock) cause.
+const MIN_FRAME_GAP: Duration = Duration::from_millis(20);
+
 /// Fastest clock: twenty control steps per step length.
 pub const MAX_SPEED: f64 = 20.0;
 
@@ -134,6 +138,7 @@ struct Request {
 
 #[derive(Clone)]
 struct Hub {
+    guard: Arc<guard::Guard>,
     hello: Arc<str>,
     frames: broadcast::Sender<Arc<str>>,
     requests: mpsc::Sender<Request>,
@@ -145,6 +150,8 @@ struct Hub {
 pub struct Viewer {
     /// Where it listens.
     pub addr: SocketAddr,
+    /// The page's address, with the token it asks for beyond loopback.
+    pub url: String,
     stop: watch::Sender<bool>,
     server: tokio::task::JoinHandle<std::io::Result<()>>,
     clock: tokio::task::JoinHandle<Result<(), ViewError>>,
@@ -182,6 +189,11 @@ pub async fn start(source: Source, opts: Options) -> Result<Viewer, ViewError> {
         .await
         .map_err(|source| ViewError::Bind { addr: addr.to_string(), source })?;
     let addr = listener.local_addr()?;
+    let guard = Arc::new(guard::Guard::new(addr)?);
+    let url = match guard.token() {
+        Some(t) => format!("http://{addr}/?token={t}"),
+        None => format!("http://{addr}/"),
+    };
     let (sim, hello, dt, follow) = prepare(source)?;
     let (stop_tx, stop) = watch::channel(false);
     let (frames, _) = broadcast::channel(64);
@@ -193,6 +205,7 @@ pub async fn start(source: Source, opts: Options) -> Result<Viewer, ViewError> {
     let speed = opts.speed.clamp(f64::MIN_POSITIVE, MAX_SPEED);
     let clock = tokio::spawn(clock(sim, dt, speed, frames.clone(), rx, weights_rx, stop.clone()));
     let hub = Hub {
+        guard,
         hello: serde_json::to_string(&hello).expect("hello serialises").into(),
         frames,
         requests,
@@ -208,7 +221,7 @@ pub async fn start(source: Source, opts: Options) -> Result<Viewer, ViewError> {
             })
             .await
     });
-    Ok(Viewer { addr, stop: stop_tx, server, clock })
+    Ok(Viewer { addr, url, stop: stop_tx, server, clock })
 }
 
 type Prepared = (Sim, Hello, f64, Option<(usize, PathBuf)>);
@@ -270,6 +283,7 @@ async fn clock(
     let mut tick = period(dt, speed);
     let mut steerer = None;
     let mut since_flush = 0u32;
+    let mut last_frame = Instant::now();
     loop {
         tokio::select! {
             _ = tick.tick() => {
@@ -283,6 +297,7 @@ async fn clock(
                     }
                 }
                 let _ = frames.send(sim.state_json(paused, speed));
+                last_frame = Instant::now();
             }
             Some(req) = requests.recv() => {
                 let Some(cmd) = req.cmd else {
@@ -304,7 +319,12 @@ async fn clock(
                     tick = period(dt, speed);
                 }
                 let _ = req.reply.send(r);
-                let _ = frames.send(sim.state_json(paused, speed));
+                // A command's effect shows at once, but at most one such frame a tick-free
+                // interval: a page's flood of commands must not flood every other page.
+                if last_frame.elapsed() >= MIN_FRAME_GAP {
+                    let _ = frames.send(sim.state_json(paused, speed));
+                    last_frame = Instant::now();
+                }
             }
             Some(w) = weights.recv() => {
                 if let Sim::Live(l) = &mut sim {
@@ -388,16 +408,30 @@ async fn follow_run(
     }
 }
 
-async fn upgrade(ws: WebSocketUpgrade, Extract(hub): Extract<Hub>) -> Response {
+async fn upgrade(
+    ws: WebSocketUpgrade,
+    headers: HeaderMap,
+    uri: Uri,
+    Extract(hub): Extract<Hub>,
+) -> Response {
+    let page = match hub.guard.check_socket(&headers, uri.query()).and_then(|()| hub.guard.admit())
+    {
+        Ok(page) => page,
+        Err(refusal) => {
+            tracing::warn!(status = %refusal.0, reason = refusal.1.trim(), "WebSocket refused");
+            return refusal.into_response();
+        }
+    };
     ws.max_message_size(protocol::MAX_COMMAND_BYTES)
         .max_frame_size(protocol::MAX_COMMAND_BYTES)
-        .on_upgrade(move |socket| client(socket, hub))
+        .on_upgrade(move |socket| client(socket, hub, page))
 }
 
 /// One page: the hello, then every state frame, and its commands passed to the clock. A page
 /// too slow for the frames skips some; it never holds up the clock or the other pages.
-async fn client(mut socket: WebSocket, hub: Hub) {
+async fn client(mut socket: WebSocket, hub: Hub, _page: guard::Page) {
     let id = hub.next_client.fetch_add(1, Ordering::Relaxed);
+    let mut budget = guard::Budget::default();
     let mut frames = hub.frames.subscribe();
     let mut stop = hub.stop.clone();
     if socket.send(Message::Text(hub.hello.as_ref().into())).await.is_err() {
@@ -427,6 +461,10 @@ async fn client(mut socket: WebSocket, hub: Hub) {
                     Some(Ok(Message::Close(_))) | Some(Err(_)) | None => break,
                 };
                 let answer = match serde_json::from_str::<Command>(text.as_str()) {
+                    Ok(_) if !budget.take() => Err(format!(
+                        "too many commands: at most {} a second; this one was dropped",
+                        guard::COMMANDS_PER_SECOND
+                    )),
                     Ok(cmd) => ask(&hub, id, Some(cmd)).await,
                     Err(e) => Err(format!("not a command: {e}")),
                 };
@@ -459,20 +497,27 @@ async fn ask(hub: &Hub, client: u64, cmd: Option<Command>) -> Result<(), String>
 }
 
 /// The server's own files, by exact path; anything else is 404.
-async fn asset(uri: Uri) -> Response {
+async fn asset(uri: Uri, headers: HeaderMap, Extract(hub): Extract<Hub>) -> Response {
+    if let Err(refusal) = hub.guard.check_host(&headers) {
+        return refusal.into_response();
+    }
     match assets::find(uri.path()) {
         Some((mime, body)) => ([(axum::http::header::CONTENT_TYPE, mime)], body).into_response(),
         None => (axum::http::StatusCode::NOT_FOUND, "not found\n").into_response(),
     }
 }
 
-/// Serves `source` until Ctrl-C, on a runtime of its own; `ready` is told the address once
-/// the viewer listens.
-pub fn run(source: Source, opts: Options, ready: impl FnOnce(SocketAddr)) -> Result<(), ViewError> {
+/// Serves `source` until Ctrl-C, on a runtime of its own; `ready` is told the address and the
+/// page's URL once the viewer listens.
+pub fn run(
+    source: Source,
+    opts: Options,
+    ready: impl FnOnce(SocketAddr, &str),
+) -> Result<(), ViewError> {
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     rt.block_on(async move {
         let viewer = start(source, opts).await?;
-        ready(viewer.addr);
+        ready(viewer.addr, &viewer.url);
         viewer
             .serve_until(async {
                 let _ = tokio::signal::ctrl_c().await;

@@ -39,7 +39,7 @@ impl Replay {
     /// Reads `path`; `radius` is the obstacle's (traces do not hold it), `obstacle` whether
     /// the scene has one.
     pub fn read(path: &Path, radius: f64, obstacle: bool) -> Result<Self, PlotError> {
-        let t = Table::read(path)?;
+        let t = Table::read_numbers(path, &[])?;
         let col = |name: &str| t.column(name);
         let many = |prefix: &str| -> Result<Vec<Vec<f64>>, PlotError> {
             (1..=6).map(|j| col(&format!("{prefix}{j}"))).collect()

@@ -144,14 +144,7 @@ async fn bad_input_gets_an_error_or_a_closed_socket_and_the_others_are_served() 
 }
 
 async fn http_status(addr: SocketAddr, path: &str) -> (u16, String) {
-    let mut tcp = tokio::net::TcpStream::connect(addr).await.unwrap();
-    let req = format!("GET {path} HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n");
-    tcp.write_all(req.as_bytes()).await.unwrap();
-    let mut out = Vec::new();
-    tcp.read_to_end(&mut out).await.unwrap();
-    let text = String::from_utf8_lossy(&out).into_owned();
-    let code = text.split(' ').nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
-    (code, text)
+    raw(addr, path, &addr.to_string(), "").await
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -276,5 +269,125 @@ async fn a_followed_run_flies_its_newest_weights() {
     }
     let s = next_of(&mut ws, "state").await;
     assert_ne!(s["action"], json!([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]), "the followed weights act");
+    viewer.stop().await.unwrap();
+}
+
+/// A raw request with the given Host and extra header lines: its status code and the whole
+/// response.
+async fn raw(addr: SocketAddr, path: &str, host: &str, extra: &str) -> (u16, String) {
+    let mut tcp = tokio::net::TcpStream::connect(addr).await.unwrap();
+    let req = format!("GET {path} HTTP/1.1\r\nHost: {host}\r\n{extra}Connection: close\r\n\r\n");
+    tcp.write_all(req.as_bytes()).await.unwrap();
+    // To the end, or (an upgraded WebSocket stays open) to the end of the headers.
+    let mut out = Vec::new();
+    let mut buf = [0u8; 4096];
+    while !out.windows(4).any(|w| w == b"\r\n\r\n") || !out.starts_with(b"HTTP/1.1 101") {
+        let n = tokio::time::timeout(Duration::from_secs(5), tcp.read(&mut buf))
+            .await
+            .expect("an answer within 5 s")
+            .unwrap();
+        if n == 0 {
+            break;
+        }
+        out.extend_from_slice(&buf[..n]);
+    }
+    let text = String::from_utf8_lossy(&out).into_owned();
+    let code = text.split(' ').nth(1).and_then(|c| c.parse().ok()).unwrap_or(0);
+    (code, text)
+}
+
+/// The status code of [`raw`].
+async fn raw_status(addr: SocketAddr, path: &str, host: &str, extra: &str) -> u16 {
+    raw(addr, path, host, extra).await.0
+}
+
+const UPGRADE: &str = "Upgrade: websocket\r\nConnection: Upgrade\r\nSec-WebSocket-Version: 13\r\nSec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\n";
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn only_the_viewers_own_page_may_connect_and_a_foreign_host_is_refused() {
+    let viewer = start(live(setting(Setting::IV), None), 1.0).await;
+    let (addr, own) = (viewer.addr, viewer.addr.to_string());
+    assert_eq!(viewer.url, format!("http://{addr}/"), "no token on loopback");
+    let origin = |o: &str| format!("{UPGRADE}Origin: {o}\r\n");
+    assert_eq!(raw_status(addr, "/ws", &own, &origin(&format!("http://{own}"))).await, 101);
+    assert_eq!(raw_status(addr, "/ws", &own, UPGRADE).await, 101, "a client with no Origin");
+    assert_eq!(raw_status(addr, "/ws", &own, &origin("http://evil.example.com")).await, 403);
+    assert_eq!(raw_status(addr, "/ws", &own, &origin("null")).await, 403);
+    let rebound = format!("rebind.evil.com:{}", addr.port());
+    assert_eq!(raw_status(addr, "/ws", &rebound, &origin(&format!("http://{rebound}"))).await, 403);
+    assert_eq!(raw_status(addr, "/", &rebound, "").await, 403);
+    assert_eq!(raw_status(addr, "/", &own, "").await, 200);
+    assert_eq!(raw_status(addr, "/", &format!("localhost:{}", addr.port()), "").await, 200);
+    // The refused never reached the clock: a page's first state frame still comes.
+    let (mut ws, _) = connect(addr).await;
+    next_of(&mut ws, "state").await;
+    viewer.stop().await.unwrap();
+}
+
+/// Resident memory of this process, bytes.
+fn rss() -> u64 {
+    let statm = std::fs::read_to_string("/proc/self/statm").unwrap();
+    statm.split(' ').nth(1).unwrap().parse::<u64>().unwrap() * 4096
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn pages_are_capped_and_a_thousand_visits_leave_memory_where_it_was() {
+    let viewer = start(live(setting(Setting::IV), None), 20.0).await;
+    let visit = |n: usize| async move {
+        for _ in 0..n {
+            let (mut ws, _) = connect(viewer.addr).await;
+            ws.close(None).await.unwrap();
+        }
+    };
+    visit(100).await;
+    let before = rss();
+    visit(1000).await;
+    let grown = rss().saturating_sub(before);
+    assert!(grown < 8 << 20, "1000 visits grew the resident set by {} MB", grown >> 20);
+    let mut pages = Vec::new();
+    for _ in 0..colav_viewer::guard::MAX_PAGES {
+        pages.push(connect(viewer.addr).await.0);
+    }
+    let over = tokio_tungstenite::connect_async(format!("ws://{}/ws", viewer.addr)).await;
+    assert!(format!("{:?}", over.unwrap_err()).contains("503"), "the page beyond the cap");
+    viewer.stop().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_flood_of_commands_neither_floods_the_other_pages_nor_is_obeyed() {
+    let cfg = setting(Setting::IV);
+    let dt = cfg.env.dt;
+    let viewer = start(live(cfg, None), 1.0).await;
+    let (mut flood, _) = connect(viewer.addr).await;
+    let (mut watcher, _) = connect(viewer.addr).await;
+    let watch = Duration::from_millis(1500);
+    let watching = tokio::spawn(async move {
+        let (start, mut frames) = (Instant::now(), 0usize);
+        while let Some(left) = watch.checked_sub(start.elapsed()) {
+            match tokio::time::timeout(left, watcher.next()).await {
+                Ok(Some(Ok(Message::Text(_)))) => frames += 1,
+                Ok(Some(Ok(_))) => {}
+                _ => break,
+            }
+        }
+        frames
+    });
+    let (mut dropped, start) = (0, Instant::now());
+    for _ in 0..3000 {
+        flood.send(Message::Text(r#"{"cmd":"steer","dir":[1,0,0]}"#.into())).await.unwrap();
+    }
+    while start.elapsed() < watch {
+        match tokio::time::timeout(Duration::from_millis(50), flood.next()).await {
+            Ok(Some(Ok(Message::Text(t)))) if t.contains("too many commands") => dropped += 1,
+            _ => {}
+        }
+    }
+    let frames = watching.await.unwrap();
+    let seconds = watch.as_secs_f64();
+    assert!(dropped > 2000, "commands beyond the page's budget were dropped: {dropped}");
+    // A frame per step and at most one per 20 ms for the commands that went through (every
+    // one of them brought its own frame before, hundreds here).
+    let most = seconds / dt + seconds / 0.02 + 5.0;
+    assert!((frames as f64) < most, "{frames} frames in {seconds:.1} s (at most {most:.0})");
     viewer.stop().await.unwrap();
 }

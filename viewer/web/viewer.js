@@ -142,7 +142,8 @@ function show(s) {
 }
 
 // --- the connection -----------------------------------------------------------------------
-const socket = new WebSocket(`${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/ws`);
+// The page's query carries the viewer's token where it asks for one (served beyond loopback).
+const socket = new WebSocket(`${location.protocol === 'https:' ? 'wss' : 'ws'}://${location.host}/ws${location.search}`);
 const send = (cmd) => { if (socket.readyState === WebSocket.OPEN) socket.send(JSON.stringify(cmd)); };
 let errorTimer = null;
 socket.onopen = () => { $('status').textContent = 'connected'; };

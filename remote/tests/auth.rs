@@ -1,0 +1,74 @@
+//! A learner with credentials, on loopback: sessions that do not prove them get nothing, an
+//! authenticated actor gets its documents and heartbeats, and an authenticated session cannot
+//! pose as the learner (its forged stop never reaches an actor).
+
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use colav_remote::{ActorLink, Credentials, LearnerLink, wire};
+use colav_shm_types::Control;
+use zenoh::Wait;
+
+/// A port for this test alone: loopback, from the process id.
+fn endpoint(offset: u16) -> String {
+    format!("tcp/127.0.0.1:{}", 20_000 + (std::process::id() % 20_000) as u16 + offset)
+}
+
+fn credentials(dir: &Path, name: &str, line: &str) -> Credentials {
+    let path = dir.join(name);
+    std::fs::write(&path, format!("{line}\n")).unwrap();
+    Credentials::read(&path).unwrap()
+}
+
+#[test]
+fn only_sessions_that_prove_the_credentials_get_in_and_none_poses_as_the_learner() {
+    let dir = tempfile::tempdir().unwrap();
+    let good = credentials(dir.path(), "run", "colav-actor:0123456789abcdef0123456789abcdef");
+    let wrong = credentials(dir.path(), "wrong", "colav-actor:ffffffffffffffffffffffffffffffff");
+    let stranger = credentials(dir.path(), "stranger", "mallory:0123456789abcdef0123456789abcdef");
+    let (run, at) = ("auth-test", endpoint(0));
+    let learner = LearnerLink::listen(run, &at, Duration::ZERO, Some(&good)).unwrap();
+    learner.serve("config", "the run's configuration".into());
+    let short = Duration::from_secs(2);
+    for (who, creds) in [
+        ("no credentials", None),
+        ("a wrong password", Some(&wrong)),
+        ("another user", Some(&stranger)),
+    ] {
+        let got = colav_remote::fetch(run, &at, &["config"], short, creds);
+        assert!(got.is_err(), "{who}: {got:?}");
+    }
+    let docs =
+        colav_remote::fetch(run, &at, &["config"], Duration::from_secs(10), Some(&good)).unwrap();
+    assert_eq!(docs, ["the run's configuration"]);
+
+    // An authenticated session that publishes a stop where only the learner may.
+    let mut actor =
+        ActorLink::connect(run, &at, (0, 0), 8, Duration::from_secs(10), Some(&good)).unwrap();
+    let mut c = zenoh::Config::default();
+    for (k, v) in [
+        ("mode", "\"client\"".to_string()),
+        ("scouting/multicast/enabled", "false".into()),
+        ("connect/endpoints", format!("[\"{at}\"]")),
+        ("transport/auth/usrpwd/user", "\"colav-actor\"".into()),
+        ("transport/auth/usrpwd/password", "\"0123456789abcdef0123456789abcdef\"".into()),
+    ] {
+        c.insert_json5(k, &v).unwrap();
+    }
+    let forger = zenoh::open(c).wait().unwrap();
+    let stop = Control { beat: 99, stop: 1, learner_pid: 1, updates: 0 };
+    let (mut beats, mut stops) = (0, 0);
+    let start = Instant::now();
+    while start.elapsed() < Duration::from_secs(3) {
+        forger.put(format!("colav/{run}/control"), wire::encode_control(&stop)).wait().unwrap();
+        learner.beat(&Control { beat: 1, stop: 0, learner_pid: 2, updates: 0 }).unwrap();
+        if let Some(c) = actor.control().unwrap() {
+            beats += 1;
+            stops += c.stop as usize;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(beats > 10, "the learner's heartbeats reach the actor: {beats}");
+    assert_eq!(stops, 0, "a forged stop reached the actor");
+    assert!(actor.learner_present());
+}
