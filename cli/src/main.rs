@@ -1,5 +1,8 @@
 //! `colav`: trains and evaluates collision-avoiding reaching on a COMAU SMART3-S2.
 //! This binary only parses arguments and dispatches to the library crates.
+// The argument structs' doc comments are the `--help` text, written for a terminal
+// (`<seed>`, `[safety]`), not rustdoc markup.
+#![allow(rustdoc::invalid_html_tags, rustdoc::broken_intra_doc_links)]
 
 mod suite;
 

@@ -79,37 +79,18 @@ pub fn plot(files: &[PathBuf], out: &Path) -> Result<PathBuf> {
     chart(&suites, out)
 }
 
-/// The rows of a suite.json (its reports are not needed for the chart).
+/// The rows of a suite.json (its reports are not needed for the chart), every figure finite.
 fn parse(text: &str) -> Result<SuiteReport> {
-    let v: serde_json::Value = serde_json::from_str(text)?;
-    let num = |r: &serde_json::Value, k: &str| {
-        r[k].as_f64()
-            .filter(|x| x.is_finite())
-            .with_context(|| format!("a row's {k} is not a finite number"))
-    };
-    let mut rows = Vec::new();
-    for r in v["rows"].as_array().context("no rows")? {
-        let c = &r["min_clearance"];
-        rows.push(colav_eval::suite::Row {
-            behaviour: r["behaviour"].as_str().context("a row without its behaviour")?.to_string(),
-            collision_rate: num(r, "collision_rate")?,
-            clean_reach_rate: num(r, "clean_reach_rate")?,
-            reach_rate: num(r, "reach_rate")?,
-            time_on_target: num(r, "time_on_target")?,
-            min_clearance: colav_eval::Distribution {
-                min: num(c, "min")?,
-                p05: num(c, "p05")?,
-                median: num(c, "median")?,
-                mean: num(c, "mean")?,
-                max: num(c, "max")?,
-            },
-        });
+    let report: SuiteReport = serde_json::from_str(text)?;
+    for r in &report.rows {
+        let c = &r.min_clearance;
+        let figures = [r.collision_rate, r.clean_reach_rate, r.reach_rate, r.time_on_target];
+        let clearances = [c.min, c.p05, c.median, c.mean, c.max];
+        anyhow::ensure!(
+            figures.iter().chain(&clearances).all(|x| x.is_finite()),
+            "the row of {} holds a number that is not finite",
+            r.behaviour
+        );
     }
-    Ok(SuiteReport {
-        policy: v["policy"].as_str().unwrap_or_default().to_string(),
-        seed: v["seed"].as_u64().unwrap_or_default(),
-        episodes: v["episodes"].as_u64().unwrap_or_default() as u32,
-        rows,
-        reports: Vec::new(),
-    })
+    Ok(report)
 }

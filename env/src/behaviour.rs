@@ -1,5 +1,5 @@
 //! The scripted obstacle behaviours (docs/design.md, "Obstacle behaviours"): each step one of
-//! them names the velocity the obstacle wants; [`crate::scenario::Obstacle::steer_within`]
+//! them names the velocity the obstacle wants; [`crate::scenario::Obstacle::steer`]
 //! cuts it to the speed bound and keeps the obstacle in the adversary's box.
 
 use colav_config::{Behaviour, Scene};

@@ -28,7 +28,7 @@ pub struct EpisodeResult {
 }
 
 /// A distribution summarised by its order statistics.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct Distribution {
     /// Smallest value.
     pub min: f64,

@@ -2,7 +2,7 @@
 //! behaviour, on the same seeded episodes, as one report.
 
 use colav_config::{Behaviour, Config};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::{Distribution, EvalError, Report};
 
@@ -12,7 +12,7 @@ pub fn behaviours() -> Vec<Behaviour> {
 }
 
 /// One behaviour's row of a suite.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Row {
     /// The behaviour.
     pub behaviour: String,
@@ -28,8 +28,9 @@ pub struct Row {
     pub min_clearance: Distribution,
 }
 
-/// A suite: who acted, and one row per behaviour, each with its full report.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// A suite: who acted, and one row per behaviour, each with its full report (`suite.json`;
+/// read back, as `colav plot --suite` does, without the reports).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SuiteReport {
     /// Who acted.
     pub policy: String,
@@ -40,6 +41,7 @@ pub struct SuiteReport {
     /// The rows, in the order run.
     pub rows: Vec<Row>,
     /// Each behaviour's evaluation, as `colav eval --set obstacle.behaviour=NAME` reports it.
+    #[serde(skip_deserializing)]
     pub reports: Vec<Report>,
 }
 

@@ -1,7 +1,7 @@
 //! `colav._colav`, the native half of the Python package `colav`: the COMAU simulator one at a
-//! time ([`env::Env`]) and N at a time ([`env::VecEnv`]), the evaluation episodes
-//! ([`evaluate::evaluate`]), model policies, the classic controllers and replay files
-//! ([`models`]). The Python half (`colav/`) wraps them in Gymnasium's interfaces.
+//! time (`env::Env`) and N at a time (`env::VecEnv`), the evaluation episodes
+//! (`evaluate::evaluate`), model policies, the classic controllers and replay files
+//! (`models`). The Python half (`colav/`) wraps them in Gymnasium's interfaces.
 //!
 //! Every input from Python is checked here and refused with a Python exception naming what is
 //! wrong; nothing a caller passes can crash the interpreter.

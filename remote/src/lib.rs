@@ -17,7 +17,7 @@
 mod auth;
 pub mod wire;
 
-pub use auth::Credentials;
+pub use auth::{Credentials, MIN_PASSWORD};
 
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::sync::{Arc, Mutex};
