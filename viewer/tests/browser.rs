@@ -267,4 +267,33 @@ async fn the_page_draws_the_arm_and_a_key_steers_the_obstacle() {
     }
     assert_eq!(cdp.errors(), Vec::<String>::new(), "console errors");
     viewer.stop().await.unwrap();
+
+    // Served beyond loopback, the page connects with the printed URL's token and not without.
+    let cfg = setting(Setting::IV);
+    let pilots = vec![Pilot::Controller(Controller::PotentialField)];
+    let source =
+        Source::Live { cfg, pilots, follow: None, episode: 0, mode: Mode::Setting, record: None };
+    let any = std::net::IpAddr::V4(std::net::Ipv4Addr::UNSPECIFIED);
+    let open =
+        colav_viewer::start(source, colav_viewer::Options { host: any, port: 0, speed: 1.0 })
+            .await
+            .unwrap();
+    let token = open.url.split_once("?token=").expect("a token in the URL").1.to_string();
+    let here = format!("http://127.0.0.1:{}/", open.addr.port());
+    for (url, connects) in [(format!("{here}?token={token}"), true), (here.clone(), false)] {
+        cdp.call("Page.navigate", json!({"url": url})).await;
+        let deadline = Instant::now() + Duration::from_secs(if connects { 30 } else { 3 });
+        let mut got = false;
+        while Instant::now() < deadline && !got {
+            got = cdp.eval("window.colavState !== undefined").await == json!(true);
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+        assert_eq!(
+            got,
+            connects,
+            "{url}: state frames {}",
+            if connects { "expected" } else { "without the token" }
+        );
+    }
+    open.stop().await.unwrap();
 }
