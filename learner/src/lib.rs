@@ -811,7 +811,7 @@ fn finish(
     colav_train::replay::file::save(
         &snap.replay,
         &files.dir.join("replay.safetensors"),
-        &colav_train::sync::replay_metadata(cfg),
+        &colav_train::replay::file::run_metadata(cfg),
     )?;
     let summary = LearnerSummary {
         updates: l.sgd.updates(),

@@ -282,6 +282,17 @@ pub mod file {
 
     use super::{Replay, ReplayImage};
 
+    /// Metadata of a replay file of a run of `cfg`: where the experience came from.
+    pub fn run_metadata(cfg: &colav_config::Config) -> Vec<(&'static str, String)> {
+        vec![
+            ("env", cfg.env.kind.to_string()),
+            ("state", colav_episode::task::state_layout(cfg)),
+            ("setting", cfg.env.setting.to_string()),
+            ("reward_scale", cfg.reward.scale.to_string()),
+            ("config", cfg.to_toml()),
+        ]
+    }
+
     /// Why a replay file could not be written or read.
     #[derive(Debug, thiserror::Error)]
     pub enum ReplayFileError {

@@ -287,7 +287,11 @@ impl SyncLoop {
         let (model, image) = self.checkpoint()?;
         model.save(&self.files.dir.join("model.safetensors"))?;
         let replay_path = self.files.dir.join("replay.safetensors");
-        crate::replay::file::save(&image, &replay_path, &replay_metadata(&self.cfg))?;
+        crate::replay::file::save(
+            &image,
+            &replay_path,
+            &crate::replay::file::run_metadata(&self.cfg),
+        )?;
         Ok(TrainSummary {
             run_dir: self.files.dir.clone(),
             episodes: self.episode as u32,
@@ -460,17 +464,6 @@ impl RunFiles {
         )
         .map_err(io_err(&self.curve_path))
     }
-}
-
-/// Metadata of a replay file: where the experience came from.
-pub fn replay_metadata(cfg: &Config) -> Vec<(&'static str, String)> {
-    vec![
-        ("env", cfg.env.kind.to_string()),
-        ("state", colav_episode::task::state_layout(cfg)),
-        ("setting", cfg.env.setting.to_string()),
-        ("reward_scale", cfg.reward.scale.to_string()),
-        ("config", cfg.to_toml()),
-    ]
 }
 
 /// Whether `policy` solves the task on the stop check's own episodes (`run.stop_episodes` from

@@ -260,7 +260,7 @@ where
         scale: cfg.reward.scale as f32,
     };
     let report = colav_eval::evaluate(cfg, name, episodes, seed, &mut rec, trace)?;
-    let mut meta = crate::sync::replay_metadata(cfg);
+    let mut meta = crate::replay::file::run_metadata(cfg);
     meta.push(("source", source));
     replay_file::save(&rec.replay.image(), path, &meta)?;
     Ok((report, rec.replay.len()))
