@@ -19,8 +19,9 @@
 # evaluated. An actor that dies is restarted; the learner dying ends the run with its status.
 # --listen also takes actors from other hosts over Zenoh; --remote-actors M of them (ids N to
 # N+M-1) count toward the run's goodbyes: start them there with scripts/remote-actors.sh, whose
-# command line this prints. The run gets its own credentials (RUN/remote-credentials, a random
-# password): only actors that prove them may connect; copy the file to the other hosts.
+# command line this prints. The run gets its own credentials and TLS certificates
+# (scripts/remote-credentials.sh: RUN/remote/learner and RUN/remote/actor) and listens on TLS:
+# only actors that prove them may connect; copy RUN/remote/actor to the other hosts.
 # --insecure listens without them, which beyond loopback lets anyone who reaches the port in.
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -90,13 +91,15 @@ else
 fi
 run_id="$(date -u +%Y%m%d-%H%M%S)-$$"
 run="${run:-runs/$run_id}"
-# A listening run gets credentials of its own (kept aside until the run directory exists).
+# A listening run gets credentials and TLS certificates of its own (made aside until the run
+# directory exists), and its endpoint becomes TLS.
 creds_args=() creds=""
 if [ -n "$listen" ] && [ "$insecure" = 0 ] && [ -z "$resume" ]; then
-  creds="$(mktemp)"
-  trap 'rm -f "$creds"' EXIT
-  printf 'colav-actor:%s\n' "$(od -An -tx1 -N16 /dev/urandom | tr -d ' \n')" > "$creds"
-  creds_args=(--set "transport.credentials=$creds")
+  creds="$(mktemp -d)"
+  trap 'rm -rf "$creds"' EXIT
+  scripts/remote-credentials.sh "$creds/remote"
+  listen="tls/${listen#*/}"
+  creds_args=(--set "transport.listen=$listen" --set "transport.credentials=$creds/remote/learner/credentials")
 fi
 # What the run starts from (the run directory, the checkpoint to resume, the transfer files,
 # the credentials) is checked by the learner's own checks before anything is created or touched.
@@ -109,9 +112,10 @@ if [ -n "$resume" ]; then
 else
   mkdir -p "$run"
   if [ -n "$creds" ]; then
-    mv "$creds" "$run/remote-credentials" && chmod 600 "$run/remote-credentials"
-    creds_args=(--set "transport.credentials=$PWD/$run/remote-credentials")
-    case "$run" in /*) creds_args=(--set "transport.credentials=$run/remote-credentials") ;; esac
+    mv "$creds/remote" "$run/remote"
+    at="$PWD/$run/remote"
+    case "$run" in /*) at="$run/remote" ;; esac
+    creds_args=(--set "transport.listen=$listen" --set "transport.credentials=$at/learner/credentials")
   fi
 fi
 # One resolved configuration for every process of the run.
@@ -122,7 +126,8 @@ echo "run $run_id in $run ($actors actors)"
 if [ -n "$listen" ]; then
   secret="$(sed -n 's/^credentials = "\(.*\)"$/\1/p' "$run/config.toml")"
   if [ -n "$secret" ]; then
-    echo "remote actors: copy $secret to each other host (it admits them), then there: scripts/remote-actors.sh --connect tcp/THIS_HOST:${listen##*:} --run-id $run_id --first-id $actors --actors ${remote:-1} --credentials $secret"
+    access="$(dirname "$(dirname "$secret")")/actor"
+    echo "remote actors: copy the folder $access to each other host (it admits them), then there: scripts/remote-actors.sh --connect ${listen%%/*}/THIS_HOST:${listen##*:} --run-id $run_id --first-id $actors --actors ${remote:-1} --credentials $access/credentials"
   else
     echo "remote actors (no credentials: anyone who reaches the port is let in): on each other host, scripts/remote-actors.sh --connect tcp/THIS_HOST:${listen##*:} --run-id $run_id --first-id $actors --actors ${remote:-1}"
   fi

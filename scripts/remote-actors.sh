@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Runs actors on this host for a learner on another (./launch.sh --listen there), over Zenoh.
 #
-#   scripts/remote-actors.sh --connect tcp/HOST:PORT --run-id ID [--actors M] [--first-id K]
+#   scripts/remote-actors.sh --connect tls/HOST:PORT --run-id ID [--actors M] [--first-id K]
 #                            [--credentials FILE] [--set section.key=value ...] [--logs DIR]
 #
 # Actor ids K..K+M-1 (launch.sh prints the command with the ids it expects); each takes the

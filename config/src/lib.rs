@@ -107,11 +107,11 @@ impl Default for ControllersConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct TransportConfig {
-    /// The learner's Zenoh endpoint, `tcp/ADDR:PORT` (`colav learner --listen`); empty: no
-    /// remote actors.
+    /// The learner's Zenoh endpoint, `tcp/ADDR:PORT` or `tls/ADDR:PORT` (`colav learner
+    /// --listen`); empty: no remote actors.
     pub listen: String,
-    /// The learner a remote actor connects to, `tcp/HOST:PORT` (`colav actor --connect`);
-    /// empty: the actor joins the local learner over shared memory.
+    /// The learner a remote actor connects to, `tcp/HOST:PORT` or `tls/HOST:PORT` (`colav
+    /// actor --connect`); empty: the actor joins the local learner over shared memory.
     pub connect: String,
     /// Transition batches (of 64) a remote actor may have sent beyond what the learner has taken
     /// in: the link's flow control, as `actors.queue_batches` is the local queue's.
@@ -120,7 +120,8 @@ pub struct TransportConfig {
     /// whole network, 320 KB at the default size, to every remote actor).
     pub weights_every_ms: u64,
     /// A file of one line `user:password` (launch.sh --listen makes one per run): the learner
-    /// admits only Zenoh sessions that prove it, and a remote actor proves it; empty: none.
+    /// admits only Zenoh sessions that prove it, and a remote actor proves it; empty: none. For
+    /// a tls/ endpoint, `ca.pem`, `cert.pem` and `key.pem` lie beside it.
     pub credentials: String,
     /// Listen beyond loopback without credentials: anyone who reaches the port can read the
     /// run and send it data. Refused unless this says so.
@@ -1117,14 +1118,15 @@ mod rules {
     pub fn replay_capacity(n: &usize) -> Option<String> {
         (*n > MAX_REPLAY).then(|| format!("must be at most {MAX_REPLAY} transitions"))
     }
-    /// A Zenoh TCP endpoint, or empty for none.
+    /// A Zenoh TCP or TLS endpoint, or empty for none.
     #[allow(clippy::ptr_arg)]
     pub fn endpoint(e: &String) -> Option<String> {
         let ok = e.is_empty()
             || e.strip_prefix("tcp/")
+                .or_else(|| e.strip_prefix("tls/"))
                 .and_then(|a| a.rsplit_once(':'))
                 .is_some_and(|(host, port)| !host.is_empty() && port.parse::<u16>().is_ok());
-        (!ok).then(|| "must be empty or a Zenoh TCP endpoint, tcp/HOST:PORT".into())
+        (!ok).then(|| "must be empty or a Zenoh endpoint, tcp/HOST:PORT or tls/HOST:PORT".into())
     }
     pub fn batch_size(n: &usize) -> Option<String> {
         (*n < 1 || *n > 65_536).then(|| "must be in 1..=65536".into())
@@ -1319,16 +1321,26 @@ impl TransportConfig {
         check!(c, t.window_batches, |n| (!(1..=1024).contains(n))
             .then(|| "must be in 1..=1024".into()));
         check!(c, t.weights_every_ms, |n| (*n > 60_000).then(|| "must be at most 60000".into()));
+        let valid = endpoint(&t.listen).is_none();
+        let tls = t.listen.starts_with("tls/");
         let open = !t.listen.is_empty()
-            && endpoint(&t.listen).is_none()
+            && valid
             && !is_loopback(&t.listen)
-            && t.credentials.is_empty();
+            && (t.credentials.is_empty() || !tls);
         c.rule(
             "insecure",
             t.insecure,
             !open || t.insecure,
-            "must be true to listen beyond this machine (transport.listen) without transport.credentials: give credentials (launch.sh --listen makes them), or say --insecure".into(),
+            "must be true to listen beyond this machine (transport.listen) without both transport.credentials and a tls/ endpoint: launch.sh --listen makes the credentials and the TLS certificates; or say --insecure".into(),
         );
+        for (name, e) in [("listen", &t.listen), ("connect", &t.connect)] {
+            c.rule(
+                "credentials",
+                &t.credentials,
+                !e.starts_with("tls/") || !t.credentials.is_empty(),
+                format!("must name the credentials file (with ca.pem, cert.pem and key.pem beside it) for the tls/ endpoint transport.{name}"),
+            );
+        }
     }
 }
 
@@ -1348,6 +1360,7 @@ impl LearnerConfig {
 pub fn is_loopback(endpoint: &str) -> bool {
     let host = endpoint
         .strip_prefix("tcp/")
+        .or_else(|| endpoint.strip_prefix("tls/"))
         .and_then(|a| a.rsplit_once(':'))
         .map_or("", |(h, _)| h.trim_start_matches('[').trim_end_matches(']'));
     host == "localhost" || host.parse::<std::net::IpAddr>().is_ok_and(|ip| ip.is_loopback())
@@ -1573,6 +1586,7 @@ mod tests {
             ("learner.checkpoint_seconds=1e12", "learner.checkpoint_seconds", "a week"),
             ("actors.send_wait_ms=100000", "actors.send_wait_ms", "1..=60000"),
             ("transport.listen=tcp/0.0.0.0:7447", "transport.insecure", "--insecure"),
+            ("transport.connect=tls/10.0.0.1:7447", "transport.credentials", "tls/"),
             ("env.step_cost_ms=-1", "env.step_cost_ms", ">= 0"),
             ("env.residual_scale=0", "env.residual_scale", "(0, 1]"),
             ("env.residual_scale=1.5", "env.residual_scale", "(0, 1]"),

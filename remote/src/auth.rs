@@ -3,14 +3,18 @@
 //! password never crosses the link) and its access control. A learner given credentials
 //! refuses every session that does not prove them, and lets an authenticated actor publish
 //! batches and episodes, ask for goodbyes, weights and documents, and declare its presence,
-//! but never publish weights, control or acks, serve anything, or pose as the learner.
+//! but never publish weights, control or acks, serve anything, or pose as the learner. Over a
+//! `tls/` endpoint the link is Zenoh's TLS with both sides' certificates checked against the
+//! run's own authority (`ca.pem`, `cert.pem`, `key.pem` beside the credentials file, as
+//! scripts/remote-credentials.sh makes them).
 
 use std::path::{Path, PathBuf};
 
 use crate::{Keys, RemoteError};
 
 /// A run's credentials: one `user:password` line in a file (the form of Zenoh's password
-/// dictionary, so the learner hands Zenoh the file itself).
+/// dictionary, so the learner hands Zenoh the file itself), and the TLS files beside it if
+/// they are there.
 #[derive(Clone, PartialEq, Eq)]
 pub struct Credentials {
     /// The file.
@@ -18,7 +22,13 @@ pub struct Credentials {
     /// The user actors authenticate as.
     pub user: String,
     password: String,
+    /// The folder of `ca.pem`, `cert.pem` and `key.pem`, where the credentials file has them
+    /// beside it.
+    pub tls: Option<PathBuf>,
 }
+
+/// The TLS files a credentials folder holds.
+pub const TLS_FILES: [&str; 3] = ["ca.pem", "cert.pem", "key.pem"];
 
 impl std::fmt::Debug for Credentials {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -59,14 +69,46 @@ impl Credentials {
                 "the password must be at least {MIN_PASSWORD} characters, without spaces"
             )));
         }
-        Ok(Self { path: path.to_path_buf(), user: user.into(), password: password.into() })
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let present = TLS_FILES.map(|f| dir.join(f).is_file());
+        let tls = match present {
+            [true, true, true] => Some(dir.to_path_buf()),
+            [false, false, false] => None,
+            _ => {
+                return Err(bad(format!(
+                    "beside it, {} must all be there or none (scripts/remote-credentials.sh makes them)",
+                    TLS_FILES.join(", ")
+                )));
+            }
+        };
+        Ok(Self { path: path.to_path_buf(), user: user.into(), password: password.into(), tls })
+    }
+
+    /// The TLS file `name` of the folder (checked present when read).
+    fn tls_file(&self, name: &str) -> Option<String> {
+        self.tls.as_ref().map(|d| d.join(name).display().to_string())
     }
 }
 
-/// A client's side: prove the credentials.
+/// A client's side: prove the credentials (and, over TLS, present its certificate and trust
+/// only the run's authority).
 pub(crate) fn client(c: &mut zenoh::Config, creds: &Credentials) -> Result<(), String> {
     set(c, "transport/auth/usrpwd/user", &json(&creds.user))?;
-    set(c, "transport/auth/usrpwd/password", &json(&creds.password))
+    set(c, "transport/auth/usrpwd/password", &json(&creds.password))?;
+    if let (Some(ca), Some(cert), Some(key)) =
+        (creds.tls_file("ca.pem"), creds.tls_file("cert.pem"), creds.tls_file("key.pem"))
+    {
+        set(c, "transport/link/tls/root_ca_certificate", &json(&ca))?;
+        set(c, "transport/link/tls/connect_certificate", &json(&cert))?;
+        set(c, "transport/link/tls/connect_private_key", &json(&key))?;
+        // Zenoh's client presents its certificate only with mTLS on its side too.
+        set(c, "transport/link/tls/enable_mtls", "true")?;
+        // The learner's certificate is checked against the run's own authority, which signs
+        // nothing else: the name it was reached by (an address the run cannot know) adds
+        // nothing.
+        set(c, "transport/link/tls/verify_name_on_connect", "false")?;
+    }
+    Ok(())
 }
 
 /// The learner's side: only sessions that prove `creds` open, and what they may do.
@@ -76,6 +118,14 @@ pub(crate) fn router(
     creds: &Credentials,
 ) -> Result<(), String> {
     set(c, "transport/auth/usrpwd/dictionary_file", &json(&creds.path.display().to_string()))?;
+    if let (Some(ca), Some(cert), Some(key)) =
+        (creds.tls_file("ca.pem"), creds.tls_file("cert.pem"), creds.tls_file("key.pem"))
+    {
+        set(c, "transport/link/tls/root_ca_certificate", &json(&ca))?;
+        set(c, "transport/link/tls/listen_certificate", &json(&cert))?;
+        set(c, "transport/link/tls/listen_private_key", &json(&key))?;
+        set(c, "transport/link/tls/enable_mtls", "true")?;
+    }
     set(c, "access_control", &access_control(run_id, &creds.user))
 }
 

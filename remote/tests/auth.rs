@@ -72,3 +72,48 @@ fn only_sessions_that_prove_the_credentials_get_in_and_none_poses_as_the_learner
     assert_eq!(stops, 0, "a forged stop reached the actor");
     assert!(actor.learner_present());
 }
+
+/// A run's credentials folder, as scripts/remote-credentials.sh makes it.
+fn access(dir: &Path, name: &str) -> std::path::PathBuf {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let out = dir.join(name);
+    let ok = std::process::Command::new(root.join("scripts/remote-credentials.sh"))
+        .arg(&out)
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok, "scripts/remote-credentials.sh");
+    out
+}
+
+#[test]
+fn over_tls_only_the_runs_own_certificates_and_password_get_in() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mine, other) = (access(dir.path(), "mine"), access(dir.path(), "other"));
+    let read = |p: std::path::PathBuf| Credentials::read(&p.join("credentials")).unwrap();
+    let learner_side = read(mine.join("learner"));
+    assert!(learner_side.tls.is_some(), "the TLS files beside the credentials are found");
+    let (run, at) = ("tls-test", endpoint(1).replace("tcp/", "tls/"));
+    let learner = LearnerLink::listen(run, &at, Duration::ZERO, Some(&learner_side)).unwrap();
+    learner.serve("config", "over TLS".into());
+    let short = Duration::from_secs(2);
+    // Another run's certificates and password: the handshake fails.
+    let theirs = read(other.join("actor"));
+    assert!(colav_remote::fetch(run, &at, &["config"], short, Some(&theirs)).is_err());
+    // The run's password with another run's certificates: still refused.
+    let mixed_dir = dir.path().join("mixed");
+    std::fs::create_dir_all(&mixed_dir).unwrap();
+    for f in ["ca.pem", "cert.pem", "key.pem"] {
+        std::fs::copy(other.join("actor").join(f), mixed_dir.join(f)).unwrap();
+    }
+    std::fs::copy(mine.join("actor/credentials"), mixed_dir.join("credentials")).unwrap();
+    let mixed = read(mixed_dir);
+    assert!(colav_remote::fetch(run, &at, &["config"], short, Some(&mixed)).is_err());
+    let ours = read(mine.join("actor"));
+    let docs = colav_remote::fetch(run, &at, &["config"], Duration::from_secs(10), Some(&ours));
+    assert_eq!(docs.unwrap(), ["over TLS"]);
+    // Half the TLS files: refused when read, naming what is missing.
+    std::fs::remove_file(mine.join("actor/key.pem")).unwrap();
+    let e = Credentials::read(&mine.join("actor/credentials")).unwrap_err().to_string();
+    assert!(e.contains("key.pem"), "{e}");
+}

@@ -10,19 +10,25 @@ use colav_e2e::{
 
 const PORT: u16 = 7447;
 
+/// A TLS endpoint: runs that listen beyond loopback do so over TLS.
 fn endpoint(ip: &str, port: u16) -> String {
-    format!("tcp/{ip}:{port}")
+    format!("tls/{ip}:{port}")
 }
 
-/// The run's credentials file in `dir`, made on first use as launch.sh makes one.
-fn creds(dir: &Path) -> String {
-    let p = dir.join("remote-credentials");
-    if !p.exists() {
-        let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap();
-        let secret = format!("{:016x}{:016x}", std::process::id(), nanos.as_nanos() as u64);
-        std::fs::write(&p, format!("colav-actor:{secret}\n")).unwrap();
+/// The run's credentials file in `dir` for `side` ("learner" or "actor"), with its TLS files
+/// beside it: made on first use by scripts/remote-credentials.sh, as launch.sh makes them.
+fn creds(dir: &Path, side: &str) -> String {
+    let access = dir.join("remote");
+    if !access.exists() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+        let ok = std::process::Command::new(root.join("scripts/remote-credentials.sh"))
+            .arg(&access)
+            .status()
+            .expect("scripts/remote-credentials.sh runs")
+            .success();
+        assert!(ok, "scripts/remote-credentials.sh made the run's credentials");
     }
-    p.to_str().unwrap().to_string()
+    access.join(side).join("credentials").to_str().unwrap().to_string()
 }
 
 /// The learner of run `id` in the learner's namespace, listening on `port` with the run's
@@ -37,7 +43,7 @@ fn remote_learner(
     extra: &[&str],
 ) -> Proc {
     let listen = endpoint(Hosts::LEARNER_IP, port);
-    let secret = format!("transport.credentials={}", creds(dir));
+    let secret = format!("transport.credentials={}", creds(dir, "learner"));
     let mut more = vec!["--listen", &listen, "--set", &secret];
     more.extend_from_slice(extra);
     let args = learner_args(id, dir, actors, episodes, &more);
@@ -47,7 +53,7 @@ fn remote_learner(
 /// Actor `actor_id` of run `id` in the actors' namespace, connecting to `to` with the run's
 /// credentials.
 fn remote_actor(h: &Hosts, id: &str, dir: &Path, actor_id: u32, to: &str, extra: &[&str]) -> Proc {
-    let secret = creds(dir);
+    let secret = creds(dir, "actor");
     let mut more = vec!["--connect", to, "--credentials", &secret];
     more.extend_from_slice(extra);
     let args = actor_args(id, (actor_id, 0), None, &more);
@@ -145,11 +151,11 @@ fn remote_actors_over_a_slow_link_complete_and_report_their_policy_lag() {
     let relay_args = [relay_at.clone(), upstream, "50".to_string()];
     let relay_bin = Path::new(env!("CARGO_BIN_EXE_delay-relay"));
     let _relay = Proc::spawn(h.command(&h.actors, relay_bin, &relay_args), &dir.join("relay.log"));
-    let to = format!("tcp/{relay_at}");
+    let to = format!("tls/{relay_at}");
     let t = Instant::now();
     // No configuration of its own: it acts as the learner's says (FAST's small network, which
     // the defaults would not fit).
-    let secret = creds(&dir);
+    let secret = creds(&dir, "actor");
     let args: Vec<String> =
         ["actor", "--run-id", &id, "--actor-id", "0", "--connect", &to, "--credentials", &secret]
             .map(String::from)
@@ -221,9 +227,11 @@ fn two_remote_runs_side_by_side_exchange_nothing() {
     });
     assert!(joined, "run a's actor joined: {}", log(&da, "learner.log"));
     let mut stray = remote_actor(&h, &ib, &db, 0, &to_a, &[]);
-    // Run a's own id, without its credentials: Zenoh refuses the session, nothing is read.
+    // Run a's own id, without its credentials or TLS (plain TCP to its TLS port): no session
+    // opens, nothing is read.
+    let plain = format!("tcp/{}:{PORT}", Hosts::LEARNER_IP);
     let bare: Vec<String> =
-        ["actor", "--run-id", &ia, "--actor-id", "0", "--connect", &to_a, "--generation", "9"]
+        ["actor", "--run-id", &ia, "--actor-id", "0", "--connect", &plain, "--generation", "9"]
             .map(String::from)
             .into();
     let mut stranger = Proc::spawn(h.command(&h.actors, &colav(), &bare), &da.join("stranger.log"));
@@ -251,7 +259,7 @@ fn a_remote_actor_started_again_takes_a_new_generation_from_the_learner() {
     let mut l = remote_learner(&h, &id, &dir, 1, 12, PORT, &[]);
     let to = endpoint(Hosts::LEARNER_IP, PORT);
     // The same command twice, as a user restarting it would type it: --generation left out.
-    let secret = creds(&dir);
+    let secret = creds(&dir, "actor");
     let start = |log: &str| {
         let args: Vec<String> = [
             "actor",
