@@ -80,9 +80,12 @@ if [ "$remote" = 1 ] && [ "$(id -u)" = 0 ]; then
   ip -n "$l" link set "cvs${tag}l" up && ip -n "$a" link set "cvs${tag}a" up
   private='mount -t tmpfs colav-shm /dev/shm && mkdir -p /tmp/iceoryx2 && mount -t tmpfs colav-iox /tmp/iceoryx2 && exec "$0" "$@"'
   id="scale-$$"
+  # Plain TCP inside the script's own namespaces, as the figures in docs/results/speed.md were
+  # measured (--insecure: nothing else can reach them); launch.sh --listen would add TLS.
   # shellcheck disable=SC2046
   ip netns exec "$l" unshare -m sh -c "$private" "$bin" learner --run-id "$id" --run "$run" --actors "$n" \
-    --episodes 1000000 --max-seconds "$seconds" -q --listen tcp/10.78.0.1:7447 $(sets "$cost") 2> "$run.log" &
+    --episodes 1000000 --max-seconds "$seconds" -q --listen tcp/10.78.0.1:7447 --set transport.insecure=true \
+    $(sets "$cost") 2> "$run.log" &
   learner=$!
   pids=()
   for ((i = 0; i < n; i++)); do
