@@ -12,9 +12,22 @@ use colav_train::replay::Replay;
 use crate::LearnerError;
 use crate::links::Links;
 
+/// Which link an actor process's payloads come by: the one that brought its first.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Transport {
+    /// iceoryx2, on this host.
+    #[default]
+    SharedMemory,
+    /// Zenoh, from another host.
+    Zenoh,
+}
+
 /// What one actor process (an actor id in one generation) delivered.
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
 pub struct Delivery {
+    /// The link it delivers by; the other link's payloads for it are refused.
+    pub transport: Transport,
     /// Batches received.
     pub batches: u64,
     /// Transitions inserted.
@@ -94,6 +107,16 @@ impl Ingest {
         if *n == 1 || n.is_multiple_of(1000) {
             tracing::warn!(actor, generation, cause = %why, refused = *n, "{what} refused");
         }
+    }
+
+    /// Whether process `p` may deliver by `t`: a process first heard of by one link is that
+    /// link's, so that local and remote senders never share a counter.
+    fn claim(&mut self, p: Process, t: Transport) -> bool {
+        self.delivery
+            .entry(p)
+            .or_insert_with(|| Delivery { transport: t, ..Delivery::default() })
+            .transport
+            == t
     }
 
     /// The batch's own check, then its actor id.
@@ -182,10 +205,11 @@ impl Ingest {
         while let Some(sample) =
             ports.transitions.receive().map_err(port_err(&ports.run_id, "receiving transitions"))?
         {
-            got += self.insert(sample.payload(), replay, scale, version);
+            got += self.insert(sample.payload(), Transport::SharedMemory, replay, scale, version);
         }
         if let Some(remote) = &mut links.remote {
-            remote.take_batches(|b| got += self.insert(b, replay, scale, version));
+            remote
+                .take_batches(|b| got += self.insert(b, Transport::Zenoh, replay, scale, version));
         }
         Ok(got)
     }
@@ -194,12 +218,17 @@ impl Ingest {
     fn insert(
         &mut self,
         b: &TransitionBatch,
+        by: Transport,
         replay: &mut Replay,
         scale: f32,
         version: u64,
     ) -> u64 {
         if let Err(why) = self.admissible(b) {
             self.reject(why, "batch", b.actor_id, b.generation);
+            return 0;
+        }
+        if !self.claim((b.actor_id, b.generation), by) {
+            self.reject(Rejection::Transport, "batch", b.actor_id, b.generation);
             return 0;
         }
         if !self.book(b, version) {
@@ -223,13 +252,13 @@ impl Ingest {
         while let Some(s) =
             ports.episodes.receive().map_err(port_err(&ports.run_id, "receiving episodes"))?
         {
-            self.episode(s.payload(), metrics, path)?;
+            self.episode(s.payload(), Transport::SharedMemory, metrics, path)?;
         }
         let mut result = Ok(());
         if let Some(remote) = &mut links.remote {
             remote.take_episodes(|e| {
                 if result.is_ok() {
-                    result = self.episode(&e, metrics, path);
+                    result = self.episode(&e, Transport::Zenoh, metrics, path);
                 }
             });
         }
@@ -239,6 +268,7 @@ impl Ingest {
     fn episode(
         &mut self,
         e: &EpisodeSummary,
+        by: Transport,
         metrics: &mut Metrics,
         path: &Path,
     ) -> Result<(), LearnerError> {
@@ -246,6 +276,10 @@ impl Ingest {
         let admissible = e.check(self.admit.max_steps).and(known);
         if let Err(why) = admissible {
             self.reject(why, "episode summary", e.actor_id, e.generation as u64);
+            return Ok(());
+        }
+        if !self.claim((e.actor_id, e.generation as u64), by) {
+            self.reject(Rejection::Transport, "episode summary", e.actor_id, e.generation as u64);
             return Ok(());
         }
         // Its batches may still wait in their queue, held back by the rate limiter.
@@ -274,17 +308,21 @@ impl Ingest {
         while let Some(s) =
             ports.goodbyes.receive().map_err(port_err(&ports.run_id, "receiving goodbyes"))?
         {
-            self.goodbye(s.payload());
+            self.goodbye(s.payload(), Transport::SharedMemory);
         }
         if let Some(remote) = &mut links.remote {
-            remote.take_goodbyes(|g| self.goodbye(&g));
+            remote.take_goodbyes(|g| self.goodbye(&g, Transport::Zenoh));
         }
         Ok(())
     }
 
-    fn goodbye(&mut self, g: &Goodbye) {
+    fn goodbye(&mut self, g: &Goodbye, by: Transport) {
         if g.actor_id >= self.admit.actors {
             self.reject(Rejection::Actor, "goodbye", g.actor_id, g.generation as u64);
+            return;
+        }
+        if !self.claim((g.actor_id, g.generation as u64), by) {
+            self.reject(Rejection::Transport, "goodbye", g.actor_id, g.generation as u64);
             return;
         }
         self.delivery.entry((g.actor_id, g.generation as u64)).or_default().goodbye = true;
@@ -335,18 +373,51 @@ mod tests {
     fn a_forged_sequence_jump_leaves_the_real_actors_delivery_complete() {
         let (mut i, mut r) = (ingest(), replay());
         for seq in 0..5 {
-            assert_eq!(i.insert(&batch(0, seq), &mut r, 1.0, 0), 4);
+            assert_eq!(i.insert(&batch(0, seq), Transport::SharedMemory, &mut r, 1.0, 0), 4);
         }
         // Far beyond the window: refused, and the counter stays where the real actor is.
-        assert_eq!(i.insert(&batch(0, 20_000), &mut r, 1.0, 0), 0);
-        assert_eq!(i.insert(&batch(0, u64::MAX), &mut r, 1.0, 0), 0);
+        assert_eq!(i.insert(&batch(0, 20_000), Transport::SharedMemory, &mut r, 1.0, 0), 0);
+        assert_eq!(i.insert(&batch(0, u64::MAX), Transport::SharedMemory, &mut r, 1.0, 0), 0);
         for seq in 5..10 {
-            assert_eq!(i.insert(&batch(0, seq), &mut r, 1.0, 0), 4, "real batch {seq}");
+            assert_eq!(
+                i.insert(&batch(0, seq), Transport::SharedMemory, &mut r, 1.0, 0),
+                4,
+                "real batch {seq}"
+            );
         }
         let d = &i.delivery()["0.0"];
         assert_eq!((d.batches, d.transitions, d.duplicates, d.gaps), (10, 40, 0, 0));
         assert_eq!(i.rejected()["sequence"], 2);
         assert_eq!(r.len(), 40);
+    }
+
+    #[test]
+    fn local_and_remote_senders_never_share_a_counter() {
+        let (mut i, mut r) = (ingest(), replay());
+        let local = Transport::SharedMemory;
+        for seq in 0..3 {
+            assert_eq!(i.insert(&batch(0, seq), local, &mut r, 1.0, 0), 4);
+        }
+        // A remote sender claiming the local process: refused, whatever its sequence.
+        for seq in [3, 4, 0] {
+            assert_eq!(i.insert(&batch(0, seq), Transport::Zenoh, &mut r, 1.0, 0), 0);
+        }
+        let e = EpisodeSummary { actor_id: 0, steps: 10, ..Default::default() };
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("metrics.csv");
+        let mut metrics = Metrics::create(&path).unwrap();
+        i.episode(&e, Transport::Zenoh, &mut metrics, &path).unwrap();
+        i.goodbye(&Goodbye { actor_id: 0, ..Default::default() }, Transport::Zenoh);
+        for seq in 3..6 {
+            assert_eq!(i.insert(&batch(0, seq), local, &mut r, 1.0, 0), 4, "local batch {seq}");
+        }
+        let d = &i.delivery()["0.0"];
+        assert_eq!((d.batches, d.duplicates, d.gaps, d.episodes, d.goodbye), (6, 0, 0, 0, false));
+        assert_eq!(d.transport, local);
+        assert_eq!(i.rejected()["transport"], 5);
+        // A process first heard of remotely is the remote link's.
+        assert_eq!(i.insert(&batch(1, 0), Transport::Zenoh, &mut r, 1.0, 0), 4);
+        assert_eq!(i.insert(&batch(1, 1), local, &mut r, 1.0, 0), 0);
     }
 
     #[test]
@@ -358,14 +429,14 @@ mod tests {
         huge.transitions[0].reward = 1e30;
         let stranger = batch(7, 0);
         for b in [&nan, &huge, &stranger] {
-            assert_eq!(i.insert(b, &mut r, 1.0, 0), 0);
+            assert_eq!(i.insert(b, Transport::SharedMemory, &mut r, 1.0, 0), 0);
         }
         assert_eq!(r.len(), 0, "nothing was inserted");
         assert!(i.delivery().is_empty(), "no counter was touched");
         let rej = i.rejected();
         assert_eq!((rej["non_finite"], rej["out_of_range"], rej["actor"]), (1, 1, 1));
         // The same actor's real batch 0 is still taken.
-        assert_eq!(i.insert(&batch(1, 0), &mut r, 1.0, 0), 4);
+        assert_eq!(i.insert(&batch(1, 0), Transport::SharedMemory, &mut r, 1.0, 0), 4);
     }
 
     #[test]
@@ -382,10 +453,10 @@ mod tests {
             EpisodeSummary { hit_obstacle: 3, ..good },
         ];
         for e in &forged {
-            i.episode(e, &mut metrics, &path).unwrap();
+            i.episode(e, Transport::SharedMemory, &mut metrics, &path).unwrap();
         }
         assert_eq!(i.episodes, 0);
-        i.episode(&good, &mut metrics, &path).unwrap();
+        i.episode(&good, Transport::SharedMemory, &mut metrics, &path).unwrap();
         assert_eq!(i.episodes, 1);
         let rej = i.rejected();
         assert_eq!(rej.values().sum::<u64>(), 4, "{rej:?}");

@@ -24,17 +24,22 @@ pub enum Rejection {
     /// counter past batches still on their way.
     #[error("a sequence number beyond the window")]
     Sequence,
+    /// An actor process that the other transport carries: local and remote senders never
+    /// share a counter.
+    #[error("an actor process the other transport carries")]
+    Transport,
 }
 
 impl Rejection {
     /// Every cause, in the order `learner.json` lists them.
-    pub const ALL: [Rejection; 6] = [
+    pub const ALL: [Rejection; 7] = [
         Rejection::Count,
         Rejection::NonFinite,
         Rejection::OutOfRange,
         Rejection::Flag,
         Rejection::Actor,
         Rejection::Sequence,
+        Rejection::Transport,
     ];
 
     /// Its name in `learner.json`.
@@ -46,6 +51,7 @@ impl Rejection {
             Rejection::Flag => "flag",
             Rejection::Actor => "actor",
             Rejection::Sequence => "sequence",
+            Rejection::Transport => "transport",
         }
     }
 }
