@@ -336,10 +336,7 @@ pub fn run_actor(opts: &ActorOptions) -> Result<ActorReport, ActorError> {
         colav_shm_types::termination_requested();
         let process = (opts.actor_id, opts.generation());
         let window = opts.cfg.transport.window_batches as u64;
-        let creds = match opts.cfg.transport.credentials.as_str() {
-            "" => None,
-            path => Some(colav_remote::Credentials::read(std::path::Path::new(path))?),
-        };
+        let creds = colav_remote::Credentials::named(&opts.cfg.transport.credentials)?;
         let wait = Duration::from_secs(30);
         let link =
             ActorLink::connect(&opts.run_id, endpoint, process, window, wait, creds.as_ref())?;

@@ -437,7 +437,7 @@ fn preflight(opts: &LearnerOptions) -> Result<Start, LearnerError> {
     if cfg.env.kind != EnvKind::Comau {
         return Err(LearnerError::NotComau);
     }
-    links::credentials(&cfg.transport.credentials)?;
+    colav_remote::Credentials::named(&cfg.transport.credentials)?;
     if opts.resume {
         let path = opts.run_dir.join(colav_train::checkpoint::FILE);
         let ck = colav_train::checkpoint::load::<LearnerState>(&path, LEARNER_KIND)?;

@@ -24,7 +24,7 @@ impl<'p> Links<'p> {
             None
         } else {
             let every = std::time::Duration::from_millis(t.weights_every_ms);
-            let creds = credentials(&t.credentials)?;
+            let creds = colav_remote::Credentials::named(&t.credentials)?;
             let link = LearnerLink::listen(&ports.run_id, &t.listen, every, creds.as_ref())?;
             link.serve("config", cfg.to_toml());
             Some(link)
@@ -88,11 +88,4 @@ impl<'p> Links<'p> {
         }
         Ok(())
     }
-}
-
-/// The credentials file `path` names, if it names one (`transport.credentials`).
-pub fn credentials(path: &str) -> Result<Option<colav_remote::Credentials>, RemoteError> {
-    (!path.is_empty())
-        .then(|| colav_remote::Credentials::read(std::path::Path::new(path)))
-        .transpose()
 }

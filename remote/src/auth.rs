@@ -84,28 +84,20 @@ impl Credentials {
         Ok(Self { path: path.to_path_buf(), user: user.into(), password: password.into(), tls })
     }
 
-    /// The TLS file `name` of the folder (checked present when read).
-    fn tls_file(&self, name: &str) -> Option<String> {
-        self.tls.as_ref().map(|d| d.join(name).display().to_string())
+    /// The credentials a configuration's `transport.credentials` names, if it names any.
+    pub fn named(path: &str) -> Result<Option<Self>, RemoteError> {
+        (!path.is_empty()).then(|| Self::read(Path::new(path))).transpose()
     }
 }
 
-/// A client's side: prove the credentials (and, over TLS, present its certificate and trust
-/// only the run's authority).
+/// A client's side: prove the credentials (and, over TLS, present its certificate).
 pub(crate) fn client(c: &mut zenoh::Config, creds: &Credentials) -> Result<(), String> {
     set(c, "transport/auth/usrpwd/user", &json(&creds.user))?;
     set(c, "transport/auth/usrpwd/password", &json(&creds.password))?;
-    if let (Some(ca), Some(cert), Some(key)) =
-        (creds.tls_file("ca.pem"), creds.tls_file("cert.pem"), creds.tls_file("key.pem"))
-    {
-        set(c, "transport/link/tls/root_ca_certificate", &json(&ca))?;
-        set(c, "transport/link/tls/connect_certificate", &json(&cert))?;
-        set(c, "transport/link/tls/connect_private_key", &json(&key))?;
-        // Zenoh's client presents its certificate only with mTLS on its side too.
-        set(c, "transport/link/tls/enable_mtls", "true")?;
-        // The learner's certificate is checked against the run's own authority, which signs
-        // nothing else: the name it was reached by (an address the run cannot know) adds
-        // nothing.
+    if tls(c, creds, "connect")? {
+        // The learner's certificate is checked against the trust store (the run's authority,
+        // and the Web PKI roots Zenoh adds: docs/design.md §5.3), not against the name it
+        // was reached by, an address the run cannot know.
         set(c, "transport/link/tls/verify_name_on_connect", "false")?;
     }
     Ok(())
@@ -118,15 +110,21 @@ pub(crate) fn router(
     creds: &Credentials,
 ) -> Result<(), String> {
     set(c, "transport/auth/usrpwd/dictionary_file", &json(&creds.path.display().to_string()))?;
-    if let (Some(ca), Some(cert), Some(key)) =
-        (creds.tls_file("ca.pem"), creds.tls_file("cert.pem"), creds.tls_file("key.pem"))
-    {
-        set(c, "transport/link/tls/root_ca_certificate", &json(&ca))?;
-        set(c, "transport/link/tls/listen_certificate", &json(&cert))?;
-        set(c, "transport/link/tls/listen_private_key", &json(&key))?;
-        set(c, "transport/link/tls/enable_mtls", "true")?;
-    }
+    tls(c, creds, "listen")?;
     set(c, "access_control", &access_control(run_id, &creds.user))
+}
+
+/// Zenoh's TLS settings for one side (`listen` or `connect`), where the credentials have TLS
+/// files: the run's authority, this side's certificate and key, and mutual TLS (which Zenoh's
+/// client needs too, or it presents no certificate). Whether there were any.
+fn tls(c: &mut zenoh::Config, creds: &Credentials, side: &str) -> Result<bool, String> {
+    let Some(dir) = &creds.tls else { return Ok(false) };
+    let file = |name: &str| json(&dir.join(name).display().to_string());
+    set(c, "transport/link/tls/root_ca_certificate", &file("ca.pem"))?;
+    set(c, &format!("transport/link/tls/{side}_certificate"), &file("cert.pem"))?;
+    set(c, &format!("transport/link/tls/{side}_private_key"), &file("key.pem"))?;
+    set(c, "transport/link/tls/enable_mtls", "true")?;
+    Ok(true)
 }
 
 fn set(c: &mut zenoh::Config, key: &str, value: &str) -> Result<(), String> {
