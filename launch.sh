@@ -5,7 +5,7 @@
 #   ./launch.sh --actors N [--setting i..v] [--episodes N] [--seed S] [--config FILE]
 #               [--set section.key=value ...] [--run DIR] [--max-seconds S] [--no-eval]
 #               [--init-model FILE [--keep-optimizer]] [--init-replay FILE ...] [--until-solved]
-#               [--listen tcp/ADDR:PORT [--remote-actors M] [--insecure]]
+#               [--listen tcp/ADDR:PORT [--remote-actors M] [--learner-name NAME ...] [--insecure]]
 #   ./launch.sh --resume DIR [--actors N] [--episodes N] [--max-seconds S] [--no-eval]
 #
 # --episodes counts the episodes of all actors together (default run.episodes = 650, the paper's
@@ -21,18 +21,21 @@
 # N+M-1) count toward the run's goodbyes: start them there with scripts/remote-actors.sh, whose
 # command line this prints. The run gets its own credentials and TLS certificates
 # (scripts/remote-credentials.sh: RUN/remote/learner and RUN/remote/actor) and listens on TLS:
-# only actors that prove them may connect; copy RUN/remote/actor to the other hosts.
+# only actors that prove them may connect; copy RUN/remote/actor to the other hosts. Actors
+# check that the learner's certificate names the address they connect to: ADDR, or for a
+# wildcard (0.0.0.0, [::]) this host's names and addresses; --learner-name adds one (a name or
+# address the actors reach this host by through a relay, NAT or DNS).
 # --insecure listens without them, which beyond loopback lets anyone who reaches the port in.
 set -euo pipefail
 cd "$(dirname "$0")"
 
 actors="" run="" resume="" evaluate=1 listen="" remote=0 insecure=0
-cfg_args=() learner_args=() init_args=() episodes=()
-usage() { sed -n '2,24p' "$0" | sed 's/^# \{0,1\}//'; }
+cfg_args=() learner_args=() init_args=() episodes=() names=()
+usage() { sed -n '2,27p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --actors|--setting|--episodes|--seed|--config|--set|--run|--max-seconds|--init-model|\
-    --init-replay|--resume|--listen|--remote-actors)
+    --init-replay|--resume|--listen|--remote-actors|--learner-name)
       if [ $# -lt 2 ]; then echo "launch.sh: $1 needs a value" >&2; usage >&2; exit 2; fi ;;&
     --actors) actors="$2"; shift 2 ;;
     --setting) cfg_args+=(--setting "$2"); shift 2 ;;
@@ -50,6 +53,7 @@ while [ $# -gt 0 ]; do
     --until-solved) cfg_args+=(--set run.until_solved=true); shift ;;
     --listen) listen="$2"; cfg_args+=(--set "transport.listen=$2"); shift 2 ;;
     --remote-actors) remote="$2"; shift 2 ;;
+    --learner-name) names+=("$2"); shift 2 ;;
     --insecure) insecure=1; cfg_args+=(--set transport.insecure=true); shift ;;
     -h|--help) usage; exit 0 ;;
     *) echo "launch.sh: unknown option '$1'" >&2; usage >&2; exit 2 ;;
@@ -72,6 +76,9 @@ fi
 actors="${actors:-2}"
 case "$actors" in ''|*[!0-9]*|0) echo "launch.sh: --actors must be a positive number" >&2; exit 2 ;; esac
 case "$remote" in ''|*[!0-9]*) echo "launch.sh: --remote-actors must be a number" >&2; exit 2 ;; esac
+if [ ${#names[@]} -gt 0 ] && [ -z "$listen" ]; then
+  echo "launch.sh: --learner-name names this host in the certificate of a run that listens (--listen)" >&2; exit 2
+fi
 if [ "$remote" -gt 0 ] && [ -z "$listen" ]; then
   echo "launch.sh: --remote-actors needs --listen tcp/ADDR:PORT for them to connect to" >&2; exit 2
 fi
@@ -93,11 +100,19 @@ run_id="$(date -u +%Y%m%d-%H%M%S)-$$"
 run="${run:-runs/$run_id}"
 # A listening run gets credentials and TLS certificates of its own (made aside until the run
 # directory exists), and its endpoint becomes TLS.
-creds_args=() creds=""
+creds_args=() creds="" host=THIS_HOST
+if [ -n "$listen" ]; then
+  addr="${listen#*/}" && addr="${addr%:*}" && addr="${addr#[}" && addr="${addr%]}"
+  case "$addr" in
+    0.0.0.0|::|"") read -ra here <<< "$(hostname -I 2>/dev/null || true)"
+                   names+=(localhost 127.0.0.1 ::1 "$(hostname)" "${here[@]}") ;;
+    *) names+=("$addr") host="${listen#*/}" && host="${host%:*}" ;;
+  esac
+fi
 if [ -n "$listen" ] && [ "$insecure" = 0 ] && [ -z "$resume" ]; then
   creds="$(mktemp -d)"
   trap 'rm -rf "$creds"' EXIT
-  scripts/remote-credentials.sh "$creds/remote"
+  scripts/remote-credentials.sh "$creds/remote" "${names[@]}"
   listen="tls/${listen#*/}"
   creds_args=(--set "transport.listen=$listen" --set "transport.credentials=$creds/remote/learner/credentials")
 fi
@@ -127,9 +142,9 @@ if [ -n "$listen" ]; then
   secret="$(sed -n 's/^credentials = "\(.*\)"$/\1/p' "$run/config.toml")"
   if [ -n "$secret" ]; then
     access="$(dirname "$(dirname "$secret")")/actor"
-    echo "remote actors: copy the folder $access to each other host (it admits them), then there: scripts/remote-actors.sh --connect ${listen%%/*}/THIS_HOST:${listen##*:} --run-id $run_id --first-id $actors --actors ${remote:-1} --credentials $access/credentials"
+    echo "remote actors: copy the folder $access to each other host (it admits them), then there: scripts/remote-actors.sh --connect ${listen%%/*}/$host:${listen##*:} --run-id $run_id --first-id $actors --actors ${remote:-1} --credentials $access/credentials"
   else
-    echo "remote actors (no credentials: anyone who reaches the port is let in): on each other host, scripts/remote-actors.sh --connect tcp/THIS_HOST:${listen##*:} --run-id $run_id --first-id $actors --actors ${remote:-1}"
+    echo "remote actors (no credentials: anyone who reaches the port is let in): on each other host, scripts/remote-actors.sh --connect tcp/$host:${listen##*:} --run-id $run_id --first-id $actors --actors ${remote:-1}"
   fi
 fi
 

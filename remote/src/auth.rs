@@ -95,10 +95,10 @@ pub(crate) fn client(c: &mut zenoh::Config, creds: &Credentials) -> Result<(), S
     set(c, "transport/auth/usrpwd/user", &json(&creds.user))?;
     set(c, "transport/auth/usrpwd/password", &json(&creds.password))?;
     if tls(c, creds, "connect")? {
-        // The learner's certificate is checked against the trust store (the run's authority,
-        // and the Web PKI roots Zenoh adds: docs/design.md §5.3), not against the name it
-        // was reached by, an address the run cannot know.
-        set(c, "transport/link/tls/verify_name_on_connect", "false")?;
+        // The learner's certificate must be the run authority's and name the address it was
+        // reached by (scripts/remote-credentials.sh names the listen address, or this host's
+        // for a wildcard, and each --learner-name): docs/design.md §5.3.
+        set(c, "transport/link/tls/verify_name_on_connect", "true")?;
     }
     Ok(())
 }

@@ -73,12 +73,14 @@ fn only_sessions_that_prove_the_credentials_get_in_and_none_poses_as_the_learner
     assert!(actor.learner_present());
 }
 
-/// A run's credentials folder, as scripts/remote-credentials.sh makes it.
-fn access(dir: &Path, name: &str) -> std::path::PathBuf {
+/// A run's credentials folder, as scripts/remote-credentials.sh makes it, its learner's
+/// certificate naming `names`.
+fn access(dir: &Path, name: &str, names: &[&str]) -> std::path::PathBuf {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
     let out = dir.join(name);
     let ok = std::process::Command::new(root.join("scripts/remote-credentials.sh"))
         .arg(&out)
+        .args(names)
         .status()
         .unwrap()
         .success();
@@ -89,7 +91,8 @@ fn access(dir: &Path, name: &str) -> std::path::PathBuf {
 #[test]
 fn over_tls_only_the_runs_own_certificates_and_password_get_in() {
     let dir = tempfile::tempdir().unwrap();
-    let (mine, other) = (access(dir.path(), "mine"), access(dir.path(), "other"));
+    let (mine, other) =
+        (access(dir.path(), "mine", &["127.0.0.1"]), access(dir.path(), "other", &["127.0.0.1"]));
     let read = |p: std::path::PathBuf| Credentials::read(&p.join("credentials")).unwrap();
     let learner_side = read(mine.join("learner"));
     assert!(learner_side.tls.is_some(), "the TLS files beside the credentials are found");
@@ -112,6 +115,14 @@ fn over_tls_only_the_runs_own_certificates_and_password_get_in() {
     let ours = read(mine.join("actor"));
     let docs = colav_remote::fetch(run, &at, &["config"], Duration::from_secs(10), Some(&ours));
     assert_eq!(docs.unwrap(), ["over TLS"]);
+    drop(learner);
+    // The run's own files, but a learner certificate that names another address than the one
+    // the actor reached it by: the actor refuses it (it could be anyone's with that cert).
+    let misnamed = access(dir.path(), "misnamed", &["192.0.2.1", "elsewhere.example"]);
+    let at = endpoint(2).replace("tcp/", "tls/");
+    let learner = LearnerLink::listen(run, &at, Duration::ZERO, Some(&read(misnamed.join("learner"))));
+    learner.unwrap().serve("config", "over TLS".into());
+    assert!(colav_remote::fetch(run, &at, &["config"], short, Some(&read(misnamed.join("actor")))).is_err());
     // Half the TLS files: refused when read, naming what is missing.
     std::fs::remove_file(mine.join("actor/key.pem")).unwrap();
     let e = Credentials::read(&mine.join("actor/credentials")).unwrap_err().to_string();

@@ -16,13 +16,16 @@ fn endpoint(ip: &str, port: u16) -> String {
 }
 
 /// The run's credentials file in `dir` for `side` ("learner" or "actor"), with its TLS files
-/// beside it: made on first use by scripts/remote-credentials.sh, as launch.sh makes them.
+/// beside it: made on first use by scripts/remote-credentials.sh, as launch.sh makes them,
+/// the learner's certificate naming its address and the relay's (the actors' side) that the
+/// slow-link test reaches it by.
 fn creds(dir: &Path, side: &str) -> String {
     let access = dir.join("remote");
     if !access.exists() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
         let ok = std::process::Command::new(root.join("scripts/remote-credentials.sh"))
             .arg(&access)
+            .args([Hosts::LEARNER_IP, Hosts::ACTORS_IP])
             .status()
             .expect("scripts/remote-credentials.sh runs")
             .success();
