@@ -133,10 +133,8 @@ else
     creds_args=(--set "transport.listen=$listen" --set "transport.credentials=$at/learner/credentials")
   fi
 fi
-# One resolved configuration for every process of the run.
-resolved="$("$bin" config "${cfg_args[@]}" "${episodes[@]}" --set "actors.count=$((actors + remote))" "${creds_args[@]}")"
-# Written whole, then renamed: an existing config.toml is never left truncated.
-printf '%s\n' "$resolved" > "$run/config.toml.tmp" && mv "$run/config.toml.tmp" "$run/config.toml"
+# One resolved configuration for every process of the run, in its config.toml.
+"$bin" config --run "$run" "${cfg_args[@]}" "${episodes[@]}" --set "actors.count=$((actors + remote))" "${creds_args[@]}"
 echo "run $run_id in $run ($actors actors)"
 if [ -n "$listen" ]; then
   secret="$(sed -n 's/^credentials = "\(.*\)"$/\1/p' "$run/config.toml")"
@@ -210,9 +208,7 @@ if [ "$status" -ne 0 ]; then
 fi
 solved="$(sed -n 's/^ *"solved_at_episode": \([0-9]*\),*$/\1/p' "$run/learner.json")"
 [ -n "$solved" ] && echo "solved on the stop episodes after episode $solved, $(sed -n 's/^ *"solved_at_seconds": \([0-9.]*\),*$/\1/p' "$run/learner.json") s of training"
-if [ "$evaluate" = 1 ]; then
-  "$bin" eval --model "$run/model.safetensors" --json > "$run/eval.json"
-  "$bin" eval --model "$run/model.safetensors"
-fi
-"$bin" plot "$run" > /dev/null && echo "plots: $run/training.png"
-echo "run directory: $run"
+# The final policy on the evaluation episodes (eval.json) and the plots.
+finish_args=()
+[ "$evaluate" = 1 ] || finish_args=(--no-eval)
+"$bin" finish "$run" "${finish_args[@]}"

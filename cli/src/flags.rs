@@ -22,7 +22,14 @@ pub(crate) struct Cli {
 #[derive(Subcommand)]
 pub(crate) enum Command {
     /// Print the resolved configuration as TOML (defaults, then --config, then --set).
-    Config(ConfigArgs),
+    Config {
+        #[command(flatten)]
+        cfg: ConfigArgs,
+        /// Write it to DIR/config.toml instead (atomically: an old one is never left
+        /// truncated), as launch.sh does for every process of a run to read.
+        #[arg(long, value_name = "DIR")]
+        run: Option<PathBuf>,
+    },
     /// Evaluate a classic controller on the fixed, seeded evaluation episodes.
     Baseline(BaselineArgs),
     /// Train NAF in one process, the paper's Algorithm 1 (one env, one update per step).
@@ -33,6 +40,16 @@ pub(crate) enum Command {
     Learner(LearnerArgs),
     /// An actor process of the actor-learner system (launch.sh starts them).
     Actor(ActorArgs),
+    /// Finish a run as every training does at its end: its model on the evaluation episodes
+    /// (printed, and written to RUN/eval.json) and its plots (RUN/training.png). launch.sh
+    /// and train-sync run it; after --no-eval or an interrupted run, run it yourself.
+    Finish {
+        /// The run directory.
+        run: PathBuf,
+        /// Only the plots.
+        #[arg(long)]
+        no_eval: bool,
+    },
     /// Draw PNG charts of runs: each run's training (return and TD loss per episode, raw and
     /// smoothed) and learning curve; with several runs, their curves on one chart, grouped by
     /// name without a trailing -s<seed>, with the mean and spread over seeds; with --trace, one

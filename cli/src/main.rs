@@ -48,7 +48,10 @@ fn main() {
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Config(args) => print!("{}", args.resolve()?.to_toml()),
+        Command::Config { cfg, run: None } => print!("{}", cfg.resolve()?.to_toml()),
+        Command::Config { cfg, run: Some(dir) } => {
+            colav_run::RunDir::new(dir).write_config(cfg.resolve()?.config())?
+        }
         Command::Baseline(args) => baseline(args)?,
         Command::TrainSync(args) => train_sync(args)?,
         Command::Eval(args) => eval(args)?,
@@ -73,6 +76,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench { what: BenchCommand::Checkpoint { transitions, repeats, dir, json } } => {
             bench_checkpoint(transitions, repeats, &dir, json)?
         }
+        Command::Finish { run, no_eval } => finish(&run, no_eval)?,
         Command::Plot(args) => plot(args)?,
         Command::Render(args) => render(args)?,
         Command::View(args) => view(args)?,
@@ -110,7 +114,7 @@ fn plot(args: PlotArgs) -> Result<()> {
         let parent = args.runs[0].parent().unwrap_or(std::path::Path::new("."));
         let dir = args.out.as_deref().unwrap_or(parent);
         let with_curve: Vec<PathBuf> =
-            args.runs.iter().filter(|r| r.join("eval_curve.csv").exists()).cloned().collect();
+            args.runs.iter().filter(|r| r.join(colav_run::EVAL_CURVE).exists()).cloned().collect();
         anyhow::ensure!(!with_curve.is_empty(), "no run has an eval_curve.csv to compare");
         made.push(colav_plot::compare(&colav_plot::group(&with_curve), &dir.join("compare.png"))?);
     }
@@ -204,7 +208,7 @@ fn view(args: ViewArgs) -> Result<()> {
                 Pilot::Naf { name, policy: Some(Box::new(args.weights.of(&model))), version };
             (base, vec![pilot], None, Some(model))
         } else if let Some(run) = &args.run {
-            let file = run.join("config.toml");
+            let file = run.join(colav_run::CONFIG);
             anyhow::ensure!(run.is_dir(), "--run {}: no such run directory", run.display());
             let base = if file.exists() { Config::from_file(&file)? } else { Config::default() };
             let name = format!("NAF following {}", run.display());
@@ -422,7 +426,8 @@ fn train_sync(args: TrainSyncArgs) -> Result<()> {
     finish_train_sync(&summary, &dir, args.no_eval)
 }
 
-/// After train-sync: the summary logged and written, the final policy evaluated.
+/// After train-sync: the summary logged (train-sync wrote it to train.json), then the run
+/// finished as every training is.
 fn finish_train_sync(
     summary: &colav_train::TrainSummary,
     dir: &std::path::Path,
@@ -436,20 +441,25 @@ fn finish_train_sync(
         last_10_return = summary.last_returns,
         "train-sync done"
     );
-    let summary_path = dir.join("train.json");
-    std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)?)
-        .with_context(|| format!("cannot write {}", summary_path.display()))?;
+    finish(dir, no_eval)
+}
+
+/// What every training does at its end (train-sync here, launch.sh through `colav finish`):
+/// unless `no_eval`, the final policy on the evaluation episodes, printed and written to
+/// `eval.json`; then the run's plots.
+fn finish(dir: &std::path::Path, no_eval: bool) -> Result<()> {
+    let run = colav_run::RunDir::new(dir);
     if !no_eval {
-        let model = colav_naf::model::Model::load(&dir.join("model.safetensors"))?;
+        let model = colav_naf::model::Model::load(&run.file(colav_run::MODEL))?;
         let cfg = match model.config() {
             Some(c) => colav_episode::validate(c?)?,
             None => anyhow::bail!("{}: the model names no configuration", dir.display()),
         };
-        let text = evaluate_model(&cfg, &model, dir)?;
-        print!("{text}");
+        print!("{}", evaluate_model(&cfg, &model, &run)?);
     }
     for p in colav_plot::run_plots(dir, dir)? {
         tracing::info!(file = %p.display(), "plot written");
+        println!("plot: {}", p.display());
     }
     println!("run directory: {}", dir.display());
     Ok(())
@@ -506,27 +516,26 @@ fn eval(args: EvalArgs) -> Result<()> {
 fn evaluate_model(
     cfg: &Config,
     model: &colav_naf::model::Model,
-    dir: &std::path::Path,
+    run: &colav_run::RunDir,
 ) -> Result<String> {
     let mut policy = Weights::Average.of(model);
     let (episodes, seed) = (cfg.run.eval_episodes, cfg.run.eval_seed);
-    let path = dir.join("eval.json");
-    let (text, json) = match cfg.env.kind {
+    let name = colav_run::EVAL_SUMMARY;
+    Ok(match cfg.env.kind {
         EnvKind::Comau => {
             let r = colav_eval::evaluate_policy(cfg, &mut policy, "model", episodes, seed, None)?;
-            (r.to_text(), r.to_json())
+            run.write_json(name, &r)?;
+            r.to_text()
         }
         EnvKind::Pendulum => {
             let r = colav_eval::evaluate_returns(cfg, &mut policy, episodes, seed)?;
-            let text = format!(
+            run.write_json(name, &r)?;
+            format!(
                 "greedy evaluation, {} episodes (seed {}): mean return {:.1}\n",
                 r.episodes, r.seed, r.mean_return
-            );
-            (text, serde_json::to_string_pretty(&r)?)
+            )
         }
-    };
-    std::fs::write(&path, &json).with_context(|| format!("cannot write {}", path.display()))?;
-    Ok(text)
+    })
 }
 
 fn learner(args: LearnerArgs) -> Result<()> {

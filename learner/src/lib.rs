@@ -17,7 +17,7 @@ use colav_naf::Naf;
 use colav_shm_types::{Control, Domain, HEARTBEAT, Limits, ShmError, WeightsHeader, port_err};
 use colav_train::Sgd;
 use colav_train::checkpoint::{ActorResume, CheckpointError, LEARNER_KIND};
-use colav_train::metrics::{LearnerRow, Metrics};
+use colav_run::{LearnerRow, Metrics, RunDir};
 use colav_train::progress::Progress;
 use colav_train::replay::Replay;
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -137,7 +137,7 @@ pub enum LearnerError {
     Replay(#[from] colav_train::replay::file::ReplayFileError),
     /// The run directory could not be started.
     #[error(transparent)]
-    RunDir(#[from] colav_train::metrics::RunDirError),
+    RunDir(#[from] colav_run::RunDirError),
     /// A checkpoint could not be written or read.
     #[error(transparent)]
     Checkpoint(#[from] CheckpointError),
@@ -300,17 +300,17 @@ struct Snapshot {
 impl Snapshot {
     /// Writes `checkpoint.safetensors`, then `model.safetensors` (what evaluation and a viewer
     /// read), each atomically.
-    fn write(&self, dir: &Path) -> Result<(), LearnerError> {
-        let path = dir.join(colav_train::checkpoint::FILE);
+    fn write(&self, dir: &RunDir) -> Result<(), LearnerError> {
+        let path = dir.file(colav_run::CHECKPOINT);
         colav_train::checkpoint::save(&path, LEARNER_KIND, &self.model, &self.replay, &self.state)?;
-        self.model.save(&dir.join("model.safetensors"))?;
+        self.model.save(&dir.file(colav_run::MODEL))?;
         Ok(())
     }
 }
 
 /// Writes checkpoints on a thread of their own, one at a time; a failed write ends the run.
 struct CheckpointWriter {
-    dir: PathBuf,
+    dir: RunDir,
     job: Option<std::thread::JoinHandle<Result<(), LearnerError>>>,
 }
 
@@ -378,24 +378,23 @@ impl RowStats {
 
 /// The run directory's files as the learner writes them.
 struct RunFiles {
-    dir: PathBuf,
+    dir: RunDir,
     metrics: Metrics,
     metrics_path: PathBuf,
 }
 
 impl RunFiles {
     fn create(dir: &Path, cfg: &Config) -> Result<Self, LearnerError> {
-        let (metrics, metrics_path) = colav_train::metrics::create_run(dir, cfg)?;
-        Ok(Self { dir: dir.to_path_buf(), metrics, metrics_path })
+        let dir = RunDir::new(dir);
+        let metrics = dir.create(cfg)?;
+        Ok(Self { metrics_path: dir.file(colav_run::METRICS), dir, metrics })
     }
 
     /// A resumed run's files: `metrics.csv` cut back to what the checkpoint covers.
     fn reopen(dir: &Path, cfg: &Config, state: &LearnerState) -> Result<Self, LearnerError> {
-        colav_train::metrics::write_config(dir, cfg)?;
-        let metrics_path = dir.join("metrics.csv");
-        let metrics = Metrics::reopen(&metrics_path, state.metrics_bytes, state.metrics_seconds)
-            .map_err(io(&metrics_path))?;
-        Ok(Self { dir: dir.to_path_buf(), metrics, metrics_path })
+        let dir = RunDir::new(dir);
+        let metrics = dir.reopen(cfg, state.metrics_bytes, state.metrics_seconds)?;
+        Ok(Self { metrics_path: dir.file(colav_run::METRICS), dir, metrics })
     }
 
     fn learner_row(&mut self, row: &LearnerRow) -> Result<(), LearnerError> {
@@ -439,7 +438,7 @@ fn preflight(opts: &LearnerOptions) -> Result<Start, LearnerError> {
     }
     colav_remote::Credentials::named(&cfg.transport.credentials)?;
     if opts.resume {
-        let path = opts.run_dir.join(colav_train::checkpoint::FILE);
+        let path = opts.run_dir.join(colav_run::CHECKPOINT);
         let ck = colav_train::checkpoint::load::<LearnerState>(&path, LEARNER_KIND)?;
         colav_train::check_trains(&ck.model, cfg)?;
         if ck.state.episodes >= cfg.run.episodes as u64 {
@@ -450,7 +449,7 @@ fn preflight(opts: &LearnerOptions) -> Result<Start, LearnerError> {
         }
         Ok(Start::Resume(ck))
     } else {
-        colav_train::metrics::check_fresh(&opts.run_dir)?;
+        RunDir::new(&opts.run_dir).check_fresh()?;
         Ok(Start::Fresh(opts.init.load(cfg)?))
     }
 }
@@ -621,7 +620,7 @@ impl Clock {
             beat: Beat { n: 0, pid: std::process::id() },
             rows: RowStats::new(),
             progress: Progress::new(cfg.run.episodes as u64, progress).resumed(resumed_at),
-            writer: CheckpointWriter { dir: dir.to_path_buf(), job: None },
+            writer: CheckpointWriter { dir: RunDir::new(dir), job: None },
             stop_check: StopCheck {
                 next: resumed_at + cfg.run.eval_every as u64,
                 seconds: 0.0,
@@ -810,7 +809,7 @@ fn finish(
     snap.write(&files.dir)?;
     colav_train::replay::file::save(
         &snap.replay,
-        &files.dir.join("replay.safetensors"),
+        &files.dir.file(colav_run::REPLAY),
         &colav_train::replay::file::run_metadata(cfg),
     )?;
     let summary = LearnerSummary {
@@ -829,8 +828,6 @@ fn finish(
         solved_at_seconds: clock.stop_check.solved.map(|s| s.1),
         stop_check_seconds: clock.stop_check.seconds,
     };
-    let path = files.dir.join("learner.json");
-    let json = serde_json::to_string_pretty(&summary).expect("a summary serialises");
-    std::fs::write(&path, json).map_err(io(&path))?;
+    files.dir.write_json(colav_run::LEARNER_SUMMARY, &summary)?;
     Ok(summary)
 }

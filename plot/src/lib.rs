@@ -338,7 +338,7 @@ fn window_for(n: usize) -> usize {
 
 /// `training.png` of a run: episode return and mean loss per episode, raw and smoothed.
 pub fn training(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
-    let m = data::Metrics::read(&run.join("metrics.csv"))?;
+    let m = data::Metrics::read(&run.join(colav_run::METRICS))?;
     let returns = m.returns();
     let loss = m.loss_by_episode();
     let name = name_of(run);
@@ -385,7 +385,7 @@ pub fn training(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
             legend: SeriesLabelPosition::UpperRight,
         },
     ];
-    let path = out.join("training.png");
+    let path = out.join(colav_run::TRAINING_PLOT);
     chart(&path, &panels)?;
     Ok(path)
 }
@@ -393,7 +393,7 @@ pub fn training(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
 /// `eval_curve.png` of a run that has an evaluation curve: reach and collision rate of the
 /// greedy policy against training episodes.
 pub fn eval_curve(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
-    let c = Curve::read(&run.join("eval_curve.csv"))?;
+    let c = Curve::read(&run.join(colav_run::EVAL_CURVE))?;
     let name = name_of(run);
     let (reach, coll) = (c.column("reach_rate")?, c.column("collision_rate")?);
     let panels = [Panel {
@@ -411,7 +411,7 @@ pub fn eval_curve(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
         marks: vec![],
         legend: SeriesLabelPosition::MiddleRight,
     }];
-    let path = out.join("eval_curve.png");
+    let path = out.join(colav_run::EVAL_CURVE_PLOT);
     chart(&path, &panels)?;
     Ok(path)
 }
@@ -420,7 +420,7 @@ pub fn eval_curve(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
 /// has an evaluation curve.
 pub fn run_plots(run: &Path, out: &Path) -> Result<Vec<PathBuf>, PlotError> {
     let mut made = vec![training(run, out)?];
-    if run.join("eval_curve.csv").exists() {
+    if run.join(colav_run::EVAL_CURVE).exists() {
         made.push(eval_curve(run, out)?);
     }
     Ok(made)
@@ -500,7 +500,7 @@ pub fn compare(groups: &[(String, Vec<PathBuf>)], path: &Path) -> Result<PathBuf
     for (label, runs) in groups {
         let curves: Vec<Curve> = runs
             .iter()
-            .map(|r| Curve::read(&r.join("eval_curve.csv")))
+            .map(|r| Curve::read(&r.join(colav_run::EVAL_CURVE)))
             .collect::<Result<_, _>>()?;
         let name =
             format!("{label} ({} seed{})", runs.len(), if runs.len() == 1 { "" } else { "s" });

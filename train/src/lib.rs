@@ -5,7 +5,6 @@
 
 pub mod acting;
 pub mod checkpoint;
-pub mod metrics;
 pub mod noise;
 pub mod progress;
 pub mod replay;
@@ -40,7 +39,7 @@ pub enum TrainError {
     Replay(#[from] replay::file::ReplayFileError),
     /// The run directory could not be started.
     #[error(transparent)]
-    RunDir(#[from] metrics::RunDirError),
+    RunDir(#[from] colav_run::RunDirError),
     /// A checkpoint could not be written or read.
     #[error(transparent)]
     Checkpoint(#[from] checkpoint::CheckpointError),

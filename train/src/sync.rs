@@ -12,7 +12,7 @@ use colav_episode::{EpisodeStats, Flow, run_episode};
 use colav_naf::Naf;
 
 use crate::acting::{Explorer, NafActor, VariableClient};
-use crate::metrics::{EpisodeRow, LearnerRow, Metrics};
+use colav_run::{EVAL_CURVE, EpisodeRow, LearnerRow, MODEL, Metrics, REPLAY, RunDir, metrics};
 use crate::progress::Progress;
 use crate::replay::ReplayAdder;
 use crate::seeds::ActingSeeds;
@@ -133,7 +133,8 @@ pub const CHECKPOINT_KIND: &str = "train-sync";
 
 /// Trains with `cfg` into `run_dir` (created if needed), starting from `init`'s files if any:
 /// `config.toml`, `metrics.csv`, `eval_curve.csv`, `checkpoint.safetensors` (every
-/// `learner.checkpoint_seconds` and at the end), `model.safetensors`, `replay.safetensors`.
+/// `learner.checkpoint_seconds` and at the end), `model.safetensors`, `replay.safetensors`,
+/// `train.json`.
 /// The transfer files are read and checked before anything is written.
 pub fn train_sync(
     cfg: &Valid,
@@ -285,15 +286,15 @@ impl SyncLoop {
         self.progress.finish();
         // The last checkpoint's model and buffer copy are also the run's model and replay files.
         let (model, image) = self.checkpoint()?;
-        model.save(&self.files.dir.join("model.safetensors"))?;
-        let replay_path = self.files.dir.join("replay.safetensors");
+        model.save(&self.files.dir.file(MODEL))?;
+        let replay_path = self.files.dir.file(REPLAY);
         crate::replay::file::save(
             &image,
             &replay_path,
             &crate::replay::file::run_metadata(&self.cfg),
         )?;
-        Ok(TrainSummary {
-            run_dir: self.files.dir.clone(),
+        let summary = TrainSummary {
+            run_dir: self.files.dir.path().to_path_buf(),
             episodes: self.episode as u32,
             steps: self.steps,
             updates: self.actor.variables.version(),
@@ -302,7 +303,9 @@ impl SyncLoop {
             resumed_at: self.resumed_at,
             solved_at_episode: self.solved.map(|s| s.0),
             solved_at_seconds: self.solved.map(|s| s.1),
-        })
+        };
+        self.files.dir.write_json(colav_run::TRAIN_SUMMARY, &summary)?;
+        Ok(summary)
     }
 
     /// The learning curve's point after every `run.eval_every` episodes and the last; with
@@ -355,7 +358,7 @@ impl SyncLoop {
             curve_bytes,
         };
         let (model, image) = (self.model(), self.actor.adder.replay.image());
-        let path = self.files.dir.join(crate::checkpoint::FILE);
+        let path = self.files.dir.file(colav_run::CHECKPOINT);
         crate::checkpoint::save(&path, CHECKPOINT_KIND, &model, &image, &state)?;
         self.last_checkpoint = Instant::now();
         Ok((model, image))
@@ -378,7 +381,7 @@ fn status(kind: EnvKind, s: &EpisodeStats, ups: f64, replay: usize) -> String {
 
 /// The files a synchronous run writes as it goes.
 struct RunFiles {
-    dir: PathBuf,
+    dir: RunDir,
     metrics: Metrics,
     metrics_path: PathBuf,
     curve: BufWriter<std::fs::File>,
@@ -387,30 +390,25 @@ struct RunFiles {
 
 impl RunFiles {
     fn create(dir: &Path, cfg: &Config) -> Result<Self, TrainError> {
-        let (metrics, metrics_path) = crate::metrics::create_run(dir, cfg)?;
-        let curve_path = dir.join("eval_curve.csv");
+        let dir = RunDir::new(dir);
+        let metrics = dir.create(cfg)?;
+        let curve_path = dir.file(EVAL_CURVE);
         let mut curve =
             BufWriter::new(std::fs::File::create(&curve_path).map_err(io_err(&curve_path))?);
         writeln!(curve, "episode,steps,updates,train_seconds,mean_return,collision_rate,reach_rate,mean_final_distance")
             .map_err(io_err(&curve_path))?;
-        Ok(Self { dir: dir.to_path_buf(), metrics, metrics_path, curve, curve_path })
+        Ok(Self { metrics_path: dir.file(colav_run::METRICS), dir, metrics, curve, curve_path })
     }
 
     /// The files of a resumed run, cut back to what the checkpoint covers (rows written after
     /// it belong to episodes that run again) and appended to; `config.toml` follows `cfg`.
     fn reopen(dir: &Path, cfg: &Config, state: &SyncState) -> Result<Self, TrainError> {
-        crate::metrics::write_config(dir, cfg)?;
-        let metrics_path = dir.join("metrics.csv");
-        let metrics = crate::metrics::Metrics::reopen(
-            &metrics_path,
-            state.metrics_bytes,
-            state.metrics_seconds,
-        )
-        .map_err(io_err(&metrics_path))?;
-        let curve_path = dir.join("eval_curve.csv");
-        let curve = crate::metrics::reopen_at(&curve_path, state.curve_bytes)
-            .map_err(io_err(&curve_path))?;
-        Ok(Self { dir: dir.to_path_buf(), metrics, metrics_path, curve, curve_path })
+        let dir = RunDir::new(dir);
+        let metrics = dir.reopen(cfg, state.metrics_bytes, state.metrics_seconds)?;
+        let curve_path = dir.file(EVAL_CURVE);
+        let curve =
+            metrics::reopen_at(&curve_path, state.curve_bytes).map_err(io_err(&curve_path))?;
+        Ok(Self { metrics_path: dir.file(colav_run::METRICS), dir, metrics, curve, curve_path })
     }
 
     /// Flushes both files; their lengths.

@@ -36,7 +36,7 @@ fn a_run_writes_its_files_and_the_model_loads() {
     }
     let metrics = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
     let lines: Vec<&str> = metrics.lines().collect();
-    assert_eq!(lines[0], colav_train::metrics::COLUMNS);
+    assert_eq!(lines[0], colav_run::metrics::COLUMNS);
     assert_eq!(lines.iter().filter(|l| l.starts_with("episode,")).count(), 4);
     assert_eq!(lines.iter().filter(|l| l.starts_with("learner,")).count(), 4);
     let width = lines[0].split(',').count();

@@ -371,7 +371,7 @@ async fn follow_run(
     weights: mpsc::Sender<Weights>,
     mut stop: watch::Receiver<bool>,
 ) {
-    let path = run.join("model.safetensors");
+    let path = run.join(colav_run::MODEL);
     let mut seen: Option<(SystemTime, u64)> = None;
     let mut every = tokio::time::interval(Duration::from_millis(500));
     loop {

@@ -67,77 +67,6 @@ pub struct LearnerRow {
     pub policy_lag: f64,
 }
 
-/// Why a run directory could not be started.
-#[derive(Debug, thiserror::Error)]
-pub enum RunDirError {
-    /// The directory already holds a run; nothing in it was touched.
-    #[error(
-        "{dir} already holds a run ({file} exists); nothing in it was changed: choose another --run, or continue it with --resume {dir}"
-    )]
-    Exists {
-        /// The directory.
-        dir: String,
-        /// The file that shows it.
-        file: &'static str,
-    },
-    /// A file could not be written.
-    #[error("cannot write {path}")]
-    Io {
-        /// The file.
-        path: String,
-        /// The cause.
-        source: std::io::Error,
-    },
-}
-
-/// Files whose presence means a directory already holds a run.
-pub const RUN_FILES: [&str; 5] = [
-    "metrics.csv",
-    "model.safetensors",
-    "replay.safetensors",
-    "learner.json",
-    crate::checkpoint::FILE,
-];
-
-/// Starts a run directory as every training does: the folder, its `config.toml` and an empty
-/// `metrics.csv`. A directory that already holds a run is refused before anything is written
-/// (a `config.toml` alone, as launch.sh writes it first, is not a run).
-pub fn create_run(
-    dir: &Path,
-    cfg: &colav_config::Config,
-) -> Result<(Metrics, std::path::PathBuf), RunDirError> {
-    check_fresh(dir)?;
-    let at = |p: &Path| {
-        let path = p.display().to_string();
-        move |source| RunDirError::Io { path, source }
-    };
-    std::fs::create_dir_all(dir).map_err(at(dir))?;
-    write_config(dir, cfg)?;
-    let metrics_path = dir.join("metrics.csv");
-    let metrics = Metrics::create(&metrics_path).map_err(at(&metrics_path))?;
-    Ok((metrics, metrics_path))
-}
-
-/// `dir` holds no run yet (it may not exist): the check [`create_run`] makes, alone, so that a
-/// caller can make it before it writes anything.
-pub fn check_fresh(dir: &Path) -> Result<(), RunDirError> {
-    match RUN_FILES.into_iter().find(|f| dir.join(f).exists()) {
-        Some(file) => Err(RunDirError::Exists { dir: dir.display().to_string(), file }),
-        None => Ok(()),
-    }
-}
-
-/// Writes `config.toml` atomically (a temporary file renamed over it), so that a failed write
-/// never leaves it truncated.
-pub fn write_config(dir: &Path, cfg: &colav_config::Config) -> Result<(), RunDirError> {
-    let (path, tmp) = (dir.join("config.toml"), dir.join("config.toml.tmp"));
-    let err = |source| RunDirError::Io { path: path.display().to_string(), source };
-    std::fs::write(&tmp, cfg.to_toml()).and_then(|()| std::fs::rename(&tmp, &path)).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        err(e)
-    })
-}
-
 /// Opens `path` for appending after cutting it back to its first `len` bytes.
 pub fn reopen_at(path: &Path, len: u64) -> std::io::Result<BufWriter<std::fs::File>> {
     let f = std::fs::OpenOptions::new().write(true).open(path)?;
@@ -154,6 +83,7 @@ pub fn reopen_at(path: &Path, len: u64) -> std::io::Result<BufWriter<std::fs::Fi
 }
 
 /// Writes `metrics.csv`.
+#[derive(Debug)]
 pub struct Metrics {
     out: BufWriter<std::fs::File>,
     start: std::time::Instant,
