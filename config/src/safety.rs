@@ -15,8 +15,14 @@ pub struct SafetyConfig {
     /// the viewer's network pilot; `colav baseline` turns it off unless asked, so that the
     /// classic controllers act as published).
     pub enabled: bool,
-    /// The clearance the filter keeps, metres.
+    /// The clearance the filter keeps from an obstacle that comes straight at the arm at full
+    /// speed, metres (see `passing_fraction`).
     pub margin: f64,
+    /// The clearance kept from an obstacle that does not come closer (it passes by, stands
+    /// or moves away), as a fraction of `margin`; between the two in proportion to how fast
+    /// it closes. A configuration written before this setting existed means 1 (`margin`).
+    #[serde(default = "one")]
+    pub passing_fraction: f64,
     /// The height above the floor the filter keeps every moving capsule at, metres: the floor
     /// is a barrier like the obstacle, so that the arm does not flee an obstacle into a corner.
     pub floor_margin: f64,
@@ -27,20 +33,32 @@ pub struct SafetyConfig {
     /// How fast the clearance may close toward the margin, per second (the barrier's class-K
     /// gain): lower starts evading further out.
     pub rate: f64,
+    /// How much more a change of command costs for the tip speed it makes, (s/m)^2: the
+    /// filter takes the command nearest the agent's in |du|^2 + tip_weight |J_tip du|^2, so
+    /// that it evades with the joints that move the tip least. A configuration written
+    /// before this setting existed means 0 (the plain nearest command).
+    #[serde(default)]
+    pub tip_weight: f64,
     /// A penalty per step on the filter's correction, penalty |u_filtered - u_agent|^2 in
     /// normalised units, added to the reward's obstacle term: without it an agent trained
     /// behind the filter learns to lean on it (docs/results/main-command.md).
     pub penalty: f64,
 }
 
+fn one() -> f64 {
+    1.0
+}
+
 impl Default for SafetyConfig {
     fn default() -> Self {
         Self {
             enabled: true,
-            margin: 0.05,
+            margin: 0.08,
+            passing_fraction: 0.35,
             floor_margin: 0.2,
             turn: 0.1,
             rate: 12.0,
+            tip_weight: 0.0,
             penalty: 100.0,
         }
     }
@@ -56,9 +74,11 @@ impl SafetyConfig {
     pub(crate) fn check(&self, c: &mut Checker) {
         let s = self;
         c.field("margin", &s.margin, crate::rules::non_negative);
+        c.field("passing_fraction", &s.passing_fraction, crate::rules::unit);
         c.field("floor_margin", &s.floor_margin, crate::rules::non_negative);
         c.field("turn", &s.turn, crate::rules::non_negative);
         c.field("rate", &s.rate, crate::rules::positive);
+        c.field("tip_weight", &s.tip_weight, crate::rules::non_negative);
         c.field("penalty", &s.penalty, crate::rules::non_negative);
     }
 }

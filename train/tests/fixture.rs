@@ -51,10 +51,23 @@ fn unfiltered(mut cfg: Config) -> Config {
     cfg
 }
 
-/// The defaults with the safety filter. Renewed when the filter gained its floor rows and the
-/// obstacle's observed velocity (`safety.turn`), and its rate went from 8 to 12: the build
-/// that made those changes printed these.
-const FILTERED: (u64, u64) = (0x9905f05e286c0322, 0x65a03b9d49afbf03);
+/// The defaults with the safety filter as it was at rate 12 (margin 0.05 m whatever the
+/// obstacle does): the build that gave the filter its floor rows, the obstacle's observed
+/// velocity (`safety.turn`) and rate 12 printed these, and they still hold with those settings.
+const FILTERED_RATE_12: (u64, u64) = (0x9905f05e286c0322, 0x65a03b9d49afbf03);
+
+/// The defaults with the safety filter as it is: a margin of 0.08 m from an obstacle that
+/// closes at full speed, 0.35 of it from one that passes (`safety.passing_fraction`). Printed
+/// by the build that made them the defaults.
+const FILTERED: (u64, u64) = (0xd5746ae9ad2834af, 0x2850ec24eb0dbc10);
+
+/// [`defaults_short`] with the filter's settings of [`FILTERED_RATE_12`].
+fn filtered_rate_12() -> Config {
+    let mut c = defaults_short();
+    c.safety.margin = 0.05;
+    c.safety.passing_fraction = 1.0;
+    c
+}
 
 /// The defaults' network, batch and episode length, three episodes and an evaluation.
 fn defaults_short() -> Config {
@@ -76,6 +89,7 @@ fn train_sync_is_bit_identical_to_the_build_before_the_refactor() {
             unfiltered(defaults_short()),
             (0xf63604a93da94e7f, 0xa18750e35eeb5ad8),
         ),
+        ("comau defaults with the safety filter at rate 12", filtered_rate_12(), FILTERED_RATE_12),
         ("comau defaults with the safety filter", defaults_short(), FILTERED),
     ];
     let print = std::env::var_os("COLAV_PRINT_FIXTURE").is_some();
