@@ -5,8 +5,8 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
-use colav_shm_types::{EpisodeSummary, Goodbye, Rejection, ShmError, TransitionBatch, port_err};
 use colav_run::{EpisodeRow, Metrics};
+use colav_shm_types::{EpisodeSummary, Goodbye, Rejection, ShmError, TransitionBatch, port_err};
 use colav_train::replay::Replay;
 
 use crate::LearnerError;

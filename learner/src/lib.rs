@@ -14,10 +14,10 @@ use std::time::{Duration, Instant};
 
 use colav_config::{Config, EnvKind, Valid};
 use colav_naf::Naf;
+use colav_run::{LearnerRow, Metrics, RunDir};
 use colav_shm_types::{Control, Domain, HEARTBEAT, Limits, ShmError, WeightsHeader, port_err};
 use colav_train::Sgd;
 use colav_train::checkpoint::{ActorResume, CheckpointError, LEARNER_KIND};
-use colav_run::{LearnerRow, Metrics, RunDir};
 use colav_train::progress::Progress;
 use colav_train::replay::Replay;
 use iceoryx2::port::update_connections::UpdateConnections;

@@ -120,9 +120,13 @@ fn over_tls_only_the_runs_own_certificates_and_password_get_in() {
     // the actor reached it by: the actor refuses it (it could be anyone's with that cert).
     let misnamed = access(dir.path(), "misnamed", &["192.0.2.1", "elsewhere.example"]);
     let at = endpoint(2).replace("tcp/", "tls/");
-    let learner = LearnerLink::listen(run, &at, Duration::ZERO, Some(&read(misnamed.join("learner"))));
+    let learner =
+        LearnerLink::listen(run, &at, Duration::ZERO, Some(&read(misnamed.join("learner"))));
     learner.unwrap().serve("config", "over TLS".into());
-    assert!(colav_remote::fetch(run, &at, &["config"], short, Some(&read(misnamed.join("actor")))).is_err());
+    assert!(
+        colav_remote::fetch(run, &at, &["config"], short, Some(&read(misnamed.join("actor"))))
+            .is_err()
+    );
     // Half the TLS files: refused when read, naming what is missing.
     std::fs::remove_file(mine.join("actor/key.pem")).unwrap();
     let e = Credentials::read(&mine.join("actor/credentials")).unwrap_err().to_string();

@@ -12,12 +12,12 @@ use colav_episode::{EpisodeStats, Flow, run_episode};
 use colav_naf::Naf;
 
 use crate::acting::{Explorer, NafActor, VariableClient};
-use colav_run::{EVAL_CURVE, EpisodeRow, LearnerRow, MODEL, Metrics, REPLAY, RunDir, metrics};
 use crate::progress::Progress;
 use crate::replay::ReplayAdder;
 use crate::seeds::ActingSeeds;
 use crate::transfer::Init;
 use crate::{Sgd, TrainError, io_err, model_of};
+use colav_run::{EVAL_CURVE, EpisodeRow, LearnerRow, MODEL, Metrics, REPLAY, RunDir, metrics};
 
 /// What a training run did.
 #[derive(Debug, Clone, serde::Serialize)]
