@@ -33,12 +33,6 @@ pub struct SafetyConfig {
     /// How fast the clearance may close toward the margin, per second (the barrier's class-K
     /// gain): lower starts evading further out.
     pub rate: f64,
-    /// How much more a change of command costs for the tip speed it makes, (s/m)^2: the
-    /// filter takes the command nearest the agent's in |du|^2 + tip_weight |J_tip du|^2, so
-    /// that it evades with the joints that move the tip least. A configuration written
-    /// before this setting existed means 0 (the plain nearest command).
-    #[serde(default)]
-    pub tip_weight: f64,
     /// A penalty per step on the filter's correction, penalty |u_filtered - u_agent|^2 in
     /// normalised units, added to the reward's obstacle term: without it an agent trained
     /// behind the filter learns to lean on it (docs/results/main-command.md).
@@ -58,7 +52,6 @@ impl Default for SafetyConfig {
             floor_margin: 0.2,
             turn: 0.1,
             rate: 12.0,
-            tip_weight: 0.0,
             penalty: 100.0,
         }
     }
@@ -78,7 +71,6 @@ impl SafetyConfig {
         c.field("floor_margin", &s.floor_margin, crate::rules::non_negative);
         c.field("turn", &s.turn, crate::rules::non_negative);
         c.field("rate", &s.rate, crate::rules::positive);
-        c.field("tip_weight", &s.tip_weight, crate::rules::non_negative);
         c.field("penalty", &s.penalty, crate::rules::non_negative);
     }
 }

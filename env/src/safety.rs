@@ -18,14 +18,12 @@
 //! under a pursuit were floor contacts: docs/results/main-command.md). q' is the velocity the arm reaches by the end of the step: a command inside
 //! what the actuators reach in one step (|q' - q'_now| <= a_max dt, |q'| <= bound). Of the
 //! velocities that satisfy every row it takes the one nearest the agent's (in normalised
-//! units; with `tip_weight` w > 0 in the metric |du|^2 + w |J_tip du|^2, so that it evades
-//! with the joints that move the tip least and an arm on its target stays there where it
-//! can), by Dykstra's alternating projections; where no velocity can satisfy a row (the
+//! units), by Dykstra's alternating projections; where no velocity can satisfy a row (the
 //! obstacle is faster than the arm can flee there), the row asks for the best the arm can do.
 //! The filter is the identity whenever the agent's command already satisfies every row.
 
 use colav_config::SafetyConfig;
-use nalgebra::{SMatrix, Vector3};
+use nalgebra::Vector3;
 
 use crate::ComauEnv;
 use crate::geometry::{capsule_floor, capsule_sphere};
@@ -173,74 +171,7 @@ pub fn filter(env: &ComauEnv, cfg: &SafetyConfig, action: &[f64; JOINTS]) -> [f6
     for r in &mut rows {
         r.bound = r.bound.min(attainable(&r.g, &lo, &hi));
     }
-    if cfg.tip_weight > 0.0 {
-        project_in(&tip_metric(env, cfg.tip_weight), &nominal, &rows, &lo, &hi)
-    } else {
-        project(&nominal, &rows, &lo, &hi)
-    }
-}
-
-/// A 6 x 6 matrix over the normalised joint velocities.
-pub type Metric = SMatrix<f64, JOINTS, JOINTS>;
-
-/// The metric I + w J^T J, with J the tip's Jacobian in normalised joint velocities (m/s per
-/// unit): a change of command costs its size plus w times the square of the tip speed it makes.
-pub fn tip_metric(env: &ComauEnv, w: f64) -> Metric {
-    let frames = env.frames();
-    let jac = frames.point_jacobian(JOINTS, &frames.tip());
-    let bound = &env.scene().env.velocity_bound;
-    let j = SMatrix::<f64, 3, JOINTS>::from_fn(|r, c| jac[c][r] * bound[c]);
-    Metric::identity() + j.transpose() * j * w
-}
-
-/// [`project`] in the metric `w` (symmetric, positive definite): the point of the rows'
-/// half-spaces and the box nearest `x0` in |x - x0|_w. With w = L L^T and y = L^T x the
-/// metric is Euclidean in y, where the box becomes twelve half-spaces; Dykstra projects onto
-/// all of them there, and the result, mapped back, is clamped into the box against rounding.
-pub fn project_in(
-    w: &Metric,
-    x0: &[f64; JOINTS],
-    rows: &[Row; ROWS],
-    lo: &[f64; JOINTS],
-    hi: &[f64; JOINTS],
-) -> [f64; JOINTS] {
-    let l = w.cholesky().expect("a metric is positive definite").l();
-    let m = l.transpose().try_inverse().expect("a Cholesky factor is invertible");
-    // x = M y, so g . x = (M^T g) . y.
-    let across = |g: &[f64; JOINTS]| -> [f64; JOINTS] {
-        std::array::from_fn(|i| (0..JOINTS).map(|j| m[(j, i)] * g[j]).sum())
-    };
-    let mut spaces: Vec<Row> = rows.iter().map(|r| Row { g: across(&r.g), ..*r }).collect();
-    for j in 0..JOINTS {
-        let e: [f64; JOINTS] = std::array::from_fn(|i| if i == j { 1.0 } else { 0.0 });
-        let n = across(&e);
-        spaces.push(Row { g: n, bound: lo[j], clearance: 0.0 });
-        spaces.push(Row { g: n.map(|v| -v), bound: -hi[j], clearance: 0.0 });
-    }
-    let y0: [f64; JOINTS] =
-        std::array::from_fn(|i| (0..JOINTS).map(|j| l[(j, i)] * x0[j]).sum());
-    let y = dykstra(&y0, &spaces);
-    std::array::from_fn(|i| (0..JOINTS).map(|j| m[(i, j)] * y[j]).sum::<f64>().clamp(lo[i], hi[i]))
-}
-
-/// Dykstra's projection of `y0` onto the intersection of half-spaces (Euclidean).
-fn dykstra(y0: &[f64; JOINTS], spaces: &[Row]) -> [f64; JOINTS] {
-    let mut x = *y0;
-    let mut incr = vec![[0.0; JOINTS]; spaces.len()];
-    for _ in 0..SWEEPS {
-        let start = x;
-        for (r, row) in spaces.iter().enumerate() {
-            let y: [f64; JOINTS] = std::array::from_fn(|j| x[j] + incr[r][j]);
-            x = onto_half_space(&y, row);
-            incr[r] = std::array::from_fn(|j| y[j] - x[j]);
-        }
-        let moved: f64 = (0..JOINTS).map(|j| (x[j] - start[j]).powi(2)).sum();
-        let feasible = spaces.iter().all(|r| dot(&r.g, &x) >= r.bound - TOLERANCE);
-        if moved < TOLERANCE * TOLERANCE && feasible {
-            break;
-        }
-    }
-    x
+    project(&nominal, &rows, &lo, &hi)
 }
 
 /// What a row asks where the box cannot give it: a little less than the most the box gives

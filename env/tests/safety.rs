@@ -131,69 +131,6 @@ fn the_projection_is_feasible_and_no_feasible_point_is_nearer() {
     }
 }
 
-#[test]
-fn the_weighted_projection_is_feasible_and_no_feasible_point_is_nearer_in_its_metric() {
-    let mut rng = SimRng::seed_from_u64(9);
-    let (lo, hi) = ([-1.0; JOINTS], [1.0; JOINTS]);
-    for case in 0..100 {
-        let a = nalgebra::SMatrix::<f64, 3, JOINTS>::from_fn(|_, _| rng.random_range(-2.0..2.0));
-        let w = safety::Metric::identity() + a.transpose() * a * rng.random_range(0.0..30.0);
-        let inside: [f64; JOINTS] = std::array::from_fn(|_| rng.random_range(-0.9..0.9));
-        let rows = rows_through(&inside, &mut rng);
-        let x0: [f64; JOINTS] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
-        let x = safety::project_in(&w, &x0, &rows, &lo, &hi);
-        let dot =
-            |g: &[f64; JOINTS], v: &[f64; JOINTS]| g.iter().zip(v).map(|(a, b)| a * b).sum::<f64>();
-        for r in &rows {
-            assert!(dot(&r.g, &x) >= r.bound - 1e-6, "case {case}: a row is violated");
-        }
-        assert!(x.iter().all(|v| (-1.0..=1.0).contains(v)), "case {case}: {x:?} leaves the box");
-        let cost = |v: &[f64; JOINTS]| {
-            let d = nalgebra::SVector::<f64, JOINTS>::from_fn(|i, _| v[i] - x0[i]);
-            (d.transpose() * w * d)[(0, 0)]
-        };
-        for _ in 0..200 {
-            let y: [f64; JOINTS] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
-            let mid: [f64; JOINTS] = std::array::from_fn(|j| 0.5 * (x[j] + y[j]));
-            for p in [y, mid] {
-                if rows.iter().all(|r| dot(&r.g, &p) >= r.bound) {
-                    assert!(cost(&p) >= cost(&x) - 1e-6, "case {case}: a feasible point is nearer");
-                }
-            }
-        }
-    }
-}
-
-#[test]
-fn with_a_tip_weight_the_filter_moves_the_tip_less() {
-    let mut cfg = filtered(Behaviour::PursueNearest, true);
-    let mut env = ComauEnv::new(&cfg.scene()).unwrap();
-    let tip_speed = |env: &ComauEnv, u: &[f64; JOINTS]| {
-        let f = env.frames();
-        let jac = f.point_jacobian(JOINTS, &f.tip());
-        let b = &env.scene().env.velocity_bound;
-        (0..JOINTS).map(|j| jac[j] * (u[j] * b[j])).sum::<Vector3<f64>>().norm()
-    };
-    let (mut plain, mut weighted, mut acted) = (0.0, 0.0, 0);
-    for seed in 0..10 {
-        env.reset(seed);
-        for _ in 0..200 {
-            cfg.safety.tip_weight = 0.0;
-            let still = safety::filter(&env, &cfg.safety, &[0.0; ACT_DIM]);
-            cfg.safety.tip_weight = 20.0;
-            let kept = safety::filter(&env, &cfg.safety, &[0.0; ACT_DIM]);
-            if still != [0.0; ACT_DIM] {
-                acted += 1;
-                plain += tip_speed(&env, &still);
-                weighted += tip_speed(&env, &kept);
-            }
-            env.step(&kept);
-        }
-    }
-    assert!(acted > 50, "the filter acted at {acted} steps");
-    assert!(weighted < 0.8 * plain, "tip speed {weighted} weighted, {plain} plain");
-}
-
 fn filtered(b: Behaviour, enabled: bool) -> Config {
     let mut c = Config::default();
     c.obstacle.behaviour = b;
@@ -261,4 +198,21 @@ fn a_still_arm_behind_the_filter_escapes_the_pursuits_it_cannot_escape_alone() {
         let (alone, behind) = (collisions(b, false), collisions(b, true));
         assert!(behind < alone, "{b}: {alone} collisions of 10 alone, {behind} behind the filter");
     }
+}
+
+#[test]
+fn the_margin_is_whole_for_an_obstacle_closing_at_full_speed_and_a_fraction_for_one_that_passes() {
+    let cfg = SafetyConfig { margin: 0.08, passing_fraction: 0.35, ..SafetyConfig::default() };
+    // n points from the capsule to the obstacle: a velocity along -n closes on it.
+    let n = Vector3::new(1.0, 0.0, 0.0);
+    let m = |c: &SafetyConfig, v: [f64; 3]| safety::margin(c, &n, &Vector3::from(v), 0.25);
+    let near = |a: f64, b: f64| (a - b).abs() < 1e-12;
+    assert!(near(m(&cfg, [-0.25, 0.0, 0.0]), 0.08), "straight at it at full speed");
+    assert!(near(m(&cfg, [-0.125, 0.0, 0.0]), 0.028 + 0.5 * 0.052), "at half speed");
+    assert!(near(m(&cfg, [-0.5, 0.0, 0.0]), 0.08), "faster than the bound: still the margin");
+    for v in [[0.0, 0.25, 0.0], [0.25, 0.0, 0.0], [0.0; 3]] {
+        assert!(near(m(&cfg, v), 0.028), "passing, receding or still: {v:?}");
+    }
+    let whole = SafetyConfig { passing_fraction: 1.0, ..cfg };
+    assert_eq!(m(&whole, [0.0, 0.25, 0.0]), 0.08, "a fraction of 1 is the filter before it");
 }
