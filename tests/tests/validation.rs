@@ -51,18 +51,41 @@ fn bad_transfer_files_and_run_ids_are_refused_before_anything_is_made() {
     std::fs::write(&png, b"\x89PNG\r\n\x1a\n not a model").unwrap();
     let truncated = dir.join("truncated.safetensors");
     std::fs::write(&truncated, [8u8, 0, 0, 0, 0, 0, 0, 0, b'{']).unwrap();
+    // A real model and replay file of a short run with a small network (FAST): another
+    // layout than the defaults', and its replay's header with one byte flipped.
+    let source = dir.join("source");
+    let mut args = vec!["--actors", "1", "--episodes", "4", "--no-eval", "--run"];
+    args.push(source.to_str().unwrap());
+    args.extend_from_slice(FAST);
+    let o = launch(&args);
+    assert!(o.status.success(), "a short run: {}", stderr(&o));
+    let (model, replay) = (source.join("model.safetensors"), source.join("replay.safetensors"));
+    let flipped = dir.join("flipped.safetensors");
+    let mut bytes = std::fs::read(&replay).unwrap();
+    let at = bytes.iter().position(|&b| b == b'{').unwrap() + 1;
+    bytes[at] ^= 0x55;
+    std::fs::write(&flipped, bytes).unwrap();
     let before = snapshot(&dir);
     let run = dir.join("run");
     let run = run.to_str().unwrap();
-    let cases: [(&[&str], &str); 4] = [
-        (&["--init-replay", "/nonexistent-colav/replay.safetensors"], "replay.safetensors"),
-        (&["--init-model", png.to_str().unwrap()], "picture.png"),
-        (&["--init-model", truncated.to_str().unwrap()], "truncated.safetensors"),
-        (&["--init-replay", truncated.to_str().unwrap()], "truncated.safetensors"),
+    let path = |p: &Path| p.to_str().unwrap().to_string();
+    let (model, replay, png, truncated, flipped) =
+        (path(&model), path(&replay), path(&png), path(&truncated), path(&flipped));
+    let cases: [(Vec<&str>, &str); 9] = [
+        (vec!["--init-replay", "/nonexistent-colav/replay.safetensors"], "replay.safetensors"),
+        (vec!["--init-model", "/nonexistent-colav/model.safetensors"], "model.safetensors"),
+        (vec!["--init-model", &png], "picture.png"),
+        (vec!["--init-model", &truncated], "truncated.safetensors"),
+        (vec!["--init-model", &model], "model.safetensors"),
+        (vec!["--init-replay", &truncated], "truncated.safetensors"),
+        (vec!["--init-replay", &flipped], "flipped.safetensors"),
+        // The replay's rewards were computed with the source run's constants.
+        (vec!["--init-replay", &replay, "--set", "reward.c1=500"], "reward.c1"),
+        (vec!["--init-replay", &replay, "--init-model", &model], "model.safetensors"),
     ];
     for (extra, named) in cases {
         let mut args = vec!["--actors", "1", "--episodes", "4", "--run", run];
-        args.extend_from_slice(extra);
+        args.extend_from_slice(&extra);
         let o = launch(&args);
         assert_eq!(o.status.code(), Some(2), "{extra:?}: {}", stderr(&o));
         assert!(stderr(&o).contains(named), "{extra:?} names the file: {}", stderr(&o));
