@@ -1,0 +1,64 @@
+#!/usr/bin/env bash
+# The safety filter's settings on the tuning episodes (seed 777; never the evaluation or
+# held-out ones), as docs/results/main-command.md's evening sections chose them.
+#
+#   research/scripts/filter-tuning.sh probe [--set k=v ...] MODEL ...
+#       each model behind the filter changed by the --set overrides: setting iv's collision
+#       and reach rate on 1,000 tuning episodes, and the suite's collision rate per
+#       behaviour on 100 of them; one line per model, appended to
+#       research/results/filter-tuning/probes.csv
+#   research/scripts/filter-tuning.sh timing [--seeds "10 11 12"] [--set k=v ...]
+#       training seconds side by side: for each seed `./launch.sh --actors 2 --no-eval` with
+#       the defaults and with the --set overrides, alternated; each model's tuning reach.
+#       Rows in research/results/filter-tuning/timing.csv (runs in runs/filter-tuning/)
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+mode=${1:-}; shift || true
+seeds="10 11 12" sets=() models=()
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --set) sets+=(--set "$2"); shift 2 ;;
+    --seeds) seeds=$2; shift 2 ;;
+    *) models+=("$1"); shift ;;
+  esac
+done
+. scripts/lib.sh
+out=research/results/filter-tuning
+mkdir -p "$out"
+cpu="$(cpu_name)" commit="$(git rev-parse --short HEAD)"
+
+# reach MODEL [--set ...]: "collision,reach" on 1,000 tuning episodes.
+reach() {
+  "$colav" eval --model "$@" --seed 777 --episodes 1000 --json 2>/dev/null |
+    python3 -c "import json, sys; j = json.load(sys.stdin); print(f\"{j['collision_rate']},{j['reach_rate']}\")"
+}
+
+case "$mode" in
+  probe)
+    [ -f "$out/probes.csv" ] || echo "model,overrides,collision,reach,suite_collisions,cpu,commit" > "$out/probes.csv"
+    for m in "${models[@]}"; do
+      dir="$(mktemp -d)"
+      "$colav" eval --model "$m" --seed 777 --suite "$dir" "${sets[@]}" > /dev/null 2>&1
+      suite=$(python3 -c "import json, sys; print(' '.join(f\"{r['behaviour']}:{r['collision_rate']:.2f}\" for r in json.load(open(sys.argv[1]))['rows']))" "$dir/suite.json")
+      rm -rf "$dir"
+      line="$m,\"${sets[*]}\",$(reach "$m" "${sets[@]}"),\"$suite\",\"$cpu\",$commit"
+      echo "$line" >> "$out/probes.csv"
+      echo "$line"
+    done ;;
+  timing)
+    [ -f "$out/timing.csv" ] || echo "seed,filter,train_s,updates_per_s,collision,reach,cpu,commit" > "$out/timing.csv"
+    for s in $seeds; do
+      for f in defaults overrides; do
+        run=runs/filter-tuning/$f-s$s
+        rm -rf "$run"
+        extra=()
+        [ "$f" = overrides ] && extra=("${sets[@]}")
+        ./launch.sh --actors 2 --seed "$s" --run "$run" --no-eval "${extra[@]}" > "$run.log" 2>&1
+        t=$(python3 -c "import json, sys; j = json.load(open(sys.argv[1])); print(f\"{j['seconds']:.1f},{j['updates'] / j['seconds']:.0f}\")" "$run/learner.json")
+        line="$s,$f ${extra[*]},$t,$(reach "$run/model.safetensors"),\"$cpu\",$commit"
+        echo "$line" >> "$out/timing.csv"
+        echo "$line"
+      done
+    done ;;
+  *) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2 ;;
+esac
