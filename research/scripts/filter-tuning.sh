@@ -9,7 +9,9 @@
 #       research/results/filter-tuning/probes.csv
 #   research/scripts/filter-tuning.sh timing [--seeds "10 11 12"] [--set k=v ...]
 #       training seconds side by side: for each seed `./launch.sh --actors 2 --no-eval` with
-#       the defaults and with the --set overrides, alternated; each model's tuning reach.
+#       the defaults and with the --set overrides, in ABBA order (the first seed defaults
+#       first, the next overrides first, ...) so that a machine drifting steadily favours
+#       neither; each model's tuning reach.
 #       Rows in research/results/filter-tuning/timing.csv (runs in runs/filter-tuning/)
 set -euo pipefail
 cd "$(dirname "$0")/../.."
@@ -47,8 +49,9 @@ case "$mode" in
     done ;;
   timing)
     [ -f "$out/timing.csv" ] || echo "seed,filter,train_s,updates_per_s,collision,reach,cpu,commit" > "$out/timing.csv"
+    order="defaults overrides"
     for s in $seeds; do
-      for f in defaults overrides; do
+      for f in $order; do
         run=runs/filter-tuning/$f-s$s
         rm -rf "$run"
         extra=()
@@ -59,6 +62,7 @@ case "$mode" in
         echo "$line" >> "$out/timing.csv"
         echo "$line"
       done
+      order="$(echo "$order" | awk '{print $2, $1}')"
     done ;;
   *) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2 ;;
 esac
