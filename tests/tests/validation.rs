@@ -44,6 +44,15 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// A finished four-episode run with a small network (FAST) in `run`, not evaluated.
+fn short_run(run: &Path) {
+    let mut args = vec!["--actors", "1", "--episodes", "4", "--no-eval", "--run"];
+    args.push(run.to_str().unwrap());
+    args.extend_from_slice(FAST);
+    let o = launch(&args);
+    assert!(o.status.success(), "a short run: {}", stderr(&o));
+}
+
 #[test]
 fn bad_transfer_files_and_run_ids_are_refused_before_anything_is_made() {
     let dir = RunDir::new("validate-fresh");
@@ -54,11 +63,7 @@ fn bad_transfer_files_and_run_ids_are_refused_before_anything_is_made() {
     // A real model and replay file of a short run with a small network (FAST): another
     // layout than the defaults', and its replay's header with one byte flipped.
     let source = dir.join("source");
-    let mut args = vec!["--actors", "1", "--episodes", "4", "--no-eval", "--run"];
-    args.push(source.to_str().unwrap());
-    args.extend_from_slice(FAST);
-    let o = launch(&args);
-    assert!(o.status.success(), "a short run: {}", stderr(&o));
+    short_run(&source);
     let (model, replay) = (source.join("model.safetensors"), source.join("replay.safetensors"));
     let flipped = dir.join("flipped.safetensors");
     let mut bytes = std::fs::read(&replay).unwrap();
@@ -105,11 +110,7 @@ fn bad_transfer_files_and_run_ids_are_refused_before_anything_is_made() {
 fn a_resume_that_cannot_go_on_leaves_the_run_byte_identical() {
     let dir = RunDir::new("validate-resume");
     let run = dir.join("run");
-    let mut args = vec!["--actors", "1", "--episodes", "4", "--no-eval", "--run"];
-    args.push(run.to_str().unwrap());
-    args.extend_from_slice(FAST);
-    let o = launch(&args);
-    assert!(o.status.success(), "a short run: {}", stderr(&o));
+    short_run(&run);
     let before = snapshot(&run);
     for episodes in ["4", "2"] {
         let o = launch(&["--resume", run.to_str().unwrap(), "--episodes", episodes]);
