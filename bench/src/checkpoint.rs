@@ -51,7 +51,7 @@ pub fn checkpoint(
     let (agent, sgd, _) = colav_train::fresh_learner(&cfg);
     let layout = agent.layout().clone();
     let replay = full_replay(transitions, layout.obs_dim, layout.act_dim);
-    let path = dir.join(checkpoint::FILE);
+    let path = dir.join(colav_run::CHECKPOINT);
     let (mut stall, mut write, mut restore) = (Vec::new(), Vec::new(), Vec::new());
     let state = sgd.state();
     for _ in 0..repeats {

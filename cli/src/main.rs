@@ -458,7 +458,6 @@ fn finish(dir: &std::path::Path, no_eval: bool) -> Result<()> {
         print!("{}", evaluate_model(&cfg, &model, &run)?);
     }
     for p in colav_plot::run_plots(dir, dir)? {
-        tracing::info!(file = %p.display(), "plot written");
         println!("plot: {}", p.display());
     }
     println!("run directory: {}", dir.display());

@@ -3,7 +3,6 @@
 //! goodbyes (an actor's last word, after all its batches).
 
 use std::collections::{BTreeMap, BTreeSet};
-use std::path::Path;
 
 use colav_run::{EpisodeRow, Metrics};
 use colav_shm_types::{EpisodeSummary, Goodbye, Rejection, ShmError, TransitionBatch, port_err};
@@ -246,19 +245,18 @@ impl Ingest {
         &mut self,
         links: &mut Links<'_>,
         metrics: &mut Metrics,
-        path: &Path,
     ) -> Result<(), LearnerError> {
         let ports = links.ports;
         while let Some(s) =
             ports.episodes.receive().map_err(port_err(&ports.run_id, "receiving episodes"))?
         {
-            self.episode(s.payload(), Transport::SharedMemory, metrics, path)?;
+            self.episode(s.payload(), Transport::SharedMemory, metrics)?;
         }
         let mut result = Ok(());
         if let Some(remote) = &mut links.remote {
             remote.take_episodes(|e| {
                 if result.is_ok() {
-                    result = self.episode(&e, Transport::Zenoh, metrics, path);
+                    result = self.episode(&e, Transport::Zenoh, metrics);
                 }
             });
         }
@@ -270,7 +268,6 @@ impl Ingest {
         e: &EpisodeSummary,
         by: Transport,
         metrics: &mut Metrics,
-        path: &Path,
     ) -> Result<(), LearnerError> {
         let known = if e.actor_id < self.admit.actors { Ok(()) } else { Err(Rejection::Actor) };
         let admissible = e.check(self.admit.max_steps).and(known);
@@ -299,7 +296,7 @@ impl Ingest {
             collided: e.hit_obstacle != 0 || e.hit_floor != 0,
             policy_version: e.policy_version,
         };
-        metrics.episode(&row).map_err(crate::io(path))
+        metrics.episode(&row).map_err(crate::io(metrics.path()))
     }
 
     /// Actors' goodbyes.
@@ -406,7 +403,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("metrics.csv");
         let mut metrics = Metrics::create(&path).unwrap();
-        i.episode(&e, Transport::Zenoh, &mut metrics, &path).unwrap();
+        i.episode(&e, Transport::Zenoh, &mut metrics).unwrap();
         i.goodbye(&Goodbye { actor_id: 0, ..Default::default() }, Transport::Zenoh);
         for seq in 3..6 {
             assert_eq!(i.insert(&batch(0, seq), local, &mut r, 1.0, 0), 4, "local batch {seq}");
@@ -453,10 +450,10 @@ mod tests {
             EpisodeSummary { hit_obstacle: 3, ..good },
         ];
         for e in &forged {
-            i.episode(e, Transport::SharedMemory, &mut metrics, &path).unwrap();
+            i.episode(e, Transport::SharedMemory, &mut metrics).unwrap();
         }
         assert_eq!(i.episodes, 0);
-        i.episode(&good, Transport::SharedMemory, &mut metrics, &path).unwrap();
+        i.episode(&good, Transport::SharedMemory, &mut metrics).unwrap();
         assert_eq!(i.episodes, 1);
         let rej = i.rejected();
         assert_eq!(rej.values().sum::<u64>(), 4, "{rej:?}");

@@ -274,9 +274,9 @@ impl Learner {
         ingest: &ingest::Ingest,
         files: &mut RunFiles,
     ) -> Result<Snapshot, LearnerError> {
-        files.metrics.flush().map_err(io(&files.metrics_path))?;
+        files.metrics.flush().map_err(io(files.metrics.path()))?;
         let metrics_bytes =
-            std::fs::metadata(&files.metrics_path).map_err(io(&files.metrics_path))?.len();
+            std::fs::metadata(files.metrics.path()).map_err(io(files.metrics.path()))?.len();
         let state = LearnerState {
             sgd: self.sgd.state(),
             version: self.version,
@@ -380,26 +380,25 @@ impl RowStats {
 struct RunFiles {
     dir: RunDir,
     metrics: Metrics,
-    metrics_path: PathBuf,
 }
 
 impl RunFiles {
     fn create(dir: &Path, cfg: &Config) -> Result<Self, LearnerError> {
         let dir = RunDir::new(dir);
         let metrics = dir.create(cfg)?;
-        Ok(Self { metrics_path: dir.file(colav_run::METRICS), dir, metrics })
+        Ok(Self { dir, metrics })
     }
 
     /// A resumed run's files: `metrics.csv` cut back to what the checkpoint covers.
     fn reopen(dir: &Path, cfg: &Config, state: &LearnerState) -> Result<Self, LearnerError> {
         let dir = RunDir::new(dir);
         let metrics = dir.reopen(cfg, state.metrics_bytes, state.metrics_seconds)?;
-        Ok(Self { metrics_path: dir.file(colav_run::METRICS), dir, metrics })
+        Ok(Self { dir, metrics })
     }
 
     fn learner_row(&mut self, row: &LearnerRow) -> Result<(), LearnerError> {
-        self.metrics.learner(row).map_err(io(&self.metrics_path))?;
-        self.metrics.flush().map_err(io(&self.metrics_path))
+        self.metrics.learner(row).map_err(io(self.metrics.path()))?;
+        self.metrics.flush().map_err(io(self.metrics.path()))
     }
 }
 
@@ -573,7 +572,7 @@ fn train(
         if limiter.can_insert(l.replay.inserted(), l.sgd.updates()) {
             ingest.transitions(links, &mut l.replay, l.scale, l.version)?;
         }
-        ingest.episodes(links, &mut files.metrics, &files.metrics_path)?;
+        ingest.episodes(links, &mut files.metrics)?;
         ingest.goodbyes(links)?;
         learn_some(cfg, limiter, links, l, &mut clock.rows)?;
         clock.tick(cfg, domain, links, l, ingest, files)?;
@@ -778,7 +777,7 @@ fn wait_for_goodbyes(
         let gone = domain.alive_peers() + links.remote_actors() == 0;
         links.poll();
         ingest.transitions(links, &mut l.replay, l.scale, l.version)?;
-        ingest.episodes(links, &mut files.metrics, &files.metrics_path)?;
+        ingest.episodes(links, &mut files.metrics)?;
         if last_beat.elapsed() >= HEARTBEAT {
             // Remote actors still flushing need the stop flag and their acks repeated.
             let _ = beat.send(links, true, l.sgd.updates());

@@ -126,15 +126,10 @@ impl RunDir {
     }
 
     /// Writes a summary (`learner.json`, `train.json`, `eval.json`) atomically, as pretty
-    /// JSON; its path.
-    pub fn write_json(
-        &self,
-        name: &str,
-        value: &impl serde::Serialize,
-    ) -> Result<PathBuf, RunDirError> {
+    /// JSON.
+    pub fn write_json(&self, name: &str, value: &impl serde::Serialize) -> Result<(), RunDirError> {
         let json = serde_json::to_string_pretty(value).expect("a summary serialises");
-        self.write_atomic(name, format!("{json}\n").as_bytes())?;
-        Ok(self.file(name))
+        self.write_atomic(name, format!("{json}\n").as_bytes())
     }
 
     /// Writes `name` whole to a temporary file and renames it over the old one, so that a

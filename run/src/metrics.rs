@@ -2,7 +2,7 @@
 //! header; fields that do not apply to a row are left empty.
 
 use std::io::{BufWriter, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The columns of `metrics.csv`.
 pub const COLUMNS: &str = "kind,time_s,actor,episode,steps,return,final_distance,min_distance,min_clearance,collided,policy_version,updates,loss,mean_q,updates_per_s,replay_size,inserts_per_s,policy_lag";
@@ -85,6 +85,7 @@ pub fn reopen_at(path: &Path, len: u64) -> std::io::Result<BufWriter<std::fs::Fi
 /// Writes `metrics.csv`.
 #[derive(Debug)]
 pub struct Metrics {
+    path: PathBuf,
     out: BufWriter<std::fs::File>,
     start: std::time::Instant,
     offset: f64,
@@ -95,13 +96,24 @@ impl Metrics {
     pub fn create(path: &Path) -> std::io::Result<Self> {
         let mut out = BufWriter::new(std::fs::File::create(path)?);
         writeln!(out, "{COLUMNS}")?;
-        Ok(Self { out, start: std::time::Instant::now(), offset: 0.0 })
+        Ok(Self { path: path.to_path_buf(), out, start: std::time::Instant::now(), offset: 0.0 })
     }
 
     /// Goes on with a resumed run's file: its first `len` bytes kept, the clock going on from
     /// `seconds`.
     pub fn reopen(path: &Path, len: u64, seconds: f64) -> std::io::Result<Self> {
-        Ok(Self { out: reopen_at(path, len)?, start: std::time::Instant::now(), offset: seconds })
+        let out = reopen_at(path, len)?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            out,
+            start: std::time::Instant::now(),
+            offset: seconds,
+        })
+    }
+
+    /// The file it writes.
+    pub fn path(&self) -> &Path {
+        &self.path
     }
 
     /// Seconds on the file's clock.

@@ -44,7 +44,7 @@ fn train_sync(dir: &Path, episodes: u32, extra: &[&str]) -> Proc {
 
 fn checkpoint_episode(dir: &Path) -> Option<u64> {
     let state: serde_json::Value =
-        checkpoint::read_state(&dir.join(checkpoint::FILE), "train-sync").ok()?;
+        checkpoint::read_state(&dir.join(colav_run::CHECKPOINT), "train-sync").ok()?;
     state["episode"].as_u64()
 }
 
@@ -154,7 +154,7 @@ fn a_resumed_actor_learner_run_goes_on_with_its_counters() {
     ];
     let mut l = learner(&id, &dir, 2, 100, &warm);
     let actors: Vec<Proc> = (0..2).map(|a| actor(&id, &dir, (a, 0), None, &warm)).collect();
-    let ck = dir.join(checkpoint::FILE);
+    let ck = dir.join(colav_run::CHECKPOINT);
     let at = |min: u64| {
         checkpoint::read_state::<serde_json::Value>(&ck, LEARNER_KIND).ok().is_some_and(|s| {
             s["episodes"].as_u64().unwrap() >= min && s["sgd"]["updates"].as_u64().unwrap() > 0
@@ -250,7 +250,7 @@ fn a_failed_checkpoint_write_keeps_the_last_good_one() {
     let run = ends_on_a_full_disk(&root, &script);
     let done = checkpoint_episode(&run).expect("the last good checkpoint is there and reads");
     assert!((1..100).contains(&done), "{done}");
-    let ck = checkpoint::load::<serde_json::Value>(&run.join(checkpoint::FILE), "train-sync")
+    let ck = checkpoint::load::<serde_json::Value>(&run.join(colav_run::CHECKPOINT), "train-sync")
         .expect("the last good checkpoint loads whole");
     assert!(!ck.replay.is_empty());
 }
@@ -280,6 +280,6 @@ fn a_learner_whose_checkpoint_does_not_fit_ends_non_zero_and_keeps_the_last_one(
     );
     let run = ends_on_a_full_disk(&root, &script);
     // The last checkpoint that fitted (an early one, perhaps before any transition) is whole.
-    checkpoint::load::<serde_json::Value>(&run.join(checkpoint::FILE), LEARNER_KIND)
+    checkpoint::load::<serde_json::Value>(&run.join(colav_run::CHECKPOINT), LEARNER_KIND)
         .expect("the last good checkpoint loads whole");
 }

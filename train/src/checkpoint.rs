@@ -15,8 +15,6 @@ use serde::de::DeserializeOwned;
 use crate::replay::ReplayImage;
 use crate::replay::file as replay_file;
 
-/// The file's name in a run directory.
-pub const FILE: &str = colav_run::CHECKPOINT;
 /// Value of its `format` metadata key.
 pub const FORMAT: &str = "colav-checkpoint";
 /// Version of its layout.

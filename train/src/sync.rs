@@ -160,7 +160,7 @@ pub fn resume_sync(
     episodes: Option<u32>,
     show_progress: bool,
 ) -> Result<TrainSummary, TrainError> {
-    let path = run_dir.join(crate::checkpoint::FILE);
+    let path = run_dir.join(colav_run::CHECKPOINT);
     let ck = crate::checkpoint::load::<SyncState>(&path, CHECKPOINT_KIND)?;
     let invalid = |message: String| crate::checkpoint::CheckpointError::Invalid {
         path: path.display().to_string(),
@@ -383,7 +383,6 @@ fn status(kind: EnvKind, s: &EpisodeStats, ups: f64, replay: usize) -> String {
 struct RunFiles {
     dir: RunDir,
     metrics: Metrics,
-    metrics_path: PathBuf,
     curve: BufWriter<std::fs::File>,
     curve_path: PathBuf,
 }
@@ -397,7 +396,7 @@ impl RunFiles {
             BufWriter::new(std::fs::File::create(&curve_path).map_err(io_err(&curve_path))?);
         writeln!(curve, "episode,steps,updates,train_seconds,mean_return,collision_rate,reach_rate,mean_final_distance")
             .map_err(io_err(&curve_path))?;
-        Ok(Self { metrics_path: dir.file(colav_run::METRICS), dir, metrics, curve, curve_path })
+        Ok(Self { dir, metrics, curve, curve_path })
     }
 
     /// The files of a resumed run, cut back to what the checkpoint covers (rows written after
@@ -408,15 +407,15 @@ impl RunFiles {
         let curve_path = dir.file(EVAL_CURVE);
         let curve =
             metrics::reopen_at(&curve_path, state.curve_bytes).map_err(io_err(&curve_path))?;
-        Ok(Self { metrics_path: dir.file(colav_run::METRICS), dir, metrics, curve, curve_path })
+        Ok(Self { dir, metrics, curve, curve_path })
     }
 
     /// Flushes both files; their lengths.
     fn flush(&mut self) -> Result<(u64, u64), TrainError> {
-        self.metrics.flush().map_err(io_err(&self.metrics_path))?;
+        self.metrics.flush().map_err(io_err(self.metrics.path()))?;
         self.curve.flush().map_err(io_err(&self.curve_path))?;
         let len = |p: &Path| std::fs::metadata(p).map(|m| m.len()).map_err(io_err(p));
-        Ok((len(&self.metrics_path)?, len(&self.curve_path)?))
+        Ok((len(self.metrics.path())?, len(&self.curve_path)?))
     }
 
     /// The episode's row and a learner row for it; returns its updates per second.
@@ -430,7 +429,7 @@ impl RunFiles {
     ) -> Result<f64, TrainError> {
         let updates = actor.variables.version();
         let row = EpisodeRow::new(0, episode, stats, updates_before);
-        self.metrics.episode(&row).map_err(io_err(&self.metrics_path))?;
+        self.metrics.episode(&row).map_err(io_err(self.metrics.path()))?;
         let secs = started.elapsed().as_secs_f64();
         let ups = (updates - updates_before) as f64 / secs;
         let (loss, mean_q) = actor.variables.take_means(updates_before);
@@ -443,7 +442,7 @@ impl RunFiles {
             inserts_per_s: stats.steps as f64 / secs,
             policy_lag: 0.0,
         };
-        self.metrics.learner(&learner).map_err(io_err(&self.metrics_path))?;
+        self.metrics.learner(&learner).map_err(io_err(self.metrics.path()))?;
         Ok(ups)
     }
 
