@@ -53,8 +53,8 @@ pub(crate) enum Command {
     /// Draw PNG charts of runs: each run's training (return and TD loss per episode, raw and
     /// smoothed) and learning curve; with several runs, their curves on one chart, grouped by
     /// name without a trailing -s<seed>, with the mean and spread over seeds; with --trace, one
-    /// episode's tip-target distance and clearance; with --scaling or --peers, the results of
-    /// scripts/scaling.sh or scripts/peers.sh.
+    /// episode's tip-target distance and clearance; with --scaling, the results of
+    /// scripts/scaling.sh.
     Plot(PlotArgs),
     /// Draw one episode as an animated GIF: the arm from the side and from above, the target,
     /// the obstacle and the shortest line to it, with tip-target distance and clearance on each
@@ -393,7 +393,7 @@ pub(crate) struct ActorArgs {
 #[derive(Args)]
 pub(crate) struct PlotArgs {
     /// Run directories (each with metrics.csv; eval_curve.csv for the learning curve).
-    #[arg(value_name = "RUN", required_unless_present_any = ["trace", "scaling", "peers", "suite"])]
+    #[arg(value_name = "RUN", required_unless_present_any = ["trace", "scaling", "suite"])]
     pub(crate) runs: Vec<PathBuf>,
     /// Where the PNGs go [default: each run's own directory; for the comparison of several
     /// runs, their common parent].
@@ -406,11 +406,6 @@ pub(crate) struct PlotArgs {
     /// 234,000 transitions against the number of actors.
     #[arg(long, value_name = "FILE.csv")]
     pub(crate) scaling: Option<PathBuf>,
-    /// The peers.csv of research/scripts/peers.sh, drawn as <its name>.png: reach and collision rate of
-    /// every training against its wall clock, one column per setting, a colour per agent and a
-    /// dot shape per CPU the trainings ran on.
-    #[arg(long, value_name = "FILE.csv")]
-    pub(crate) peers: Option<PathBuf>,
     /// suite.json files of `eval --suite` or `baseline --suite`, drawn on one chart as
     /// suite.png in --out (or beside the first), each labelled with its directory's name.
     #[arg(long, value_name = "FILE.json", num_args = 1..)]

@@ -129,9 +129,6 @@ fn plot(args: PlotArgs) -> Result<()> {
     if let Some(csv) = &args.scaling {
         made.push(colav_plot::scaling(csv, &png_of(csv))?);
     }
-    if let Some(csv) = &args.peers {
-        made.push(colav_plot::peers(csv, &png_of(csv))?);
-    }
     if !args.suite.is_empty() {
         let dir = args.out.clone().unwrap_or_else(|| {
             args.suite[0].parent().map(std::path::Path::to_path_buf).unwrap_or_default()

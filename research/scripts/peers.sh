@@ -10,7 +10,7 @@
 # budget) in runs/peers, which is not kept: only on the machine that made it. Delete
 # research/results/peers/runs/NAME.json to train NAME again (after a change to the task, say). Writes
 # research/results/peers/peers.csv and research/results/peers/table.md from every kept result
-# (research/scripts/peers_report.py), and research/results/peers/peers.png (`colav plot --peers`): each
+# (research/scripts/peers_report.py), and research/results/peers/peers.png (`research/examples/peers_plot.rs`): each
 # training's reach and collision against its wall clock.
 #
 # Sets up its own virtual environment (target/peers-venv): PyTorch (CPU wheels from
@@ -56,8 +56,7 @@ if [ "$naf" = 0 ] && [ "$report_only" = 0 ]; then build_later=1; fi
 . scripts/lib.sh
 report() {
   python3 research/scripts/peers_report.py "$kept" "$out"
-  build_colav
-  "$colav" plot --peers "$out/peers.csv" --out "$out"
+  cargo run --release --quiet -p colav-research --example peers_plot -- "$out/peers.csv" "$out/peers.png"
 }
 if [ "$report_only" = 1 ]; then report; exit; fi
 
