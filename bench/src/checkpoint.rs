@@ -48,7 +48,7 @@ pub fn checkpoint(
 ) -> Result<CheckpointBench, checkpoint::CheckpointError> {
     let mut cfg = Config::default();
     cfg.naf.replay_capacity = transitions;
-    let (agent, sgd, _) = colav_train::fresh_learner(&cfg);
+    let colav_train::Learning { agent, sgd, .. } = colav_train::Learning::fresh(&cfg);
     let layout = agent.layout().clone();
     let replay = full_replay(transitions, layout.obs_dim, layout.act_dim);
     let path = dir.join(colav_run::CHECKPOINT);

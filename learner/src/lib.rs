@@ -13,13 +13,11 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use colav_config::{Config, EnvKind, Valid};
-use colav_naf::Naf;
 use colav_run::{LearnerRow, Metrics, RunDir};
 use colav_shm_types::{Control, Domain, HEARTBEAT, Limits, ShmError, WeightsHeader, port_err};
-use colav_train::Sgd;
+use colav_train::Learning;
 use colav_train::checkpoint::{ActorResume, CheckpointError, LEARNER_KIND};
 use colav_train::progress::Progress;
-use colav_train::replay::Replay;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
@@ -176,9 +174,7 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> LearnerError + '_ {
 
 /// The learning state: the agent, its minibatch step, the replay buffer, the broadcasts.
 struct Learner {
-    agent: Naf<f32>,
-    sgd: Sgd,
-    replay: Replay,
+    core: Learning,
     scale: f32,
     version: u64,
     epoch: u64,
@@ -192,33 +188,26 @@ struct Learner {
 impl Learner {
     /// A fresh learner, started from the transfer files if any.
     fn start(cfg: &Config, loaded: colav_train::transfer::Loaded) -> Self {
-        let (mut agent, sgd, mut replay) = colav_train::fresh_learner(cfg);
-        loaded.apply(&mut agent, &mut replay);
+        let core = Learning::start(cfg, loaded);
         let n = &cfg.naf;
         // Transferred transitions count toward the warm-up, not toward the replay ratio: they
         // would otherwise allow a burst of updates before any actor has delivered.
-        let min_size = (n.warmup.max(n.batch_size) as u64).max(replay.inserted());
-        Self::assemble(cfg, agent, sgd, replay, min_size)
+        let min_size = (n.warmup.max(n.batch_size) as u64).max(core.replay.inserted());
+        Self::assemble(cfg, core, min_size)
     }
 
     /// A learner going on from a checkpoint: counters, ratio and generators as they were.
     fn restore(cfg: &Config, ck: colav_train::checkpoint::Checkpoint<LearnerState>) -> Self {
-        let (mut agent, _, _) = colav_train::fresh_learner(cfg);
-        colav_train::load_weights(&mut agent, &ck.model, true);
-        let layout = agent.layout().clone();
-        let sgd = Sgd::restore(&layout, cfg.naf.batch_size, ck.state.sgd);
-        let replay = Replay::from_image(&ck.replay, cfg.naf.replay_capacity);
-        let mut l = Self::assemble(cfg, agent, sgd, replay, ck.state.min_size);
+        let core = Learning::restore(cfg, &ck.model, ck.state.sgd, &ck.replay);
+        let mut l = Self::assemble(cfg, core, ck.state.min_size);
         (l.version, l.resumed, l.resumed_at) =
             (ck.state.version, ck.state.actors, ck.state.episodes);
         l
     }
 
-    fn assemble(cfg: &Config, agent: Naf<f32>, sgd: Sgd, replay: Replay, min_size: u64) -> Self {
+    fn assemble(cfg: &Config, core: Learning, min_size: u64) -> Self {
         Self {
-            agent,
-            sgd,
-            replay,
+            core,
             scale: cfg.reward.scale as f32,
             version: 0,
             epoch: std::time::SystemTime::now()
@@ -235,11 +224,11 @@ impl Learner {
     /// or at once with `force`).
     fn publish(&mut self, links: &mut Links<'_>, force: bool) -> Result<(), LearnerError> {
         self.version += 1;
-        let params = &self.agent.online;
+        let params = &self.core.agent.online;
         let h = WeightsHeader {
             epoch: self.epoch,
             version: self.version,
-            step: self.sgd.updates(),
+            step: self.core.sgd.updates(),
             len: params.len() as u64,
         };
         links.publish(&h, params, force)
@@ -248,11 +237,11 @@ impl Learner {
     /// The model with the run's counters.
     fn model(&self, cfg: &Config) -> colav_naf::model::Model {
         let counters = [
-            ("updates", self.sgd.updates().to_string()),
+            ("updates", self.core.sgd.updates().to_string()),
             ("version", self.version.to_string()),
-            ("inserted", self.replay.inserted().to_string()),
+            ("inserted", self.core.replay.inserted().to_string()),
         ];
-        colav_train::model_of(&self.agent, cfg, &counters)
+        self.core.model(cfg, &counters)
     }
 
     /// Per actor id, the episodes done and generations used, earlier runs' included.
@@ -278,7 +267,7 @@ impl Learner {
         let metrics_bytes =
             std::fs::metadata(files.metrics.path()).map_err(io(files.metrics.path()))?.len();
         let state = LearnerState {
-            sgd: self.sgd.state(),
+            sgd: self.core.sgd.state(),
             version: self.version,
             episodes: ingest.episodes,
             min_size: self.min_size,
@@ -286,7 +275,7 @@ impl Learner {
             metrics_seconds: files.metrics.seconds(),
             metrics_bytes,
         };
-        Ok(Snapshot { model: self.model(cfg), replay: self.replay.image(), state })
+        Ok(Snapshot { model: self.model(cfg), replay: self.core.replay.image(), state })
     }
 }
 
@@ -361,13 +350,13 @@ impl RowStats {
         let now = Instant::now();
         let secs = (now - self.at).as_secs_f64().max(1e-9);
         let k = self.n.max(1) as f64;
-        let (updates, inserted) = (l.sgd.updates(), l.replay.inserted());
+        let (updates, inserted) = (l.core.sgd.updates(), l.core.replay.inserted());
         let row = LearnerRow {
             updates,
             loss: self.loss_sum / k,
             mean_q: self.q_sum / k,
             updates_per_s: (updates - self.updates) as f64 / secs,
-            replay_size: l.replay.len() as u64,
+            replay_size: l.core.replay.len() as u64,
             inserts_per_s: (inserted - self.inserted) as f64 / secs,
             policy_lag: lag,
         };
@@ -474,7 +463,7 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, LearnerError> {
     let domain = Domain::join(&opts.run_id)?;
     let limits = Limits::for_run(
         cfg.actors.count as usize,
-        l.agent.layout().n_params(),
+        l.core.agent.layout().n_params(),
         cfg.actors.queue_batches as usize,
     );
     let ports = domain.create_learner(limits)?;
@@ -497,9 +486,9 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, LearnerError> {
     // (a free-running learner has no ratio to catch up to; an interrupted run stops at once).
     while limiter.ratio > 0.0
         && stop != StopReason::Interrupted
-        && limiter.can_update(l.replay.inserted(), l.sgd.updates())
+        && limiter.can_update(l.core.replay.inserted(), l.core.sgd.updates())
     {
-        l.sgd.step(&mut l.agent, &l.replay)?;
+        l.core.step()?;
     }
     finish(opts, &l, &mut ingest, &mut files, stop, &mut clock)
 }
@@ -552,7 +541,7 @@ fn train(
         .map_err(port_err(&ports.run_id, "attaching the wakeup event"))?;
     loop {
         // Block for events only when there is nothing to compute; never poll in a loop.
-        let busy = limiter.can_update(l.replay.inserted(), l.sgd.updates());
+        let busy = limiter.can_update(l.core.replay.inserted(), l.core.sgd.updates());
         let timeout = if busy { Duration::ZERO } else { idle };
         let woke = waitset
             .wait_and_process_once_with_timeout(
@@ -569,8 +558,8 @@ fn train(
             return Ok(StopReason::Interrupted);
         }
         links.poll();
-        if limiter.can_insert(l.replay.inserted(), l.sgd.updates()) {
-            ingest.transitions(links, &mut l.replay, l.scale, l.version)?;
+        if limiter.can_insert(l.core.replay.inserted(), l.core.sgd.updates()) {
+            ingest.transitions(links, &mut l.core.replay, l.scale, l.version)?;
         }
         ingest.episodes(links, &mut files.metrics)?;
         ingest.goodbyes(links)?;
@@ -642,7 +631,7 @@ impl Clock {
         }
         c.next = ingest.episodes + cfg.run.eval_every as u64;
         let t = Instant::now();
-        let solved = colav_train::sync::solved(cfg, &mut l.agent.average_policy())?;
+        let solved = colav_train::sync::solved(cfg, &mut l.core.agent.average_policy())?;
         c.seconds += t.elapsed().as_secs_f64();
         if solved {
             let secs = self.start.elapsed().as_secs_f64() - c.seconds;
@@ -667,13 +656,13 @@ impl Clock {
     ) -> Result<(), LearnerError> {
         let now = Instant::now();
         if now - self.last_beat >= HEARTBEAT {
-            self.beat.send(links, false, l.sgd.updates())?;
+            self.beat.send(links, false, l.core.sgd.updates())?;
             self.last_beat = now;
             // History reaches a late subscriber (a new or restarted actor) only on the next
             // send or connection update, and broadcasts may be far apart before training starts.
             let _ = links.ports.weights.update_connections();
-            let ups = l.sgd.updates() as f64 / self.start.elapsed().as_secs_f64();
-            let (u, r, v) = (l.sgd.updates(), l.replay.len(), l.version);
+            let ups = l.core.sgd.updates() as f64 / self.start.elapsed().as_secs_f64();
+            let (u, r, v) = (l.core.sgd.updates(), l.core.replay.len(), l.version);
             let status = format!("{u} updates | {ups:.0} upd/s | replay {r} | v{v}");
             self.progress.update(ingest.episodes, &status);
         }
@@ -725,13 +714,13 @@ fn learn_some(
     rows: &mut RowStats,
 ) -> Result<(), LearnerError> {
     for _ in 0..16 {
-        if !limiter.can_update(l.replay.inserted(), l.sgd.updates()) {
+        if !limiter.can_update(l.core.replay.inserted(), l.core.sgd.updates()) {
             break;
         }
-        let u = l.sgd.step(&mut l.agent, &l.replay)?;
+        let u = l.core.step()?;
         (rows.loss_sum, rows.q_sum, rows.n) =
             (rows.loss_sum + u.loss, rows.q_sum + u.mean_q, rows.n + 1);
-        if l.sgd.updates().is_multiple_of(cfg.learner.publish_every) {
+        if l.core.sgd.updates().is_multiple_of(cfg.learner.publish_every) {
             l.publish(links, false)?;
         }
     }
@@ -750,7 +739,7 @@ fn clean_dead(domain: &Domain) {
 /// heartbeat's own counter.
 fn say_stop(links: &Links<'_>, beat: &mut Beat, l: &Learner) {
     for _ in 0..3 {
-        let _ = beat.send(links, true, l.sgd.updates());
+        let _ = beat.send(links, true, l.core.sgd.updates());
     }
 }
 
@@ -776,11 +765,11 @@ fn wait_for_goodbyes(
         ingest.goodbyes(links)?;
         let gone = domain.alive_peers() + links.remote_actors() == 0;
         links.poll();
-        ingest.transitions(links, &mut l.replay, l.scale, l.version)?;
+        ingest.transitions(links, &mut l.core.replay, l.scale, l.version)?;
         ingest.episodes(links, &mut files.metrics)?;
         if last_beat.elapsed() >= HEARTBEAT {
             // Remote actors still flushing need the stop flag and their acks repeated.
-            let _ = beat.send(links, true, l.sgd.updates());
+            let _ = beat.send(links, true, l.core.sgd.updates());
             last_beat = Instant::now();
         }
         if ingest.all_said_goodbye(cfg.actors.count) || gone || Instant::now() >= give_up {
@@ -812,13 +801,13 @@ fn finish(
         &colav_train::replay::file::run_metadata(cfg),
     )?;
     let summary = LearnerSummary {
-        updates: l.sgd.updates(),
-        inserted: l.replay.inserted(),
+        updates: l.core.sgd.updates(),
+        inserted: l.core.replay.inserted(),
         episodes: ingest.episodes,
         versions: l.version,
         seconds: clock.start.elapsed().as_secs_f64(),
-        replay_ratio: (l.sgd.updates() * cfg.naf.batch_size as u64) as f64
-            / l.replay.inserted().max(1) as f64,
+        replay_ratio: (l.core.sgd.updates() * cfg.naf.batch_size as u64) as f64
+            / l.core.replay.inserted().max(1) as f64,
         delivery: ingest.delivery(),
         rejected: ingest.rejected(),
         stop,

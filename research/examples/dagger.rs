@@ -187,7 +187,7 @@ fn main() {
         cfg,
     } = parse_args();
     std::fs::create_dir_all(&out).unwrap();
-    let (mut agent, mut sgd, _) = colav_train::fresh_learner(&cfg);
+    let colav_train::Learning { mut agent, mut sgd, .. } = colav_train::Learning::fresh(&cfg);
     let capacity = (iterations * episodes * cfg.env.episode_steps * plan_weight) as usize;
     let layout = colav_train::layout_for(&cfg);
     let mut replay = Replay::new(capacity, layout.obs_dim, layout.act_dim);

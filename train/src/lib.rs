@@ -5,6 +5,7 @@
 
 pub mod acting;
 pub mod checkpoint;
+pub mod learning;
 pub mod noise;
 pub mod progress;
 pub mod replay;
@@ -15,11 +16,9 @@ pub mod transfer;
 use std::path::Path;
 
 use colav_config::Config;
-use colav_naf::{Batch, Hyper, Layout, Naf, UpdateStats};
-use rand::SeedableRng;
+use colav_naf::{Layout, Naf};
 
-use replay::Replay;
-
+pub use learning::{Diverged, Learning, Sgd, SgdState};
 pub use sync::{TrainSummary, resume_sync, train_sync};
 
 /// Why training failed.
@@ -143,87 +142,4 @@ pub fn load_weights(agent: &mut Naf<f32>, model: &colav_naf::model::Model, optim
     if optimizer {
         agent.adam = model.adam.clone();
     }
-}
-
-/// A fresh learner of a run of `cfg`: the agent initialised from the run's `INIT` stream, its
-/// minibatch step sampling from the `SAMPLE` stream, an empty replay buffer. train-sync and the
-/// learner process start from the same one.
-pub fn fresh_learner(cfg: &Config) -> (Naf<f32>, Sgd, Replay) {
-    let (n, seed) = (&cfg.naf, cfg.run.seed);
-    let layout = layout_for(cfg);
-    let mut init = rand_pcg::Pcg64Mcg::seed_from_u64(colav_env::derive_seed(seed, seeds::INIT));
-    let mut agent = Naf::new(layout.clone(), Hyper::from_config(n), n.batch_size, &mut init);
-    agent.set_threads(n.update_threads());
-    let sgd = Sgd::new(&layout, n.batch_size, colav_env::derive_seed(seed, seeds::SAMPLE));
-    let replay = Replay::new(n.replay_capacity, layout.obs_dim, layout.act_dim);
-    (agent, sgd, replay)
-}
-
-/// The learner's step: a minibatch sampled uniformly from the replay buffer, one NAF update.
-pub struct Sgd {
-    batch: Batch<f32>,
-    rng: rand_pcg::Pcg64Mcg,
-    updates: u64,
-}
-
-/// An update that made the loss or the gradient non-finite: training stops there, and the
-/// model and checkpoint files keep their last finite state.
-#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
-#[error(
-    "update {update} diverged (loss {loss}, gradient norm {grad_norm}); the run stops, its model and checkpoint files keep their last finite state"
-)]
-pub struct Diverged {
-    /// The update.
-    pub update: u64,
-    /// Its loss.
-    pub loss: f64,
-    /// Its gradient's norm before clipping.
-    pub grad_norm: f64,
-}
-
-impl Sgd {
-    /// Minibatches of `batch_size` for `layout`, sampled from `seed`.
-    pub fn new(layout: &Layout, batch_size: usize, seed: u64) -> Self {
-        Self {
-            batch: Batch::new(layout, batch_size),
-            rng: rand_pcg::Pcg64Mcg::seed_from_u64(seed),
-            updates: 0,
-        }
-    }
-
-    /// One update of `agent` from `replay`; an update whose loss or gradient is not finite is
-    /// an error, for the weights it leaves are no policy (nothing may save them).
-    pub fn step(&mut self, agent: &mut Naf<f32>, replay: &Replay) -> Result<UpdateStats, Diverged> {
-        replay.sample(&mut self.rng, &mut self.batch);
-        self.updates += 1;
-        let u = agent.update(&self.batch);
-        if !(u.loss.is_finite() && u.grad_norm.is_finite()) {
-            return Err(Diverged { update: self.updates, loss: u.loss, grad_norm: u.grad_norm });
-        }
-        Ok(u)
-    }
-
-    /// Updates so far.
-    pub fn updates(&self) -> u64 {
-        self.updates
-    }
-
-    /// Its generator and count, for a checkpoint.
-    pub fn state(&self) -> SgdState {
-        SgdState { rng: self.rng.clone(), updates: self.updates }
-    }
-
-    /// Minibatches of `batch_size` for `layout`, going on from a checkpoint's `state`.
-    pub fn restore(layout: &Layout, batch_size: usize, state: SgdState) -> Self {
-        Self { batch: Batch::new(layout, batch_size), rng: state.rng, updates: state.updates }
-    }
-}
-
-/// What a checkpoint keeps of an [`Sgd`].
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct SgdState {
-    /// The sampling generator.
-    pub rng: rand_pcg::Pcg64Mcg,
-    /// Updates so far.
-    pub updates: u64,
 }

@@ -16,7 +16,7 @@ use crate::progress::Progress;
 use crate::replay::ReplayAdder;
 use crate::seeds::ActingSeeds;
 use crate::transfer::Init;
-use crate::{Sgd, TrainError, io_err, model_of};
+use crate::{Learning, Sgd, TrainError, io_err, model_of};
 use colav_run::{EVAL_CURVE, EpisodeRow, LearnerRow, MODEL, Metrics, REPLAY, RunDir, metrics};
 
 /// What a training run did.
@@ -87,10 +87,11 @@ impl VariableClient<Naf<f32>, ReplayAdder> for InProcessLearner {
 /// train-sync's actor: the exploring NAF policy, the replay buffer, the in-process learner.
 pub type SyncActor = NafActor<Naf<f32>, ReplayAdder, InProcessLearner>;
 
-/// The actor of a synchronous run of `cfg`, freshly initialised from the run's seed.
-pub fn sync_actor(cfg: &Config) -> SyncActor {
+/// The actor of a synchronous run of `cfg` that acts with `learning`'s agent, learns from its
+/// buffer and updates with its step; its exploration noise starts from the run's seed.
+fn sync_actor(cfg: &Config, learning: Learning) -> SyncActor {
     let n = &cfg.naf;
-    let (agent, sgd, replay) = crate::fresh_learner(cfg);
+    let Learning { agent, sgd, replay } = learning;
     let act_dim = agent.layout().act_dim;
     let learner = InProcessLearner {
         sgd,
@@ -143,11 +144,10 @@ pub fn train_sync(
     show_progress: bool,
 ) -> Result<TrainSummary, TrainError> {
     let loaded = init.load(cfg)?;
-    let mut actor = sync_actor(cfg);
     if loaded.transitions() > 0 {
         tracing::info!(transitions = loaded.transitions(), "replay buffer filled from files");
     }
-    loaded.apply(&mut actor.policy, &mut actor.adder.replay);
+    let actor = sync_actor(cfg, Learning::start(cfg, loaded));
     let files = RunFiles::create(run_dir, cfg)?;
     SyncLoop::new(cfg.clone(), files, actor, None, show_progress)?.run()
 }
@@ -178,12 +178,9 @@ pub fn resume_sync(
     if done >= cfg.run.episodes as u64 {
         return Err(TrainError::Finished { dir: run_dir.display().to_string(), episodes: done });
     }
-    let mut actor = sync_actor(&cfg);
     crate::check_trains(&ck.model, &cfg)?;
-    crate::load_weights(&mut actor.policy, &ck.model, true);
-    actor.adder.replay = crate::replay::Replay::from_image(&ck.replay, cfg.naf.replay_capacity);
-    let layout = crate::layout_for(&cfg);
-    actor.variables.sgd = crate::Sgd::restore(&layout, cfg.naf.batch_size, ck.state.sgd.clone());
+    let learning = Learning::restore(&cfg, &ck.model, ck.state.sgd.clone(), &ck.replay);
+    let mut actor = sync_actor(&cfg, learning);
     actor.explorer.set_rng(ck.state.noise_rng.clone());
     let files = RunFiles::reopen(run_dir, &cfg, &ck.state)?;
     tracing::info!(

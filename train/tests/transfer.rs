@@ -33,7 +33,7 @@ fn a_run_s_replay_file_fills_the_next_run_s_buffer_exactly_and_counts_toward_the
     let cfg = tiny(EnvKind::Comau);
     let loaded = replay_init(&[&file, &file]).load(&cfg).unwrap();
     assert_eq!(loaded.transitions(), 320, "both files, in order");
-    let (agent, _, mut replay) = colav_train::fresh_learner(&cfg);
+    let colav_train::Learning { agent, mut replay, .. } = colav_train::Learning::fresh(&cfg);
     let mut agent = agent;
     loaded.apply(&mut agent, &mut replay);
     for k in 0..320 {

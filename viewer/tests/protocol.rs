@@ -253,7 +253,7 @@ async fn a_followed_run_flies_its_newest_weights() {
         json!([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
         "no weights: the arm holds still"
     );
-    let (agent, _, _) = colav_train::fresh_learner(&cfg);
+    let agent = colav_train::Learning::fresh(&cfg).agent;
     for updates in ["17", "42"] {
         let model = colav_train::model_of(&agent, &cfg, &[("updates", updates.into())]);
         model.save(&dir.path().join("model.safetensors")).unwrap();
