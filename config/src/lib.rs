@@ -565,6 +565,11 @@ pub struct RewardConfig {
     /// Beyond the paper: a penalty per metre of overlap with the obstacle, per step, so that
     /// inside contact the reward points the way out. 0 is the paper's reward.
     pub penetration: f64,
+    /// Beyond the paper: c_path (d_ref / (d_P + d_ref))^p per step, added to the obstacle
+    /// term, with d_P the arm's clearance to the obstacle's whole path (the segment it moves
+    /// on, swept by its radius) while it moves on one (settings i-iv): the arm is charged for
+    /// standing where the obstacle will pass, not only where it is. 0 is the paper's reward.
+    pub path: f64,
     /// Beyond the paper: the tip-target term counts only in the episode's last this many
     /// seconds (0, the paper's, counts it at every step). Reach is judged at the episode's
     /// end; before the window the arm is free to keep clear wherever it likes. Needs a state
@@ -587,6 +592,7 @@ impl Default for RewardConfig {
             scale: 0.02,
             contact: 0.0,
             penetration: 0.0,
+            path: 0.0,
             target_window: 0.0,
         }
     }
@@ -1237,6 +1243,7 @@ impl RewardConfig {
         check!(c, r.scale, positive);
         check!(c, r.contact, non_negative);
         check!(c, r.penetration, non_negative);
+        check!(c, r.path, non_negative);
         check!(c, r.target_window, non_negative);
     }
 }

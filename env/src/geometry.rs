@@ -22,6 +22,42 @@ pub fn capsule_sphere(c: &Capsule, centre: &Vector3<f64>, radius: f64) -> (f64, 
     ((centre - p).norm() - c.radius - radius, p)
 }
 
+/// Distance between segments [p1, q1] and [p2, q2] (Ericson, Real-Time Collision Detection,
+/// §5.1.9: the closest points' parameters, each clamped to its segment in turn).
+pub fn segment_segment(
+    p1: &Vector3<f64>,
+    q1: &Vector3<f64>,
+    p2: &Vector3<f64>,
+    q2: &Vector3<f64>,
+) -> f64 {
+    let (d1, d2, r) = (q1 - p1, q2 - p2, p1 - p2);
+    let (a, e, f) = (d1.norm_squared(), d2.norm_squared(), d2.dot(&r));
+    let (s, t) = if a <= f64::EPSILON && e <= f64::EPSILON {
+        (0.0, 0.0)
+    } else if a <= f64::EPSILON {
+        (0.0, (f / e).clamp(0.0, 1.0))
+    } else {
+        let c = d1.dot(&r);
+        if e <= f64::EPSILON {
+            ((-c / a).clamp(0.0, 1.0), 0.0)
+        } else {
+            let b = d1.dot(&d2);
+            let denom = a * e - b * b;
+            // Parallel segments (denom 0): any s will do; take the start.
+            let s = if denom > 0.0 { ((b * f - c * e) / denom).clamp(0.0, 1.0) } else { 0.0 };
+            let t = (b * s + f) / e;
+            if t < 0.0 {
+                ((-c / a).clamp(0.0, 1.0), 0.0)
+            } else if t > 1.0 {
+                (((b - c) / a).clamp(0.0, 1.0), 1.0)
+            } else {
+                (s, t)
+            }
+        }
+    };
+    ((p1 + d1 * s) - (p2 + d2 * t)).norm()
+}
+
 /// Signed distance from a capsule's surface to the floor plane z = 0 (negative below it).
 pub fn capsule_floor(c: &Capsule) -> f64 {
     c.a.z.min(c.b.z) - c.radius
@@ -90,6 +126,47 @@ mod tests {
             prop_assert!(brute >= d - 1e-12);
             prop_assert!(brute - d < 1e-9, "the lowest point of a capsule is at an end, straight down");
         }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+
+        #[test]
+        fn segment_segment_matches_sampling(p1 in v3(), q1 in v3(), p2 in v3(), q2 in v3()) {
+            let d = segment_segment(&p1, &q1, &p2, &q2);
+            prop_assert!((d - segment_segment(&p2, &q2, &p1, &q1)).abs() < 1e-9, "symmetric");
+            // No pair of points of the two segments is closer, and, the distance from a point
+            // of one to the other being exact, the finest sampling of the first comes close.
+            let n = 400;
+            let brute = (0..=n)
+                .map(|i| {
+                    let x = p1 + (q1 - p1) * (i as f64 / n as f64);
+                    (x - closest_on_segment(&p2, &q2, &x)).norm()
+                })
+                .fold(f64::INFINITY, f64::min);
+            prop_assert!(brute >= d - 1e-9, "brute {brute} < exact {d}");
+            prop_assert!(brute - d <= (q1 - p1).norm() / n as f64 + 1e-9, "brute {brute} exact {d}");
+        }
+    }
+
+    #[test]
+    fn segment_segment_of_crossing_parallel_and_degenerate_segments() {
+        let v = Vector3::new;
+        let (o, x) = (v(0.0, 0.0, 0.0), v(1.0, 0.0, 0.0));
+        // Crossing lines 0.3 apart, parallel ones side by side and end to end, points.
+        assert!(
+            (segment_segment(&o, &x, &v(0.5, -1.0, 0.3), &v(0.5, 1.0, 0.3)) - 0.3).abs() < 1e-12
+        );
+        assert!(
+            (segment_segment(&o, &x, &v(0.2, 0.4, 0.0), &v(2.0, 0.4, 0.0)) - 0.4).abs() < 1e-12
+        );
+        assert!(
+            (segment_segment(&o, &x, &v(1.5, 0.0, 0.0), &v(3.0, 0.0, 0.0)) - 0.5).abs() < 1e-12
+        );
+        assert!((segment_segment(&o, &o, &x, &x) - 1.0).abs() < 1e-12);
+        assert!(
+            (segment_segment(&v(0.5, 0.2, 0.0), &v(0.5, 0.2, 0.0), &o, &x) - 0.2).abs() < 1e-12
+        );
     }
 
     #[test]

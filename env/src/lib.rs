@@ -17,7 +17,7 @@ use colav_config::{Behaviour, ConfigError, FieldError, Scene, StateLayout};
 use nalgebra::Vector3;
 use rand::SeedableRng;
 
-use geometry::{capsule_floor, capsule_sphere};
+use geometry::{capsule_floor, capsule_sphere, segment_segment};
 use robot::{CAPSULES, Capsule, FIRST_FLOOR_CAPSULE, Frames, JOINTS};
 use scenario::{Obstacle, Path};
 
@@ -363,7 +363,15 @@ impl ComauEnv {
             .iter()
             .map(capsule_floor)
             .fold(f64::INFINITY, f64::min);
-        let mut terms = reward::reward(&self.cfg.reward, d_target, a, d_obstacle, d_floor);
+        // Only its term needs the path's clearance: without it, none is computed.
+        let d_path = if self.cfg.reward.path > 0.0 { self.path_clearance() } else { f64::INFINITY };
+        let d = reward::Distances {
+            target: d_target,
+            obstacle: d_obstacle,
+            floor: d_floor,
+            path: d_path,
+        };
+        let mut terms = reward::reward(&self.cfg.reward, &d, a);
         if !self.target_counts() {
             terms.target = 0.0;
         }
@@ -403,6 +411,25 @@ impl ComauEnv {
         self.capsules
             .iter()
             .map(|c| capsule_sphere(c, &self.obstacle.pos, r).0)
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Minimum distance between any capsule and the obstacle's path swept by its radius, while
+    /// the obstacle moves on it (the setting's own motion in settings i-iv); infinite otherwise.
+    pub fn path_clearance(&self) -> f64 {
+        let on_path = self.cfg.obstacle.enabled
+            && self.drive == Drive::Setting
+            && self.script.behaviour() == Behaviour::Setting
+            && self.obstacle.motion() != colav_config::ObstacleMotion::Adversarial;
+        if !on_path {
+            return f64::INFINITY;
+        }
+        let path = self.obstacle.path();
+        let (a, b) = (path.start, path.point(path.length));
+        let r = self.cfg.obstacle.radius;
+        self.capsules
+            .iter()
+            .map(|c| segment_segment(&c.a, &c.b, &a, &b) - c.radius - r)
             .fold(f64::INFINITY, f64::min)
     }
 

@@ -140,6 +140,58 @@ fn obstacle_stays_on_its_path_in_settings_one_to_four() {
 }
 
 #[test]
+fn the_path_clearance_is_the_nearest_the_obstacle_can_come_on_its_path() {
+    let mut cfg = config(Setting::IV);
+    cfg.reward.path = 20.0;
+    let mut env = ComauEnv::new(&cfg.scene()).unwrap();
+    let mut rng = SimRng::seed_from_u64(3);
+    let mut paper = ComauEnv::new(&config(Setting::IV).scene()).unwrap();
+    for ep in 0..5 {
+        env.reset(ep);
+        paper.reset(ep);
+        let mut least_seen = f64::INFINITY;
+        for _ in 0..360 {
+            let a = random_action(&mut rng);
+            let (info, plain) = (env.step(&a), paper.step(&a));
+            let d_path = env.path_clearance();
+            // The obstacle is on its path, so it is never nearer than the path; placed at the
+            // path's point nearest the arm (sampled), it would be no farther than the path.
+            assert!(d_path <= env.clearance() + 1e-12, "{d_path} > {}", env.clearance());
+            let path = *env.obstacle().path();
+            let sampled = (0..=1000)
+                .map(|i| {
+                    let c = path.point(path.length * i as f64 / 1000.0);
+                    robot::capsules(&robot::Frames::at(env.q()))
+                        .iter()
+                        .map(|k| colav_env::geometry::capsule_sphere(k, &c, cfg.obstacle.radius).0)
+                        .fold(f64::INFINITY, f64::min)
+                })
+                .fold(f64::INFINITY, f64::min);
+            assert!(sampled >= d_path - 1e-9 && sampled - d_path < 1.5e-3, "{sampled} {d_path}");
+            least_seen = least_seen.min(d_path);
+            // The term is charged on top of the paper's obstacle term, and nothing else changes.
+            let extra = cfg.reward.path * (0.1 / (d_path.max(0.0) + 0.1)).powf(8.0);
+            assert!((info.terms.obstacle - (plain.terms.obstacle - extra)).abs() < 1e-9);
+            assert_eq!(
+                (info.terms.target, info.terms.action),
+                (plain.terms.target, plain.terms.action)
+            );
+        }
+        assert!(least_seen.is_finite());
+    }
+    // Where the obstacle is on no path (a behaviour, or setting v's adversary), there is none.
+    env.set_drive(colav_env::Drive::Behaviour(colav_config::Behaviour::PursueTip));
+    env.step(&[0.0; ACT_DIM]);
+    assert_eq!(env.path_clearance(), f64::INFINITY);
+    let mut cfg = config(Setting::V);
+    cfg.reward.path = 20.0;
+    let mut env = ComauEnv::new(&cfg.scene()).unwrap();
+    env.reset(0);
+    env.step(&[0.0; ACT_DIM]);
+    assert_eq!(env.path_clearance(), f64::INFINITY);
+}
+
+#[test]
 fn adversary_closes_in_on_a_still_arm() {
     let cfg = config(Setting::V);
     let mut env = ComauEnv::new(&cfg.scene()).unwrap();
