@@ -13,14 +13,20 @@
 #       first, the next overrides first, ...) so that a machine drifting steadily favours
 #       neither; each model's tuning reach.
 #       Rows in research/results/filter-tuning/timing.csv (runs in runs/filter-tuning/)
+#   research/scripts/filter-tuning.sh train --tag NAME [--seeds "20 21"] [--set k=v ...]
+#       for each seed `./launch.sh --actors 2 --no-eval` with the --set overrides (none: the
+#       defaults) into runs/filter-tuning/NAME-s<seed>, then `probe` of its model (a row in
+#       probes.csv): a change to training, not to the filter at evaluation, on the tuning
+#       episodes
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 mode=${1:-}; shift || true
-seeds="10 11 12" sets=() models=()
+seeds="10 11 12" sets=() models=() tag=
 while [ $# -gt 0 ]; do
   case "$1" in
     --set) sets+=(--set "$2"); shift 2 ;;
     --seeds) seeds=$2; shift 2 ;;
+    --tag) tag=$2; shift 2 ;;
     *) models+=("$1"); shift ;;
   esac
 done
@@ -64,5 +70,14 @@ case "$mode" in
       done
       order="$(echo "$order" | awk '{print $2, $1}')"
     done ;;
-  *) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2 ;;
+  train)
+    [ -n "$tag" ] || { echo "train needs --tag NAME" >&2; exit 2; }
+    mkdir -p runs/filter-tuning
+    for s in $seeds; do
+      run=runs/filter-tuning/$tag-s$s
+      rm -rf "$run"
+      ./launch.sh --actors 2 --seed "$s" --run "$run" --no-eval "${sets[@]}" > "$run.log" 2>&1
+      "$0" probe "$run/model.safetensors"
+    done ;;
+  *) sed -n '2,19p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2 ;;
 esac
