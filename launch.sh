@@ -8,12 +8,14 @@
 #               [--listen tcp/ADDR:PORT [--remote-actors M] [--learner-name NAME ...] [--insecure]]
 #   ./launch.sh --resume DIR [--actors N] [--episodes N] [--max-seconds S] [--no-eval]
 #
-# --episodes counts the episodes of all actors together (default run.episodes = 650, the paper's
-# budget). The run lives in runs/<UTC time>-<pid> unless --run names a directory. --init-model
+# --episodes counts the episodes of all actors together, the most the run trains (default
+# run.episodes = 975, 1.5 times the paper's 650). The run lives in runs/<UTC time>-<pid> unless --run names a directory. --init-model
 # starts from another run's weights, --init-replay (repeatable) fills the replay buffer from
 # replay files first. --resume goes on with an interrupted run from its last checkpoint.
-# --until-solved stops once the task is solved on the stop check's own episodes (run.stop_episodes,
-# checked every run.eval_every episodes; never the evaluation episodes, which then judge it). Ctrl-C
+# The run stops once the task is solved on the stop check's own episodes (run.until_solved, on by
+# default; run.stop_episodes, checked every run.eval_every episodes; never the evaluation
+# episodes, which then judge it); --set run.until_solved=false trains every episode, and
+# --until-solved, the default now, is kept for the command lines that say it. Ctrl-C
 # or SIGTERM asks the learner to stop: it tells the actors, they send their last batches and say
 # goodbye, the model and checkpoint are saved, and the run exits 130, marked interrupted and not
 # evaluated. An actor that dies is restarted; the learner dying ends the run with its status.

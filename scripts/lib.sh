@@ -9,12 +9,15 @@ mkdir -p runs
 colav=${COLAV_BIN:-./target/release/colav}
 
 # train_sync RUN SETTING SEED [TRAIN-SYNC ARGS...]: a fresh train-sync run into RUN, its output
-# in RUN.log (printed if it fails).
+# in RUN.log (printed if it fails). A fixed budget, as the paper trained: every episode of
+# --episodes (the paper's 650 unless the arguments say), no stop when solved.
 train_sync() {
   local run=$1 setting=$2 seed=$3; shift 3
+  local budget=(--episodes 650)
+  case " $* " in *" --episodes "*) budget=() ;; esac
   rm -rf "$run"
-  "$colav" train-sync --setting "$setting" --seed "$seed" --run "$run" --quiet "$@" > "$run.log" 2>&1 \
-    || { cat "$run.log"; return 1; }
+  "$colav" train-sync --setting "$setting" --seed "$seed" --run "$run" --quiet \
+    --set run.until_solved=false "${budget[@]}" "$@" > "$run.log" 2>&1 || { cat "$run.log"; return 1; }
 }
 
 # train_seconds RUN: the run's training wall-clock (train.json), whole seconds.

@@ -62,6 +62,7 @@ for cost in $costs; do
     rm -rf "$run"
     # shellcheck disable=SC2046
     ./launch.sh --actors "$n" --run "$run" --max-seconds "$seconds" --no-eval --episodes 1000000 \
+      --set run.until_solved=false \
       $(sets "$cost") > "$run.log" 2>&1 || { cat "$run.log"; exit 1; }
     row "$run" shm "$cost" "$n"
   done
@@ -85,6 +86,7 @@ if [ "$remote" = 1 ] && [ "$(id -u)" = 0 ]; then
   # shellcheck disable=SC2046
   ip netns exec "$l" unshare -m sh -c "$private" "$bin" learner --run-id "$id" --run "$run" --actors "$n" \
     --episodes 1000000 --max-seconds "$seconds" -q --listen tcp/10.78.0.1:7447 --set transport.insecure=true \
+    --set run.until_solved=false \
     $(sets "$cost") 2> "$run.log" &
   learner=$!
   pids=()

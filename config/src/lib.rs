@@ -725,7 +725,9 @@ impl Default for NoiseConfig {
 pub struct RunConfig {
     /// Master seed of the run.
     pub seed: u64,
-    /// Training episodes (the paper: 650).
+    /// Training episodes, the most a run trains: the paper's 650 times 1.5 by default, the time
+    /// a run that `until_solved` has not stopped by the paper's budget may go on for
+    /// (docs/results/main-command.md).
     pub episodes: u32,
     /// Episodes of an evaluation (docs/design.md §7).
     pub eval_episodes: u32,
@@ -738,7 +740,8 @@ pub struct RunConfig {
     pub eval_curve_episodes: u32,
     /// train-sync and the learner stop early once the averaged policy solves the task on
     /// episodes of its own (checked every `eval_every` episodes): no collision and reach >=
-    /// `solved_reach`.
+    /// `solved_reach`. On by default: the policy a run ends with has passed a check of its
+    /// own, or has had every episode of the budget (comau only; a pendulum run never stops).
     pub until_solved: bool,
     /// Episodes of that check: their own seed stream, never the evaluation or held-out ones.
     pub stop_episodes: u32,
@@ -752,12 +755,12 @@ impl Default for RunConfig {
     fn default() -> Self {
         Self {
             seed: 0,
-            episodes: 650,
+            episodes: 975,
             eval_episodes: 100,
             eval_seed: 1_000_000,
             eval_every: 50,
             eval_curve_episodes: 20,
-            until_solved: false,
+            until_solved: true,
             stop_episodes: 200,
             solved_reach: 0.97,
         }
@@ -836,6 +839,8 @@ impl Config {
             c.naf.average_rate = 1.0;
             c.noise.min_scale = 0.0;
             c.run.episodes = 250;
+            // Nothing solves Pendulum-v1 (its return has no goal to meet): every episode trains.
+            c.run.until_solved = false;
             c.run.eval_episodes = 20;
             c.run.eval_every = 25;
             c.run.eval_curve_episodes = 10;

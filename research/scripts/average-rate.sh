@@ -26,7 +26,7 @@ export colav cpu="$(cpu_name)" commit="$(git rev-parse --short HEAD)"
 one() {
   local s=$1 rate=$2 run=runs/average-rate/r$2-s$1
   rm -rf "$run"
-  "$colav" train-sync --seed "$s" --run "$run" --no-eval -q --set "naf.average_rate=$rate" > "$run.log" 2>&1
+  "$colav" train-sync --seed "$s" --run "$run" --no-eval -q --episodes 650 --set run.until_solved=false --set "naf.average_rate=$rate" > "$run.log" 2>&1
   local r t
   r=$("$colav" eval --model "$run/model.safetensors" --seed 777 --episodes 1000 --json 2>/dev/null |
     python3 -c "import json, sys; j = json.load(sys.stdin); print(f\"{j['collision_rate']},{j['reach_rate']}\")")
