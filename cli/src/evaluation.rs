@@ -63,7 +63,8 @@ pub(crate) fn evaluate_model(
     let name = colav_run::EVAL_SUMMARY;
     Ok(match cfg.env.kind {
         EnvKind::Comau => {
-            let r = colav_eval::evaluate_policy(cfg, &mut policy, "model", episodes, seed, None)?;
+            let path = run.file(colav_run::MODEL).display().to_string();
+            let r = colav_eval::evaluate_policy(cfg, &mut policy, &path, episodes, seed, None)?;
             run.write_json(name, &r)?;
             r.to_text()
         }
