@@ -25,11 +25,9 @@ impl Learning {
     /// its minibatch step sampling from the `SAMPLE` stream, an empty replay buffer.
     pub fn fresh(cfg: &Config) -> Self {
         let (n, seed) = (&cfg.naf, cfg.run.seed);
-        let layout = layout_for(cfg);
-        let mut init = rand_pcg::Pcg64Mcg::seed_from_u64(colav_env::derive_seed(seed, seeds::INIT));
-        let mut agent = Naf::new(layout.clone(), Hyper::from_config(n), n.batch_size, &mut init);
-        agent.set_threads(n.update_threads());
-        let sgd = Sgd::new(&layout, n.batch_size, colav_env::derive_seed(seed, seeds::SAMPLE));
+        let agent = fresh_agent(cfg);
+        let layout = agent.layout();
+        let sgd = Sgd::new(layout, n.batch_size, colav_env::derive_seed(seed, seeds::SAMPLE));
         let replay = Replay::new(n.replay_capacity, layout.obs_dim, layout.act_dim);
         Self { agent, sgd, replay }
     }
@@ -44,7 +42,7 @@ impl Learning {
     /// A learner going on from a checkpoint: its weights and Adam's state, the sampler's
     /// generator and count, the replay buffer, as they were.
     pub fn restore(cfg: &Config, model: &Model, sgd: SgdState, replay: &ReplayImage) -> Self {
-        let Self { mut agent, .. } = Self::fresh(cfg);
+        let mut agent = fresh_agent(cfg);
         load_weights(&mut agent, model, true);
         let sgd = Sgd::restore(agent.layout(), cfg.naf.batch_size, sgd);
         let replay = Replay::from_image(replay, cfg.naf.replay_capacity);
@@ -60,6 +58,17 @@ impl Learning {
     pub fn model(&self, cfg: &Config, counters: &[(&str, String)]) -> Model {
         crate::model_of(&self.agent, cfg, counters)
     }
+}
+
+/// The agent of a run of `cfg` as initialised from the run's `INIT` stream (a restored run
+/// overwrites its weights, not its layout, hyperparameters or threads).
+fn fresh_agent(cfg: &Config) -> Naf<f32> {
+    let n = &cfg.naf;
+    let seed = colav_env::derive_seed(cfg.run.seed, seeds::INIT);
+    let mut init = rand_pcg::Pcg64Mcg::seed_from_u64(seed);
+    let mut agent = Naf::new(layout_for(cfg), Hyper::from_config(n), n.batch_size, &mut init);
+    agent.set_threads(n.update_threads());
+    agent
 }
 
 /// The learner's step: a minibatch sampled uniformly from the replay buffer, one NAF update.
