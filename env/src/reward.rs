@@ -53,14 +53,13 @@ pub fn reward(cfg: &RewardConfig, d: &Distances, action: &[f64; 6]) -> Reward {
     if cfg.path > 0.0 {
         obstacle -= cfg.path * near(d.path);
     }
-    let (d_target, d_obstacle, d_floor) = (d.target, d.obstacle, d.floor);
     // A collision is either contact, as the metrics count it: the floor is no hiding place.
-    for d in [d_obstacle, d_floor] {
-        if crate::in_contact(d) {
-            obstacle -= cfg.contact + cfg.penetration * (-d).max(0.0);
+    for clearance in [d.obstacle, d.floor] {
+        if crate::in_contact(clearance) {
+            obstacle -= cfg.contact + cfg.penetration * (-clearance).max(0.0);
         }
     }
-    Reward { target: -cfg.c1 * huber(d_target, cfg.delta), action: -cfg.c2 * a2, obstacle }
+    Reward { target: -cfg.c1 * huber(d.target, cfg.delta), action: -cfg.c2 * a2, obstacle }
 }
 
 #[cfg(test)]
