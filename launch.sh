@@ -9,9 +9,10 @@
 #   ./launch.sh --resume DIR [--actors N] [--episodes N] [--max-seconds S] [--no-eval]
 #
 # --episodes counts the episodes of all actors together, the most the run trains (default
-# run.episodes = 975, 1.5 times the paper's 650). The run lives in runs/<UTC time>-<pid> unless --run names a directory. --init-model
-# starts from another run's weights, --init-replay (repeatable) fills the replay buffer from
-# replay files first. --resume goes on with an interrupted run from its last checkpoint.
+# run.episodes = 975, 1.5 times the paper's 650). The run lives in runs/<UTC time>-<pid> unless
+# --run names a directory. --init-model starts from another run's weights, --init-replay
+# (repeatable) fills the replay buffer from replay files first. --resume goes on with an
+# interrupted run from its last checkpoint.
 # The run stops once the task is solved on the stop check's own episodes (run.until_solved, on by
 # default; run.stop_episodes, checked every run.eval_every episodes; never the evaluation
 # episodes, which then judge it); --set run.until_solved=false trains every episode, and

@@ -20,6 +20,14 @@ train_sync() {
     --set run.until_solved=false "${budget[@]}" "$@" > "$run.log" 2>&1 || { cat "$run.log"; return 1; }
 }
 
+# tuning_reach MODEL [EVAL ARGS...]: "collision,reach" of MODEL's policy on the 1,000 tuning
+# episodes (seed 777) that research/ chooses its settings on, never the evaluation or held-out
+# ones.
+tuning_reach() {
+  "$colav" eval --model "$@" --seed 777 --episodes 1000 --json 2>/dev/null |
+    python3 -c "import json, sys; j = json.load(sys.stdin); print(f\"{j['collision_rate']},{j['reach_rate']}\")"
+}
+
 # train_seconds RUN: the run's training wall-clock (train.json), whole seconds.
 train_seconds() {
   python3 -c "import json, sys; print(round(json.load(open(sys.argv[1]))['train_seconds']))" "$1/train.json"

@@ -23,16 +23,14 @@ out=research/results/average-rate
 mkdir -p "$out" runs/average-rate
 [ -f "$out/probes.csv" ] || echo "seed,average_rate,collision,reach,train_s,cpu,commit" > "$out/probes.csv"
 export colav cpu="$(cpu_name)" commit="$(git rev-parse --short HEAD)"
+# One training of the paper's fixed 650 episodes (lib.sh's train_sync) and its row.
 one() {
   local s=$1 rate=$2 run=runs/average-rate/r$2-s$1
-  rm -rf "$run"
-  "$colav" train-sync --seed "$s" --run "$run" --no-eval -q --episodes 650 --set run.until_solved=false --set "naf.average_rate=$rate" > "$run.log" 2>&1
-  local r t
-  r=$("$colav" eval --model "$run/model.safetensors" --seed 777 --episodes 1000 --json 2>/dev/null |
-    python3 -c "import json, sys; j = json.load(sys.stdin); print(f\"{j['collision_rate']},{j['reach_rate']}\")")
+  train_sync "$run" iv "$s" --no-eval --set "naf.average_rate=$rate"
+  local t
   t=$(python3 -c "import json, sys; print(round(json.load(open(sys.argv[1]))['train_seconds'], 1))" "$run/train.json")
-  echo "$s,$rate,$r,$t,\"$cpu\",$commit"
+  echo "$s,$rate,$(tuning_reach "$run/model.safetensors"),$t,\"$cpu\",$commit"
 }
-export -f one
+export -f one train_sync tuning_reach
 for s in $seeds; do for r in $rates; do echo "$s $r"; done; done |
   xargs -P2 -n2 bash -c 'one "$0" "$1"' | tee -a "$out/probes.csv"

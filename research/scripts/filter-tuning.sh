@@ -35,12 +35,6 @@ out=research/results/filter-tuning
 mkdir -p "$out"
 cpu="$(cpu_name)" commit="$(git rev-parse --short HEAD)"
 
-# reach MODEL [--set ...]: "collision,reach" on 1,000 tuning episodes.
-reach() {
-  "$colav" eval --model "$@" --seed 777 --episodes 1000 --json 2>/dev/null |
-    python3 -c "import json, sys; j = json.load(sys.stdin); print(f\"{j['collision_rate']},{j['reach_rate']}\")"
-}
-
 case "$mode" in
   probe)
     [ -f "$out/probes.csv" ] || echo "model,overrides,collision,reach,suite_collisions,cpu,commit" > "$out/probes.csv"
@@ -49,7 +43,7 @@ case "$mode" in
       "$colav" eval --model "$m" --seed 777 --suite "$dir" "${sets[@]}" > /dev/null 2>&1
       suite=$(python3 -c "import json, sys; print(' '.join(f\"{r['behaviour']}:{r['collision_rate']:.2f}\" for r in json.load(open(sys.argv[1]))['rows']))" "$dir/suite.json")
       rm -rf "$dir"
-      line="$m,\"${sets[*]}\",$(reach "$m" "${sets[@]}"),\"$suite\",\"$cpu\",$commit"
+      line="$m,\"${sets[*]}\",$(tuning_reach "$m" "${sets[@]}"),\"$suite\",\"$cpu\",$commit"
       echo "$line" >> "$out/probes.csv"
       echo "$line"
     done ;;
@@ -64,7 +58,7 @@ case "$mode" in
         [ "$f" = overrides ] && extra=("${sets[@]}")
         ./launch.sh --actors 2 --seed "$s" --run "$run" --no-eval "${extra[@]}" > "$run.log" 2>&1
         t=$(python3 -c "import json, sys; j = json.load(open(sys.argv[1])); print(f\"{j['seconds']:.1f},{j['updates'] / j['seconds']:.0f}\")" "$run/learner.json")
-        line="$s,$f ${extra[*]},$t,$(reach "$run/model.safetensors"),\"$cpu\",$commit"
+        line="$s,$f ${extra[*]},$t,$(tuning_reach "$run/model.safetensors"),\"$cpu\",$commit"
         echo "$line" >> "$out/timing.csv"
         echo "$line"
       done
