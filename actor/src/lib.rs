@@ -10,6 +10,8 @@
 
 use std::time::{Duration, Instant};
 
+use colav_agent::acting::{Adder, Explorer, NafActor, VariableClient};
+use colav_agent::seeds::ActingSeeds;
 use colav_config::{Config, Valid};
 use colav_env::ComauEnv;
 use colav_episode::{EpisodeStats, Flow, Outcome, Transition, run_episode};
@@ -19,8 +21,6 @@ use colav_shm_types::{
     ActorPorts, BATCH, Control, Domain, EpisodeSummary, Goodbye, LEARNER_TIMEOUT, ShmError,
     TransitionBatch, port_err,
 };
-use colav_train::acting::{Adder, Explorer, NafActor, VariableClient};
-use colav_train::seeds::ActingSeeds;
 
 /// How an actor runs.
 #[derive(Debug, Clone)]
@@ -375,7 +375,7 @@ type LinkActor<'l, L> = NafActor<Policy, LinkAdder<'l, L>, LinkWeights>;
 
 fn act<L: Link>(opts: &ActorOptions, link: &mut L) -> Result<ActorReport, ActorError> {
     let cfg = &opts.cfg;
-    let layout = colav_train::layout_for(cfg);
+    let layout = colav_agent::layout_for(cfg);
     let mut policy = Policy::new(layout.clone(), vec![0.0; layout.n_params()]);
     let mut report =
         ActorReport { episodes: 0, transitions: 0, last_version: 0, reason: StopReason::Done };

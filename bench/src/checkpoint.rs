@@ -5,9 +5,9 @@
 use std::path::Path;
 use std::time::Instant;
 
+use colav_agent::replay::Replay;
 use colav_config::Config;
 use colav_train::checkpoint::{self, LEARNER_KIND};
-use colav_train::replay::Replay;
 use rand::{RngExt, SeedableRng};
 use serde::Serialize;
 
@@ -48,7 +48,7 @@ pub fn checkpoint(
 ) -> Result<CheckpointBench, checkpoint::CheckpointError> {
     let mut cfg = Config::default();
     cfg.naf.replay_capacity = transitions;
-    let colav_train::Learning { agent, sgd, .. } = colav_train::Learning::fresh(&cfg);
+    let colav_agent::Learning { agent, sgd, .. } = colav_agent::Learning::fresh(&cfg);
     let layout = agent.layout().clone();
     let replay = full_replay(transitions, layout.obs_dim, layout.act_dim);
     let path = dir.join(colav_run::CHECKPOINT);
@@ -56,7 +56,7 @@ pub fn checkpoint(
     let state = sgd.state();
     for _ in 0..repeats {
         let t = Instant::now();
-        let model = colav_train::model_of(&agent, &cfg, &[]);
+        let model = colav_agent::model_of(&agent, &cfg, &[]);
         let image = replay.image();
         stall.push(t.elapsed().as_secs_f64());
         let t = Instant::now();
@@ -64,7 +64,7 @@ pub fn checkpoint(
         write.push(t.elapsed().as_secs_f64());
         drop(image);
         let t = Instant::now();
-        let ck = checkpoint::load::<colav_train::SgdState>(&path, LEARNER_KIND)?;
+        let ck = checkpoint::load::<colav_agent::SgdState>(&path, LEARNER_KIND)?;
         let back = Replay::from_image(&ck.replay, transitions);
         restore.push(t.elapsed().as_secs_f64());
         assert_eq!(back.len(), replay.len());

@@ -92,7 +92,7 @@ pub(crate) fn transport(
         colav_episode::validate(check).context("--zenoh")?;
     }
     let run_id = format!("bench-{}", std::process::id());
-    let n_params = colav_train::layout_for(&Config::default()).n_params();
+    let n_params = colav_agent::layout_for(&Config::default()).n_params();
     let peer = |zenoh: Option<&str>| -> Result<std::process::Command> {
         let exe = std::env::current_exe()?;
         let mut c = match &peer_netns {
@@ -204,7 +204,7 @@ pub(crate) fn transport_peer(
     let (batches, repeats, echoes) = sizes;
     match zenoh {
         Some(endpoint) => {
-            let n_params = colav_train::layout_for(&Config::default()).n_params();
+            let n_params = colav_agent::layout_for(&Config::default()).n_params();
             colav_bench::transport::transport_peer_zenoh(run_id, &endpoint, n_params, sizes)?
         }
         None => colav_bench::transport::transport_peer(run_id, batches, repeats, echoes)?,

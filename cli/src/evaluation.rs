@@ -6,9 +6,9 @@ use anyhow::Result;
 use colav_config::{Config, EnvKind};
 
 pub(crate) fn eval(args: EvalArgs) -> Result<()> {
-    let (model, base) = colav_train::load_model(&args.model)?;
+    let (model, base) = colav_agent::load_model(&args.model)?;
     let cfg = args.cfg.resolve_with(base, |_| {})?;
-    colav_train::check_fits(&model, &cfg)?;
+    colav_agent::check_fits(&model, &cfg)?;
     let (episodes, seed) = args.eval.episodes_and_seed(&cfg)?;
     let mut name = args.model.display().to_string();
     if args.weights != Weights::Average {
@@ -111,7 +111,7 @@ pub(crate) fn baseline(args: BaselineArgs) -> Result<()> {
         return Ok(());
     };
     if args.eval.seed.is_none() {
-        seed = colav_env::derive_seed(cfg.run.seed, colav_train::seeds::DEMOS);
+        seed = colav_env::derive_seed(cfg.run.seed, colav_agent::seeds::DEMOS);
     }
     let name = format!("{} (demonstrations)", controller.name());
     let source = format!("colav baseline --controller {}", controller.name());

@@ -61,9 +61,9 @@ pub(crate) fn render(args: RenderArgs) -> Result<()> {
     let (cfg, trace, episode, who) = match (&args.trace, &args.model, args.controller) {
         (Some(t), _, _) => (args.cfg.resolve()?, t.clone(), args.episode, file_name(t)),
         (None, Some(m), _) => {
-            let (model, base) = colav_train::load_model(m)?;
+            let (model, base) = colav_agent::load_model(m)?;
             let cfg = args.cfg.resolve_with(base, |_| {})?;
-            colav_train::check_fits(&model, &cfg)?;
+            colav_agent::check_fits(&model, &cfg)?;
             anyhow::ensure!(cfg.env.kind == EnvKind::Comau, "render draws the comau task only");
             let mut actor = colav_eval::Greedy::new(args.weights.of(&model));
             let (k, path) = trace_for_render(&args, &cfg, &mut actor)?;
@@ -105,7 +105,7 @@ pub(crate) fn view(args: ViewArgs) -> Result<()> {
         colav_viewer::Source::Replay { cfg, trace: trace.clone() }
     } else {
         let (base, mut pilots, follow, model) = if let Some(m) = &args.model {
-            let (model, base) = colav_train::load_model(m)?;
+            let (model, base) = colav_agent::load_model(m)?;
             let version = model.extra.get("updates").map_or("?".into(), |u| format!("{u} updates"));
             let name = format!("NAF {}", m.display());
             let pilot =
@@ -125,7 +125,7 @@ pub(crate) fn view(args: ViewArgs) -> Result<()> {
         let cfg = args.cfg.resolve_with(base, |_| {})?.into_inner();
         anyhow::ensure!(cfg.env.kind == EnvKind::Comau, "the viewer shows the comau task only");
         if let Some(model) = &model {
-            colav_train::check_fits(model, &cfg)?;
+            colav_agent::check_fits(model, &cfg)?;
         }
         // The page can switch to every classic controller not already flying.
         for c in [Controller::PotentialField, Controller::Straight] {

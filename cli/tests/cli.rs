@@ -250,7 +250,7 @@ fn a_controller_s_demonstrations_become_a_replay_file_that_training_takes() {
     // Not the evaluation episodes: those judge what is learnt from the demonstrations.
     let eval_seed = colav_config::Config::default().run.eval_seed;
     assert_ne!(report["seed"].as_u64(), Some(eval_seed));
-    let (img, meta) = colav_train::replay::file::read(&file).unwrap();
+    let (img, meta) = colav_agent::replay::file::read(&file).unwrap();
     assert_eq!(img.len(), 90);
     assert!(img.act.iter().all(|a| (-1.0..=1.0).contains(a)), "actions as the arm applies them");
     assert_eq!(meta["env"], "comau");

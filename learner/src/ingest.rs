@@ -4,9 +4,9 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 
+use colav_agent::replay::Replay;
 use colav_run::{EpisodeRow, Metrics};
 use colav_shm_types::{EpisodeSummary, Goodbye, Rejection, ShmError, TransitionBatch, port_err};
-use colav_train::replay::Replay;
 
 use crate::LearnerError;
 use crate::links::Links;

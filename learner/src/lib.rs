@@ -12,10 +12,10 @@ pub mod links;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use colav_agent::Learning;
 use colav_config::{Config, EnvKind, Valid};
 use colav_run::{LearnerRow, Metrics, RunDir};
 use colav_shm_types::{Control, Domain, HEARTBEAT, Limits, ShmError, WeightsHeader, port_err};
-use colav_train::Learning;
 use colav_train::checkpoint::{ActorResume, CheckpointError, LEARNER_KIND};
 use colav_train::progress::Progress;
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -97,7 +97,7 @@ pub struct LearnerSummary {
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct LearnerState {
     /// The minibatch sampler.
-    pub sgd: colav_train::SgdState,
+    pub sgd: colav_agent::SgdState,
     /// Weight broadcasts so far.
     pub version: u64,
     /// Episodes recorded.
@@ -132,7 +132,7 @@ pub enum LearnerError {
     Model(#[from] colav_naf::model::ModelError),
     /// A replay file could not be written.
     #[error(transparent)]
-    Replay(#[from] colav_train::replay::file::ReplayFileError),
+    Replay(#[from] colav_agent::replay::file::ReplayFileError),
     /// The run directory could not be started.
     #[error(transparent)]
     RunDir(#[from] colav_run::RunDirError),
@@ -147,7 +147,7 @@ pub enum LearnerError {
     StopCheck(#[from] colav_train::TrainError),
     /// An update diverged.
     #[error(transparent)]
-    Diverged(#[from] colav_train::Diverged),
+    Diverged(#[from] colav_agent::Diverged),
     /// The run to resume is done.
     #[error(
         "the run has recorded {done} episodes, as many as the {asked} it is to have; give more with --episodes to go on"
@@ -188,7 +188,7 @@ struct Learner {
 impl Learner {
     /// A fresh learner, started from the transfer files if any.
     fn start(cfg: &Config, loaded: colav_train::transfer::Loaded) -> Self {
-        let core = Learning::start(cfg, loaded);
+        let core = loaded.learning(cfg);
         let n = &cfg.naf;
         // Transferred transitions count toward the warm-up, not toward the replay ratio: they
         // would otherwise allow a burst of updates before any actor has delivered.
@@ -282,7 +282,7 @@ impl Learner {
 /// A checkpoint's contents, taken from the learner.
 struct Snapshot {
     model: colav_naf::model::Model,
-    replay: colav_train::replay::ReplayImage,
+    replay: colav_agent::replay::ReplayImage,
     state: LearnerState,
 }
 
@@ -428,7 +428,7 @@ fn preflight(opts: &LearnerOptions) -> Result<Start, LearnerError> {
     if opts.resume {
         let path = opts.run_dir.join(colav_run::CHECKPOINT);
         let ck = colav_train::checkpoint::load::<LearnerState>(&path, LEARNER_KIND)?;
-        colav_train::check_trains(&ck.model, cfg)?;
+        colav_agent::check_trains(&ck.model, cfg)?;
         if ck.state.episodes >= cfg.run.episodes as u64 {
             return Err(LearnerError::Finished {
                 done: ck.state.episodes,
@@ -795,10 +795,10 @@ fn finish(
     // One copy of the buffer serves the last checkpoint and replay.safetensors.
     let snap = l.snapshot(cfg, ingest, files)?;
     snap.write(&files.dir)?;
-    colav_train::replay::file::save(
+    colav_agent::replay::file::save(
         &snap.replay,
         &files.dir.file(colav_run::REPLAY),
-        &colav_train::replay::file::run_metadata(cfg),
+        &colav_agent::replay::file::run_metadata(cfg),
     )?;
     let summary = LearnerSummary {
         updates: l.core.sgd.updates(),

@@ -76,8 +76,8 @@ impl Policy {
     #[pyo3(signature = (path, weights="average"))]
     fn load(path: PathBuf, weights: &str) -> PyResult<Self> {
         // The CLI's own checks: a valid model, finite weights, a configuration that parses.
-        let (model, _) = colav_train::load_model(&path).map_err(|e| match e {
-            colav_train::TrainError::Model(m) => model_error(m),
+        let (model, _) = colav_agent::load_model(&path).map_err(|e| match e {
+            colav_agent::LoadError::Model(m) => model_error(m),
             other => PyValueError::new_err(format!("{}: {}", path.display(), chain(&other))),
         })?;
         let params = match weights {
@@ -202,8 +202,8 @@ impl Controller {
 /// bool (a controller's demonstrated transition), and the file's metadata.
 #[pyfunction]
 pub fn load_replay<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
-    let (img, meta) = colav_train::replay::file::read(&path).map_err(|e| match e {
-        colav_train::replay::file::ReplayFileError::Io { .. } => PyOSError::new_err(chain(&e)),
+    let (img, meta) = colav_agent::replay::file::read(&path).map_err(|e| match e {
+        colav_agent::replay::file::ReplayFileError::Io { .. } => PyOSError::new_err(chain(&e)),
         _ => PyValueError::new_err(chain(&e)),
     })?;
     let n = img.len();

@@ -31,13 +31,13 @@
 //! (radians) instead of following the potential field ([`Base::Hold`]; for a residual student
 //! its labels are still corrections to the field).
 
+use colav_agent::replay::Replay;
 use colav_baselines::PotentialField;
 use colav_config::{Config, Setting};
 use colav_env::{ACT_DIM, ComauEnv, SimRng, derive_seed};
 use colav_episode::{Actor, Flow, Transition};
 use colav_naf::Policy;
 use colav_research::planner::{Base, Search, Teacher};
-use colav_train::replay::Replay;
 use rand::{RngExt, SeedableRng};
 use std::io::Write;
 use std::path::PathBuf;
@@ -187,15 +187,15 @@ fn main() {
         cfg,
     } = parse_args();
     std::fs::create_dir_all(&out).unwrap();
-    let colav_train::Learning { mut agent, mut sgd, .. } = colav_train::Learning::fresh(&cfg);
+    let colav_agent::Learning { mut agent, mut sgd, .. } = colav_agent::Learning::fresh(&cfg);
     let capacity = (iterations * episodes * cfg.env.episode_steps * plan_weight) as usize;
-    let layout = colav_train::layout_for(&cfg);
+    let layout = colav_agent::layout_for(&cfg);
     let mut replay = Replay::new(capacity, layout.obs_dim, layout.act_dim);
     let seed = derive_seed(cfg.run.seed, 7);
     let search = Search { every, margin: MARGIN, poses, seed, escape };
     let base = refuge.map_or(Base::Field(PotentialField::new(&cfg.controllers)), Base::refuge);
     let mut teacher = Teacher::new(base, search);
-    let stream = derive_seed(cfg.run.seed, colav_train::seeds::DEMOS);
+    let stream = derive_seed(cfg.run.seed, colav_agent::seeds::DEMOS);
     let mut rng = SimRng::seed_from_u64(derive_seed(cfg.run.seed, 8));
     let mut csv = std::fs::File::create(out.join("dagger.csv")).unwrap();
     writeln!(
@@ -256,6 +256,6 @@ fn main() {
         }
     }
     let counters = [("updates", sgd.updates().to_string())];
-    colav_train::model_of(&agent, &cfg, &counters).save(&out.join("model.safetensors")).unwrap();
+    colav_agent::model_of(&agent, &cfg, &counters).save(&out.join("model.safetensors")).unwrap();
     eprintln!("model written to {}", out.join("model.safetensors").display());
 }

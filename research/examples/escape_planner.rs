@@ -134,7 +134,7 @@ fn record<A>(
 where
     A: colav_episode::Actor<ComauEnv, Error = std::io::Error>,
 {
-    let seed = colav_env::derive_seed(cfg.run.seed, colav_train::seeds::DEMOS);
+    let seed = colav_env::derive_seed(cfg.run.seed, colav_agent::seeds::DEMOS);
     let name = "escape-planner (demonstrations)";
     let source = "the escape_planner example of colav-baselines".to_string();
     let (report, transitions) = colav_train::transfer::record_demonstrations(

@@ -72,7 +72,7 @@ fn every_transition_arrives_exactly_once_with_rising_policy_versions() {
         let ups: f64 = row.split(',').nth(14).unwrap().parse().unwrap();
         assert!(ups.is_finite() && ups < 100.0 * total, "updates/s {ups} in `{row}`");
     }
-    let replay = colav_train::replay::file::load(&dir.join("replay.safetensors"), 1).unwrap();
+    let replay = colav_agent::replay::file::load(&dir.join("replay.safetensors"), 1).unwrap();
     assert_eq!(
         replay.len() as u64,
         s["inserted"].as_u64().unwrap(),

@@ -12,8 +12,8 @@ use colav_naf::tensors::{WriteError, write_atomic};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
-use crate::replay::ReplayImage;
-use crate::replay::file as replay_file;
+use colav_agent::replay::ReplayImage;
+use colav_agent::replay::file as replay_file;
 
 /// Value of its `format` metadata key.
 pub const FORMAT: &str = "colav-checkpoint";

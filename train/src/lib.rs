@@ -1,24 +1,16 @@
-//! Training NAF: the replay buffer, exploration noise, the acting side that train-sync and the
-//! actor processes share (explorer, adder, variable client), the minibatch learner step, and
-//! the synchronous single-process loop of the paper's Algorithm 1 (one environment, one update
-//! per step after a warm-up), bit-for-bit reproducible from its seed.
+//! Running a training: the synchronous single-process loop of the paper's Algorithm 1 (one
+//! environment, one update per step after a warm-up, bit-for-bit reproducible from its seed),
+//! the checkpoints a run goes on from, the transfer files it starts from, and its progress
+//! line. What learns and acts, which the actor and learner processes share with it, is
+//! `colav-agent`'s.
 
-pub mod acting;
 pub mod checkpoint;
-pub mod learning;
-pub mod noise;
 pub mod progress;
-pub mod replay;
-pub mod seeds;
 pub mod sync;
 pub mod transfer;
 
 use std::path::Path;
 
-use colav_config::Config;
-use colav_naf::{Layout, Naf};
-
-pub use learning::{Diverged, Learning, Sgd, SgdState};
 pub use sync::{TrainSummary, resume_sync, train_sync};
 
 /// Why training failed.
@@ -35,7 +27,7 @@ pub enum TrainError {
     Eval(#[from] colav_eval::EvalError),
     /// A replay file could not be read or written.
     #[error(transparent)]
-    Replay(#[from] replay::file::ReplayFileError),
+    Replay(#[from] colav_agent::replay::file::ReplayFileError),
     /// The run directory could not be started.
     #[error(transparent)]
     RunDir(#[from] colav_run::RunDirError),
@@ -47,7 +39,7 @@ pub enum TrainError {
     Transfer(#[from] transfer::TransferError),
     /// An update diverged.
     #[error(transparent)]
-    Diverged(#[from] Diverged),
+    Diverged(#[from] colav_agent::Diverged),
     /// The run to resume has done all its episodes.
     #[error("{dir} has done all its {episodes} episodes; give more with --episodes to go on")]
     Finished {
@@ -69,77 +61,16 @@ pub enum TrainError {
     Observer(#[from] std::io::Error),
 }
 
+impl From<colav_agent::InProcessError> for TrainError {
+    fn from(e: colav_agent::InProcessError) -> Self {
+        match e {
+            colav_agent::InProcessError::Diverged(d) => TrainError::Diverged(d),
+            colav_agent::InProcessError::Io(e) => TrainError::Observer(e),
+        }
+    }
+}
+
 /// Wraps an I/O error with the file it concerns.
 pub fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
     move |source| TrainError::Io { path: path.display().to_string(), source }
-}
-
-/// The network layout a configuration trains.
-pub fn layout_for(cfg: &Config) -> Layout {
-    let (obs, act) = colav_episode::task::dims(cfg.env.kind);
-    Layout::new(obs, act, &cfg.naf.hidden)
-}
-
-/// The model file contents of an agent trained under `cfg`, with counters as metadata.
-pub fn model_of(
-    agent: &Naf<f32>,
-    cfg: &Config,
-    counters: &[(&str, String)],
-) -> colav_naf::model::Model {
-    let state = colav_episode::task::state_layout(cfg);
-    colav_naf::model::Model::for_run(agent, cfg, &state, counters)
-}
-
-/// A model file to act with, and the configuration it was trained under (the defaults for a
-/// model that names none): the checks `colav eval`, `render`, `view` and Python's
-/// `Policy.load` all make. Refused: a file that is no valid model, one with a non-finite
-/// weight (naming the tensor), one whose configuration does not parse or validate.
-pub fn load_model(
-    path: &std::path::Path,
-) -> Result<(colav_naf::model::Model, colav_config::Config), TrainError> {
-    let model = colav_naf::model::Model::load(path)?;
-    let cfg = model.config().transpose()?.unwrap_or_default();
-    Ok((model, cfg))
-}
-
-/// Checks that a model fits the task of `cfg`.
-pub fn check_fits(
-    model: &colav_naf::model::Model,
-    cfg: &Config,
-) -> Result<(), colav_naf::model::ModelError> {
-    let state = colav_episode::task::state_layout(cfg);
-    model.check_fits(&layout_for(cfg), &cfg.env.kind.to_string(), &state)
-}
-
-/// Checks that a model can go on training under `cfg`: it fits the task (as [`check_fits`]),
-/// and it has this run's hidden layers and task, so its tensors can take the network's place.
-pub fn check_trains(
-    model: &colav_naf::model::Model,
-    cfg: &Config,
-) -> Result<(), colav_naf::model::ModelError> {
-    check_fits(model, cfg)?;
-    let mismatch = colav_naf::model::ModelError::Mismatch;
-    let want = layout_for(cfg);
-    if model.layout.hidden != want.hidden {
-        return Err(mismatch(format!(
-            "its hidden layers are {:?}, this run's naf.hidden is {:?}",
-            model.layout.hidden, want.hidden
-        )));
-    }
-    let env = cfg.env.kind.to_string();
-    match model.extra.get("env") {
-        Some(e) if *e == env => Ok(()),
-        other => Err(mismatch(format!("it was trained on `{other:?}`, this run is `{env}`"))),
-    }
-}
-
-/// Sets `agent`'s online, target and averaged weights to `model`'s, and its Adam state too
-/// when `optimizer` (a resumed run; a transferred model starts a fresh optimiser).
-pub fn load_weights(agent: &mut Naf<f32>, model: &colav_naf::model::Model, optimizer: bool) {
-    agent.online.copy_from_slice(&model.online);
-    agent.target.copy_from_slice(&model.target);
-    agent.average.copy_from_slice(&model.average);
-    if optimizer {
-        agent.adam = model.adam.clone();
-    }
 }

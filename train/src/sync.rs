@@ -11,12 +11,13 @@ use colav_config::{Config, EnvKind, Valid};
 use colav_episode::{EpisodeStats, Flow, run_episode};
 use colav_naf::Naf;
 
-use crate::acting::{Explorer, NafActor, VariableClient};
 use crate::progress::Progress;
-use crate::replay::ReplayAdder;
-use crate::seeds::ActingSeeds;
 use crate::transfer::Init;
-use crate::{Learning, Sgd, TrainError, io_err, model_of};
+use crate::{TrainError, io_err};
+use colav_agent::acting::{Explorer, NafActor, VariableClient};
+use colav_agent::replay::ReplayAdder;
+use colav_agent::seeds::ActingSeeds;
+use colav_agent::{InProcessError, Learning, Sgd, model_of};
 use colav_run::{EVAL_CURVE, EpisodeRow, LearnerRow, MODEL, Metrics, REPLAY, RunDir, metrics};
 
 /// What a training run did.
@@ -72,7 +73,7 @@ impl VariableClient<Naf<f32>, ReplayAdder> for InProcessLearner {
         &mut self,
         agent: &mut Naf<f32>,
         adder: &mut ReplayAdder,
-    ) -> Result<Flow, TrainError> {
+    ) -> Result<Flow, InProcessError> {
         if adder.replay.len() >= self.start {
             for _ in 0..self.per_step {
                 let u = self.sgd.step(agent, &adder.replay)?;
@@ -114,7 +115,7 @@ pub struct SyncState {
     /// Environment steps so far.
     pub steps: u64,
     /// The minibatch sampler.
-    pub sgd: crate::SgdState,
+    pub sgd: colav_agent::SgdState,
     /// The exploration noise's generator.
     pub noise_rng: rand_pcg::Pcg64Mcg,
     /// Returns of the last 10 episodes.
@@ -147,7 +148,7 @@ pub fn train_sync(
     if loaded.transitions() > 0 {
         tracing::info!(transitions = loaded.transitions(), "replay buffer filled from files");
     }
-    let actor = sync_actor(cfg, Learning::start(cfg, loaded));
+    let actor = sync_actor(cfg, loaded.learning(cfg));
     let files = RunFiles::create(run_dir, cfg)?;
     SyncLoop::new(cfg.clone(), files, actor, None, show_progress)?.run()
 }
@@ -178,7 +179,7 @@ pub fn resume_sync(
     if done >= cfg.run.episodes as u64 {
         return Err(TrainError::Finished { dir: run_dir.display().to_string(), episodes: done });
     }
-    crate::check_trains(&ck.model, &cfg)?;
+    colav_agent::check_trains(&ck.model, &cfg)?;
     let learning = Learning::restore(&cfg, &ck.model, ck.state.sgd.clone(), &ck.replay);
     let mut actor = sync_actor(&cfg, learning);
     actor.explorer.set_rng(ck.state.noise_rng.clone());
@@ -285,10 +286,10 @@ impl SyncLoop {
         let (model, image) = self.checkpoint()?;
         model.save(&self.files.dir.file(MODEL))?;
         let replay_path = self.files.dir.file(REPLAY);
-        crate::replay::file::save(
+        colav_agent::replay::file::save(
             &image,
             &replay_path,
-            &crate::replay::file::run_metadata(&self.cfg),
+            &colav_agent::replay::file::run_metadata(&self.cfg),
         )?;
         let summary = TrainSummary {
             run_dir: self.files.dir.path().to_path_buf(),
@@ -341,7 +342,7 @@ impl SyncLoop {
     /// and the buffer copy it wrote.
     fn checkpoint(
         &mut self,
-    ) -> Result<(colav_naf::model::Model, crate::replay::ReplayImage), TrainError> {
+    ) -> Result<(colav_naf::model::Model, colav_agent::replay::ReplayImage), TrainError> {
         let (metrics_bytes, curve_bytes) = self.files.flush()?;
         let state = SyncState {
             episode: self.episode,
@@ -467,7 +468,7 @@ pub fn solved(cfg: &Config, policy: &mut colav_naf::Policy) -> Result<bool, Trai
     if cfg.env.kind != EnvKind::Comau {
         return Ok(false);
     }
-    let seed = colav_env::derive_seed(cfg.run.seed, crate::seeds::STOP);
+    let seed = colav_env::derive_seed(cfg.run.seed, colav_agent::seeds::STOP);
     let r = colav_eval::evaluate_policy(cfg, policy, "stop", cfg.run.stop_episodes, seed, None)?;
     Ok(r.collision_rate == 0.0 && r.reach_rate >= cfg.run.solved_reach)
 }

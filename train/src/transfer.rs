@@ -10,13 +10,13 @@
 
 use std::path::{Path, PathBuf};
 
+use colav_agent::Learning;
 use colav_config::Config;
 use colav_episode::{Actor, EpisodeStats, Flow, Transition};
-use colav_naf::Naf;
 use colav_naf::model::{Model, ModelError};
 
-use crate::replay::Replay;
-use crate::replay::file::{self as replay_file, ReplayFileError};
+use colav_agent::replay::Replay;
+use colav_agent::replay::file::{self as replay_file, ReplayFileError};
 
 /// What a new training starts from besides its seed.
 #[derive(Debug, Clone, Default)]
@@ -73,7 +73,7 @@ impl Init {
         let replay = if self.replay.is_empty() {
             None
         } else {
-            let layout = crate::layout_for(cfg);
+            let layout = colav_agent::layout_for(cfg);
             let mut r = Replay::new(cfg.naf.replay_capacity, layout.obs_dim, layout.act_dim);
             for p in &self.replay {
                 fill_from(&mut r, p, cfg)?;
@@ -90,21 +90,24 @@ impl Loaded {
         self.replay.as_ref().map_or(0, Replay::len)
     }
 
-    /// Starts `agent` and `replay` from what was loaded.
-    pub fn apply(self, agent: &mut Naf<f32>, replay: &mut Replay) {
+    /// A fresh learner of a run of `cfg` with what was loaded in it: the model's weights,
+    /// the transitions.
+    pub fn learning(self, cfg: &Config) -> Learning {
+        let mut l = Learning::fresh(cfg);
         if let Some(m) = &self.model {
-            crate::load_weights(agent, m, self.keep_optimizer);
+            colav_agent::load_weights(&mut l.agent, m, self.keep_optimizer);
         }
         if let Some(r) = self.replay {
-            *replay = r;
+            l.replay = r;
         }
+        l
     }
 }
 
 /// A model file that fits `cfg`'s network and task.
 fn load_model(path: &Path, cfg: &Config) -> Result<Model, TransferError> {
     let m = Model::load(path)?;
-    crate::check_trains(&m, cfg).map_err(|e| mismatch(path, e.to_string()))?;
+    colav_agent::check_trains(&m, cfg).map_err(|e| mismatch(path, e.to_string()))?;
     Ok(m)
 }
 
@@ -252,7 +255,7 @@ pub fn record_demonstrations<A>(
 where
     A: Actor<colav_env::ComauEnv, Error = std::io::Error>,
 {
-    let layout = crate::layout_for(cfg);
+    let layout = colav_agent::layout_for(cfg);
     let capacity = episodes as usize * cfg.env.episode_steps as usize;
     let mut rec = Recording {
         actor,
@@ -260,7 +263,7 @@ where
         scale: cfg.reward.scale as f32,
     };
     let report = colav_eval::evaluate(cfg, name, episodes, seed, &mut rec, trace)?;
-    let mut meta = crate::replay::file::run_metadata(cfg);
+    let mut meta = colav_agent::replay::file::run_metadata(cfg);
     meta.push(("source", source));
     replay_file::save(&rec.replay.image(), path, &meta)?;
     Ok((report, rec.replay.len()))

@@ -17,13 +17,13 @@ fn a_run_writes_its_files_and_the_model_loads() {
     let back = Config::from_file(&dir.path().join("config.toml")).unwrap();
     assert_eq!(back, cfg);
     let m = Model::load(&dir.path().join("model.safetensors")).unwrap();
-    assert_eq!(m.layout, colav_train::layout_for(&cfg));
+    assert_eq!(m.layout, colav_agent::layout_for(&cfg));
     assert_eq!(m.adam.step, s.updates);
     assert_eq!(m.config().unwrap().unwrap(), cfg);
-    colav_train::check_fits(&m, &cfg).unwrap();
+    colav_agent::check_fits(&m, &cfg).unwrap();
     let mut comau3 = cfg.clone();
     comau3.env.state = colav_config::StateLayout::Comau3;
-    let err = colav_train::check_fits(&m, &comau3).unwrap_err().to_string();
+    let err = colav_agent::check_fits(&m, &comau3).unwrap_err().to_string();
     assert!(err.contains("comau-2") && err.contains("comau-3"), "{err}");
     for state in [None, Some("comau-1: q, qdot, tip, target, obstacle, obstacle velocity")] {
         let mut other = m.clone();
@@ -31,7 +31,7 @@ fn a_run_writes_its_files_and_the_model_loads() {
             Some(s) => other.extra.insert("state".into(), s.into()),
             None => other.extra.remove("state"),
         };
-        let err = colav_train::check_fits(&other, &cfg).unwrap_err().to_string();
+        let err = colav_agent::check_fits(&other, &cfg).unwrap_err().to_string();
         assert!(err.contains("state") && err.contains("retrain"), "{err}");
     }
     let metrics = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();

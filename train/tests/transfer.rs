@@ -5,9 +5,9 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
+use colav_agent::replay::file as replay_file;
 use colav_config::EnvKind;
 use colav_naf::model::Model;
-use colav_train::replay::file as replay_file;
 use colav_train::transfer::Init;
 use common::{tiny, train};
 
@@ -33,9 +33,7 @@ fn a_run_s_replay_file_fills_the_next_run_s_buffer_exactly_and_counts_toward_the
     let cfg = tiny(EnvKind::Comau);
     let loaded = replay_init(&[&file, &file]).load(&cfg).unwrap();
     assert_eq!(loaded.transitions(), 320, "both files, in order");
-    let colav_train::Learning { agent, mut replay, .. } = colav_train::Learning::fresh(&cfg);
-    let mut agent = agent;
-    loaded.apply(&mut agent, &mut replay);
+    let replay = loaded.learning(&cfg).replay;
     for k in 0..320 {
         assert_eq!(replay.get(k), img.get(k % 160), "transition {k}");
     }

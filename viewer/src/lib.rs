@@ -388,7 +388,7 @@ async fn follow_run(
         let (p, cfg) = (path.clone(), cfg.clone());
         let loaded = tokio::task::spawn_blocking(move || -> Result<Weights, String> {
             let model = colav_naf::model::Model::load(&p).map_err(|e| e.to_string())?;
-            colav_train::check_fits(&model, &cfg).map_err(|e| e.to_string())?;
+            colav_agent::check_fits(&model, &cfg).map_err(|e| e.to_string())?;
             let version = model.extra.get("updates").map_or("?".into(), |u| format!("{u} updates"));
             let policy = colav_naf::Policy::new(model.layout.clone(), model.average.clone());
             Ok(Weights { pilot, policy, version })

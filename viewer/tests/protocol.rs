@@ -253,9 +253,9 @@ async fn a_followed_run_flies_its_newest_weights() {
         json!([0.0, 0.0, 0.0, 0.0, 0.0, 0.0]),
         "no weights: the arm holds still"
     );
-    let agent = colav_train::Learning::fresh(&cfg).agent;
+    let agent = colav_agent::Learning::fresh(&cfg).agent;
     for updates in ["17", "42"] {
-        let model = colav_train::model_of(&agent, &cfg, &[("updates", updates.into())]);
+        let model = colav_agent::model_of(&agent, &cfg, &[("updates", updates.into())]);
         model.save(&dir.path().join("model.safetensors")).unwrap();
         let want = format!("{updates} updates");
         let deadline = Instant::now() + Duration::from_secs(10);

@@ -1,6 +1,6 @@
 //! The learning state that train-sync and the learner process share: the agent, its
-//! minibatch step and the replay buffer, started fresh (with the transfer files, if any) or
-//! restored from a checkpoint, and one NAF update at a time.
+//! minibatch step and the replay buffer, started fresh or restored from a checkpoint, and one
+//! NAF update at a time.
 
 use colav_config::Config;
 use colav_naf::model::Model;
@@ -30,13 +30,6 @@ impl Learning {
         let sgd = Sgd::new(layout, n.batch_size, colav_env::derive_seed(seed, seeds::SAMPLE));
         let replay = Replay::new(n.replay_capacity, layout.obs_dim, layout.act_dim);
         Self { agent, sgd, replay }
-    }
-
-    /// A fresh learner with the transfer files' model and transitions in it.
-    pub fn start(cfg: &Config, loaded: crate::transfer::Loaded) -> Self {
-        let mut l = Self::fresh(cfg);
-        loaded.apply(&mut l.agent, &mut l.replay);
-        l
     }
 
     /// A learner going on from a checkpoint: its weights and Adam's state, the sampler's
@@ -91,6 +84,18 @@ pub struct Diverged {
     pub loss: f64,
     /// Its gradient's norm before clipping.
     pub grad_norm: f64,
+}
+
+/// Why learning in the actor's own process (train-sync's) stopped an episode: an update
+/// diverged, or an observer could not write.
+#[derive(Debug, thiserror::Error)]
+pub enum InProcessError {
+    /// An update diverged.
+    #[error(transparent)]
+    Diverged(#[from] Diverged),
+    /// An observer failed (its message names the file).
+    #[error(transparent)]
+    Io(#[from] std::io::Error),
 }
 
 impl Sgd {

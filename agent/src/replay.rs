@@ -258,7 +258,7 @@ pub struct ReplayAdder {
 }
 
 impl crate::acting::Adder for ReplayAdder {
-    type Error = crate::TrainError;
+    type Error = crate::InProcessError;
     fn add(
         &mut self,
         t: &colav_episode::Transition<'_>,
