@@ -402,7 +402,7 @@ fn act<L: Link>(opts: &ActorOptions, link: &mut L) -> Result<ActorReport, ActorE
     let adder = LinkAdder::new(link, opts.actor_id, opts.generation(), step_cost);
     let weights = LinkWeights { version };
     let mut actor: LinkActor<L> = NafActor::new(policy, explorer, adder, weights, layout.act_dim);
-    let mut env = ComauEnv::new(&cfg.scene())?;
+    let mut env = ComauEnv::new(&cfg.training_scene())?;
     loop {
         let episode = opts.resumed.episodes + report.episodes;
         let outcome = run_episode(

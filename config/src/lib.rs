@@ -516,6 +516,14 @@ pub struct ObstacleConfig {
     /// an interception, a loiter, ...; `colav eval --suite` runs them all) or `mixture`, one
     /// drawn per episode.
     pub behaviour: Behaviour,
+    /// What a `mixture` draws from, uniformly, one per episode (a behaviour named twice is
+    /// drawn twice as often); by default every behaviour but `mixture` itself.
+    pub mixture: Vec<Behaviour>,
+    /// What the training episodes' obstacle does, drawn per episode as `mixture` draws (a
+    /// behaviour named twice, twice as often); empty: as `behaviour` says. Only the actors'
+    /// and train-sync's episodes: every evaluation (the learning curve, the stop check,
+    /// `colav eval`) keeps to `behaviour`.
+    pub train_behaviours: Vec<Behaviour>,
 }
 
 impl Default for ObstacleConfig {
@@ -535,6 +543,8 @@ impl Default for ObstacleConfig {
             adversary_min: [0.3, -1.0, 0.3],
             adversary_max: [1.8, 1.0, 2.2],
             behaviour: Behaviour::Setting,
+            mixture: Behaviour::MIXED.to_vec(),
+            train_behaviours: Vec::new(),
         }
     }
 }
@@ -932,6 +942,17 @@ impl Config {
             safety: self.safety,
         }
     }
+
+    /// The sections the training episodes run on: [`Config::scene`], with the obstacle drawing
+    /// its behaviour from `obstacle.train_behaviours` where that names any.
+    pub fn training_scene(&self) -> Scene {
+        let mut s = self.scene();
+        if !self.obstacle.train_behaviours.is_empty() {
+            s.obstacle.behaviour = Behaviour::Mixture;
+            s.obstacle.mixture = self.obstacle.train_behaviours.clone();
+        }
+        s
+    }
 }
 
 /// A configuration that passed every check of its task; made only by [`Config::validated`].
@@ -1233,6 +1254,18 @@ impl ObstacleConfig {
                 format!("must be > obstacle.adversary_min[{i}]"),
             );
         }
+        c.rule(
+            "mixture",
+            &o.mixture,
+            !o.mixture.is_empty() && !o.mixture.contains(&Behaviour::Mixture),
+            "must name at least one behaviour, and not mixture".into(),
+        );
+        c.rule(
+            "train_behaviours",
+            &o.train_behaviours,
+            !o.train_behaviours.contains(&Behaviour::Mixture),
+            "must not name mixture (name the behaviours to draw from)".into(),
+        );
     }
 }
 

@@ -42,11 +42,11 @@ pub struct Script {
 
 impl Script {
     /// `behaviour` for an episode seeded from `seed` (a [`Behaviour::Mixture`] draws its
-    /// behaviour here).
-    pub fn start(behaviour: Behaviour, seed: u64) -> Self {
+    /// behaviour here, uniformly from `mixture`).
+    pub fn start(behaviour: Behaviour, mixture: &[Behaviour], seed: u64) -> Self {
         let mut rng = SimRng::seed_from_u64(seed);
         let behaviour = match behaviour {
-            Behaviour::Mixture => Behaviour::MIXED[rng.random_range(0..Behaviour::MIXED.len())],
+            Behaviour::Mixture => mixture[rng.random_range(0..mixture.len())],
             b => b,
         };
         let dir = random_unit(&mut rng);

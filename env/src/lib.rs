@@ -216,7 +216,7 @@ impl ComauEnv {
             target,
             obstacle,
             drive: Drive::Setting,
-            script: Script::start(Behaviour::Setting, 0),
+            script: Script::start(Behaviour::Setting, &[], 0),
             seed: 0,
             steps: 0,
             last: StepInfo::default(),
@@ -253,7 +253,8 @@ impl ComauEnv {
     }
 
     fn start_script(&mut self) {
-        self.script = Script::start(self.behaviour(), derive_seed(self.seed, behaviour::STREAM));
+        let seed = derive_seed(self.seed, behaviour::STREAM);
+        self.script = Script::start(self.behaviour(), &self.cfg.obstacle.mixture, seed);
     }
 
     /// The behaviour the obstacle follows this episode (a mixture's draw), when the setting's

@@ -174,3 +174,21 @@ fn the_viewer_can_hand_the_obstacle_to_a_behaviour_and_back() {
     let off = env.obstacle().pos - path.start;
     assert!((off - path.dir * off.dot(&path.dir)).norm() < 1e-9, "back on its path");
 }
+
+#[test]
+fn a_mixture_draws_only_what_obstacle_mixture_names_as_often_as_it_names_it() {
+    let mut cfg = config(Behaviour::Mixture);
+    cfg.obstacle.mixture = vec![Behaviour::Setting, Behaviour::RandomWalk, Behaviour::RandomWalk];
+    let mut env = ComauEnv::new(&cfg.scene()).unwrap();
+    let mut walks = 0;
+    for seed in 0..600 {
+        env.reset(seed);
+        match env.scripted() {
+            Behaviour::RandomWalk => walks += 1,
+            Behaviour::Setting => {}
+            other => panic!("episode {seed} drew {other}"),
+        }
+    }
+    // Two in three: 400 of 600, and outside 340-460 with probability below 1e-4.
+    assert!((340..=460).contains(&walks), "{walks} random walks in 600 episodes");
+}

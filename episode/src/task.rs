@@ -28,6 +28,15 @@ pub fn make(cfg: &Config) -> Result<Box<dyn Task + Send>, ConfigError> {
     })
 }
 
+/// The task a configuration's training episodes run: [`make`]'s, with the obstacle drawing from
+/// `obstacle.train_behaviours` where that names any.
+pub fn make_training(cfg: &Config) -> Result<Box<dyn Task + Send>, ConfigError> {
+    Ok(match cfg.env.kind {
+        EnvKind::Comau => Box::new(ComauEnv::new(&cfg.training_scene())?),
+        EnvKind::Pendulum => make(cfg)?,
+    })
+}
+
 /// State and action sizes of a task.
 pub fn dims(kind: EnvKind) -> (usize, usize) {
     match kind {

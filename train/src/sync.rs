@@ -221,7 +221,7 @@ impl SyncLoop {
         resumed: Option<&SyncState>,
         show_progress: bool,
     ) -> Result<Self, TrainError> {
-        let task = colav_episode::task::make(&cfg)?;
+        let task = colav_episode::task::make_training(&cfg)?;
         let episode = resumed.map_or(0, |s| s.episode);
         let progress = Progress::new(cfg.run.episodes as u64, show_progress).resumed(episode);
         Ok(Self {
