@@ -1553,6 +1553,19 @@ mod tests {
     }
 
     #[test]
+    fn only_the_training_scene_takes_the_training_behaviours() {
+        let mut c = Config::default();
+        assert_eq!(c.training_scene(), c.scene(), "none named: the training runs the scene");
+        c.apply_override(r#"obstacle.train_behaviours=["setting","random-walk"]"#).unwrap();
+        let train = c.training_scene().obstacle;
+        assert_eq!(train.behaviour, Behaviour::Mixture);
+        assert_eq!(train.mixture, [Behaviour::Setting, Behaviour::RandomWalk]);
+        assert_eq!(c.scene().obstacle.behaviour, Behaviour::Setting, "evaluations keep it");
+        c.apply_override(r#"obstacle.train_behaviours=["mixture"]"#).unwrap();
+        assert_eq!(invalid_fields(&c), ["obstacle.train_behaviours"]);
+    }
+
+    #[test]
     fn each_bad_value_is_named() {
         let cases: &[(&str, &str)] = &[
             ("naf.gamma=1.5", "naf.gamma"),

@@ -4,8 +4,8 @@
 #
 #   research/scripts/filter-tuning.sh probe [--set k=v ...] MODEL ...
 #       each model behind the filter changed by the --set overrides: setting iv's collision
-#       and reach rate on 1,000 tuning episodes, and the suite's collision rate per
-#       behaviour on 100 of them; one line per model, appended to
+#       and reach rate on 1,000 tuning episodes, and the suite's collision rate and clean
+#       reach rate per behaviour on 100 of them; one line per model, appended to
 #       research/results/filter-tuning/probes.csv
 #   research/scripts/filter-tuning.sh timing [--seeds "10 11 12"] [--set k=v ...]
 #       training seconds side by side: for each seed `./launch.sh --actors 2 --no-eval` with
@@ -35,15 +35,21 @@ out=research/results/filter-tuning
 mkdir -p "$out"
 cpu="$(cpu_name)" commit="$(git rev-parse --short HEAD)"
 
+# suite_cells FIELD SUITE.JSON: "behaviour:value ..." of one field of every row.
+suite_cells() {
+  python3 -c "import json, sys; print(' '.join(f\"{r['behaviour']}:{r[sys.argv[1]]:.2f}\" for r in json.load(open(sys.argv[2]))['rows']))" "$1" "$2"
+}
+
 case "$mode" in
   probe)
-    [ -f "$out/probes.csv" ] || echo "model,overrides,collision,reach,suite_collisions,cpu,commit" > "$out/probes.csv"
+    [ -f "$out/probes.csv" ] || echo "model,overrides,collision,reach,suite_collisions,cpu,commit,suite_clean_reach" > "$out/probes.csv"
     for m in "${models[@]}"; do
       dir="$(mktemp -d)"
       "$colav" eval --model "$m" --seed 777 --suite "$dir" "${sets[@]}" > /dev/null 2>&1
-      suite=$(python3 -c "import json, sys; print(' '.join(f\"{r['behaviour']}:{r['collision_rate']:.2f}\" for r in json.load(open(sys.argv[1]))['rows']))" "$dir/suite.json")
+      suite=$(suite_cells collision_rate "$dir/suite.json")
+      clean=$(suite_cells clean_reach_rate "$dir/suite.json")
       rm -rf "$dir"
-      line="$m,\"${sets[*]}\",$(tuning_reach "$m" "${sets[@]}"),\"$suite\",\"$cpu\",$commit"
+      line="$m,\"${sets[*]}\",$(tuning_reach "$m" "${sets[@]}"),\"$suite\",\"$cpu\",$commit,\"$clean\""
       echo "$line" >> "$out/probes.csv"
       echo "$line"
     done ;;
