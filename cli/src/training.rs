@@ -72,8 +72,14 @@ fn finish_train_sync(
 /// `eval.json`; then the run's plots.
 pub(crate) fn finish(dir: &std::path::Path, no_eval: bool) -> Result<()> {
     let run = colav_run::RunDir::new(dir);
+    let model = colav_naf::model::Model::load(&run.file(colav_run::MODEL))?;
+    if let Some(episode) = model.extra.get("policy_from_episode") {
+        let reach = model.extra.get("policy_stop_reach").map_or("?", String::as_str);
+        println!(
+            "not solved on the stop episodes: the policy is the best the stop checks saw, after episode {episode} (stop reach {reach})"
+        );
+    }
     if !no_eval {
-        let model = colav_naf::model::Model::load(&run.file(colav_run::MODEL))?;
         let cfg = match model.config() {
             Some(c) => colav_episode::validate(c?)?,
             None => anyhow::bail!("{}: the model names no configuration", dir.display()),

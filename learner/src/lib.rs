@@ -91,6 +91,9 @@ pub struct LearnerSummary {
     pub solved_at_seconds: Option<f64>,
     /// Seconds the stop checks took.
     pub stop_check_seconds: f64,
+    /// With `run.until_solved`: the best stop check of this process (the policy
+    /// `model.safetensors` holds when the run never solved).
+    pub best_stop_check: Option<colav_train::stop::Checked>,
 }
 
 /// What the learner's checkpoint keeps besides the model and the replay buffer.
@@ -290,9 +293,18 @@ impl Snapshot {
     /// Writes `checkpoint.safetensors`, then `model.safetensors` (what evaluation and a viewer
     /// read), each atomically.
     fn write(&self, dir: &RunDir) -> Result<(), LearnerError> {
+        self.write_with_model(dir, &self.model)
+    }
+
+    /// [`Snapshot::write`], with `model` as `model.safetensors`.
+    fn write_with_model(
+        &self,
+        dir: &RunDir,
+        model: &colav_naf::model::Model,
+    ) -> Result<(), LearnerError> {
         let path = dir.file(colav_run::CHECKPOINT);
         colav_train::checkpoint::save(&path, LEARNER_KIND, &self.model, &self.replay, &self.state)?;
-        self.model.save(&dir.file(colav_run::MODEL))?;
+        model.save(&dir.file(colav_run::MODEL))?;
         Ok(())
     }
 }
@@ -595,6 +607,7 @@ struct StopCheck {
     next: u64,
     seconds: f64,
     solved: Option<(u64, f64)>,
+    checks: colav_train::stop::StopCheck,
 }
 
 impl Clock {
@@ -613,6 +626,7 @@ impl Clock {
                 next: resumed_at + cfg.run.eval_every as u64,
                 seconds: 0.0,
                 solved: None,
+                checks: Default::default(),
             },
         }
     }
@@ -631,7 +645,8 @@ impl Clock {
         }
         c.next = ingest.episodes + cfg.run.eval_every as u64;
         let t = Instant::now();
-        let solved = colav_train::sync::solved(cfg, &mut l.core.agent.average_policy())?;
+        let checked = c.checks.check(cfg, &l.core.agent, ingest.episodes)?;
+        let solved = checked.is_some_and(|r| r.solved(cfg));
         c.seconds += t.elapsed().as_secs_f64();
         if solved {
             let secs = self.start.elapsed().as_secs_f64() - c.seconds;
@@ -792,9 +807,20 @@ fn finish(
 ) -> Result<LearnerSummary, LearnerError> {
     let cfg = &opts.cfg;
     files.learner_row(&clock.rows.row(l, ingest.take_lag()))?;
-    // One copy of the buffer serves the last checkpoint and replay.safetensors.
+    // One copy of the buffer serves the last checkpoint and replay.safetensors. A run that
+    // never solved keeps, as its policy, the best the stop checks saw, its last weights checked
+    // too.
     let snap = l.snapshot(cfg, ingest, files)?;
-    snap.write(&files.dir)?;
+    let checks = &mut clock.stop_check.checks;
+    let unsolved = cfg.run.until_solved && stop != StopReason::Solved;
+    if unsolved && checks.last_episode() != Some(ingest.episodes) {
+        let t = Instant::now();
+        checks.check(cfg, &l.core.agent, ingest.episodes)?;
+        clock.stop_check.seconds += t.elapsed().as_secs_f64();
+    }
+    let checks = &clock.stop_check.checks;
+    let model = if unsolved { checks.best_model(snap.model.clone()) } else { snap.model.clone() };
+    snap.write_with_model(&files.dir, &model)?;
     colav_agent::replay::file::save(
         &snap.replay,
         &files.dir.file(colav_run::REPLAY),
@@ -815,6 +841,7 @@ fn finish(
         solved_at_episode: clock.stop_check.solved.map(|s| s.0),
         solved_at_seconds: clock.stop_check.solved.map(|s| s.1),
         stop_check_seconds: clock.stop_check.seconds,
+        best_stop_check: clock.stop_check.checks.best(),
     };
     files.dir.write_json(colav_run::LEARNER_SUMMARY, &summary)?;
     Ok(summary)

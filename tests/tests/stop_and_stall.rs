@@ -318,3 +318,42 @@ fn launch_sh_until_solved_stops_at_the_first_check_that_passes() {
     let out = std::fs::read_to_string(run.with_extension("launch.out")).unwrap();
     assert!(out.contains(&format!("solved on the stop episodes after episode {at}")), "{out}");
 }
+
+#[test]
+fn launch_sh_until_solved_that_never_solves_keeps_the_best_checked_policy() {
+    // A reach radius of a micrometre is never met: every stop check fails, and the run ends
+    // after its episodes with the policy of its best check (the last, checked at the end, on a
+    // tie of no reach at all) named in the model, learner.json and what launch.sh prints.
+    let dir = RunDir::new("launch-never-solved");
+    let run = dir.join("run");
+    let extra = [
+        "--episodes",
+        "12",
+        "--until-solved",
+        "--set",
+        "target.reach_radius=1e-6",
+        "--set",
+        "run.eval_every=4",
+        "--set",
+        "run.stop_episodes=2",
+    ];
+    let mut child = launch(&run, &extra);
+    let id = launched_run_id(&run);
+    let _guard = DomainGuard(id);
+    let ended = eventually(Duration::from_secs(120), || child.try_wait().unwrap().is_some());
+    if !ended {
+        child.kill().ok();
+    }
+    assert!(ended, "the run did not end");
+    assert_eq!(child.wait().unwrap().code(), Some(0));
+    let s = learner_summary(&run);
+    assert_eq!(s["stop"].as_str(), Some("episodes_done"), "{s}");
+    let best = &s["best_stop_check"];
+    assert_eq!(best["reach_rate"].as_f64(), Some(0.0), "{s}");
+    let at = best["episode"].as_u64().expect("the best check's episode");
+    assert_eq!(at, s["episodes"].as_u64().unwrap(), "a tie goes to the last check: {s}");
+    let model = colav_naf::model::Model::load(&run.join("model.safetensors")).unwrap();
+    assert_eq!(model.extra["policy_from_episode"], at.to_string());
+    let out = std::fs::read_to_string(run.with_extension("launch.out")).unwrap();
+    assert!(out.contains(&format!("the best the stop checks saw, after episode {at}")), "{out}");
+}

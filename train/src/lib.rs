@@ -6,6 +6,7 @@
 
 pub mod checkpoint;
 pub mod progress;
+pub mod stop;
 pub mod sync;
 pub mod transfer;
 

@@ -12,6 +12,7 @@ use colav_episode::{EpisodeStats, Flow, run_episode};
 use colav_naf::Naf;
 
 use crate::progress::Progress;
+use crate::stop::{Checked, StopCheck};
 use crate::transfer::Init;
 use crate::{TrainError, io_err};
 use colav_agent::acting::{Explorer, NafActor, VariableClient};
@@ -41,6 +42,9 @@ pub struct TrainSummary {
     pub solved_at_episode: Option<u32>,
     /// And the training seconds by then.
     pub solved_at_seconds: Option<f64>,
+    /// With `run.until_solved`: the best stop check of this process (the policy
+    /// `model.safetensors` holds when the run never solved).
+    pub best_stop_check: Option<Checked>,
 }
 
 /// The learner in the same process as its actor: after each step it learns from the replay
@@ -209,6 +213,7 @@ struct SyncLoop {
     last_checkpoint: Instant,
     resumed_at: Option<u64>,
     solved: Option<(u32, f64)>,
+    stop: StopCheck,
 }
 
 impl SyncLoop {
@@ -238,6 +243,7 @@ impl SyncLoop {
             last_checkpoint: Instant::now(),
             resumed_at: resumed.map(|s| s.episode),
             solved: None,
+            stop: StopCheck::default(),
             cfg,
         })
     }
@@ -282,8 +288,10 @@ impl SyncLoop {
             }
         }
         self.progress.finish();
-        // The last checkpoint's model and buffer copy are also the run's model and replay files.
+        // The last checkpoint's model and buffer copy are also the run's model and replay files;
+        // a run that never solved keeps the best policy its stop checks saw.
         let (model, image) = self.checkpoint()?;
+        let model = if self.solved.is_none() { self.stop.best_model(model) } else { model };
         model.save(&self.files.dir.file(MODEL))?;
         let replay_path = self.files.dir.file(REPLAY);
         colav_agent::replay::file::save(
@@ -301,6 +309,7 @@ impl SyncLoop {
             resumed_at: self.resumed_at,
             solved_at_episode: self.solved.map(|s| s.0),
             solved_at_seconds: self.solved.map(|s| s.1),
+            best_stop_check: self.stop.best(),
         };
         self.files.dir.write_json(colav_run::TRAIN_SUMMARY, &summary)?;
         Ok(summary)
@@ -314,9 +323,12 @@ impl SyncLoop {
             return Ok(false);
         }
         let t = Instant::now();
-        let mut policy = self.actor.policy.average_policy();
-        let c = curve_point(&self.cfg, &mut policy)?;
-        let solved = self.cfg.run.until_solved && solved(&self.cfg, &mut policy)?;
+        let c = curve_point(&self.cfg, &mut self.actor.policy.average_policy())?;
+        let checked = match self.cfg.run.until_solved {
+            true => self.stop.check(&self.cfg, &self.actor.policy, finished as u64)?,
+            false => None,
+        };
+        let solved = checked.is_some_and(|c| c.solved(&self.cfg));
         self.eval_seconds += t.elapsed().as_secs_f64();
         let (steps, updates) = (self.steps, self.actor.variables.version());
         self.files.curve(finished, steps, updates, self.train_seconds(), c)?;
@@ -459,18 +471,6 @@ impl RunFiles {
         )
         .map_err(io_err(&self.curve_path))
     }
-}
-
-/// Whether `policy` solves the task on the stop check's own episodes (`run.stop_episodes` from
-/// the `STOP` stream): no collision and reach >= `run.solved_reach`. The pendulum has no such
-/// goal.
-pub fn solved(cfg: &Config, policy: &mut colav_naf::Policy) -> Result<bool, TrainError> {
-    if cfg.env.kind != EnvKind::Comau {
-        return Ok(false);
-    }
-    let seed = colav_env::derive_seed(cfg.run.seed, colav_agent::seeds::STOP);
-    let r = colav_eval::evaluate_policy(cfg, policy, "stop", cfg.run.stop_episodes, seed, None)?;
-    Ok(r.collision_rate == 0.0 && r.reach_rate >= cfg.run.solved_reach)
 }
 
 /// A point of the learning curve: (mean return, collision rate, reach rate, mean final distance)

@@ -174,6 +174,46 @@ fn until_solved_stops_at_the_first_solved_curve_point_and_only_then() {
     assert_eq!((s.episodes, s.solved_at_episode), (6, None));
 }
 
+/// A run that never solves keeps, as its policy, the averaged weights of its best stop check:
+/// the model file's policy plays the stop episodes as that check found, while the checkpoint
+/// (what a resume goes on from) keeps the last weights.
+#[test]
+fn a_run_that_never_solves_keeps_the_policy_of_its_best_stop_check() {
+    let mut cfg = tiny(EnvKind::Comau);
+    (cfg.run.episodes, cfg.run.eval_every) = (10, 2);
+    cfg.run.until_solved = true;
+    (cfg.run.stop_episodes, cfg.run.solved_reach) = (16, 1.0);
+    // The policy follows the online weights closely, so that the checks see different ones.
+    cfg.naf.average_rate = 0.5;
+    cfg.target.reach_radius = 0.4;
+    // At this seed the checks find their best before the last.
+    cfg.run.seed = 2;
+    let dir = tempfile::tempdir().unwrap();
+    let s = train(&cfg, dir.path(), &Init::default()).unwrap();
+    let n = cfg.run.episodes;
+    assert_eq!(
+        (s.episodes, s.solved_at_episode),
+        (n, None),
+        "it never reaches in every stop episode"
+    );
+    let best = s.best_stop_check.expect("the checks ran");
+    assert!(best.episode.is_multiple_of(2) && best.episode < n as u64, "{best:?}");
+    let model = Model::load(&dir.path().join("model.safetensors")).unwrap();
+    assert_eq!(model.extra["policy_from_episode"], best.episode.to_string());
+    let mut policy = colav_naf::Policy::new(model.layout.clone(), model.average.clone());
+    let seed = colav_env::derive_seed(cfg.run.seed, colav_agent::seeds::STOP);
+    let r = colav_eval::evaluate_policy(&cfg, &mut policy, "stop", 16, seed, None).unwrap();
+    assert_eq!((r.collision_rate, r.reach_rate), (best.collision_rate, best.reach_rate));
+    let last = colav_train::checkpoint::load::<serde_json::Value>(
+        &dir.path().join("checkpoint.safetensors"),
+        colav_train::sync::CHECKPOINT_KIND,
+    )
+    .unwrap()
+    .model;
+    assert_eq!(last.online, model.online, "the online weights are the last");
+    assert_ne!(last.average, model.average, "the policy is the best check's, not the last");
+}
+
 #[test]
 fn a_threaded_update_trains_the_same_bits_every_time_for_its_thread_count() {
     let serial = tiny(EnvKind::Comau);
