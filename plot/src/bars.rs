@@ -74,17 +74,20 @@ where
     // Two y units a bar, counted from the top: a behaviour's name stands at its group's
     // middle, an integer whether the group holds an odd or an even number of bars.
     let units = 2 * rows.len() * n;
+    // Below the last group, a band of its own for the legend, which would otherwise cover
+    // the last bars (one legend line, about 1.6 bar units, per policy).
+    let band = (1.6 * n as f64 + 1.0).ceil();
     let mut chart = ChartBuilder::on(area)
         .caption(caption, (FONT, 22))
         .margin(14)
         .x_label_area_size(40)
         .y_label_area_size(if names { 170 } else { 10 })
-        .build_cartesian_2d(0.0..1.0f64, 0.0..units as f64)
+        .build_cartesian_2d(0.0..1.0f64, -band..units as f64)
         .map_err(|x| x.to_string())?;
     let label = |y: &f64| {
         let from_top = units as i64 - y.round() as i64;
         let group = 2 * n as i64;
-        let named = names && (y - y.round()).abs() < 1e-6 && from_top >= n as i64;
+        let named = names && *y >= 0.0 && (y - y.round()).abs() < 1e-6 && from_top >= n as i64;
         if named && (from_top - n as i64) % group == 0 {
             rows.get(((from_top - n as i64) / group) as usize).cloned().unwrap_or_default()
         } else {
@@ -95,7 +98,7 @@ where
         .configure_mesh()
         .disable_y_mesh()
         .light_line_style(WHITE)
-        .y_labels(units + 1)
+        .y_labels(units + 1 + band as usize)
         .y_label_formatter(&label)
         .x_label_formatter(&|x| format!("{x:.1}"))
         .label_style((FONT, 17))
