@@ -226,7 +226,7 @@ pub(crate) struct TrainSyncArgs {
     #[arg(long)]
     pub(crate) no_eval: bool,
     /// Stop once the averaged policy solves the task (no collision, reach >= run.solved_reach,
-    /// 0.97) on run.stop_episodes (200) episodes of its own, checked at every learning-curve
+    /// 0.97) on run.stop_episodes (1,000) episodes of its own, checked at every learning-curve
     /// point; the evaluation episodes then judge it (run.until_solved).
     #[arg(long)]
     pub(crate) until_solved: bool,

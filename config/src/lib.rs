@@ -754,6 +754,9 @@ pub struct RunConfig {
     /// own, or has had every episode of the budget (comau only; a pendulum run never stops).
     pub until_solved: bool,
     /// Episodes of that check: their own seed stream, never the evaluation or held-out ones.
+    /// 1,000, so that a policy short of `solved_reach` seldom passes by luck (at 200, a
+    /// policy that then reached 0.94 on the held-out episodes had passed at 0.98:
+    /// docs/results/main-command.md); a check costs about a third of a second.
     pub stop_episodes: u32,
     /// Reach rate on the stop episodes that counts as solved: above setting iv's goal (0.95),
     /// since the 100 evaluation episodes that judge the stop measure reach only to about
@@ -771,7 +774,7 @@ impl Default for RunConfig {
             eval_every: 50,
             eval_curve_episodes: 20,
             until_solved: true,
-            stop_episodes: 200,
+            stop_episodes: 1000,
             solved_reach: 0.97,
         }
     }
