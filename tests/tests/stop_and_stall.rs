@@ -283,6 +283,21 @@ fn launch_sh_resumes_an_interrupted_run_to_its_episode_count() {
     assert!(run.join("training.png").exists(), "launch.sh draws the run's plots at the end");
 }
 
+/// launch.sh into `run` with `extra`, waited for (two minutes at most) and asserted to exit 0;
+/// its learner's summary.
+fn launch_to_its_end(run: &Path, extra: &[&str]) -> serde_json::Value {
+    let mut child = launch(run, extra);
+    let id = launched_run_id(run);
+    let _guard = DomainGuard(id);
+    let ended = eventually(Duration::from_secs(120), || child.try_wait().unwrap().is_some());
+    if !ended {
+        child.kill().ok();
+    }
+    assert!(ended, "the run did not end");
+    assert_eq!(child.wait().unwrap().code(), Some(0));
+    learner_summary(run)
+}
+
 #[test]
 fn launch_sh_until_solved_stops_at_the_first_check_that_passes() {
     // Without the obstacle and with a reach radius wider than the workspace, the first stop
@@ -301,16 +316,7 @@ fn launch_sh_until_solved_stops_at_the_first_check_that_passes() {
         "--set",
         "run.stop_episodes=3",
     ];
-    let mut child = launch(&run, &extra);
-    let id = launched_run_id(&run);
-    let _guard = DomainGuard(id);
-    let ended = eventually(Duration::from_secs(120), || child.try_wait().unwrap().is_some());
-    if !ended {
-        child.kill().ok();
-    }
-    assert!(ended, "the run did not stop when solved");
-    assert_eq!(child.wait().unwrap().code(), Some(0));
-    let s = learner_summary(&run);
+    let s = launch_to_its_end(&run, &extra);
     assert_eq!(s["stop"].as_str(), Some("solved"), "{s}");
     let at = s["solved_at_episode"].as_u64().expect("the episode it was solved at");
     assert!((4..1000).contains(&at), "solved at episode {at}");
@@ -337,16 +343,7 @@ fn launch_sh_until_solved_that_never_solves_keeps_the_best_checked_policy() {
         "--set",
         "run.stop_episodes=2",
     ];
-    let mut child = launch(&run, &extra);
-    let id = launched_run_id(&run);
-    let _guard = DomainGuard(id);
-    let ended = eventually(Duration::from_secs(120), || child.try_wait().unwrap().is_some());
-    if !ended {
-        child.kill().ok();
-    }
-    assert!(ended, "the run did not end");
-    assert_eq!(child.wait().unwrap().code(), Some(0));
-    let s = learner_summary(&run);
+    let s = launch_to_its_end(&run, &extra);
     assert_eq!(s["stop"].as_str(), Some("episodes_done"), "{s}");
     let best = &s["best_stop_check"];
     assert_eq!(best["reach_rate"].as_f64(), Some(0.0), "{s}");
