@@ -811,15 +811,16 @@ fn finish(
     // never solved keeps, as its policy, the best the stop checks saw, its last weights checked
     // too.
     let snap = l.snapshot(cfg, ingest, files)?;
-    let checks = &mut clock.stop_check.checks;
-    let unsolved = cfg.run.until_solved && stop != StopReason::Solved;
-    if unsolved && checks.last_episode() != Some(ingest.episodes) {
-        let t = Instant::now();
-        checks.check(cfg, &l.core.agent, ingest.episodes)?;
-        clock.stop_check.seconds += t.elapsed().as_secs_f64();
-    }
-    let checks = &clock.stop_check.checks;
-    let model = if unsolved { checks.best_model(snap.model.clone()) } else { snap.model.clone() };
+    let model = match stop {
+        StopReason::Solved => snap.model.clone(),
+        _ => {
+            let (last, c) = (snap.model.clone(), &mut clock.stop_check);
+            let t = Instant::now();
+            let m = c.checks.unsolved_model(cfg, &l.core.agent, ingest.episodes, last);
+            c.seconds += t.elapsed().as_secs_f64();
+            m?
+        }
+    };
     snap.write_with_model(&files.dir, &model)?;
     colav_agent::replay::file::save(
         &snap.replay,

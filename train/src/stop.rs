@@ -66,26 +66,35 @@ impl StopCheck {
         Ok(Some(c))
     }
 
-    /// The episode of the last check.
-    pub fn last_episode(&self) -> Option<u64> {
-        self.last.map(|c| c.episode)
-    }
-
     /// The best check.
     pub fn best(&self) -> Option<Checked> {
         self.best.as_ref().map(|(c, _)| *c)
     }
 
-    /// The model file of a run that ends without having solved: `model` (the last weights)
-    /// with the best check's averaged weights as its policy, and that check in its metadata.
-    /// The online and target weights, and the checkpoint a resume goes on from, stay the last.
-    pub fn best_model(&self, mut model: Model) -> Model {
+    /// The model file of a run that ends after `episode` episodes without having solved:
+    /// `model` (of `agent`, the last weights), once those are checked too, with the best
+    /// check's averaged weights as its policy and that check in its metadata. The online and
+    /// target weights, and the checkpoint a resume goes on from, stay the last. Without
+    /// `run.until_solved`, `model` as it is.
+    pub fn unsolved_model(
+        &mut self,
+        cfg: &Config,
+        agent: &Naf<f32>,
+        episode: u64,
+        mut model: Model,
+    ) -> Result<Model, TrainError> {
+        if !cfg.run.until_solved {
+            return Ok(model);
+        }
+        if self.last.map(|c| c.episode) != Some(episode) {
+            self.check(cfg, agent, episode)?;
+        }
         if let Some((c, average)) = &self.best {
             model.average.copy_from_slice(average);
             model.extra.insert("policy_from_episode".into(), c.episode.to_string());
             model.extra.insert("policy_stop_reach".into(), c.reach_rate.to_string());
         }
-        model
+        Ok(model)
     }
 }
 

@@ -291,7 +291,10 @@ impl SyncLoop {
         // The last checkpoint's model and buffer copy are also the run's model and replay files;
         // a run that never solved keeps the best policy its stop checks saw.
         let (model, image) = self.checkpoint()?;
-        let model = if self.solved.is_none() { self.stop.best_model(model) } else { model };
+        let model = match self.solved {
+            Some(_) => model,
+            None => self.stop.unsolved_model(&self.cfg, &self.actor.policy, self.episode, model)?,
+        };
         model.save(&self.files.dir.file(MODEL))?;
         let replay_path = self.files.dir.file(REPLAY);
         colav_agent::replay::file::save(
