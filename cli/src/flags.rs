@@ -226,8 +226,10 @@ pub(crate) struct TrainSyncArgs {
     #[arg(long)]
     pub(crate) no_eval: bool,
     /// Stop once the averaged policy solves the task (no collision, reach >= run.solved_reach,
-    /// 0.97) on run.stop_episodes (1,000) episodes of its own, checked at every learning-curve
-    /// point; the evaluation episodes then judge it (run.until_solved).
+    /// 0.98) on run.stop_episodes (1,000) episodes of its own, and collides in at most
+    /// run.stop_collision (0.03) of them under each of run.stop_behaviours (the adversary, the
+    /// pursuit of the elbow), checked at every learning-curve point; the evaluation episodes
+    /// then judge it (run.until_solved).
     #[arg(long)]
     pub(crate) until_solved: bool,
     /// No progress display.

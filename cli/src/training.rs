@@ -75,8 +75,12 @@ pub(crate) fn finish(dir: &std::path::Path, no_eval: bool) -> Result<()> {
     let model = colav_naf::model::Model::load(&run.file(colav_run::MODEL))?;
     if let Some(episode) = model.extra.get("policy_from_episode") {
         let reach = model.extra.get("policy_stop_reach").map_or("?", String::as_str);
+        let under = match model.extra.get("policy_stop_behaviour_collisions") {
+            Some(r) => format!(", collision rate under the stop behaviours {r}"),
+            None => String::new(),
+        };
         println!(
-            "not solved on the stop episodes: the policy is the best the stop checks saw, after episode {episode} (stop reach {reach})"
+            "not solved on the stop episodes: the policy is the best the stop checks saw, after episode {episode} (stop reach {reach}{under})"
         );
     }
     if !no_eval {

@@ -1,7 +1,7 @@
 //! One typed configuration for every colav process.
 //!
 //! Defaults are the paper's Table I (Sangiovanni et al., ECC 2018) plus the values of
-//! `docs/design.md`, except six constants measured not to learn the task and two additions
+//! `docs/design.md`, except eight constants measured not to learn the task or not well and two additions
 //! the paper does not have, `naf.average_rate` and `noise.min_scale` (`config/table1.toml`
 //! restores the paper; docs/results/naf-comau.md says why). A configuration is built from the
 //! defaults, then a TOML file (unknown keys are rejected), then `section.key=value` overrides,
@@ -591,12 +591,15 @@ pub struct RewardConfig {
 impl Default for RewardConfig {
     fn default() -> Self {
         // Table I but for c2 (100), d_ref (0.2) and scale (1e-3): with those the agent stalls
-        // off the target (docs/results/naf-comau.md; config/table1.toml restores them).
+        // off the target (docs/results/naf-comau.md); and for delta (0.1) and c1 (1000): the
+        // Huber's quadratic bowl ends at 3 cm, not 10, with Table I's slope beyond it (c1 delta
+        // = 100 per metre), so that the tip is pulled onto the target and not only within 5 cm
+        // of it (docs/results/main-command.md). config/table1.toml restores them all.
         Self {
-            c1: 1000.0,
+            c1: 3333.0,
             c2: 50.0,
             c3: 60.0,
-            delta: 0.1,
+            delta: 0.03,
             p: 8.0,
             d_ref: 0.1,
             scale: 0.02,
@@ -762,6 +765,15 @@ pub struct RunConfig {
     /// since the 100 evaluation episodes that judge the stop measure reach only to about
     /// +-0.02 (at 0.95 on 100 stop episodes, 2 of 3 stops were wrong: docs/results/until-solved.md).
     pub solved_reach: f64,
+    /// Obstacle behaviours the stop check plays besides the setting's own motion, each on the
+    /// same `stop_episodes`: solved also needs a collision rate of at most `stop_collision`
+    /// under every one of them. By default setting v's adversary, which catches the policies
+    /// that keep clear of setting iv's paths but not of an obstacle that comes at the arm
+    /// (docs/results/main-command.md). Empty: the setting alone.
+    pub stop_behaviours: Vec<Behaviour>,
+    /// The collision rate allowed under each of `stop_behaviours` on the stop episodes (the
+    /// potential field's under the adversary: 0.05-0.06).
+    pub stop_collision: f64,
 }
 
 impl Default for RunConfig {
@@ -775,7 +787,9 @@ impl Default for RunConfig {
             eval_curve_episodes: 20,
             until_solved: true,
             stop_episodes: 1000,
-            solved_reach: 0.97,
+            solved_reach: 0.98,
+            stop_behaviours: vec![Behaviour::Adversary, Behaviour::PursueElbow],
+            stop_collision: 0.03,
         }
     }
 }
@@ -1340,6 +1354,13 @@ impl RunConfig {
         check!(c, u.eval_episodes, at_least_one);
         check!(c, u.stop_episodes, at_least_one);
         check!(c, u.solved_reach, rate);
+        check!(c, u.stop_collision, unit);
+        c.rule(
+            "stop_behaviours",
+            &u.stop_behaviours,
+            !u.stop_behaviours.contains(&Behaviour::Mixture),
+            "must not name mixture (name the behaviours to check)".into(),
+        );
         let checked = !u.until_solved || u.eval_every >= 1;
         c.rule("until_solved", u.until_solved, checked, "needs run.eval_every >= 1".into());
     }
@@ -1454,8 +1475,9 @@ mod tests {
     fn defaults_are_table_one_and_valid() {
         let c = Config::default();
         validate(&c).unwrap();
-        assert_eq!((c.reward.c1, c.reward.c3), (1000.0, 60.0));
-        assert_eq!((c.reward.delta, c.reward.p), (0.1, 8.0));
+        assert_eq!((c.reward.c3, c.reward.p), (60.0, 8.0));
+        let slope = c.reward.c1 * c.reward.delta;
+        assert!((slope - 100.0).abs() < 0.02, "Table I's slope beyond the Huber's bowl: {slope}");
         assert_eq!(c.naf.gamma, 0.99);
         assert_eq!((c.noise.scale, c.noise.decay), (1.0, 0.01));
         assert_eq!((c.env.dt, c.env.episode_steps), (0.05, 360));
@@ -1466,6 +1488,7 @@ mod tests {
         let c = Config::from_toml_str(include_str!("../table1.toml"), "table1.toml").unwrap();
         validate(&c).unwrap();
         assert_eq!((c.reward.c2, c.reward.d_ref, c.reward.scale), (100.0, 0.2, 1e-3));
+        assert_eq!((c.reward.c1, c.reward.delta), (1000.0, 0.1));
         assert_eq!((c.naf.learning_rate, c.naf.tau, c.naf.huber_loss), (1e-3, 1e-3, false));
         assert_eq!(c.naf.average_rate, 1.0, "the paper acts with the online weights");
         let d = Config::default();
@@ -1589,6 +1612,9 @@ mod tests {
             ("obstacle.stop_min=3.0", "obstacle.stop_max"),
             ("reward.delta=0.0", "reward.delta"),
             ("reward.c1=-1.0", "reward.c1"),
+            ("run.stop_collision=1.5", "run.stop_collision"),
+            ("run.stop_collision=-0.1", "run.stop_collision"),
+            (r#"run.stop_behaviours=["adversary","mixture"]"#, "run.stop_behaviours"),
             ("noise.decay=1.0", "noise.decay"),
             ("actors.queue_batches=0", "actors.queue_batches"),
             ("noise.min_scale=-1", "noise.min_scale"),

@@ -1,8 +1,11 @@
 //! `run.until_solved`'s stop check, which train-sync and the learner process share: every
 //! `run.eval_every` episodes the averaged policy plays `run.stop_episodes` episodes of the
-//! check's own stream (never the evaluation or held-out ones); the run stops at the first that
-//! solves them. A run that never does keeps the best policy the checks saw: a training can pass
-//! its peak before its last episode, and its last policy is then not what it learned best.
+//! check's own stream (never the evaluation or held-out ones) with the setting's own obstacle,
+//! and where it solves those, the same episodes under each of `run.stop_behaviours` (a run
+//! that fails the first cannot be solved, and the behaviours cost twice the setting's time
+//! each); the run stops at the first check that solves them all. A run that never does keeps
+//! the best policy the checks saw: a training can pass its peak before its last episode, and
+//! its last policy is then not what it learned best.
 
 use colav_config::{Config, EnvKind};
 use colav_naf::Naf;
@@ -15,23 +18,41 @@ use crate::TrainError;
 pub struct Checked {
     /// Episodes done when it ran.
     pub episode: u64,
-    /// Collision rate on the stop episodes.
+    /// Collision rate on the stop episodes, the setting's own obstacle.
     pub collision_rate: f64,
     /// Reach rate on them.
     pub reach_rate: f64,
+    /// The highest collision rate under `run.stop_behaviours` on the same episodes (0 where
+    /// it names none); `None` where the setting's episodes were not solved, so that the
+    /// behaviours were not played (and in a file written before they existed).
+    #[serde(default)]
+    pub behaviour_collision_rate: Option<f64>,
 }
 
 impl Checked {
-    /// Whether it meets the goal: no collision, reach >= `run.solved_reach`.
-    pub fn solved(&self, cfg: &Config) -> bool {
+    /// Whether the setting's own episodes are solved: no collision, reach >=
+    /// `run.solved_reach`.
+    fn setting_solved(&self, cfg: &Config) -> bool {
         self.collision_rate == 0.0 && self.reach_rate >= cfg.run.solved_reach
     }
 
-    /// Whether it is at least as good as `other`: fewer collisions, or as few and as much
-    /// reach (a later check wins a tie: it has trained longer).
-    fn at_least(&self, other: &Checked) -> bool {
-        self.collision_rate < other.collision_rate
-            || (self.collision_rate == other.collision_rate && self.reach_rate >= other.reach_rate)
+    /// Whether it meets the goal: the setting's episodes solved and at most
+    /// `run.stop_collision` under each of the stop behaviours.
+    pub fn solved(&self, cfg: &Config) -> bool {
+        self.setting_solved(cfg)
+            && self.behaviour_collision_rate.is_some_and(|r| r <= cfg.run.stop_collision)
+    }
+
+    /// Whether it is at least as good as `other` under the bound `stop_collision`: fewer
+    /// collisions; or as few, and the stop behaviours played (the setting solved) with less
+    /// excess over the bound; or as little, and as much reach (a later check wins a tie: it
+    /// has trained longer).
+    fn at_least(&self, other: &Checked, stop_collision: f64) -> bool {
+        let excess = |c: &Checked| {
+            c.behaviour_collision_rate.map_or(f64::INFINITY, |r| (r - stop_collision).max(0.0))
+        };
+        let key = |c: &Checked| (c.collision_rate, excess(c), -c.reach_rate);
+        key(self) <= key(other)
     }
 }
 
@@ -56,10 +77,33 @@ impl StopCheck {
         }
         let seed = colav_env::derive_seed(cfg.run.seed, colav_agent::seeds::STOP);
         let n = cfg.run.stop_episodes;
-        let r =
-            colav_eval::evaluate_policy(cfg, &mut agent.average_policy(), "stop", n, seed, None)?;
-        let c = Checked { episode, collision_rate: r.collision_rate, reach_rate: r.reach_rate };
-        if self.best.as_ref().is_none_or(|(b, _)| c.at_least(b)) {
+        let play = |cfg: &Config| {
+            colav_eval::evaluate_policy(cfg, &mut agent.average_policy(), "stop", n, seed, None)
+        };
+        let r = play(cfg)?;
+        let mut c = Checked {
+            episode,
+            collision_rate: r.collision_rate,
+            reach_rate: r.reach_rate,
+            behaviour_collision_rate: None,
+        };
+        if c.setting_solved(cfg) {
+            let mut worst: f64 = 0.0;
+            for &b in &cfg.run.stop_behaviours {
+                let mut under = cfg.clone();
+                under.obstacle.behaviour = b;
+                worst = worst.max(play(&under)?.collision_rate);
+            }
+            c.behaviour_collision_rate = Some(worst);
+        }
+        tracing::debug!(
+            episode,
+            collision_rate = c.collision_rate,
+            reach_rate = c.reach_rate,
+            behaviour_collision_rate = c.behaviour_collision_rate,
+            "stop check"
+        );
+        if self.best.as_ref().is_none_or(|(b, _)| c.at_least(b, cfg.run.stop_collision)) {
             self.best = Some((c, agent.average.clone()));
         }
         self.last = Some(c);
@@ -93,6 +137,9 @@ impl StopCheck {
             model.average.copy_from_slice(average);
             model.extra.insert("policy_from_episode".into(), c.episode.to_string());
             model.extra.insert("policy_stop_reach".into(), c.reach_rate.to_string());
+            if let Some(r) = c.behaviour_collision_rate {
+                model.extra.insert("policy_stop_behaviour_collisions".into(), r.to_string());
+            }
         }
         Ok(model)
     }
@@ -102,14 +149,43 @@ impl StopCheck {
 mod tests {
     use super::Checked;
 
+    fn c(episode: u64, collision_rate: f64, reach_rate: f64, behaviour: Option<f64>) -> Checked {
+        Checked { episode, collision_rate, reach_rate, behaviour_collision_rate: behaviour }
+    }
+
     #[test]
     fn fewer_collisions_come_first_then_more_reach_and_a_later_check_wins_a_tie() {
-        let c =
-            |episode, collision_rate, reach_rate| Checked { episode, collision_rate, reach_rate };
-        assert!(c(4, 0.0, 0.5).at_least(&c(2, 0.01, 0.99)));
-        assert!(!c(4, 0.01, 0.99).at_least(&c(2, 0.0, 0.5)));
-        assert!(c(4, 0.0, 0.96).at_least(&c(2, 0.0, 0.95)));
-        assert!(!c(4, 0.0, 0.95).at_least(&c(2, 0.0, 0.96)));
-        assert!(c(4, 0.0, 0.95).at_least(&c(2, 0.0, 0.95)));
+        let (b, none) = (0.03, None);
+        assert!(c(4, 0.0, 0.5, none).at_least(&c(2, 0.01, 0.99, none), b));
+        assert!(!c(4, 0.01, 0.99, none).at_least(&c(2, 0.0, 0.5, none), b));
+        assert!(c(4, 0.0, 0.96, none).at_least(&c(2, 0.0, 0.95, none), b));
+        assert!(!c(4, 0.0, 0.95, none).at_least(&c(2, 0.0, 0.96, none), b));
+        assert!(c(4, 0.0, 0.95, none).at_least(&c(2, 0.0, 0.95, none), b));
+    }
+
+    #[test]
+    fn the_stop_behaviours_count_only_beyond_their_bound_and_only_where_played() {
+        let b = 0.03;
+        // Within the bound, reach decides.
+        assert!(c(4, 0.0, 0.98, Some(0.03)).at_least(&c(2, 0.0, 0.97, Some(0.0)), b));
+        assert!(!c(4, 0.0, 0.97, Some(0.0)).at_least(&c(2, 0.0, 0.98, Some(0.02)), b));
+        // Beyond it, less excess wins over more reach; the setting's collisions come first.
+        assert!(c(4, 0.0, 0.98, Some(0.03)).at_least(&c(2, 0.0, 0.99, Some(0.05)), b));
+        assert!(c(4, 0.0, 0.98, Some(0.04)).at_least(&c(2, 0.0, 0.99, Some(0.05)), b));
+        assert!(!c(4, 0.01, 0.99, None).at_least(&c(2, 0.0, 0.98, Some(0.20)), b));
+        // A check whose setting was not solved did not play them: any that did comes first.
+        assert!(c(4, 0.0, 0.98, Some(0.5)).at_least(&c(2, 0.0, 0.979, None), b));
+        assert!(!c(4, 0.0, 0.979, None).at_least(&c(2, 0.0, 0.98, Some(0.5)), b));
+    }
+
+    #[test]
+    fn solved_needs_the_stop_behaviours_played_and_within_their_bound() {
+        let cfg = colav_config::Config::default();
+        let (reach, bound) = (cfg.run.solved_reach, cfg.run.stop_collision);
+        assert!(c(1, 0.0, reach, Some(bound)).solved(&cfg));
+        assert!(!c(1, 0.0, reach, Some(bound + 0.001)).solved(&cfg));
+        assert!(!c(1, 0.0, reach, None).solved(&cfg));
+        assert!(!c(1, 0.001, reach, Some(0.0)).solved(&cfg));
+        assert!(!c(1, 0.0, reach - 0.001, Some(0.0)).solved(&cfg));
     }
 }

@@ -8,7 +8,9 @@
 //! became fused multiply-adds over input-major weights (same maths, other roundings of the
 //! returns; the tensors' hashes did not change). The safety filter (on in the defaults) has a
 //! case of its own (renewed when the filter changed: see [`FILTERED`]); the older cases run
-//! without it and keep their hashes.
+//! without it and keep their hashes. Since the tip term's Huber bowl narrowed to 3 cm
+//! (`reward.delta`, `reward.c1`) the older cases keep Table I's tip term, and keep their
+//! hashes; the defaults as they are have [`DEFAULTS`].
 
 mod common;
 
@@ -51,6 +53,17 @@ fn unfiltered(mut cfg: Config) -> Config {
     cfg
 }
 
+/// `cfg` with Table I's tip term (`reward.c1` 1000, `reward.delta` 0.1): the fixtures from
+/// before the defaults narrowed its Huber bowl, which that must not change.
+fn table1_tip(mut cfg: Config) -> Config {
+    (cfg.reward.c1, cfg.reward.delta) = (1000.0, 0.1);
+    cfg
+}
+
+/// The defaults as they are (3 episodes, [`defaults_short`]): the tip term's Huber bowl of
+/// 3 cm. Printed by the build that made it the default.
+const DEFAULTS: (u64, u64) = (0x7607d983548b01b9, 0xbf379cdefca88125);
+
 /// The defaults with the safety filter as it was at rate 12 (margin 0.05 m whatever the
 /// obstacle does): the build that gave the filter its floor rows, the obstacle's observed
 /// velocity (`safety.turn`) and rate 12 printed these, and they still hold with those settings.
@@ -82,15 +95,24 @@ fn defaults_short() -> Config {
 #[test]
 fn train_sync_is_bit_identical_to_the_build_before_the_refactor() {
     let cases = [
-        ("comau tiny", unfiltered(tiny(EnvKind::Comau)), (0xef0f77bd9e3e4548, 0xd08e0d9dccda34fe)),
+        (
+            "comau tiny",
+            table1_tip(unfiltered(tiny(EnvKind::Comau))),
+            (0xef0f77bd9e3e4548, 0xd08e0d9dccda34fe),
+        ),
         ("pendulum tiny", tiny(EnvKind::Pendulum), (0x360bc63c5b6d9420, 0x24e18f72d3e9e602)),
         (
             "comau defaults, 3 episodes",
-            unfiltered(defaults_short()),
+            table1_tip(unfiltered(defaults_short())),
             (0xf63604a93da94e7f, 0xa18750e35eeb5ad8),
         ),
-        ("comau defaults with the safety filter at rate 12", filtered_rate_12(), FILTERED_RATE_12),
-        ("comau defaults with the safety filter", defaults_short(), FILTERED),
+        (
+            "comau defaults with the safety filter at rate 12",
+            table1_tip(filtered_rate_12()),
+            FILTERED_RATE_12,
+        ),
+        ("comau defaults with the safety filter", table1_tip(defaults_short()), FILTERED),
+        ("comau defaults", defaults_short(), DEFAULTS),
     ];
     let print = std::env::var_os("COLAV_PRINT_FIXTURE").is_some();
     for (name, cfg, want) in cases {

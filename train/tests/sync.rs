@@ -162,6 +162,8 @@ fn until_solved_stops_at_the_first_solved_curve_point_and_only_then() {
     let dir = tempfile::tempdir().unwrap();
     let s = train(&cfg, dir.path(), &Init::default()).unwrap();
     assert_eq!((s.episodes, s.solved_at_episode), (2, Some(2)), "eval_every is 2");
+    let played = s.best_stop_check.unwrap().behaviour_collision_rate;
+    assert_eq!(played, Some(0.0), "solved: the stop behaviours were played, with no obstacle");
     assert!(s.solved_at_seconds.is_some());
     let metrics = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
     assert_eq!(metrics.lines().filter(|l| l.starts_with("episode,")).count(), 2);
@@ -172,6 +174,33 @@ fn until_solved_stops_at_the_first_solved_curve_point_and_only_then() {
     let dir = tempfile::tempdir().unwrap();
     let s = train(&cfg, dir.path(), &Init::default()).unwrap();
     assert_eq!((s.episodes, s.solved_at_episode), (6, None));
+}
+
+/// A policy that solves the setting's stop episodes but collides under a stop behaviour is
+/// not solved: the run goes on, and its checks say why.
+#[test]
+fn a_stop_behaviour_beyond_its_bound_holds_the_stop_back() {
+    let mut cfg = tiny(EnvKind::Comau);
+    (cfg.run.episodes, cfg.run.until_solved, cfg.run.stop_episodes) = (4, true, 8);
+    cfg.target.reach_radius = 5.0;
+    // Setting iii's obstacle runs a fixed path the arm starts clear of; a pursuer of the
+    // nearest point at 2 m/s, unfiltered, catches whatever an untrained arm does.
+    cfg.env.setting = colav_config::Setting::III;
+    cfg.safety.enabled = false;
+    cfg.run.stop_behaviours = vec![colav_config::Behaviour::PursueNearest];
+    cfg.obstacle.speed = 2.0;
+    let dir = tempfile::tempdir().unwrap();
+    let s = train(&cfg, dir.path(), &Init::default()).unwrap();
+    let best = s.best_stop_check.expect("the checks ran");
+    assert_eq!((best.collision_rate, best.reach_rate), (0.0, 1.0), "the setting is solved");
+    let caught = best.behaviour_collision_rate.expect("so the behaviour was played");
+    assert!(caught > cfg.run.stop_collision, "{best:?}");
+    assert_eq!((s.episodes, s.solved_at_episode), (4, None));
+    // Allowed that many collisions, the same run stops at its first check.
+    cfg.run.stop_collision = 1.0;
+    let dir = tempfile::tempdir().unwrap();
+    let s = train(&cfg, dir.path(), &Init::default()).unwrap();
+    assert_eq!((s.episodes, s.solved_at_episode), (2, Some(2)));
 }
 
 /// A run that never solves keeps, as its policy, the averaged weights of its best stop check:
@@ -204,6 +233,7 @@ fn a_run_that_never_solves_keeps_the_policy_of_its_best_stop_check() {
     let seed = colav_env::derive_seed(cfg.run.seed, colav_agent::seeds::STOP);
     let r = colav_eval::evaluate_policy(&cfg, &mut policy, "stop", 16, seed, None).unwrap();
     assert_eq!((r.collision_rate, r.reach_rate), (best.collision_rate, best.reach_rate));
+    assert_eq!(best.behaviour_collision_rate, None, "never solved: no behaviour was played");
     let last = colav_train::checkpoint::load::<serde_json::Value>(
         &dir.path().join("checkpoint.safetensors"),
         colav_train::sync::CHECKPOINT_KIND,
