@@ -87,8 +87,14 @@ mod tests {
 
     #[test]
     fn components_match_hand_computation() {
-        // Table I's weights (the defaults' c2 and d_ref differ).
-        let cfg = RewardConfig { c2: 100.0, d_ref: 0.2, ..RewardConfig::default() };
+        // Table I's weights (the defaults' c1, delta, c2 and d_ref differ).
+        let cfg = RewardConfig {
+            c1: 1000.0,
+            delta: 0.1,
+            c2: 100.0,
+            d_ref: 0.2,
+            ..RewardConfig::default()
+        };
         let a = [0.5, -0.5, 0.0, 0.1, 0.0, -0.2];
         // d_T = 0.3: 1000 * 0.1 * (0.3 - 0.05) = 25. |a|^2 = 0.55: 100 * 0.55 = 55.
         // d_O = 0.2: 60 * (0.2 / 0.4)^8 = 60 / 256 = 0.234375.
