@@ -811,17 +811,17 @@ fn finish(
     // never solved keeps, as its policy, the best the stop checks saw, its last weights checked
     // too.
     let snap = l.snapshot(cfg, ingest, files)?;
-    let model = match stop {
-        StopReason::Solved => snap.model.clone(),
+    let unsolved = match stop {
+        StopReason::Solved => None,
         _ => {
             let (last, c) = (snap.model.clone(), &mut clock.stop_check);
             let t = Instant::now();
             let m = c.checks.unsolved_model(cfg, &l.core.agent, ingest.episodes, last);
             c.seconds += t.elapsed().as_secs_f64();
-            m?
+            Some(m?)
         }
     };
-    snap.write_with_model(&files.dir, &model)?;
+    snap.write_with_model(&files.dir, unsolved.as_ref().unwrap_or(&snap.model))?;
     colav_agent::replay::file::save(
         &snap.replay,
         &files.dir.file(colav_run::REPLAY),
