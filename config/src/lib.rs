@@ -766,7 +766,8 @@ pub struct RunConfig {
     /// +-0.02 (at 0.95 on 100 stop episodes, 2 of 3 stops were wrong: docs/results/until-solved.md).
     pub solved_reach: f64,
     /// Obstacle behaviours the stop check plays besides the setting's own motion, each on the
-    /// same `stop_episodes`: solved also needs a collision rate of at most `stop_collision`
+    /// same `stop_episodes` (by a check that nearly solved the setting's own,
+    /// `stop_behaviours_reach`): solved also needs a collision rate of at most `stop_collision`
     /// under every one of them. By default setting v's adversary, which catches the policies
     /// that keep clear of setting iv's paths but not of an obstacle that comes at the arm
     /// (docs/results/main-command.md). Empty: the setting alone.
@@ -774,6 +775,11 @@ pub struct RunConfig {
     /// The collision rate allowed under each of `stop_behaviours` on the stop episodes (the
     /// potential field's under the adversary: 0.05-0.06).
     pub stop_collision: f64,
+    /// Reach rate on the stop episodes (with no collision) from which a check plays
+    /// `stop_behaviours`, at most `solved_reach`: below it, so that a run that never solves
+    /// still has checks to choose its policy from by how it keeps clear of them
+    /// (docs/results/main-command.md).
+    pub stop_behaviours_reach: f64,
 }
 
 impl Default for RunConfig {
@@ -790,6 +796,7 @@ impl Default for RunConfig {
             solved_reach: 0.98,
             stop_behaviours: vec![Behaviour::Adversary, Behaviour::PursueElbow],
             stop_collision: 0.03,
+            stop_behaviours_reach: 0.975,
         }
     }
 }
@@ -1355,6 +1362,16 @@ impl RunConfig {
         check!(c, u.stop_episodes, at_least_one);
         check!(c, u.solved_reach, rate);
         check!(c, u.stop_collision, unit);
+        check!(c, u.stop_behaviours_reach, rate);
+        c.rule(
+            "stop_behaviours_reach",
+            u.stop_behaviours_reach,
+            u.stop_behaviours_reach <= u.solved_reach,
+            format!(
+                "must be at most run.solved_reach ({}): a check that passes plays them",
+                u.solved_reach
+            ),
+        );
         c.rule(
             "stop_behaviours",
             &u.stop_behaviours,
@@ -1614,6 +1631,8 @@ mod tests {
             ("reward.c1=-1.0", "reward.c1"),
             ("run.stop_collision=1.5", "run.stop_collision"),
             ("run.stop_collision=-0.1", "run.stop_collision"),
+            ("run.stop_behaviours_reach=0.99", "run.stop_behaviours_reach"),
+            ("run.stop_behaviours_reach=-0.5", "run.stop_behaviours_reach"),
             (r#"run.stop_behaviours=["adversary","mixture"]"#, "run.stop_behaviours"),
             ("noise.decay=1.0", "noise.decay"),
             ("actors.queue_batches=0", "actors.queue_batches"),

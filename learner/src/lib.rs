@@ -18,6 +18,7 @@ use colav_run::{LearnerRow, Metrics, RunDir};
 use colav_shm_types::{Control, Domain, HEARTBEAT, Limits, ShmError, WeightsHeader, port_err};
 use colav_train::checkpoint::{ActorResume, CheckpointError, LEARNER_KIND};
 use colav_train::progress::Progress;
+use colav_train::stop::Checked;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
@@ -87,9 +88,11 @@ pub struct LearnerSummary {
     /// With `run.until_solved`: the episodes recorded when the stop check first found the task
     /// solved (checked every `run.eval_every` episodes on `run.stop_episodes` of its own).
     pub solved_at_episode: Option<u64>,
-    /// The learner's seconds by then, less those the stop checks took.
+    /// The learner's seconds when it took the weights that check played (the checks play
+    /// beside the learning, which goes on meanwhile).
     pub solved_at_seconds: Option<f64>,
-    /// Seconds the stop checks took.
+    /// Seconds the stop checks took, on their own thread (and an unsolved run's last check of
+    /// its last weights, in line).
     pub stop_check_seconds: f64,
     /// With `run.until_solved`: the best stop check of this process (the policy
     /// `model.safetensors` holds when the run never solved).
@@ -602,12 +605,71 @@ struct Clock {
     stop_check: StopCheck,
 }
 
-/// `run.until_solved`'s check: when it is next due, what the checks cost, what they found.
+/// `run.until_solved`'s checks, each played on a thread of its own while the learner goes on
+/// learning, one at a time: played in line, the checks stalled a run's learning for a tenth
+/// of its time, while the second core stood mostly idle (docs/results/main-command.md). The
+/// thread runs at a lower priority, so that it takes what the learner and the actors leave.
 struct StopCheck {
     next: u64,
     seconds: f64,
     solved: Option<(u64, f64)>,
     checks: colav_train::stop::StopCheck,
+    playing: Option<Playing>,
+}
+
+/// A check in play: the weights it plays, the learner's seconds when it started, its thread.
+struct Playing {
+    average: Vec<f32>,
+    at_seconds: f64,
+    started: Instant,
+    job: std::thread::JoinHandle<Result<Option<Checked>, colav_train::TrainError>>,
+}
+
+/// The nice value of a stop check's thread (and the evaluation threads it starts, which
+/// inherit it): under the learner's and the actors' 0.
+const CHECK_NICE: i32 = 10;
+
+impl StopCheck {
+    /// Starts a check of `agent`'s averaged weights after `episode` episodes, at the learner's
+    /// `seconds`.
+    fn start(&mut self, cfg: &Config, agent: &colav_naf::Naf<f32>, episode: u64, seconds: f64) {
+        let (cfg, policy) = (cfg.clone(), agent.average_policy());
+        let job = std::thread::spawn(move || {
+            lower_priority(CHECK_NICE);
+            colav_train::stop::play(&cfg, &policy, episode)
+        });
+        let average = agent.average.clone();
+        self.playing = Some(Playing { average, at_seconds: seconds, started: Instant::now(), job });
+    }
+
+    /// The check in play, recorded once it is done (`wait`: waiting for it); whether it
+    /// solved.
+    fn collect(&mut self, cfg: &Config, wait: bool) -> Result<bool, LearnerError> {
+        let Some(p) = self.playing.take_if(|p| wait || p.job.is_finished()) else {
+            return Ok(false);
+        };
+        let checked = p.job.join().expect("a stop check does not panic")?;
+        self.seconds += p.started.elapsed().as_secs_f64();
+        let Some(c) = checked else { return Ok(false) };
+        self.checks.record(cfg, c, &p.average);
+        if !c.solved(cfg) {
+            return Ok(false);
+        }
+        tracing::info!(episode = c.episode, seconds = p.at_seconds, "solved on the stop episodes");
+        self.solved = Some((c.episode, p.at_seconds));
+        Ok(true)
+    }
+}
+
+/// Lowers the calling thread's priority to `nice` (Linux keeps a nice value per thread); a
+/// check that cannot is played at the learner's.
+fn lower_priority(nice: i32) {
+    // SAFETY: setpriority takes plain integers; `who` 0 is the calling thread.
+    let r = unsafe { libc::setpriority(libc::PRIO_PROCESS, 0, nice) };
+    if r != 0 {
+        let error = std::io::Error::last_os_error().to_string();
+        tracing::debug!(error, "stop check at the learner's priority");
+    }
 }
 
 impl Clock {
@@ -627,12 +689,14 @@ impl Clock {
                 seconds: 0.0,
                 solved: None,
                 checks: Default::default(),
+                playing: None,
             },
         }
     }
 
-    /// With `run.until_solved`, every `run.eval_every` episodes: whether the averaged weights
-    /// solve the stop check's own episodes (never the evaluation or held-out ones).
+    /// With `run.until_solved`, every `run.eval_every` episodes (or as soon as the check
+    /// before is done): a check of the averaged weights, which solve or not the stop check's
+    /// own episodes (never the evaluation or held-out ones); whether one that is done solved.
     fn solved_now(
         &mut self,
         cfg: &Config,
@@ -640,24 +704,15 @@ impl Clock {
         ingest: &ingest::Ingest,
     ) -> Result<bool, LearnerError> {
         let c = &mut self.stop_check;
-        if !cfg.run.until_solved || ingest.episodes < c.next {
-            return Ok(false);
+        if !cfg.run.until_solved || c.collect(cfg, false)? {
+            return Ok(cfg.run.until_solved);
         }
-        c.next = ingest.episodes + cfg.run.eval_every as u64;
-        let t = Instant::now();
-        let checked = c.checks.check(cfg, &l.core.agent, ingest.episodes)?;
-        let solved = checked.is_some_and(|r| r.solved(cfg));
-        c.seconds += t.elapsed().as_secs_f64();
-        if solved {
-            let secs = self.start.elapsed().as_secs_f64() - c.seconds;
-            tracing::info!(
-                episode = ingest.episodes,
-                seconds = secs,
-                "solved on the stop episodes"
-            );
-            c.solved = Some((ingest.episodes, secs));
+        if c.playing.is_none() && ingest.episodes >= c.next {
+            c.next = ingest.episodes + cfg.run.eval_every as u64;
+            let seconds = self.start.elapsed().as_secs_f64();
+            c.start(cfg, &l.core.agent, ingest.episodes, seconds);
         }
-        Ok(solved)
+        Ok(false)
     }
 
     fn tick(
@@ -802,7 +857,7 @@ fn finish(
     l: &Learner,
     ingest: &mut ingest::Ingest,
     files: &mut RunFiles,
-    stop: StopReason,
+    mut stop: StopReason,
     clock: &mut Clock,
 ) -> Result<LearnerSummary, LearnerError> {
     let cfg = &opts.cfg;
@@ -811,17 +866,25 @@ fn finish(
     // never solved keeps, as its policy, the best the stop checks saw, its last weights checked
     // too.
     let snap = l.snapshot(cfg, ingest, files)?;
-    let unsolved = match stop {
-        StopReason::Solved => None,
+    let c = &mut clock.stop_check;
+    // A check still in play counts: it may be the one that solves.
+    let solved_late = c.collect(cfg, true)?;
+    if solved_late && matches!(stop, StopReason::EpisodesDone | StopReason::TimeLimit) {
+        stop = StopReason::Solved;
+    }
+    // A solved run's policy is the weights its check played, which the learner has trained on
+    // from since; the online and target weights stay the last, as in an unsolved run's.
+    let mut model = snap.model.clone();
+    match (stop, c.checks.best_average()) {
+        (StopReason::Solved, Some(average)) => model.average.copy_from_slice(average),
+        (StopReason::Solved, None) => {}
         _ => {
-            let (last, c) = (snap.model.clone(), &mut clock.stop_check);
             let t = Instant::now();
-            let m = c.checks.unsolved_model(cfg, &l.core.agent, ingest.episodes, last);
+            model = c.checks.unsolved_model(cfg, &l.core.agent, ingest.episodes, model)?;
             c.seconds += t.elapsed().as_secs_f64();
-            Some(m?)
         }
-    };
-    snap.write_with_model(&files.dir, unsolved.as_ref().unwrap_or(&snap.model))?;
+    }
+    snap.write_with_model(&files.dir, &model)?;
     colav_agent::replay::file::save(
         &snap.replay,
         &files.dir.file(colav_run::REPLAY),

@@ -1,15 +1,17 @@
 //! `run.until_solved`'s stop check, which train-sync and the learner process share: every
 //! `run.eval_every` episodes the averaged policy plays `run.stop_episodes` episodes of the
 //! check's own stream (never the evaluation or held-out ones) with the setting's own obstacle,
-//! and where it solves those, the same episodes under each of `run.stop_behaviours` (a run
-//! that fails the first cannot be solved, and the behaviours cost twice the setting's time
-//! each); the run stops at the first check that solves them all. A run that never does keeps
+//! and where it keeps clear of that one and nearly solves it (`run.stop_behaviours_reach`),
+//! the same episodes under each of `run.stop_behaviours` (each costs about twice the
+//! setting's time, so a policy far from solving does not play them); the run stops at the
+//! first check that solves them all. A run that never does keeps
 //! the best policy the checks saw: a training can pass its peak before its last episode, and
 //! its last policy is then not what it learned best.
 
 use colav_config::{Config, EnvKind};
 use colav_naf::Naf;
 use colav_naf::model::Model;
+use colav_naf::network::Policy;
 
 use crate::TrainError;
 
@@ -23,23 +25,25 @@ pub struct Checked {
     /// Reach rate on them.
     pub reach_rate: f64,
     /// The highest collision rate under `run.stop_behaviours` on the same episodes (0 where
-    /// it names none); `None` where the setting's episodes were not solved, so that the
-    /// behaviours were not played (and in a file written before they existed).
+    /// it names none); `None` where they were not played: a collision or reach under
+    /// `run.stop_behaviours_reach` on the setting's own (and in a file written before they
+    /// existed).
     #[serde(default)]
     pub behaviour_collision_rate: Option<f64>,
 }
 
 impl Checked {
-    /// Whether the setting's own episodes are solved: no collision, reach >=
-    /// `run.solved_reach`.
-    fn setting_solved(&self, cfg: &Config) -> bool {
-        self.collision_rate == 0.0 && self.reach_rate >= cfg.run.solved_reach
+    /// Whether it earns a look at the stop behaviours: no collision on the setting's own
+    /// episodes and reach >= `run.stop_behaviours_reach` there.
+    fn plays_behaviours(&self, cfg: &Config) -> bool {
+        self.collision_rate == 0.0 && self.reach_rate >= cfg.run.stop_behaviours_reach
     }
 
     /// Whether it meets the goal: the setting's episodes solved and at most
     /// `run.stop_collision` under each of the stop behaviours.
     pub fn solved(&self, cfg: &Config) -> bool {
-        self.setting_solved(cfg)
+        self.collision_rate == 0.0
+            && self.reach_rate >= cfg.run.solved_reach
             && self.behaviour_collision_rate.is_some_and(|r| r <= cfg.run.stop_collision)
     }
 
@@ -63,56 +67,76 @@ pub struct StopCheck {
     last: Option<Checked>,
 }
 
+/// Plays `policy` (a run's averaged weights after `episode` episodes) on the stop episodes,
+/// and under `run.stop_behaviours` where it reaches `run.stop_behaviours_reach` there without
+/// a collision; what it found. The pendulum has no such goal: nothing is checked.
+pub fn play(cfg: &Config, policy: &Policy, episode: u64) -> Result<Option<Checked>, TrainError> {
+    if cfg.env.kind != EnvKind::Comau {
+        return Ok(None);
+    }
+    let seed = colav_env::derive_seed(cfg.run.seed, colav_agent::seeds::STOP);
+    let n = cfg.run.stop_episodes;
+    let play =
+        |cfg: &Config| colav_eval::evaluate_policy(cfg, &mut policy.clone(), "stop", n, seed, None);
+    let r = play(cfg)?;
+    let mut c = Checked {
+        episode,
+        collision_rate: r.collision_rate,
+        reach_rate: r.reach_rate,
+        behaviour_collision_rate: None,
+    };
+    if c.plays_behaviours(cfg) {
+        let mut worst: f64 = 0.0;
+        for &b in &cfg.run.stop_behaviours {
+            let mut under = cfg.clone();
+            under.obstacle.behaviour = b;
+            worst = worst.max(play(&under)?.collision_rate);
+        }
+        c.behaviour_collision_rate = Some(worst);
+    }
+    tracing::debug!(
+        episode,
+        collision_rate = c.collision_rate,
+        reach_rate = c.reach_rate,
+        behaviour_collision_rate = c.behaviour_collision_rate,
+        "stop check"
+    );
+    Ok(Some(c))
+}
+
 impl StopCheck {
-    /// Checks `agent`'s averaged policy after `episode` episodes; returns what it found. The
-    /// pendulum has no such goal: nothing is checked.
+    /// Checks `agent`'s averaged policy after `episode` episodes ([`play`]) and records it.
     pub fn check(
         &mut self,
         cfg: &Config,
         agent: &Naf<f32>,
         episode: u64,
     ) -> Result<Option<Checked>, TrainError> {
-        if cfg.env.kind != EnvKind::Comau {
-            return Ok(None);
+        let c = play(cfg, &agent.average_policy(), episode)?;
+        if let Some(c) = c {
+            self.record(cfg, c, &agent.average);
         }
-        let seed = colav_env::derive_seed(cfg.run.seed, colav_agent::seeds::STOP);
-        let n = cfg.run.stop_episodes;
-        let play = |cfg: &Config| {
-            colav_eval::evaluate_policy(cfg, &mut agent.average_policy(), "stop", n, seed, None)
-        };
-        let r = play(cfg)?;
-        let mut c = Checked {
-            episode,
-            collision_rate: r.collision_rate,
-            reach_rate: r.reach_rate,
-            behaviour_collision_rate: None,
-        };
-        if c.setting_solved(cfg) {
-            let mut worst: f64 = 0.0;
-            for &b in &cfg.run.stop_behaviours {
-                let mut under = cfg.clone();
-                under.obstacle.behaviour = b;
-                worst = worst.max(play(&under)?.collision_rate);
-            }
-            c.behaviour_collision_rate = Some(worst);
-        }
-        tracing::debug!(
-            episode,
-            collision_rate = c.collision_rate,
-            reach_rate = c.reach_rate,
-            behaviour_collision_rate = c.behaviour_collision_rate,
-            "stop check"
-        );
+        Ok(c)
+    }
+
+    /// Records check `c` of the averaged weights `average` (played elsewhere, as the learner
+    /// does on a thread of its own); they are kept if it is the best so far.
+    pub fn record(&mut self, cfg: &Config, c: Checked, average: &[f32]) {
         if self.best.as_ref().is_none_or(|(b, _)| c.at_least(b, cfg.run.stop_collision)) {
-            self.best = Some((c, agent.average.clone()));
+            self.best = Some((c, average.to_vec()));
         }
         self.last = Some(c);
-        Ok(Some(c))
     }
 
     /// The best check.
     pub fn best(&self) -> Option<Checked> {
         self.best.as_ref().map(|(c, _)| *c)
+    }
+
+    /// The averaged weights of the best check: those of the check that solved, in a run that
+    /// stops solved (none after it can rank above it, and none runs after it).
+    pub fn best_average(&self) -> Option<&[f32]> {
+        self.best.as_ref().map(|(_, w)| w.as_slice())
     }
 
     /// The model file of a run that ends after `episode` episodes without having solved:
@@ -176,6 +200,19 @@ mod tests {
         // A check whose setting was not solved did not play them: any that did comes first.
         assert!(c(4, 0.0, 0.98, Some(0.5)).at_least(&c(2, 0.0, 0.979, None), b));
         assert!(!c(4, 0.0, 0.979, None).at_least(&c(2, 0.0, 0.98, Some(0.5)), b));
+    }
+
+    #[test]
+    fn the_behaviours_are_played_a_little_under_the_pass_and_never_after_a_collision() {
+        let cfg = colav_config::Config::default();
+        let from = cfg.run.stop_behaviours_reach;
+        assert!(from < cfg.run.solved_reach);
+        assert!(c(1, 0.0, from, None).plays_behaviours(&cfg));
+        assert!(c(1, 0.0, cfg.run.solved_reach, None).plays_behaviours(&cfg));
+        assert!(!c(1, 0.0, from - 0.001, None).plays_behaviours(&cfg));
+        assert!(!c(1, 0.001, 1.0, None).plays_behaviours(&cfg));
+        // Played and within the bound, but short of the pass: not solved.
+        assert!(!c(1, 0.0, from, Some(0.0)).solved(&cfg));
     }
 
     #[test]
