@@ -867,8 +867,10 @@ fn finish(
     // too.
     let snap = l.snapshot(cfg, ingest, files)?;
     let c = &mut clock.stop_check;
-    // A check still in play counts: it may be the one that solves.
-    let solved_late = c.collect(cfg, true)?;
+    // A check still in play counts: it may be the one that solves. An interrupted run does not
+    // wait for it (its thread ends with the process), so that it stops at once.
+    let solved_late = c.collect(cfg, stop != StopReason::Interrupted)?;
+    c.playing = None;
     if solved_late && matches!(stop, StopReason::EpisodesDone | StopReason::TimeLimit) {
         stop = StopReason::Solved;
     }
@@ -909,4 +911,54 @@ fn finish(
     };
     files.dir.write_json(colav_run::LEARNER_SUMMARY, &summary)?;
     Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A configuration whose every stop check passes: no obstacle, a reach radius wider than
+    /// the workspace, a few short episodes.
+    fn always_solved() -> Config {
+        let mut c = Config::default();
+        c.obstacle.enabled = false;
+        c.target.reach_radius = 10.0;
+        c.env.episode_steps = 20;
+        c.run.stop_episodes = 4;
+        c.naf.hidden = vec![16, 16];
+        c
+    }
+
+    fn stop_check() -> StopCheck {
+        StopCheck { next: 0, seconds: 0.0, solved: None, checks: Default::default(), playing: None }
+    }
+
+    #[test]
+    fn a_solved_check_keeps_the_weights_it_played_not_those_learned_while_it_played() {
+        let cfg = always_solved();
+        let mut l = colav_agent::Learning::fresh(&cfg);
+        let mut c = stop_check();
+        c.start(&cfg, &l.agent, 50, 1.5);
+        let played = l.agent.average.clone();
+        // The learning goes on while the check plays.
+        l.agent.average.iter_mut().for_each(|w| *w += 1.0);
+        assert!(c.collect(&cfg, true).unwrap(), "every check of this configuration passes");
+        assert_eq!(c.solved, Some((50, 1.5)), "the episode and seconds of the weights played");
+        assert_eq!(c.checks.best_average(), Some(&played[..]));
+        assert!(c.playing.is_none());
+        assert!(!c.collect(&cfg, true).unwrap(), "nothing is left in play");
+    }
+
+    #[test]
+    fn a_check_that_does_not_pass_is_recorded_and_not_solved() {
+        let mut cfg = always_solved();
+        cfg.target.reach_radius = 1e-6;
+        let l = colav_agent::Learning::fresh(&cfg);
+        let mut c = stop_check();
+        c.start(&cfg, &l.agent, 7, 0.5);
+        assert!(!c.collect(&cfg, true).unwrap());
+        assert_eq!(c.solved, None);
+        let best = c.checks.best().expect("the check is recorded");
+        assert_eq!((best.episode, best.reach_rate, best.behaviour_collision_rate), (7, 0.0, None));
+    }
 }
