@@ -15,12 +15,20 @@ pub fn run(
     dir: &Path,
     behaviours: &[Behaviour],
     json: bool,
-    evaluate: impl FnMut(&Config) -> Result<Report, EvalError>,
+    mut evaluate: impl FnMut(&Config) -> Result<Report, EvalError>,
 ) -> Result<()> {
     let list =
         if behaviours.is_empty() { colav_eval::suite::behaviours() } else { behaviours.to_vec() };
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let mut report = colav_eval::suite::run(cfg, &list, evaluate)?;
+    // Each row as it is done: a suite of long episodes takes a while.
+    let logged = |c: &Config| {
+        let r = evaluate(c)?;
+        let (b, collision_rate, clean_reach_rate) =
+            (c.obstacle.behaviour, r.collision_rate, r.clean_reach_rate);
+        tracing::info!(behaviour = %b, collision_rate, clean_reach_rate, "suite row");
+        Ok(r)
+    };
+    let mut report = colav_eval::suite::run(cfg, &list, logged)?;
     for r in &mut report.reports {
         r.per_episode.clear();
     }

@@ -55,9 +55,7 @@ pub fn run(
     for &b in behaviours {
         let mut c = cfg.clone();
         c.obstacle.behaviour = b;
-        let r = evaluate(&c)?;
-        tracing::info!(behaviour = %b, collision_rate = r.collision_rate, clean_reach_rate = r.clean_reach_rate, "suite row");
-        reports.push(r);
+        reports.push(evaluate(&c)?);
     }
     let rows = behaviours.iter().zip(&reports).map(|(b, r)| Row::of(*b, r)).collect();
     let first = reports.first();

@@ -86,12 +86,8 @@ pub fn play(cfg: &Config, policy: &Policy, episode: u64) -> Result<Option<Checke
         behaviour_collision_rate: None,
     };
     if c.plays_behaviours(cfg) {
-        let mut worst: f64 = 0.0;
-        for &b in &cfg.run.stop_behaviours {
-            let mut under = cfg.clone();
-            under.obstacle.behaviour = b;
-            worst = worst.max(play(&under)?.collision_rate);
-        }
+        let under = colav_eval::suite::run(cfg, &cfg.run.stop_behaviours, play)?;
+        let worst = under.rows.iter().map(|r| r.collision_rate).fold(0.0, f64::max);
         c.behaviour_collision_rate = Some(worst);
     }
     tracing::debug!(
