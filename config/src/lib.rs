@@ -967,10 +967,14 @@ impl Config {
         }
     }
 
-    /// The sections the training episodes run on: [`Config::scene`], with the obstacle drawing
-    /// its behaviour from `obstacle.train_behaviours` where that names any.
+    /// The sections the training episodes run on: [`Config::scene`] without the safety layer's
+    /// backup gate (`safety.backup_steps`), with the obstacle drawing its behaviour from
+    /// `obstacle.train_behaviours` where that names any.
     pub fn training_scene(&self) -> Scene {
         let mut s = self.scene();
+        // The backup's gate is a runtime monitor over the policy learned: learning runs without
+        // it (a rollout per step near the obstacle would cost the actors twentyfold).
+        s.safety.backup_steps = 0;
         if !self.obstacle.train_behaviours.is_empty() {
             s.obstacle.behaviour = Behaviour::Mixture;
             s.obstacle.mixture = self.obstacle.train_behaviours.clone();
@@ -1598,7 +1602,10 @@ mod tests {
     #[test]
     fn only_the_training_scene_takes_the_training_behaviours() {
         let mut c = Config::default();
-        assert_eq!(c.training_scene(), c.scene(), "none named: the training runs the scene");
+        let mut ungated = c.scene();
+        ungated.safety.backup_steps = 0;
+        assert!(c.scene().safety.backup_steps > 0, "evaluations run the backup's gate");
+        assert_eq!(c.training_scene(), ungated, "none named: the training runs the scene, ungated");
         c.apply_override(r#"obstacle.train_behaviours=["setting","random-walk"]"#).unwrap();
         let train = c.training_scene().obstacle;
         assert_eq!(train.behaviour, Behaviour::Mixture);
@@ -1632,6 +1639,8 @@ mod tests {
             ("run.stop_collision=1.5", "run.stop_collision"),
             ("run.stop_collision=-0.1", "run.stop_collision"),
             ("run.stop_behaviours_reach=0.99", "run.stop_behaviours_reach"),
+            ("safety.backup_gain=0", "safety.backup_gain"),
+            ("safety.backup_distance=-0.1", "safety.backup_distance"),
             ("run.stop_behaviours_reach=-0.5", "run.stop_behaviours_reach"),
             (r#"run.stop_behaviours=["adversary","mixture"]"#, "run.stop_behaviours"),
             ("noise.decay=1.0", "noise.decay"),

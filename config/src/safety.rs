@@ -37,6 +37,27 @@ pub struct SafetyConfig {
     /// normalised units, added to the reward's obstacle term: without it an agent trained
     /// behind the filter learns to lean on it (docs/results/main-command.md).
     pub penalty: f64,
+    /// The backup's gate after the filter, a runtime monitor (the simplex architecture's):
+    /// while the arm is within `backup_distance` of the obstacle, the filtered command is let
+    /// through only where, after it, the backup (a filtered return to the home pose) keeps the
+    /// arm clear for this many steps of an obstacle that chases it from where it is (setting
+    /// v's adversary); the backup's command otherwise. The filter looks one step ahead and
+    /// cannot see a corner of the joint limits coming; the rollout can
+    /// (docs/results/main-command.md). 0: no gate, as in a configuration written before it
+    /// existed. Training runs without it ([`crate::Config::training_scene`]).
+    #[serde(default)]
+    pub backup_steps: u32,
+    /// The arm's clearance to the obstacle under which the gate looks ahead, metres.
+    #[serde(default = "backup_distance")]
+    pub backup_distance: f64,
+    /// The backup's gain toward the home pose, per second: each joint's velocity is this
+    /// times its distance from home, within its bound, before the filter.
+    #[serde(default = "one")]
+    pub backup_gain: f64,
+}
+
+fn backup_distance() -> f64 {
+    0.3
 }
 
 fn one() -> f64 {
@@ -53,6 +74,9 @@ impl Default for SafetyConfig {
             turn: 0.1,
             rate: 12.0,
             penalty: 100.0,
+            backup_steps: 40,
+            backup_distance: backup_distance(),
+            backup_gain: 1.0,
         }
     }
 }
@@ -61,7 +85,7 @@ impl SafetyConfig {
     /// What a configuration without a `[safety]` section means: every model, replay file and
     /// run made before the filter existed trained and was judged without one.
     pub fn absent() -> Self {
-        Self { enabled: false, ..Self::default() }
+        Self { enabled: false, backup_steps: 0, ..Self::default() }
     }
 
     pub(crate) fn check(&self, c: &mut Checker) {
@@ -72,5 +96,7 @@ impl SafetyConfig {
         c.field("turn", &s.turn, crate::rules::non_negative);
         c.field("rate", &s.rate, crate::rules::positive);
         c.field("penalty", &s.penalty, crate::rules::non_negative);
+        c.field("backup_distance", &s.backup_distance, crate::rules::non_negative);
+        c.field("backup_gain", &s.backup_gain, crate::rules::positive);
     }
 }

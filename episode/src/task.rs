@@ -92,11 +92,51 @@ pub fn command(env: &ComauEnv, action: &[f64]) -> [f64; ACT_DIM] {
     filtered(env, action).1
 }
 
-/// The command before and after the safety filter (the same without `safety.enabled`).
+/// The command before and after the safety layer (the same without `safety.enabled`): the
+/// filter, then the backup's gate.
 fn filtered(env: &ComauEnv, action: &[f64]) -> ([f64; ACT_DIM], [f64; ACT_DIM]) {
     let cmd = unfiltered(env, action);
     let safety = &env.scene().safety;
-    if safety.enabled { (cmd, colav_env::safety::filter(env, safety, &cmd)) } else { (cmd, cmd) }
+    if !safety.enabled {
+        return (cmd, cmd);
+    }
+    (cmd, gated(env, colav_env::safety::filter(env, safety, &cmd)))
+}
+
+/// The backup's gate (`safety.backup_steps`): `cmd` where the arm is further than
+/// `safety.backup_distance` from the obstacle, or where after it the backup keeps the arm
+/// clear of an obstacle that chases it; the backup's command otherwise.
+pub fn gated(env: &ComauEnv, cmd: [f64; ACT_DIM]) -> [f64; ACT_DIM] {
+    let s = &env.scene().safety;
+    if s.backup_steps == 0 || env.clearance() > s.backup_distance || stays_clear(env, &cmd) {
+        return cmd;
+    }
+    backup(env)
+}
+
+/// The backup: each joint back toward the home pose at `safety.backup_gain` times its distance
+/// from it (within its bound), filtered. Toward the middle of the joint space, away from the
+/// limits that corner an arm that only flees.
+pub fn backup(env: &ComauEnv) -> [f64; ACT_DIM] {
+    let (q, scene) = (env.q(), env.scene());
+    let (home, gain) = (colav_env::robot::HOME, scene.safety.backup_gain);
+    let bound = &scene.env.velocity_bound;
+    let nominal = std::array::from_fn(|i| (gain * (home[i] - q[i]) / bound[i]).clamp(-1.0, 1.0));
+    colav_env::safety::filter(env, &scene.safety, &nominal)
+}
+
+/// Whether `first`, then the backup for `safety.backup_steps` steps, keeps the arm clear of an
+/// obstacle that chases it (setting v's adversary) from where it is now.
+fn stays_clear(env: &ComauEnv, first: &[f64; ACT_DIM]) -> bool {
+    let mut sim = env.clone();
+    sim.set_drive(colav_env::Drive::Behaviour(colav_config::Behaviour::Adversary));
+    if sim.step(first).collided {
+        return false;
+    }
+    (0..env.scene().safety.backup_steps).all(|_| {
+        let b = backup(&sim);
+        !sim.step(&b).collided
+    })
 }
 
 /// `safety.penalty` times the squared correction the filter made to `wanted` (as the arm
@@ -363,6 +403,58 @@ mod tests {
             }
         }
         assert!(corrected > 0, "the pursuit never made the filter act");
+    }
+
+    /// The adversary against an arm that `policy` drives, behind the filter and, with
+    /// `backup_steps` above 0, the backup's gate: the episodes (of 48) that collide, and whether
+    /// the gate ever overruled the filter.
+    fn cornered(backup_steps: u32, policy: fn(u32) -> [f64; ACT_DIM]) -> (usize, bool) {
+        let mut cfg = Config::default();
+        cfg.obstacle.behaviour = colav_config::Behaviour::Adversary;
+        cfg.safety.backup_steps = backup_steps;
+        let mut env = ComauEnv::new(&cfg.scene()).unwrap();
+        let (mut collided, mut overruled) = (0, false);
+        for seed in 0..48 {
+            Task::reset(&mut env, 100 + seed);
+            for k in 0..360 {
+                let a = policy(k);
+                let safe = colav_env::safety::filter(&env, &env.scene().safety, &a);
+                let taken = command(&env, &a);
+                assert!(taken.iter().all(|c| (-1.0..=1.0).contains(c)), "{taken:?}");
+                if taken != safe {
+                    // Only near the obstacle, and then the backup's command, itself filtered.
+                    assert!(env.clearance() <= cfg.safety.backup_distance);
+                    assert_eq!(taken, backup(&env));
+                    overruled = true;
+                }
+                let info = Task::step(&mut env, &a);
+                if info.collided {
+                    collided += 1;
+                    break;
+                }
+                if info.done() {
+                    break;
+                }
+            }
+        }
+        (collided, overruled)
+    }
+
+    /// Into the corner of joints 1 to 3's limits and held there: the filter, one step ahead,
+    /// lets the arm in; the gate's rollout sees that the adversary catches it there.
+    fn into_the_corner(_: u32) -> [f64; ACT_DIM] {
+        [1.0, 1.0, -1.0, 0.0, 0.0, 0.0]
+    }
+
+    #[test]
+    fn the_backup_gate_keeps_a_cornered_arm_clear_where_the_filter_alone_does_not() {
+        let (alone, overruled) = cornered(0, into_the_corner);
+        assert!(!overruled, "no gate: the filter's command is taken");
+        let (gated, overruled) = cornered(40, into_the_corner);
+        assert!(overruled, "the gate never acted");
+        eprintln!("cornered: {alone} of 48 collide behind the filter, {gated} behind the gate");
+        assert!(alone >= 5, "the filter alone is not cornered here: {alone} of 48");
+        assert!(2 * gated <= alone, "the gate: {gated} of 48 against the filter's {alone}");
     }
 
     #[test]

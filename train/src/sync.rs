@@ -477,7 +477,8 @@ impl RunFiles {
 }
 
 /// A point of the learning curve: (mean return, collision rate, reach rate, mean final distance)
-/// of the greedy policy on the first `eval_curve_episodes` evaluation episodes.
+/// of the greedy policy (as it trains, without the backup's gate) on the first
+/// `eval_curve_episodes` evaluation episodes.
 fn curve_point(
     cfg: &Config,
     policy: &mut colav_naf::Policy,
@@ -485,7 +486,14 @@ fn curve_point(
     let (n, seed) = (cfg.run.eval_curve_episodes, cfg.run.eval_seed);
     Ok(match cfg.env.kind {
         EnvKind::Comau => {
-            let r = colav_eval::evaluate_policy(cfg, policy, "curve", n, seed, None)?;
+            let r = colav_eval::evaluate_policy(
+                &crate::as_trained(cfg),
+                policy,
+                "curve",
+                n,
+                seed,
+                None,
+            )?;
             (r.mean_return, r.collision_rate, r.reach_rate, r.mean_final_distance)
         }
         EnvKind::Pendulum => {
