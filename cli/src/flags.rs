@@ -198,8 +198,9 @@ pub(crate) struct BaselineArgs {
     /// evaluation episodes (--seed picks another stream); the report describes them.
     #[arg(long, value_name = "FILE")]
     pub(crate) export_replay: Option<PathBuf>,
-    /// Pass the controller's commands through the safety filter ([safety]) too; without it
-    /// the controller acts as published, whatever safety.enabled says.
+    /// Pass the controller's commands through the safety layer ([safety]: the filter, then
+    /// the backup's gate unless safety.backup_steps=0) too; without it the controller acts as
+    /// published, whatever safety.enabled says.
     #[arg(long)]
     pub(crate) safety_filter: bool,
     #[command(flatten)]
