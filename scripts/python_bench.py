@@ -1,7 +1,9 @@
 """Steps per second of the COMAU environment from Python: one ``colav/Comau-v0`` stepped in a
 Python loop, and ``ComauVectorEnv`` with N copies stepped in Rust on 1 and 2 threads.
 Random actions, drawn before timing; medians of ``--repeats`` rounds, alternating the
-configurations within each round.
+configurations within each round. Each case runs with the environments' defaults (the safety filter, no backup gate, as colav's
+own training steps) and with the backup's gate (``safety.backup_steps=40``, as ``colav eval``
+runs).
 
     target/py-venv/bin/python scripts/python_bench.py [--steps 20000] [--repeats 5]
 """
@@ -16,8 +18,11 @@ import numpy as np
 import colav
 
 
-def single(steps, actions):
-    env = colav.ComauEnv(setting="iv")
+GATE = ["safety.backup_steps=40"]
+
+
+def single(steps, actions, overrides=None):
+    env = colav.ComauEnv(setting="iv", overrides=overrides)
     env.reset(seed=0)
     start = time.perf_counter()
     for t in range(steps):
@@ -27,8 +32,8 @@ def single(steps, actions):
     return steps / (time.perf_counter() - start)
 
 
-def vector(n, threads, steps, actions):
-    env = colav.ComauVectorEnv(n, setting="iv", threads=threads)
+def vector(n, threads, steps, actions, overrides=None):
+    env = colav.ComauVectorEnv(n, setting="iv", overrides=overrides, threads=threads)
     env.reset(seed=0)
     batches = max(1, steps // n)
     start = time.perf_counter()
@@ -50,6 +55,9 @@ def main():
         "1 env, Python loop": lambda: single(args.steps // 10, one),
         "1024 envs, 1 thread": lambda: vector(1024, 1, args.steps, many),
         "1024 envs, 2 threads": lambda: vector(1024, 2, args.steps, many),
+        "1 env, Python loop, gate": lambda: single(args.steps // 10, one, GATE),
+        "1024 envs, 1 thread, gate": lambda: vector(1024, 1, args.steps, many, GATE),
+        "1024 envs, 2 threads, gate": lambda: vector(1024, 2, args.steps, many, GATE),
     }
     results = {name: [] for name in cases}
     for _ in range(args.repeats):
@@ -60,7 +68,7 @@ def main():
         print(json.dumps(rows, indent=2))
         return
     for name, r in rows.items():
-        print(f"{name:24s} {r['median']:>12,.0f} steps/s (min {r['min']:,.0f}, max {r['max']:,.0f})")
+        print(f"{name:32s} {r['median']:>12,.0f} steps/s (min {r['min']:,.0f}, max {r['max']:,.0f})")
 
 
 if __name__ == "__main__":

@@ -24,9 +24,14 @@ fn info_dict<'py>(py: Python<'py>, info: &StepInfo, seed: u64) -> PyResult<Bound
     Ok(d)
 }
 
-/// The configuration for `setting` and `overrides` and an environment of it.
+/// The configuration for `setting` and `overrides` and an environment of it. Unless an
+/// override names `safety.backup_steps`, the environment steps as colav's own training does,
+/// without the backup's gate: its rollouts make a step near the obstacle some twenty times
+/// dearer, and a Gymnasium environment is for learning (docs/usage.md).
 fn comau_env(setting: Option<&str>, overrides: &[String]) -> PyResult<(Valid, ComauEnv)> {
-    let cfg = comau_config(setting, overrides)?;
+    let ungated = std::iter::once("safety.backup_steps=0".to_string());
+    let overrides: Vec<String> = ungated.chain(overrides.iter().cloned()).collect();
+    let cfg = comau_config(setting, &overrides)?;
     let env = ComauEnv::new(&cfg.scene()).map_err(|e| PyValueError::new_err(e.to_string()))?;
     Ok((cfg, env))
 }

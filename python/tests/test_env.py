@@ -58,6 +58,27 @@ def test_an_episode_runs_to_its_time_limit_and_then_refuses_steps():
         env.step(np.zeros(6))
 
 
+def test_the_backup_gate_is_off_unless_asked_for():
+    """The environments step as colav's training does, behind the filter without the backup's
+    gate; `safety.backup_steps` turns it on, and then it overrules an arm driven into the corner
+    of its joint limits while setting v's adversary chases it."""
+    corner = np.array([1.0, 1.0, -1.0, 0.0, 0.0, 0.0])
+
+    def trajectory(**overrides):
+        env = colav.ComauEnv(setting="v", **overrides)
+        qs = []
+        for seed in range(4):
+            env.reset(seed=100 + seed)
+            for _ in range(120):
+                env.step(corner)
+                qs.append(env.state()["q"])
+        return qs
+
+    default = trajectory()
+    assert default == trajectory(**{"safety.backup_steps": 0})
+    assert default != trajectory(**{"safety.backup_steps": 40})
+
+
 def test_the_trajectory_equals_the_trace_of_colav_baseline(cli, tmp_path):
     """Episodes 0 and 1 of `colav baseline --controller apf`, replayed from Python with the
     trace's own actions, give every traced quantity bit for bit; the Python controller chooses
