@@ -1641,6 +1641,7 @@ mod tests {
             ("run.stop_behaviours_reach=0.99", "run.stop_behaviours_reach"),
             ("safety.backup_gain=0", "safety.backup_gain"),
             ("safety.backup_distance=-0.1", "safety.backup_distance"),
+            ("safety.backup_turn=-1", "safety.backup_turn"),
             ("run.stop_behaviours_reach=-0.5", "run.stop_behaviours_reach"),
             (r#"run.stop_behaviours=["adversary","mixture"]"#, "run.stop_behaviours"),
             ("noise.decay=1.0", "noise.decay"),

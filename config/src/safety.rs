@@ -54,6 +54,14 @@ pub struct SafetyConfig {
     /// times its distance from home, within its bound, before the filter.
     #[serde(default = "one")]
     pub backup_gain: f64,
+    /// Joint 1's angle in the backup's pose, radians from the front (to the side the arm is
+    /// on); the other joints' are the home pose's.
+    #[serde(default = "backup_turn")]
+    pub backup_turn: f64,
+}
+
+fn backup_turn() -> f64 {
+    1.6
 }
 
 fn backup_distance() -> f64 {
@@ -77,6 +85,7 @@ impl Default for SafetyConfig {
             backup_steps: 40,
             backup_distance: backup_distance(),
             backup_gain: 1.0,
+            backup_turn: backup_turn(),
         }
     }
 }
@@ -98,5 +107,6 @@ impl SafetyConfig {
         c.field("penalty", &s.penalty, crate::rules::non_negative);
         c.field("backup_distance", &s.backup_distance, crate::rules::non_negative);
         c.field("backup_gain", &s.backup_gain, crate::rules::positive);
+        c.field("backup_turn", &s.backup_turn, crate::rules::non_negative);
     }
 }
