@@ -450,21 +450,33 @@ mod tests {
         (collided, overruled)
     }
 
-    /// Into the corner of joints 1 to 3's limits and held there: the filter, one step ahead,
-    /// lets the arm in; the gate's rollout sees that the adversary catches it there.
+    /// Into a corner of the joint limits and held there (joints 1 to 3; or 2 and 3, the tip
+    /// down in front of the base): the filter, one step ahead, lets the arm in; the gate's
+    /// rollout sees that the adversary catches it there.
     fn into_the_corner(_: u32) -> [f64; ACT_DIM] {
         [1.0, 1.0, -1.0, 0.0, 0.0, 0.0]
     }
 
+    fn into_the_front_corner(_: u32) -> [f64; ACT_DIM] {
+        [0.0, 1.0, 1.0, 0.0, 0.0, 0.0]
+    }
+
     #[test]
     fn the_backup_gate_keeps_a_cornered_arm_clear_where_the_filter_alone_does_not() {
-        let (alone, overruled) = cornered(0, into_the_corner);
-        assert!(!overruled, "no gate: the filter's command is taken");
-        let (gated, overruled) = cornered(40, into_the_corner);
-        assert!(overruled, "the gate never acted");
-        eprintln!("cornered: {alone} of 48 collide behind the filter, {gated} behind the gate");
-        assert!(alone >= 5, "the filter alone is not cornered here: {alone} of 48");
-        assert!(2 * gated <= alone, "the gate: {gated} of 48 against the filter's {alone}");
+        for (name, policy) in
+            [("corner", into_the_corner as fn(u32) -> _), ("front", into_the_front_corner)]
+        {
+            let (alone, overruled) = cornered(0, policy);
+            assert!(!overruled, "{name}: no gate, the filter's command is taken");
+            let (gated, overruled) = cornered(40, policy);
+            assert!(overruled, "{name}: the gate never acted");
+            eprintln!("{name}: {alone} of 48 collide behind the filter, {gated} behind the gate");
+            assert!(alone >= 5, "{name}: the filter alone is not cornered here: {alone} of 48");
+            assert!(
+                2 * gated <= alone,
+                "{name}: the gate: {gated} of 48 against the filter's {alone}"
+            );
+        }
     }
 
     #[test]
