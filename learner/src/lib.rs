@@ -830,10 +830,13 @@ fn wait_for_goodbyes(
     let give_up = Instant::now() + Duration::from_secs(wait);
     let mut last_beat = Instant::now();
     loop {
+        // Who is alive is asked before the queues are read: an actor that says goodbye and
+        // leaves between a read and the question would otherwise count as gone with its
+        // goodbye unread (seen under load: sigterm_to_launch_sh_stops_everything…).
+        let gone = domain.alive_peers() + links.remote_actors() == 0;
         // Goodbyes first: an actor sends its last word after everything else, so what it sent
         // before is in the queues when the goodbye is seen, and the drain below takes it in.
         ingest.goodbyes(links)?;
-        let gone = domain.alive_peers() + links.remote_actors() == 0;
         links.poll();
         ingest.transitions(links, &mut l.core.replay, l.scale, l.version)?;
         ingest.episodes(links, &mut files.metrics)?;
