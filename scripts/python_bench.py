@@ -1,9 +1,9 @@
 """Steps per second of the COMAU environment from Python: one ``colav/Comau-v0`` stepped in a
 Python loop, and ``ComauVectorEnv`` with N copies stepped in Rust on 1 and 2 threads.
 Random actions, drawn before timing; medians of ``--repeats`` rounds, alternating the
-configurations within each round. Each case runs with the environments' defaults (the safety filter, no backup gate, as colav's
-own training steps) and with the backup's gate (``safety.backup_steps=40``, as ``colav eval``
-runs).
+configurations within each round. Each case runs with the environments' defaults (the safety
+filter, no backup gate, as colav's own training steps) and with the backup's gate
+(``safety.backup_steps=40``, as ``colav eval`` runs).
 
     target/py-venv/bin/python scripts/python_bench.py [--steps 20000] [--repeats 5]
 """

@@ -967,14 +967,20 @@ impl Config {
         }
     }
 
-    /// The sections the training episodes run on: [`Config::scene`] without the safety layer's
-    /// backup gate (`safety.backup_steps`), with the obstacle drawing its behaviour from
-    /// `obstacle.train_behaviours` where that names any.
+    /// This configuration as its policy learns and is judged while it learns (the training's
+    /// episodes, its learning curve, its stop checks): without the safety layer's backup gate
+    /// (`safety.backup_steps`), a runtime monitor over the policy learned, whose rollouts
+    /// would cost the actors and the checks some twentyfold (docs/results/main-command.md).
+    pub fn as_trained(&self) -> Config {
+        let mut c = self.clone();
+        c.safety.backup_steps = 0;
+        c
+    }
+
+    /// The sections the training episodes run on: [`Config::as_trained`]'s scene, with the
+    /// obstacle drawing its behaviour from `obstacle.train_behaviours` where that names any.
     pub fn training_scene(&self) -> Scene {
-        let mut s = self.scene();
-        // The backup's gate is a runtime monitor over the policy learned: learning runs without
-        // it (a rollout per step near the obstacle would cost the actors twentyfold).
-        s.safety.backup_steps = 0;
+        let mut s = self.as_trained().scene();
         if !self.obstacle.train_behaviours.is_empty() {
             s.obstacle.behaviour = Behaviour::Mixture;
             s.obstacle.mixture = self.obstacle.train_behaviours.clone();

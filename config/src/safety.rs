@@ -39,23 +39,24 @@ pub struct SafetyConfig {
     pub penalty: f64,
     /// The backup's gate after the filter, a runtime monitor (the simplex architecture's):
     /// while the arm is within `backup_distance` of the obstacle, the filtered command is let
-    /// through only where, after it, the backup (a filtered return to the home pose) keeps the
-    /// arm clear for this many steps of an obstacle that chases it from where it is (setting
-    /// v's adversary); the backup's command otherwise. The filter looks one step ahead and
-    /// cannot see a corner of the joint limits coming; the rollout can
-    /// (docs/results/main-command.md). 0: no gate, as in a configuration written before it
-    /// existed. Training runs without it ([`crate::Config::training_scene`]).
+    /// through only where, after it, the backup (a filtered move to the backup's pose, below)
+    /// keeps the arm clear for this many steps of an obstacle that chases it from where it is
+    /// (setting v's adversary); otherwise the backup's command where, taken now, it keeps the
+    /// arm clear longer. The filter looks one step ahead and cannot see a corner of the joint
+    /// limits coming; the rollout can (docs/results/main-command.md). 0: no gate, as in a
+    /// configuration written before it existed. Training runs without it
+    /// ([`crate::Config::as_trained`]).
     #[serde(default)]
     pub backup_steps: u32,
     /// The arm's clearance to the obstacle under which the gate looks ahead, metres.
     #[serde(default = "backup_distance")]
     pub backup_distance: f64,
-    /// The backup's gain toward the home pose, per second: each joint's velocity is this
-    /// times its distance from home, within its bound, before the filter.
+    /// The backup's gain toward its pose, per second: each joint's velocity is this times its
+    /// distance from the pose, within its bound, before the filter.
     #[serde(default = "one")]
     pub backup_gain: f64,
     /// Joint 1's angle in the backup's pose, radians from the front (to the side the arm is
-    /// on); the other joints' are the home pose's.
+    /// on); the other joints' are the home pose's, which points into the obstacle's box.
     #[serde(default = "backup_turn")]
     pub backup_turn: f64,
 }

@@ -75,12 +75,3 @@ impl From<colav_agent::InProcessError> for TrainError {
 pub fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> TrainError + '_ {
     move |source| TrainError::Io { path: path.display().to_string(), source }
 }
-
-/// `cfg` as its policy learns and is judged while it learns: without the safety layer's
-/// backup gate (`safety.backup_steps`), a runtime monitor over the policy learned, whose
-/// rollouts would cost the learning's checks twentyfold (docs/results/main-command.md).
-pub fn as_trained(cfg: &colav_config::Config) -> colav_config::Config {
-    let mut c = cfg.clone();
-    c.safety.backup_steps = 0;
-    c
-}

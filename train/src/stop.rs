@@ -68,14 +68,14 @@ pub struct StopCheck {
 }
 
 /// Plays `policy` (a run's averaged weights after `episode` episodes; as it trains, without
-/// the backup's gate) on the stop episodes,
-/// and under `run.stop_behaviours` where it reaches `run.stop_behaviours_reach` there without
-/// a collision; what it found. The pendulum has no such goal: nothing is checked.
+/// the backup's gate) on the stop episodes, and under `run.stop_behaviours` where it reaches
+/// `run.stop_behaviours_reach` there without a collision; what it found. The pendulum has no
+/// such goal: nothing is checked.
 pub fn play(cfg: &Config, policy: &Policy, episode: u64) -> Result<Option<Checked>, TrainError> {
     if cfg.env.kind != EnvKind::Comau {
         return Ok(None);
     }
-    let cfg = &crate::as_trained(cfg);
+    let cfg = &cfg.as_trained();
     let seed = colav_env::derive_seed(cfg.run.seed, colav_agent::seeds::STOP);
     let n = cfg.run.stop_episodes;
     let play =

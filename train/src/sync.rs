@@ -486,14 +486,7 @@ fn curve_point(
     let (n, seed) = (cfg.run.eval_curve_episodes, cfg.run.eval_seed);
     Ok(match cfg.env.kind {
         EnvKind::Comau => {
-            let r = colav_eval::evaluate_policy(
-                &crate::as_trained(cfg),
-                policy,
-                "curve",
-                n,
-                seed,
-                None,
-            )?;
+            let r = colav_eval::evaluate_policy(&cfg.as_trained(), policy, "curve", n, seed, None)?;
             (r.mean_return, r.collision_rate, r.reach_rate, r.mean_final_distance)
         }
         EnvKind::Pendulum => {
