@@ -15,9 +15,11 @@ use serde::{Deserialize, Serialize};
 
 mod behaviour;
 mod safety;
+mod shield;
 
 pub use behaviour::Behaviour;
 pub use safety::SafetyConfig;
+pub use shield::{MAX_LATENCY_STEPS, ShieldConfig, ShieldMode};
 
 /// The resolved configuration of a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -49,6 +51,9 @@ pub struct Config {
     /// from before the filter, and has it off.
     #[serde(default = "SafetyConfig::absent")]
     pub safety: SafetyConfig,
+    /// The reachability shield after the filter and the gate. A file without this section
+    /// has it on: it is judged, not learned, so it guards older models too.
+    pub shield: ShieldConfig,
 }
 
 /// The gains of the classic controllers wherever they act: `colav baseline`, `colav render
@@ -964,16 +969,19 @@ impl Config {
             reward: self.reward.clone(),
             controllers: self.controllers,
             safety: self.safety,
+            shield: self.shield,
         }
     }
 
     /// This configuration as its policy learns and is judged while it learns (the training's
     /// episodes, its learning curve, its stop checks): without the safety layer's backup gate
     /// (`safety.backup_steps`), a runtime monitor over the policy learned, whose rollouts
-    /// would cost the actors and the checks some twentyfold (docs/results/main-command.md).
+    /// would cost the actors and the checks some twentyfold (docs/results/main-command.md);
+    /// and without the shield unless `shield.train` asks for it.
     pub fn as_trained(&self) -> Config {
         let mut c = self.clone();
         c.safety.backup_steps = 0;
+        c.shield.enabled &= c.shield.train;
         c
     }
 
@@ -1027,6 +1035,8 @@ pub struct Scene {
     pub controllers: ControllersConfig,
     /// The safety filter on the agent's commands.
     pub safety: SafetyConfig,
+    /// The reachability shield, the last stage before the arm.
+    pub shield: ShieldConfig,
 }
 
 impl Scene {
@@ -1038,6 +1048,7 @@ impl Scene {
         self.reward.check(&mut Checker::new("reward", errors));
         self.controllers.check(&mut Checker::new("controllers", errors));
         self.safety.check(&mut Checker::new("safety", errors));
+        self.shield.check(&mut Checker::new("shield", errors), self.env.dt);
         Checker::new("reward", errors).rule(
             "target_window",
             self.reward.target_window,
@@ -1610,8 +1621,13 @@ mod tests {
         let mut c = Config::default();
         let mut ungated = c.scene();
         ungated.safety.backup_steps = 0;
+        ungated.shield.enabled = false;
         assert!(c.scene().safety.backup_steps > 0, "evaluations run the backup's gate");
+        assert!(c.scene().shield.enabled, "and the shield");
         assert_eq!(c.training_scene(), ungated, "none named: the training runs the scene, ungated");
+        c.shield.train = true;
+        assert!(c.training_scene().shield.enabled, "shield.train: the training runs the shield");
+        c.shield.train = false;
         c.apply_override(r#"obstacle.train_behaviours=["setting","random-walk"]"#).unwrap();
         let train = c.training_scene().obstacle;
         assert_eq!(train.behaviour, Behaviour::Mixture);
@@ -1648,6 +1664,10 @@ mod tests {
             ("safety.backup_gain=0", "safety.backup_gain"),
             ("safety.backup_distance=-0.1", "safety.backup_distance"),
             ("safety.backup_turn=-1", "safety.backup_turn"),
+            ("shield.latency=-0.01", "shield.latency"),
+            ("shield.latency=0.8", "shield.latency"),
+            ("shield.sensing_error=-0.01", "shield.sensing_error"),
+            ("shield.sensing_error=inf", "shield.sensing_error"),
             ("run.stop_behaviours_reach=-0.5", "run.stop_behaviours_reach"),
             (r#"run.stop_behaviours=["adversary","mixture"]"#, "run.stop_behaviours"),
             ("noise.decay=1.0", "noise.decay"),

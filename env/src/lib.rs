@@ -9,8 +9,8 @@ pub mod behaviour;
 pub mod geometry;
 pub mod reward;
 pub mod robot;
-pub mod safety;
 pub mod scenario;
+pub mod separation;
 
 use behaviour::{Scenery, Script};
 use colav_config::{Behaviour, ConfigError, FieldError, Scene, StateLayout};
@@ -107,6 +107,45 @@ pub struct StepInfo {
     pub terminal: bool,
     /// The time limit ended the episode: bootstrap as usual.
     pub truncated: bool,
+    /// The arm's largest joint speed at the end of the step, rad/s: 0 exactly at rest.
+    pub arm_speed: f64,
+    /// The normalised command the arm took this step, as it applied it ([`as_applied`]).
+    pub command: [f64; ACT_DIM],
+    /// Which stage of the safety layer made `command` differ from what was asked.
+    pub intervention: Intervention,
+    /// The margin of the separation after the step over ISO 10218-2's protective separation
+    /// distance S_p for the arm's speed then, metres ([`separation`]; infinite without an
+    /// obstacle).
+    pub separation_margin: f64,
+}
+
+/// Which stage of the safety layer changed a step's command (the last one that did).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Intervention {
+    /// None: the arm took what was asked.
+    #[default]
+    None,
+    /// The safety filter.
+    Filter,
+    /// The backup's gate.
+    Gate,
+    /// The shield capped a joint so that it can brake before its limit.
+    Limits,
+    /// The shield braked.
+    Brake,
+}
+
+impl Intervention {
+    /// Its name in traces.
+    pub fn name(self) -> &'static str {
+        match self {
+            Intervention::None => "none",
+            Intervention::Filter => "filter",
+            Intervention::Gate => "gate",
+            Intervention::Limits => "limits",
+            Intervention::Brake => "brake",
+        }
+    }
 }
 
 impl StepInfo {
@@ -193,7 +232,14 @@ pub struct ComauEnv {
     seed: u64,
     steps: u32,
     last: StepInfo,
+    /// The obstacle's centre at the end of each of the last control steps, the reset's
+    /// included (ring indexed by the step count): what a sensor with latency saw.
+    history: [Vector3<f64>; HISTORY],
 }
+
+/// Obstacle positions kept for the shield's latency: the current one and
+/// [`colav_config::MAX_LATENCY_STEPS`] before it.
+const HISTORY: usize = colav_config::MAX_LATENCY_STEPS as usize + 1;
 
 impl ComauEnv {
     /// An environment for the scene `cfg` (a configuration's [`colav_config::Config::scene`]),
@@ -220,6 +266,7 @@ impl ComauEnv {
             seed: 0,
             steps: 0,
             last: StepInfo::default(),
+            history: [Vector3::zeros(); HISTORY],
         };
         env.reset(0);
         Ok(env)
@@ -239,6 +286,9 @@ impl ComauEnv {
         self.start_script();
         let start = self.script.start_position(&self.cfg, self.obstacle.pos, self.target);
         self.obstacle.pos = start;
+        // Before the episode the obstacle stood where it starts: nothing older is known, and
+        // its start is within speed x age of wherever it was.
+        self.history = [start; HISTORY];
         self.update_geometry();
         self.last = self.measure(&[0.0; ACT_DIM]);
     }
@@ -302,6 +352,7 @@ impl ComauEnv {
             }
         }
         self.steps += 1;
+        self.history[self.steps as usize % HISTORY] = self.obstacle.pos;
         let mut info = self.measure(&a);
         let time_up = self.steps >= self.cfg.env.episode_steps;
         // A state that holds the time left makes the time limit part of the task: nothing
@@ -385,6 +436,10 @@ impl ComauEnv {
             collided: in_contact(d_obstacle) || in_contact(d_floor),
             terminal: false,
             truncated: false,
+            arm_speed: self.qd.iter().fold(0.0, |m, v| m.max(v.abs())),
+            command: *a,
+            intervention: Intervention::None,
+            separation_margin: self.separation_margin(),
         }
     }
 
@@ -413,6 +468,15 @@ impl ComauEnv {
             .iter()
             .map(|c| capsule_sphere(c, &self.obstacle.pos, r).0)
             .fold(f64::INFINITY, f64::min)
+    }
+
+    /// The margin of the separation now over ISO 10218-2's protective separation distance for
+    /// the arm's speed now ([`separation`]); infinite without an obstacle.
+    pub fn separation_margin(&self) -> f64 {
+        if !self.cfg.obstacle.enabled {
+            return f64::INFINITY;
+        }
+        self.clearance() - separation::protective_distance(&self.cfg, &self.frames, &self.qd)
     }
 
     /// Minimum distance between any capsule and the obstacle's path swept by its radius, while
@@ -523,6 +587,13 @@ impl ComauEnv {
         }
     }
 
+    /// The obstacle's centre as a sensor `steps` control steps behind saw it (at most
+    /// [`colav_config::MAX_LATENCY_STEPS`]; before the episode, where it started).
+    pub fn sensed_obstacle(&self, steps: u32) -> Vector3<f64> {
+        let back = (steps as usize).min(HISTORY - 1);
+        self.history[(self.steps as usize + HISTORY - back) % HISTORY]
+    }
+
     /// Joint angles, radians.
     pub fn q(&self) -> &[f64; JOINTS] {
         &self.q
@@ -572,7 +643,7 @@ pub fn as_applied(action: &[f64; ACT_DIM]) -> [f64; ACT_DIM] {
 
 /// One actuator sub-step of `h` seconds: each joint's velocity moves toward its command by at
 /// most a_max h, then the position integrates; at a limit the position is clamped and the
-/// velocity zeroed.
+/// velocity zeroed. Returns whether any joint hit its limit (a stop harder than a_max).
 pub fn actuate(
     q: &mut [f64; JOINTS],
     qd: &mut [f64; JOINTS],
@@ -581,19 +652,37 @@ pub fn actuate(
     lo: &[f64; JOINTS],
     hi: &[f64; JOINTS],
     h: f64,
-) {
+) -> bool {
+    let mut hit = false;
     for i in 0..JOINTS {
-        let dv_max = accel_max[i] * h;
-        qd[i] += (cmd[i] - qd[i]).clamp(-dv_max, dv_max);
-        q[i] += qd[i] * h;
-        if q[i] > hi[i] {
-            q[i] = hi[i];
-            qd[i] = 0.0;
-        } else if q[i] < lo[i] {
-            q[i] = lo[i];
-            qd[i] = 0.0;
-        }
+        hit |= actuate_joint(&mut q[i], &mut qd[i], cmd[i], accel_max[i], lo[i], hi[i], h);
     }
+    hit
+}
+
+/// [`actuate`] for one joint (the joints are independent).
+pub fn actuate_joint(
+    q: &mut f64,
+    qd: &mut f64,
+    cmd: f64,
+    accel_max: f64,
+    lo: f64,
+    hi: f64,
+    h: f64,
+) -> bool {
+    let dv_max = accel_max * h;
+    *qd += (cmd - *qd).clamp(-dv_max, dv_max);
+    *q += *qd * h;
+    let limit = if *q > hi {
+        hi
+    } else if *q < lo {
+        lo
+    } else {
+        return false;
+    };
+    *q = limit;
+    *qd = 0.0;
+    true
 }
 
 /// A well-mixed 64-bit seed for item `index` of a stream seeded by `base` (SplitMix64), so

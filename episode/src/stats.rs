@@ -1,7 +1,7 @@
 //! What one episode measured (docs/design.md §7), accumulated step by step from the environment's
 //! measurements, the reset's included.
 
-use colav_env::{StepInfo, in_contact};
+use colav_env::{Intervention, StepInfo, in_contact};
 use serde::Serialize;
 
 /// One episode's statistics; the metrics row, the actor's episode payload and the evaluation
@@ -24,6 +24,18 @@ pub struct EpisodeStats {
     pub hit_floor: bool,
     /// Share of steps with the tip within the reach radius.
     pub time_on_target: f64,
+    /// Steps that ended with the arm touching the obstacle while a joint moved.
+    pub contacts_moving: u32,
+    /// Steps that ended with the arm touching the obstacle at rest.
+    pub contacts_at_rest: u32,
+    /// The arm's largest joint speed at any contact with the obstacle, rad/s (0 without one).
+    pub contact_speed: f64,
+    /// The smallest margin of the separation over ISO 10218-2's S_p, metres (design.md §3.2).
+    pub min_separation_margin: f64,
+    /// Share of steps in which the shield braked.
+    pub braking_share: f64,
+    #[serde(skip)]
+    braked: u32,
     #[serde(skip)]
     on_target: u32,
     #[serde(skip)]
@@ -42,6 +54,12 @@ impl EpisodeStats {
             hit_obstacle: in_contact(start.d_obstacle),
             hit_floor: in_contact(start.d_floor),
             time_on_target: 0.0,
+            contacts_moving: 0,
+            contacts_at_rest: u32::from(in_contact(start.d_obstacle)),
+            contact_speed: 0.0,
+            min_separation_margin: start.separation_margin,
+            braking_share: 0.0,
+            braked: 0,
             on_target: 0,
             reach_radius,
         }
@@ -58,6 +76,22 @@ impl EpisodeStats {
         self.hit_floor |= in_contact(info.d_floor);
         self.on_target += (info.d_target <= self.reach_radius) as u32;
         self.time_on_target = self.on_target as f64 / self.steps as f64;
+        if in_contact(info.d_obstacle) {
+            if info.arm_speed > 0.0 {
+                self.contacts_moving += 1;
+            } else {
+                self.contacts_at_rest += 1;
+            }
+            self.contact_speed = self.contact_speed.max(info.arm_speed);
+        }
+        self.min_separation_margin = self.min_separation_margin.min(info.separation_margin);
+        self.braked += u32::from(info.intervention == Intervention::Brake);
+        self.braking_share = self.braked as f64 / self.steps as f64;
+    }
+
+    /// The arm touched the obstacle while it moved.
+    pub fn hit_moving(&self) -> bool {
+        self.contacts_moving > 0
     }
 
     /// Any collision, obstacle or floor.
@@ -76,7 +110,14 @@ mod tests {
     use super::*;
 
     fn info(d_target: f64, d_obstacle: f64, d_floor: f64, reward: f64) -> StepInfo {
-        StepInfo { reward, d_target, d_obstacle, d_floor, ..StepInfo::default() }
+        StepInfo {
+            reward,
+            d_target,
+            d_obstacle,
+            d_floor,
+            separation_margin: f64::INFINITY,
+            ..StepInfo::default()
+        }
     }
 
     #[test]
@@ -93,5 +134,25 @@ mod tests {
         assert!((s.time_on_target - 2.0 / 3.0).abs() < 1e-15);
         s.record(&info(0.3, 0.1, -0.001, 0.0));
         assert!(s.hit_floor && !s.reached());
+    }
+
+    #[test]
+    fn contacts_are_counted_moving_or_at_rest_with_the_speed_and_the_braking() {
+        let mut s = EpisodeStats::start(&info(0.5, 0.3, 0.3, 0.0), 0.05);
+        let step = |d: f64, speed: f64, margin: f64, by: Intervention| StepInfo {
+            arm_speed: speed,
+            separation_margin: margin,
+            intervention: by,
+            ..info(0.5, d, 0.3, 0.0)
+        };
+        s.record(&step(0.2, 0.8, 0.05, Intervention::None));
+        s.record(&step(0.1, 0.4, -0.1, Intervention::Brake));
+        s.record(&step(0.0, 0.0, -0.2, Intervention::Brake));
+        assert_eq!((s.contacts_moving, s.contacts_at_rest, s.contact_speed), (0, 1, 0.0));
+        assert!(s.hit_obstacle && !s.hit_moving());
+        s.record(&step(-0.01, 0.3, -0.3, Intervention::Filter));
+        assert_eq!((s.contacts_moving, s.contacts_at_rest, s.contact_speed), (1, 1, 0.3));
+        assert_eq!(s.min_separation_margin, -0.3);
+        assert_eq!(s.braking_share, 0.5);
     }
 }

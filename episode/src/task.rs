@@ -86,67 +86,23 @@ pub fn residual_base(residual: Residual) -> Option<Controller> {
 /// The joint command that `action` stands for in `env`'s task: the action itself, or, in a
 /// residual task, the action (NaN entries as 0; all of it as 0 when no entry is beyond
 /// `env.residual_gate`) times `env.residual_scale` added to the controller's and clipped to
-/// [-1, 1]; then, with `safety.enabled`, the safety filter's. Everything that acts for an
+/// [-1, 1]; then, with `safety.enabled`, the safety layer's. Everything that acts for an
 /// agent steps through this.
 pub fn command(env: &ComauEnv, action: &[f64]) -> [f64; ACT_DIM] {
+    filtered(env, action).1.command
+}
+
+/// What the safety layer makes of `action` in `env`'s task: [`command`] and the stage that
+/// changed it.
+pub fn decide(env: &ComauEnv, action: &[f64]) -> colav_safety::Decision {
     filtered(env, action).1
 }
 
-/// The command before and after the safety layer (the same without `safety.enabled`): the
-/// filter, then the backup's gate.
-fn filtered(env: &ComauEnv, action: &[f64]) -> ([f64; ACT_DIM], [f64; ACT_DIM]) {
+/// The command before the safety layer, and what the layer made of it
+/// ([`colav_safety::decide`]: the filter, the backup's gate and the shield).
+fn filtered(env: &ComauEnv, action: &[f64]) -> ([f64; ACT_DIM], colav_safety::Decision) {
     let cmd = unfiltered(env, action);
-    let safety = &env.scene().safety;
-    if !safety.enabled {
-        return (cmd, cmd);
-    }
-    (cmd, gated(env, colav_env::safety::filter(env, safety, &cmd)))
-}
-
-/// The backup's gate (`safety.backup_steps`): `cmd` where the arm is further than
-/// `safety.backup_distance` from the obstacle, or where after it the backup keeps the arm
-/// clear of an obstacle that chases it; otherwise the backup's command where, taken now, it
-/// keeps the arm clear longer than `cmd` does (a backup that cannot save the arm either is no
-/// reason to overrule it).
-pub fn gated(env: &ComauEnv, cmd: [f64; ACT_DIM]) -> [f64; ACT_DIM] {
-    let s = &env.scene().safety;
-    if s.backup_steps == 0 || env.clearance() > s.backup_distance {
-        return cmd;
-    }
-    let kept = clear_for(env, &cmd);
-    if kept > s.backup_steps {
-        return cmd;
-    }
-    let b = backup(env);
-    if clear_for(env, &b) > kept { b } else { cmd }
-}
-
-/// The backup: each joint toward the backup's pose at `safety.backup_gain` times its distance
-/// from it (within its bound), filtered. The pose is the home pose with joint 1 turned
-/// `safety.backup_turn` to the side the arm is on: away from the limits that corner an arm that
-/// only flees, and out of the front of the workspace where the obstacle's box lies (the home
-/// pose itself points into it, where a pursuer waits).
-pub fn backup(env: &ComauEnv) -> [f64; ACT_DIM] {
-    let (q, scene) = (env.q(), env.scene());
-    let (mut pose, gain) = (colav_env::robot::HOME, scene.safety.backup_gain);
-    let turn = scene.safety.backup_turn;
-    pose[0] = if q[0] >= 0.0 { turn } else { -turn };
-    let bound = &scene.env.velocity_bound;
-    let nominal = std::array::from_fn(|i| (gain * (pose[i] - q[i]) / bound[i]).clamp(-1.0, 1.0));
-    colav_env::safety::filter(env, &scene.safety, &nominal)
-}
-
-/// For how many steps `first`, then the backup for `safety.backup_steps` steps, keeps the arm
-/// clear of an obstacle that chases it (setting v's adversary) from where it is now: 0 when
-/// `first` collides, `backup_steps + 1` when the arm stays clear throughout.
-fn clear_for(env: &ComauEnv, first: &[f64; ACT_DIM]) -> u32 {
-    let mut sim = env.clone();
-    sim.set_drive(colav_env::Drive::Behaviour(colav_config::Behaviour::Adversary));
-    if sim.step(first).collided {
-        return 0;
-    }
-    let n = env.scene().safety.backup_steps;
-    (1..=n).find(|_| sim.step(&backup(&sim)).collided).unwrap_or(n + 1)
+    (cmd, colav_safety::decide(env, &cmd))
 }
 
 /// `safety.penalty` times the squared correction the filter made to `wanted` (as the arm
@@ -191,9 +147,10 @@ impl Task for ComauEnv {
         ComauEnv::observe(self, out);
     }
     fn step(&mut self, action: &[f64]) -> StepInfo {
-        let (wanted, taken) = filtered(self, action);
-        let cost = correction_cost(self, &wanted, &taken);
-        let mut info = ComauEnv::step(self, &taken);
+        let (wanted, decision) = filtered(self, action);
+        let cost = correction_cost(self, &wanted, &decision.command);
+        let mut info = ComauEnv::step(self, &decision.command);
+        info.intervention = decision.intervention;
         if cost > 0.0 {
             info.terms.obstacle -= cost;
             info.reward = info.terms.total();
@@ -245,6 +202,7 @@ impl Pendulum {
             d_target: f64::NAN,
             d_obstacle: f64::NAN,
             d_floor: f64::NAN,
+            separation_margin: f64::INFINITY,
             truncated,
             ..StepInfo::default()
         }
@@ -396,7 +354,8 @@ mod tests {
         let mut corrected = 0;
         for k in 0..360 {
             let a = [if k % 40 < 20 { 0.8 } else { -0.8 }, 0.3, -0.3, 0.0, 0.5, 0.0];
-            let (wanted, taken) = filtered(&task, &a);
+            let (wanted, decision) = filtered(&task, &a);
+            let taken = decision.command;
             let cost = correction_cost(&task, &wanted, &taken);
             let info = Task::step(&mut task, &a);
             let plain = bare.step(&taken);
@@ -422,19 +381,20 @@ mod tests {
         let mut cfg = Config::default();
         cfg.obstacle.behaviour = colav_config::Behaviour::Adversary;
         cfg.safety.backup_steps = backup_steps;
+        cfg.shield.enabled = false;
         let mut env = ComauEnv::new(&cfg.scene()).unwrap();
         let (mut collided, mut overruled) = (0, false);
         for seed in 0..48 {
             Task::reset(&mut env, 100 + seed);
             for k in 0..360 {
                 let a = policy(k);
-                let safe = colav_env::safety::filter(&env, &env.scene().safety, &a);
+                let safe = colav_safety::filter::filter(&env, &env.scene().safety, &a);
                 let taken = command(&env, &a);
                 assert!(taken.iter().all(|c| (-1.0..=1.0).contains(c)), "{taken:?}");
                 if taken != safe {
                     // Only near the obstacle, and then the backup's command, itself filtered.
                     assert!(env.clearance() <= cfg.safety.backup_distance);
-                    assert_eq!(taken, backup(&env));
+                    assert_eq!(taken, colav_safety::gate::backup(&env));
                     overruled = true;
                 }
                 let info = Task::step(&mut env, &a);
@@ -477,6 +437,33 @@ mod tests {
                 "{name}: the gate: {gated} of 48 against the filter's {alone}"
             );
         }
+    }
+
+    #[test]
+    fn behind_the_shield_no_behaviour_at_person_speed_touches_the_arm_while_it_moves() {
+        let (mut moving_steps, mut contacts, mut braked) = (0, 0, 0);
+        for b in colav_config::Behaviour::ALL {
+            let mut cfg = Config::default();
+            cfg.apply_override("obstacle.speed=2.0").unwrap();
+            cfg.obstacle.behaviour = b;
+            let mut env = ComauEnv::new(&cfg.scene()).unwrap();
+            for seed in 0..4 {
+                Task::reset(&mut env, 40 + seed);
+                let mut stats = crate::EpisodeStats::start(env.last(), 0.05);
+                for k in 0..160 {
+                    let t = k as f64 * 0.05;
+                    let a: [f64; ACT_DIM] = std::array::from_fn(|i| (t + i as f64).sin());
+                    let info = Task::step(&mut env, &a);
+                    stats.record(&info);
+                    moving_steps += usize::from(info.arm_speed > 0.0);
+                    braked += usize::from(info.intervention == colav_env::Intervention::Brake);
+                }
+                assert_eq!(stats.contacts_moving, 0, "{b}, episode {seed}");
+                contacts += stats.contacts_at_rest;
+            }
+        }
+        eprintln!("{moving_steps} steps moving, {braked} braked, {contacts} contacts at rest");
+        assert!(moving_steps > 1000 && braked > 100, "the arm must move and the shield brake");
     }
 
     #[test]

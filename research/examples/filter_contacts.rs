@@ -46,7 +46,7 @@ fn main() {
                     }
                     None => Controller::PotentialField.act(&env),
                 };
-                let a = colav_env::safety::filter(&env, &cfg.safety, &a);
+                let a = colav_safety::filter::filter(&env, &cfg.safety, &a);
                 let info = env.step(&a);
                 if in_contact(info.d_obstacle) {
                     let (centre, _) = env.obstacle_state();

@@ -25,9 +25,11 @@
 use colav_config::SafetyConfig;
 use nalgebra::Vector3;
 
-use crate::ComauEnv;
-use crate::geometry::{capsule_floor, capsule_sphere};
-use crate::robot::{self, CAPSULE_JOINTS, CAPSULES, Capsule, FIRST_FLOOR_CAPSULE, Frames, JOINTS};
+use colav_env::ComauEnv;
+use colav_env::geometry::{capsule_floor, capsule_sphere};
+use colav_env::robot::{
+    self, CAPSULE_JOINTS, CAPSULES, Capsule, FIRST_FLOOR_CAPSULE, Frames, JOINTS,
+};
 
 /// The moving capsules: every one but the column.
 pub const MOVING: usize = CAPSULES - FIRST_FLOOR_CAPSULE;
@@ -162,7 +164,7 @@ pub fn filter(env: &ComauEnv, cfg: &SafetyConfig, action: &[f64; JOINTS]) -> [f6
         return *action;
     }
     let (lo, hi) = reachable(env);
-    let applied = crate::as_applied(action);
+    let applied = colav_env::as_applied(action);
     let nominal: [f64; JOINTS] = std::array::from_fn(|i| applied[i].clamp(lo[i], hi[i]));
     let mut rows = rows(env, cfg);
     if rows.iter().all(|r| dot(&r.g, &nominal) >= r.bound) {

@@ -3,8 +3,8 @@
 
 use colav_config::{Behaviour, Config, SafetyConfig};
 use colav_env::robot::{self, CAPSULES, FIRST_FLOOR_CAPSULE, Frames, JOINTS};
-use colav_env::safety::{self, ROWS, Row};
 use colav_env::{ACT_DIM, ComauEnv, SimRng};
+use colav_safety::filter::{self as safety, ROWS, Row};
 use nalgebra::Vector3;
 use rand::{RngExt, SeedableRng};
 

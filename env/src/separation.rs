@@ -1,0 +1,71 @@
+//! ISO 10218-2's speed and separation monitoring, as the measure every evaluation reports
+//! (docs/design.md §3.2): the protective separation distance S_p the arm must keep from a
+//! person, for its speed now.
+//!
+//!   S_p = v_h (T_r + T_s) + v_r T_r + v_r T_s / 2 + Z
+//!
+//! with v_h the person's speed bound (`obstacle.speed`), T_r the sensing latency
+//! (`shield.latency`), T_s the arm's stopping time at `accel_max` from its joint speeds now,
+//! v_r the speed of its fastest capsule end now, v_r T_s / 2 the distance it travels while
+//! braking at a constant deceleration, and Z the sensing error (`shield.sensing_error`). The
+//! intrusion distance C of the standard is the obstacle's radius, which the separation (surface
+//! to surface) already leaves out.
+
+use colav_config::Scene;
+use nalgebra::Vector3;
+
+use crate::robot::{self, CAPSULE_JOINTS, Frames, JOINTS};
+
+/// Seconds the arm needs to brake to rest from joint velocities `qd` at `accel_max`.
+pub fn stopping_time(accel_max: &[f64; JOINTS], qd: &[f64; JOINTS]) -> f64 {
+    (0..JOINTS).map(|i| qd[i].abs() / accel_max[i]).fold(0.0, f64::max)
+}
+
+/// The speed of the arm's fastest capsule end, m/s, at pose `frames` moving at `qd` (on a rigid
+/// link the velocity is affine along the axis, so an end is the fastest axis point).
+pub fn fastest_point(frames: &Frames, qd: &[f64; JOINTS]) -> f64 {
+    let caps = robot::capsules(frames);
+    let mut fastest: f64 = 0.0;
+    for (k, c) in caps.iter().enumerate() {
+        for p in [c.a, c.b] {
+            let jac = frames.point_jacobian(CAPSULE_JOINTS[k], &p);
+            let v: Vector3<f64> = (0..JOINTS).map(|j| jac[j] * qd[j]).sum();
+            fastest = fastest.max(v.norm());
+        }
+    }
+    fastest
+}
+
+/// S_p for the arm at pose `frames` moving at `qd`, with `scene`'s bounds, metres.
+pub fn protective_distance(scene: &Scene, frames: &Frames, qd: &[f64; JOINTS]) -> f64 {
+    let t_r = scene.shield.latency;
+    let t_s = stopping_time(&scene.env.accel_max, qd);
+    let v_r = fastest_point(frames, qd);
+    scene.obstacle.speed * (t_r + t_s) + v_r * t_r + v_r * t_s / 2.0 + scene.shield.sensing_error
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn at_rest_s_p_is_what_the_person_covers_in_the_latency() {
+        let scene = colav_config::Config::default().scene();
+        let f = Frames::at(&robot::HOME);
+        let sp = protective_distance(&scene, &f, &[0.0; JOINTS]);
+        let expect = scene.obstacle.speed * scene.shield.latency + scene.shield.sensing_error;
+        assert!((sp - expect).abs() < 1e-15, "{sp} {expect}");
+    }
+
+    #[test]
+    fn the_fastest_end_of_a_turning_arm_is_its_tip_at_the_tip_radius() {
+        // Joint 1 alone at 1 rad/s: a point moves at its distance from the vertical axis.
+        let f = Frames::at(&robot::HOME);
+        let v = fastest_point(&f, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let tip = f.tip();
+        assert!((v - tip.x.hypot(tip.y)).abs() < 1e-12, "{v}");
+        // Stopping: the slowest joint to stop decides, at 8 rad/s^2.
+        let t = stopping_time(&[8.0, 8.0, 8.0, 20.0, 20.0, 20.0], &[1.0, 0.0, 0.0, 2.0, 0.0, 0.0]);
+        assert_eq!(t, 0.125);
+    }
+}
