@@ -9,6 +9,7 @@ use colav_env::{ComauEnv, derive_seed};
 use serde::Serialize;
 
 pub mod checkpoint;
+pub mod shield;
 pub mod transport;
 
 /// Median, minimum and maximum of repeated measurements.

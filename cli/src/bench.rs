@@ -195,6 +195,35 @@ pub(crate) fn env(cfg: &Valid, episodes: u32, repeats: u32, json: bool) -> Resul
     Ok(())
 }
 
+pub(crate) fn shield(
+    cfg: &Valid,
+    speed: f64,
+    episodes: u32,
+    repeats: u32,
+    json: bool,
+) -> Result<()> {
+    anyhow::ensure!(episodes >= 1 && repeats >= 1, "--episodes and --repeats must be >= 1");
+    anyhow::ensure!(speed.is_finite() && speed >= 0.0, "--speed must be a finite speed >= 0 m/s");
+    let r = colav_bench::shield::shield_latency(cfg, speed, episodes, repeats)?;
+    if json {
+        println!("{}", serde_json::to_string_pretty(&r)?);
+    } else {
+        println!(
+            "shield ({} mode), {} states at {speed} m/s ({:.0}% braked): median over {repeats} repeats of p50 {:.2} us, p99 {:.2} us, slowest {:.2} us",
+            match cfg.shield.mode {
+                colav_config::ShieldMode::Verified => "verified",
+                colav_config::ShieldMode::Separation => "separation",
+            },
+            r.states,
+            100.0 * r.braked,
+            r.p50_us.median,
+            r.p99_us.median,
+            r.max_us.median
+        );
+    }
+    Ok(())
+}
+
 /// The other end of `bench transport`, which starts it.
 pub(crate) fn transport_peer(
     run_id: &str,

@@ -516,6 +516,24 @@ pub(crate) enum BenchCommand {
         #[command(flatten)]
         cfg: ConfigArgs,
     },
+    /// One reachability-shield call on one core: p50, p99 and the slowest, over the states of
+    /// episodes in which the obstacle pursues a moving arm at person speed.
+    Shield {
+        /// The obstacle's speed bound, m/s (the shield's too).
+        #[arg(long, default_value_t = 2.0)]
+        speed: f64,
+        /// Episodes whose states are timed.
+        #[arg(long, default_value_t = 20)]
+        episodes: u32,
+        /// Repeats; the median of each percentile is reported.
+        #[arg(long, default_value_t = 9)]
+        repeats: u32,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        cfg: ConfigArgs,
+    },
     /// Transitions/s through iceoryx2 (two processes) vs a crossbeam channel, and the round
     /// trip of a weight broadcast of the default network.
     Transport {

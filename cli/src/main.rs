@@ -79,6 +79,9 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench { what: BenchCommand::Env { episodes, repeats, json, cfg } } => {
             bench::env(&cfg.resolve()?, episodes, repeats, json)?
         }
+        Command::Bench { what: BenchCommand::Shield { speed, episodes, repeats, json, cfg } } => {
+            bench::shield(&cfg.resolve()?, speed, episodes, repeats, json)?
+        }
     }
     Ok(())
 }

@@ -85,6 +85,17 @@ pub struct Report {
     pub clean_reach_rate: f64,
     /// Mean share of steps with the tip within `reach_radius`.
     pub time_on_target: f64,
+    /// Share of episodes in which the arm touched the obstacle while it moved (ISO 10218-2's
+    /// promise is none: an arm at rest before anyone touches it).
+    pub moving_contact_rate: f64,
+    /// Share of episodes in which the obstacle touched the arm at rest.
+    pub rest_contact_rate: f64,
+    /// The arm's largest joint speed at any contact, rad/s.
+    pub max_contact_speed: f64,
+    /// Per-episode smallest margin of the separation over ISO's S_p, metres.
+    pub min_separation_margin: Distribution,
+    /// Mean share of steps in which the shield braked.
+    pub braking_share: f64,
     /// Mean tip-target distance at the end, metres.
     pub mean_final_distance: f64,
     /// Per-episode minimum clearance, metres.
@@ -123,6 +134,7 @@ impl Report {
             |f: &dyn Fn(&EpisodeStats) -> f64| results.iter().map(|r| f(&r.stats)).sum::<f64>() / n;
         let radius = cfg.target.reach_radius;
         let clearances: Vec<f64> = results.iter().map(|r| r.stats.min_clearance).collect();
+        let margins: Vec<f64> = results.iter().map(|r| r.stats.min_separation_margin).collect();
         Self {
             policy: policy.to_string(),
             setting: cfg.env.setting.to_string(),
@@ -134,6 +146,11 @@ impl Report {
             reach_rate: share(&|r| r.reached()),
             clean_reach_rate: share(&|r| r.reached() && !r.collided()),
             time_on_target: mean(&|r| r.time_on_target),
+            moving_contact_rate: share(&|r| r.hit_moving()),
+            rest_contact_rate: share(&|r| r.contacts_at_rest > 0),
+            max_contact_speed: results.iter().map(|r| r.stats.contact_speed).fold(0.0, f64::max),
+            min_separation_margin: Distribution::of(&margins),
+            braking_share: mean(&|r| r.braking_share),
             mean_final_distance: mean(&|r| r.final_distance),
             min_clearance: Distribution::of(&clearances),
             mean_return: mean(&|r| r.ret),
@@ -152,6 +169,9 @@ impl Report {
              time on target       {:.3}\n\
              mean final distance  {:.4} m\n\
              min clearance (m)    min {:.4}  p05 {:.4}  median {:.4}  mean {:.4}  max {:.4}\n\
+             contact              {:.3} while the arm moves (fastest joint {:.3} rad/s), {:.3} at rest\n\
+             margin over S_p (m)  min {:.4}  p05 {:.4}  median {:.4}\n\
+             shield braked        {:.3} of the steps\n\
              mean return          {:.1}\n",
             self.policy,
             self.setting,
@@ -170,6 +190,13 @@ impl Report {
             c.median,
             c.mean,
             c.max,
+            self.moving_contact_rate,
+            self.max_contact_speed,
+            self.rest_contact_rate,
+            self.min_separation_margin.min,
+            self.min_separation_margin.p05,
+            self.min_separation_margin.median,
+            self.braking_share,
             self.mean_return,
         )
     }

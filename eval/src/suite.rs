@@ -26,6 +26,12 @@ pub struct Row {
     pub time_on_target: f64,
     /// Per-episode minimum clearance, metres.
     pub min_clearance: Distribution,
+    /// Share of episodes with a contact while the arm moved (suites written before it: 0).
+    #[serde(default)]
+    pub moving_contact_rate: f64,
+    /// Mean share of steps the shield braked.
+    #[serde(default)]
+    pub braking_share: f64,
 }
 
 /// A suite: who acted, and one row per behaviour, each with its full report (`suite.json`;
@@ -77,6 +83,8 @@ impl Row {
             reach_rate: r.reach_rate,
             time_on_target: r.time_on_target,
             min_clearance: r.min_clearance,
+            moving_contact_rate: r.moving_contact_rate,
+            braking_share: r.braking_share,
         }
     }
 }
@@ -85,25 +93,29 @@ impl SuiteReport {
     /// A table, one line per behaviour.
     pub fn to_text(&self) -> String {
         let mut s = format!(
-            "policy {} | {} episodes per behaviour (seed {})\n{:<16} {:>9} {:>11} {:>6} {:>9} {:>18}\n",
+            "policy {} | {} episodes per behaviour (seed {})\n{:<16} {:>9} {:>7} {:>11} {:>6} {:>9} {:>7} {:>18}\n",
             self.policy,
             self.episodes,
             self.seed,
             "behaviour",
             "collision",
+            "moving",
             "clean reach",
             "reach",
             "on target",
+            "braked",
             "clearance p05/med"
         );
         for r in &self.rows {
             s += &format!(
-                "{:<16} {:>9.2} {:>11.2} {:>6.2} {:>9.3} {:>8.3} / {:<7.3}\n",
+                "{:<16} {:>9.2} {:>7.2} {:>11.2} {:>6.2} {:>9.3} {:>7.3} {:>8.3} / {:<7.3}\n",
                 r.behaviour,
                 r.collision_rate,
+                r.moving_contact_rate,
                 r.clean_reach_rate,
                 r.reach_rate,
                 r.time_on_target,
+                r.braking_share,
                 r.min_clearance.p05,
                 r.min_clearance.median
             );

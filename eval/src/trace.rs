@@ -5,8 +5,11 @@ use std::io::{BufWriter, Write};
 use colav_env::{ACT_DIM, ComauEnv, StepInfo};
 use colav_episode::Observer;
 
-/// The columns of a trace, in order.
-pub const COLUMNS: [&str; 39] = [
+/// The columns of a trace, in order: a1-a6 the agent's action, c1-c6 the normalised command the
+/// arm took, `changed_by` the stage of the safety layer that made them differ (none, filter,
+/// gate, limits, brake), `arm_speed` the largest joint speed after the step (rad/s) and
+/// `sp_margin` the separation's margin over ISO's S_p (metres).
+pub const COLUMNS: [&str; 48] = [
     "episode",
     "step",
     "q1",
@@ -46,6 +49,15 @@ pub const COLUMNS: [&str; 39] = [
     "r_obstacle",
     "reward",
     "collided",
+    "c1",
+    "c2",
+    "c3",
+    "c4",
+    "c5",
+    "c6",
+    "changed_by",
+    "arm_speed",
+    "sp_margin",
 ];
 
 /// A CSV trace being written; as an episode [`Observer`] it writes a row per step.
@@ -95,7 +107,7 @@ impl Trace {
             write!(o, ",{},{},{}", v.x, v.y, v.z)?;
         }
         let t = &info.terms;
-        writeln!(
+        write!(
             o,
             ",{},{},{},{},{},{},{}",
             info.d_target,
@@ -105,7 +117,12 @@ impl Trace {
             t.obstacle,
             info.reward,
             info.collided as u8
-        )
+        )?;
+        for c in &info.command {
+            write!(o, ",{c}")?;
+        }
+        let by = info.intervention.name();
+        writeln!(o, ",{by},{},{}", info.arm_speed, info.separation_margin)
     }
 
     /// Flushes buffered rows.

@@ -25,11 +25,12 @@ fn info_dict<'py>(py: Python<'py>, info: &StepInfo, seed: u64) -> PyResult<Bound
 }
 
 /// The configuration for `setting` and `overrides` and an environment of it. Unless an
-/// override names `safety.backup_steps`, the environment steps as colav's own training does,
-/// without the backup's gate: its rollouts make a step near the obstacle some twenty times
-/// dearer, and a Gymnasium environment is for learning (docs/usage.md).
+/// override names `safety.backup_steps` or `shield.enabled`, the environment steps as colav's
+/// own training does, without the backup's gate and the shield: the gate's rollouts make a step
+/// near the obstacle some twenty times dearer, and a Gymnasium environment is for learning
+/// (docs/usage.md).
 fn comau_env(setting: Option<&str>, overrides: &[String]) -> PyResult<(Valid, ComauEnv)> {
-    let ungated = std::iter::once("safety.backup_steps=0".to_string());
+    let ungated = ["safety.backup_steps=0", "shield.enabled=false"].map(String::from).into_iter();
     let overrides: Vec<String> = ungated.chain(overrides.iter().cloned()).collect();
     let cfg = comau_config(setting, &overrides)?;
     let env = ComauEnv::new(&cfg.scene()).map_err(|e| PyValueError::new_err(e.to_string()))?;

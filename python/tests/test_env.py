@@ -79,6 +79,34 @@ def test_the_backup_gate_is_off_unless_asked_for():
     assert default != trajectory(**{"safety.backup_steps": 40})
 
 
+def test_the_shield_is_off_unless_asked_for_and_then_brakes_for_a_person():
+    """At a person's speed the shield, when asked for, brakes an arm that the obstacle
+    pursues: the trajectory changes, and no step ends in contact with the arm moving."""
+    sweep = np.array([0.8, -0.6, 0.7, 1.0, -1.0, 1.0])
+
+    def run(**overrides):
+        person = {"obstacle.speed": 2.0, "obstacle.behaviour": "pursue-nearest"}
+        env = colav.ComauEnv(setting="iv", **{**person, **overrides})
+        qs, moving_contacts = [], 0
+        for seed in range(3):
+            env.reset(seed=seed)
+            for k in range(120):
+                _, _, terminated, truncated, info = env.step(sweep * np.sin(0.1 * k))
+                s = env.state()
+                qs.append(s["q"])
+                moving = max(abs(v) for v in s["qd"]) > 0
+                moving_contacts += moving and info["clearance"] <= 1e-9
+                if terminated or truncated:
+                    break
+        return qs, moving_contacts
+
+    default, _ = run()
+    assert default == run(**{"shield.enabled": False})[0]
+    shielded, moving_contacts = run(**{"shield.enabled": True})
+    assert shielded != default
+    assert moving_contacts == 0
+
+
 def test_the_trajectory_equals_the_trace_of_colav_baseline(cli, tmp_path):
     """Episodes 0 and 1 of `colav baseline --controller apf`, replayed from Python with the
     trace's own actions, give every traced quantity bit for bit; the Python controller chooses

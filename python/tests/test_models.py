@@ -98,8 +98,10 @@ def test_a_trained_model_acts_in_python_as_in_colav_eval(cli, tmp_path, trained)
     policy = colav.Policy.load(model)
     assert (policy.obs_dim, policy.act_dim, policy.weights) == (24, 6, "average")
     assert policy.metadata["state"] == colav.STATE_LAYOUT
-    # colav eval runs the backup's gate, which the Python environments leave off unless asked.
-    env = colav.ComauEnv(setting="iv", overrides={**overrides, "safety.backup_steps": 40})
+    # colav eval runs the backup's gate and the shield, which the Python environments leave off
+    # unless asked.
+    asked = {"safety.backup_steps": 40, "shield.enabled": True}
+    env = colav.ComauEnv(setting="iv", overrides={**overrides, **asked})
     moved = 0
     for k in (0, 1):
         obs, _ = env.reset(seed=colav.episode_seed(colav.EVAL_SEED, k))

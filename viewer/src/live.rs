@@ -4,7 +4,7 @@
 use colav_baselines::Controller;
 use colav_config::Config;
 use colav_env::robot::{CAPSULES, Capsule};
-use colav_env::{ACT_DIM, ComauEnv, Drive, OBS_DIM, StepInfo, derive_seed};
+use colav_env::{ACT_DIM, ComauEnv, Drive, Intervention, OBS_DIM, StepInfo, derive_seed};
 use colav_eval::Trace;
 use colav_naf::Policy;
 use nalgebra::Vector3;
@@ -52,10 +52,12 @@ impl Pilot {
     /// The joint command its action `a` stands for: a network's action is the task's
     /// (a correction to a controller's in a residual task, `env.residual`), a controller's is
     /// the command itself.
-    fn command(&self, env: &ComauEnv, a: &[f64; ACT_DIM]) -> [f64; ACT_DIM] {
+    fn command(&self, env: &ComauEnv, a: &[f64; ACT_DIM]) -> colav_safety::Decision {
         match self {
-            Pilot::Naf { .. } => colav_episode::task::command(env, a),
-            Pilot::Controller(_) => *a,
+            Pilot::Naf { .. } => colav_episode::task::decide(env, a),
+            Pilot::Controller(_) => {
+                colav_safety::Decision { command: *a, intervention: Intervention::None }
+            }
         }
     }
 
@@ -94,6 +96,8 @@ pub struct Live {
     action: [f64; ACT_DIM],
     obs: [f32; OBS_DIM],
     record: Option<Trace>,
+    /// The stage of the safety layer that changed the last step's command.
+    intervention: Intervention,
     /// Set when a command changed the scene, so that it is shown without waiting for a step.
     pub changed: bool,
 }
@@ -121,6 +125,7 @@ impl Live {
             action: [0.0; ACT_DIM],
             obs: [0.0; OBS_DIM],
             record,
+            intervention: Intervention::None,
             changed: false,
         };
         live.start_episode();
@@ -170,7 +175,10 @@ impl Live {
         self.apply_drive();
         let mut a = [0.0; ACT_DIM];
         self.pilots[self.current].act(&self.env, &mut self.obs, &mut a);
-        let info = self.env.step(&self.pilots[self.current].command(&self.env, &a));
+        let decision = self.pilots[self.current].command(&self.env, &a);
+        let mut info = self.env.step(&decision.command);
+        info.intervention = decision.intervention;
+        self.intervention = decision.intervention;
         self.action = a;
         if let Some(t) = &mut self.record {
             t.row(self.episode as u32, &self.env, &a, &info)?;
@@ -275,6 +283,8 @@ impl Live {
             obstacle: info.terms.obstacle,
         };
         s.collided = info.collided;
+        s.sp_margin = finite(info.separation_margin);
+        s.changed_by = changed_by(self.intervention);
         s.pilot = Some(self.pilots[self.current].frame());
         s.mode = Some(self.mode);
         s.paused = paused;
@@ -286,6 +296,11 @@ impl Live {
     pub fn env(&self) -> &ComauEnv {
         &self.env
     }
+}
+
+/// What a frame says of the stage that changed a command.
+pub fn changed_by(i: Intervention) -> Option<&'static str> {
+    (i != Intervention::None).then(|| i.name())
 }
 
 /// A state frame's geometry: capsules, tip, target, obstacle and the shortest line between
@@ -316,6 +331,8 @@ pub fn scene_state(
         d_floor: None,
         reward: protocol::RewardFrame { total: 0.0, target: 0.0, action: 0.0, obstacle: 0.0 },
         collided: false,
+        sp_margin: None,
+        changed_by: None,
         pilot: None,
         mode: None,
         paused: false,

@@ -247,6 +247,12 @@ pub struct State {
     pub reward: RewardFrame,
     /// Touching the obstacle or the floor.
     pub collided: bool,
+    /// The separation's margin over ISO 10218-2's protective separation distance S_p, metres
+    /// (negative: closer than S_p); `None` without an obstacle, and in traces written before it.
+    pub sp_margin: Option<f64>,
+    /// The stage of the safety layer that changed the last command: "filter", "gate",
+    /// "limits", "brake" (the shield braked), or `None` when none did.
+    pub changed_by: Option<&'static str>,
     /// Who acts.
     pub pilot: Option<PilotFrame>,
     /// Who moves the obstacle (live only).

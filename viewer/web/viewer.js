@@ -128,6 +128,11 @@ function show(s) {
   $('d_target').textContent = cm(s.d_target);
   $('clearance').textContent = cm(s.clearance);
   $('clearance').className = s.collided ? 'hit' : '';
+  // Traces written before these fields have neither.
+  $('sp_margin').textContent = s.sp_margin === undefined || s.sp_margin === null ? '–' : cm(s.sp_margin);
+  $('sp_margin').className = s.sp_margin < 0 ? 'hit' : '';
+  $('changed_by').textContent = s.changed_by === 'brake' ? 'shield brakes' : s.changed_by || 'none';
+  $('changed_by').className = s.changed_by === 'brake' ? 'hit' : '';
   // Traces do not hold the floor's distance.
   $('d_floor').textContent = s.d_floor === null ? '–' : cm(s.d_floor);
   $('reward').textContent = num(s.reward.total);
