@@ -95,6 +95,12 @@ pub(crate) struct ConfigArgs {
     /// Remove the obstacle from the scene.
     #[arg(long)]
     pub(crate) no_obstacle: bool,
+    /// The person scene: the obstacle moves as a person near the arm does (walks through,
+    /// reaches in, stands beside, darts: obstacle.behaviour = person) at up to a person's
+    /// speed (obstacle.speed = 2.0 m/s, ISO 13855), which the shield then assumes; --set
+    /// overrides either.
+    #[arg(long, conflicts_with = "no_obstacle")]
+    pub(crate) person: bool,
 }
 
 impl ConfigArgs {
@@ -102,8 +108,8 @@ impl ConfigArgs {
         self.resolve_with(Config::default(), |_| {})
     }
 
-    /// `base` (or the --config file instead), then --set, then the flags, then `tweak` (the
-    /// subcommand's own flags); validated for its task.
+    /// `base` (or the --config file instead), then --person, then --set, then the other flags,
+    /// then `tweak` (the subcommand's own flags); validated for its task.
     pub(crate) fn resolve_with(
         &self,
         base: Config,
@@ -113,6 +119,10 @@ impl ConfigArgs {
             Some(path) => Config::from_file(path)?,
             None => base,
         };
+        if self.person {
+            cfg.obstacle.behaviour = colav_config::Behaviour::Person;
+            cfg.obstacle.speed = colav_config::PERSON_SPEED;
+        }
         for s in &self.set {
             cfg.apply_override(s)?;
         }

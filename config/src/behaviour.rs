@@ -35,6 +35,17 @@ pub enum Behaviour {
     Flank,
     /// Setting v's adversary: at the nearest point, stopping where it touches.
     Adversary,
+    /// A person walking through the workspace in front of the arm, side to side and back.
+    WalkThrough,
+    /// A person reaching toward the target from beside it and withdrawing, again and again.
+    ReachIn,
+    /// A person standing beside the arm, swaying, now and then stepping to another spot.
+    StandBeside,
+    /// A person standing off who darts at the arm's nearest point and steps back.
+    Dart,
+    /// Each episode one of the person's moves (walk-through, reach-in, stand-beside, dart),
+    /// drawn from the episode's seed: the person scene's obstacle (`--person`).
+    Person,
     /// Each episode one of the others or the setting's own motion, drawn from the episode's
     /// seed (for training).
     Mixture,
@@ -42,7 +53,7 @@ pub enum Behaviour {
 
 impl Behaviour {
     /// Every behaviour, in the order reports list them.
-    pub const ALL: [Behaviour; 11] = [
+    pub const ALL: [Behaviour; 16] = [
         Behaviour::Setting,
         Behaviour::PursueNearest,
         Behaviour::PursueTip,
@@ -53,12 +64,22 @@ impl Behaviour {
         Behaviour::StopAndGo,
         Behaviour::Flank,
         Behaviour::Adversary,
+        Behaviour::WalkThrough,
+        Behaviour::ReachIn,
+        Behaviour::StandBeside,
+        Behaviour::Dart,
+        Behaviour::Person,
         Behaviour::Mixture,
     ];
 
-    /// What a [`Behaviour::Mixture`] episode draws from, uniformly: every behaviour before it
-    /// in [`Behaviour::ALL`], where it comes last.
-    pub const MIXED: &'static [Behaviour] = Behaviour::ALL.split_at(Behaviour::ALL.len() - 1).0;
+    /// What a [`Behaviour::Mixture`] episode draws from by default, uniformly: the setting's
+    /// own motion and the machine-like behaviours, those before the person's moves (the
+    /// mixture as it was before them).
+    pub const MIXED: &'static [Behaviour] = Behaviour::ALL.split_at(10).0;
+
+    /// What a [`Behaviour::Person`] episode draws from, uniformly.
+    pub const PERSON: [Behaviour; 4] =
+        [Behaviour::WalkThrough, Behaviour::ReachIn, Behaviour::StandBeside, Behaviour::Dart];
 
     /// The name used in files and on the command line.
     pub fn name(self) -> &'static str {
@@ -73,6 +94,11 @@ impl Behaviour {
             Behaviour::StopAndGo => "stop-and-go",
             Behaviour::Flank => "flank",
             Behaviour::Adversary => "adversary",
+            Behaviour::WalkThrough => "walk-through",
+            Behaviour::ReachIn => "reach-in",
+            Behaviour::StandBeside => "stand-beside",
+            Behaviour::Dart => "dart",
+            Behaviour::Person => "person",
             Behaviour::Mixture => "mixture",
         }
     }
@@ -109,6 +135,7 @@ mod tests {
         let e = "chase".parse::<Behaviour>().unwrap_err();
         assert!(e.contains("pursue-nearest") && e.contains("chase"), "{e}");
         assert!(!Behaviour::MIXED.contains(&Behaviour::Mixture));
-        assert_eq!(Behaviour::MIXED.len(), Behaviour::ALL.len() - 1);
+        assert_eq!(Behaviour::MIXED.last(), Some(&Behaviour::Adversary));
+        assert!(Behaviour::PERSON.iter().all(|b| !Behaviour::MIXED.contains(b)));
     }
 }

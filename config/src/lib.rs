@@ -21,6 +21,10 @@ pub use behaviour::Behaviour;
 pub use safety::SafetyConfig;
 pub use shield::{MAX_LATENCY_STEPS, ShieldConfig, ShieldMode};
 
+/// A person's approach speed, m/s: ISO 13855's within 0.5 m (1.6 m/s beyond), which ISO
+/// 10218-2's speed and separation monitoring takes; the person scene's speed bound (`--person`).
+pub const PERSON_SPEED: f64 = 2.0;
+
 /// The resolved configuration of a run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]

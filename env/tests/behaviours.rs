@@ -192,3 +192,66 @@ fn a_mixture_draws_only_what_obstacle_mixture_names_as_often_as_it_names_it() {
     // Two in three: 400 of 600, and outside 340-460 with probability below 1e-4.
     assert!((340..=460).contains(&walks), "{walks} random walks in 600 episodes");
 }
+
+#[test]
+fn a_persons_moves_do_what_their_names_say_at_a_persons_speed() {
+    let person = |b: Behaviour| {
+        let mut cfg = config(b);
+        cfg.obstacle.speed = colav_config::PERSON_SPEED;
+        cfg
+    };
+    for seed in 0..4 {
+        // Walking through: from one side of the workspace to the other.
+        let c = centres(&person(Behaviour::WalkThrough), seed, None, 360);
+        let (lo, hi) = c.iter().fold((f64::MAX, f64::MIN), |(l, h), p| (l.min(p.y), h.max(p.y)));
+        assert!(hi - lo > 1.9, "episode {seed}: walked {lo:.2}..{hi:.2} m");
+        // Reaching in: to the target and back out beside it (at least halfway to where it
+        // started, its rest, which the box may bring nearer than REACH_OFFSET), more than once.
+        let mut env = ComauEnv::new(&person(Behaviour::ReachIn).scene()).unwrap();
+        env.reset(seed);
+        let rest = (env.obstacle().pos - env.target()).norm();
+        assert!(rest > 0.3, "episode {seed}: rests {rest:.2} m from the target");
+        let (mut reaches, mut out) = (0, true);
+        for _ in 0..360 {
+            env.step(&[0.0; ACT_DIM]);
+            let d = (env.obstacle().pos - env.target()).norm();
+            if out && d < 0.02 {
+                (reaches, out) = (reaches + 1, false);
+            } else if d > 0.5 * rest {
+                out = true;
+            }
+        }
+        assert!(reaches >= 2, "episode {seed}: {reaches} reaches");
+        // Standing beside the elbow, once there.
+        let mut env = ComauEnv::new(&person(Behaviour::StandBeside).scene()).unwrap();
+        env.reset(seed);
+        for k in 0..360 {
+            env.step(&[0.0; ACT_DIM]);
+            let d = (env.obstacle().pos - env.frames().elbow()).norm();
+            assert!(k < 60 || d < 0.8, "episode {seed}, step {k}: {d:.2} m from the elbow");
+        }
+        // Darting: onto the still arm and back to a stand-off, again and again.
+        let mut env = ComauEnv::new(&person(Behaviour::Dart).scene()).unwrap();
+        env.reset(seed);
+        let (mut hits, mut away) = (0, true);
+        for _ in 0..360 {
+            let info = env.step(&[0.0; ACT_DIM]);
+            if away && info.collided {
+                (hits, away) = (hits + 1, false);
+            } else if info.d_obstacle > 0.5 {
+                away = true;
+            }
+        }
+        assert!(hits >= 2, "episode {seed}: {hits} darts reached the arm");
+    }
+    // The person scene draws each move.
+    let drawn: std::collections::HashSet<_> = (0..40)
+        .map(|seed| {
+            let mut env = ComauEnv::new(&person(Behaviour::Person).scene()).unwrap();
+            env.reset(seed);
+            env.scripted()
+        })
+        .collect();
+    assert_eq!(drawn.len(), Behaviour::PERSON.len());
+    assert!(Behaviour::PERSON.iter().all(|b| drawn.contains(b)));
+}

@@ -6,9 +6,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::{Distribution, EvalError, Report};
 
-/// The behaviours a suite runs by default: every one but the training mixture.
+/// The behaviours a suite runs by default: every one but the mixtures (the training's, and
+/// the person's, whose moves it runs one by one).
 pub fn behaviours() -> Vec<Behaviour> {
-    Behaviour::ALL.into_iter().filter(|b| *b != Behaviour::Mixture).collect()
+    let mixtures = [Behaviour::Mixture, Behaviour::Person];
+    Behaviour::ALL.into_iter().filter(|b| !mixtures.contains(b)).collect()
 }
 
 /// One behaviour's row of a suite.
@@ -142,7 +144,7 @@ mod tests {
         cfg.env.episode_steps = 80;
         let make = || StateFeedback(|e: &ComauEnv| Controller::PotentialField.act(e));
         let list = behaviours();
-        assert_eq!(list.len(), Behaviour::ALL.len() - 1);
+        assert_eq!(list.len(), Behaviour::ALL.len() - 2);
         let suite = run(&cfg, &list, |c| evaluate_parallel(c, "apf", 6, 3, make)).unwrap();
         assert_eq!(suite.rows.len(), list.len());
         for (b, (row, report)) in list.iter().zip(suite.rows.iter().zip(&suite.reports)) {
