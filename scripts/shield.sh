@@ -2,15 +2,16 @@
 # The reachability shield at the paper's and at a person's speed (docs/results/shield.md): for a
 # trained model, and the potential field behind the safety layer, the obstacle-behaviour suite
 # (`colav eval --suite`, 100 evaluation episodes per behaviour) at obstacle speeds 0.25, 1.6 and
-# 2.0 m/s, each behind the shield, without it (`shield.enabled=false`) and behind plain speed
-# and separation monitoring (`shield.mode=separation`); then `colav bench shield`.
+# 2.0 m/s, each behind the shield, behind the shield without its evasions (`shield.evade=false`:
+# it only brakes), without it (`shield.enabled=false`) and behind plain speed and separation
+# monitoring (`shield.mode=separation`); then `colav bench shield`.
 # Writes results/shield/<model tag>/<speed>-<variant>/suite.json and results/shield/rows.csv
 # (one row per behaviour and variant).
 # Usage: scripts/shield.sh --model RUN/model.safetensors --tag NAME [--speeds "0.25 1.6 2.0"]
-#        [--variants "shield off ssm"] [--field]
+#        [--variants "shield brake off ssm"] [--field]
 set -euo pipefail
 cd "$(dirname "$0")/.."
-model="" tag="" speeds="0.25 1.6 2.0" variants="shield off ssm" field=0
+model="" tag="" speeds="0.25 1.6 2.0" variants="shield brake off ssm" field=0
 while [ $# -gt 0 ]; do
   case "$1" in
     --model) model=$2; shift 2 ;;
@@ -33,6 +34,7 @@ cpu="$(cpu_name)" commit="$(git rev-parse --short HEAD)"
 variant_sets() {
   case "$1" in
     shield) echo "" ;;
+    brake) echo "--set shield.evade=false" ;;
     off) echo "--set shield.enabled=false" ;;
     ssm) echo "--set shield.mode=separation" ;;
     *) echo "unknown variant $1" >&2; exit 2 ;;

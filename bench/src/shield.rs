@@ -1,6 +1,7 @@
 //! The shield's latency per call (`colav bench shield`): states recorded from episodes in which
-//! an obstacle at person speed pursues an arm that keeps moving, then one
-//! [`colav_safety::shield::shield`] call timed on each, alone.
+//! an obstacle at person speed moves as setting iv's, as a person, or pursues an arm that keeps
+//! moving, then one [`colav_safety::shield::shield`] call, as the safety layer makes it (with
+//! its evasions), timed on each, alone.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -42,8 +43,9 @@ fn command(step: u32) -> [f64; ACT_DIM] {
     std::array::from_fn(|i| (0.9 * (t * (0.7 + 0.3 * i as f64) + i as f64).sin()).clamp(-1.0, 1.0))
 }
 
-/// Times the shield on the states of `episodes` episodes of `cfg`'s scene (its obstacle set to
-/// pursue the arm at `speed`), `repeats` times.
+/// Times the shield on the states of `episodes` episodes of `cfg`'s scene at obstacle speed
+/// `speed` (in turn the setting's motion, a person's, and a pursuit of the arm), `repeats`
+/// times.
 pub fn shield_latency(
     cfg: &Config,
     speed: f64,
@@ -52,11 +54,11 @@ pub fn shield_latency(
 ) -> Result<ShieldBench, colav_config::ConfigError> {
     let mut c = cfg.clone();
     c.obstacle.speed = speed;
-    c.obstacle.behaviour = Behaviour::PursueNearest;
-    let mut env = ComauEnv::new(&c.scene())?;
-    let act = Actuators::of(env.scene());
+    let behaviours = [Behaviour::Setting, Behaviour::Person, Behaviour::PursueNearest];
     let mut probes = Vec::new();
     for ep in 0..episodes {
+        c.obstacle.behaviour = behaviours[ep as usize % behaviours.len()];
+        let mut env = ComauEnv::new(&c.scene())?;
         Task::reset(&mut env, derive_seed(7, ep as u64));
         for k in 0..c.env.episode_steps {
             let cmd = command(k);
@@ -65,13 +67,15 @@ pub fn shield_latency(
             Task::step(&mut env, &cmd);
         }
     }
+    let act = Actuators::of(&c.scene());
     let mode = c.shield.mode;
-    let braked = probes
-        .iter()
-        .filter(|p| {
-            shield::shield(&act, &p.sensed, mode, &p.q, &p.qd, &p.cmd).outcome == Outcome::Brake
-        })
-        .count() as f64
+    // The call as the safety layer makes it: with its evasions.
+    let call = |p: &Probe| {
+        let retreats = shield::retreats(&act, &p.q, &p.sensed);
+        let evasions: &[[f64; ACT_DIM]] = if c.shield.evade { &retreats } else { &[] };
+        shield::shield(&act, &p.sensed, mode, &p.q, &p.qd, &p.cmd, evasions)
+    };
+    let braked = probes.iter().filter(|p| call(p).outcome == Outcome::Brake).count() as f64
         / probes.len() as f64;
     let (mut p50, mut p99, mut max) = (Vec::new(), Vec::new(), Vec::new());
     let mut times = Vec::with_capacity(probes.len());
@@ -79,7 +83,7 @@ pub fn shield_latency(
         times.clear();
         for p in &probes {
             let t = Instant::now();
-            black_box(shield::shield(&act, black_box(&p.sensed), mode, &p.q, &p.qd, &p.cmd));
+            black_box(call(black_box(p)));
             times.push(t.elapsed().as_secs_f64() * 1e6);
         }
         times.sort_by(f64::total_cmp);

@@ -18,6 +18,9 @@ pub struct ShieldConfig {
     /// ([`crate::Config::as_trained`]), as it does without the gate, and it guards only
     /// evaluations, the viewer and deployment.
     pub train: bool,
+    /// Where the command cannot be verified, try fleeing along the clearance's gradient
+    /// before braking (`verified` mode; the evasion is sent only where it is verified).
+    pub evade: bool,
     /// What the shield checks: `verified`, the braking trajectory against the reachable set;
     /// or `separation`, the plain speed and separation monitoring of ISO 10218-2 it is
     /// compared with (brake while the separation is under S_p, go on once it is restored).
@@ -47,6 +50,7 @@ impl Default for ShieldConfig {
         Self {
             enabled: true,
             train: false,
+            evade: true,
             mode: ShieldMode::Verified,
             latency: 0.05,
             sensing_error: 0.0,

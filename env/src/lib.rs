@@ -82,6 +82,17 @@ pub const ANGLE_SCALE: f64 = std::f64::consts::PI;
 /// adversary rest on the arm would score as clear.
 pub const CONTACT_TOLERANCE: f64 = 1e-9;
 
+/// The arm is at rest when no joint is faster than this, rad/s: braking at `accel_max` in
+/// sub-steps leaves rounding residues of about 1e-16 rad/s for one more sub-step (1 - 10 x 0.1
+/// is not 0 in floating point), under which no joint angle changes at all; a point 2 m from an
+/// axis at this speed moves 2 micrometres a second.
+pub const STANDSTILL: f64 = 1e-6;
+
+/// Whether an arm whose fastest joint moves at `speed` (rad/s) is at rest.
+pub fn at_rest(speed: f64) -> bool {
+    speed <= STANDSTILL
+}
+
 /// Whether a clearance `d` (metres; negative when overlapping) is contact.
 pub fn in_contact(d: f64) -> bool {
     d <= CONTACT_TOLERANCE
@@ -107,7 +118,7 @@ pub struct StepInfo {
     pub terminal: bool,
     /// The time limit ended the episode: bootstrap as usual.
     pub truncated: bool,
-    /// The arm's largest joint speed at the end of the step, rad/s: 0 exactly at rest.
+    /// The arm's largest joint speed at the end of the step, rad/s (at rest: [`at_rest`]).
     pub arm_speed: f64,
     /// The normalised command the arm took this step, as it applied it ([`as_applied`]).
     pub command: [f64; ACT_DIM],
@@ -121,28 +132,38 @@ pub struct StepInfo {
 
 /// Which stage of the safety layer changed a step's command (the last one that did).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[repr(u8)]
 pub enum Intervention {
     /// None: the arm took what was asked.
     #[default]
-    None,
+    None = 0,
     /// The safety filter.
-    Filter,
+    Filter = 1,
     /// The backup's gate.
-    Gate,
+    Gate = 2,
     /// The shield capped a joint so that it can brake before its limit.
-    Limits,
+    Limits = 3,
+    /// The shield could not verify the command and sent a verified evasion instead.
+    Evade = 4,
     /// The shield braked.
-    Brake,
+    Brake = 5,
 }
 
 impl Intervention {
-    /// Its name in traces.
+    /// Its number in traces, which hold numbers only: 0 none, 1 filter, 2 gate, 3 limits,
+    /// 4 evade, 5 brake.
+    pub fn code(self) -> u8 {
+        self as u8
+    }
+
+    /// Its name.
     pub fn name(self) -> &'static str {
         match self {
             Intervention::None => "none",
             Intervention::Filter => "filter",
             Intervention::Gate => "gate",
             Intervention::Limits => "limits",
+            Intervention::Evade => "evade",
             Intervention::Brake => "brake",
         }
     }

@@ -4,8 +4,9 @@
 //!
 //!   S_p = v_h (T_r + T_s) + v_r T_r + v_r T_s / 2 + Z
 //!
-//! with v_h the person's speed bound (`obstacle.speed`), T_r the sensing latency
-//! (`shield.latency`), T_s the arm's stopping time at `accel_max` from its joint speeds now,
+//! with v_h the person's speed bound (`obstacle.speed`), T_r the reaction time: the sensing
+//! latency (`shield.latency`) and the control step (`env.dt`) a command lasts before the next
+//! decision can brake, T_s the arm's stopping time at `accel_max` from its joint speeds now,
 //! v_r the speed of its fastest capsule end now, v_r T_s / 2 the distance it travels while
 //! braking at a constant deceleration, and Z the sensing error (`shield.sensing_error`). The
 //! intrusion distance C of the standard is the obstacle's radius, which the separation (surface
@@ -38,7 +39,7 @@ pub fn fastest_point(frames: &Frames, qd: &[f64; JOINTS]) -> f64 {
 
 /// S_p for the arm at pose `frames` moving at `qd`, with `scene`'s bounds, metres.
 pub fn protective_distance(scene: &Scene, frames: &Frames, qd: &[f64; JOINTS]) -> f64 {
-    let t_r = scene.shield.latency;
+    let t_r = scene.shield.latency + scene.env.dt;
     let t_s = stopping_time(&scene.env.accel_max, qd);
     let v_r = fastest_point(frames, qd);
     scene.obstacle.speed * (t_r + t_s) + v_r * t_r + v_r * t_s / 2.0 + scene.shield.sensing_error
@@ -53,7 +54,8 @@ mod tests {
         let scene = colav_config::Config::default().scene();
         let f = Frames::at(&robot::HOME);
         let sp = protective_distance(&scene, &f, &[0.0; JOINTS]);
-        let expect = scene.obstacle.speed * scene.shield.latency + scene.shield.sensing_error;
+        let t_r = scene.shield.latency + scene.env.dt;
+        let expect = scene.obstacle.speed * t_r + scene.shield.sensing_error;
         assert!((sp - expect).abs() < 1e-15, "{sp} {expect}");
     }
 

@@ -1,7 +1,7 @@
 //! What one episode measured (docs/design.md §7), accumulated step by step from the environment's
 //! measurements, the reset's included.
 
-use colav_env::{Intervention, StepInfo, in_contact};
+use colav_env::{Intervention, StepInfo, at_rest, in_contact};
 use serde::Serialize;
 
 /// One episode's statistics; the metrics row, the actor's episode payload and the evaluation
@@ -26,7 +26,7 @@ pub struct EpisodeStats {
     pub time_on_target: f64,
     /// Steps that ended with the arm touching the obstacle while a joint moved.
     pub contacts_moving: u32,
-    /// Steps that ended with the arm touching the obstacle at rest.
+    /// Steps that ended with the arm touching the obstacle at rest ([`colav_env::at_rest`]).
     pub contacts_at_rest: u32,
     /// The arm's largest joint speed at any contact with the obstacle, rad/s (0 without one).
     pub contact_speed: f64,
@@ -77,7 +77,7 @@ impl EpisodeStats {
         self.on_target += (info.d_target <= self.reach_radius) as u32;
         self.time_on_target = self.on_target as f64 / self.steps as f64;
         if in_contact(info.d_obstacle) {
-            if info.arm_speed > 0.0 {
+            if !at_rest(info.arm_speed) {
                 self.contacts_moving += 1;
             } else {
                 self.contacts_at_rest += 1;
@@ -147,12 +147,14 @@ mod tests {
         };
         s.record(&step(0.2, 0.8, 0.05, Intervention::None));
         s.record(&step(0.1, 0.4, -0.1, Intervention::Brake));
-        s.record(&step(0.0, 0.0, -0.2, Intervention::Brake));
-        assert_eq!((s.contacts_moving, s.contacts_at_rest, s.contact_speed), (0, 1, 0.0));
+        s.record(&step(0.0, 1e-16, -0.2, Intervention::Brake));
+        assert_eq!((s.contacts_moving, s.contacts_at_rest), (0, 1), "a rounding residue rests");
         assert!(s.hit_obstacle && !s.hit_moving());
         s.record(&step(-0.01, 0.3, -0.3, Intervention::Filter));
         assert_eq!((s.contacts_moving, s.contacts_at_rest, s.contact_speed), (1, 1, 0.3));
+        s.record(&step(-0.01, 2e-6, -0.3, Intervention::Brake));
+        assert_eq!(s.contacts_moving, 2, "2e-6 rad/s is moving");
         assert_eq!(s.min_separation_margin, -0.3);
-        assert_eq!(s.braking_share, 0.5);
+        assert_eq!(s.braking_share, 3.0 / 5.0);
     }
 }

@@ -455,7 +455,7 @@ mod tests {
                     let a: [f64; ACT_DIM] = std::array::from_fn(|i| (t + i as f64).sin());
                     let info = Task::step(&mut env, &a);
                     stats.record(&info);
-                    moving_steps += usize::from(info.arm_speed > 0.0);
+                    moving_steps += usize::from(!colav_env::at_rest(info.arm_speed));
                     braked += usize::from(info.intervention == colav_env::Intervention::Brake);
                 }
                 assert_eq!(stats.contacts_moving, 0, "{b}, episode {seed}");

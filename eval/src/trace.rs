@@ -6,8 +6,8 @@ use colav_env::{ACT_DIM, ComauEnv, StepInfo};
 use colav_episode::Observer;
 
 /// The columns of a trace, in order: a1-a6 the agent's action, c1-c6 the normalised command the
-/// arm took, `changed_by` the stage of the safety layer that made them differ (none, filter,
-/// gate, limits, brake), `arm_speed` the largest joint speed after the step (rad/s) and
+/// arm took, `changed_by` the stage of the safety layer that made them differ
+/// ([`colav_env::Intervention::code`]: 0 none, 1 filter, 2 gate, 3 limits, 4 evade, 5 brake), `arm_speed` the largest joint speed after the step (rad/s) and
 /// `sp_margin` the separation's margin over ISO's S_p (metres).
 pub const COLUMNS: [&str; 48] = [
     "episode",
@@ -121,7 +121,7 @@ impl Trace {
         for c in &info.command {
             write!(o, ",{c}")?;
         }
-        let by = info.intervention.name();
+        let by = info.intervention.code();
         writeln!(o, ",{by},{},{}", info.arm_speed, info.separation_margin)
     }
 

@@ -51,17 +51,15 @@ pub fn decide(env: &ComauEnv, cmd: &[f64; ACT_DIM]) -> Decision {
     d.stage(gate::gated(env, filtered), Intervention::Gate);
     if scene.shield.enabled && scene.obstacle.enabled {
         let applied = colav_env::as_applied(&d.command);
-        let s = shield::shield(
-            &Actuators::of(scene),
-            &sensed(env),
-            scene.shield.mode,
-            env.q(),
-            env.qd(),
-            &applied,
-        );
+        let (act, sensed) = (Actuators::of(scene), sensed(env));
+        let retreats = shield::retreats(&act, env.q(), &sensed);
+        let evasions: &[[f64; ACT_DIM]] = if scene.shield.evade { &retreats } else { &[] };
+        let (q, qd) = (env.q(), env.qd());
+        let s = shield::shield(&act, &sensed, scene.shield.mode, q, qd, &applied, evasions);
         match s.outcome {
             Outcome::Pass => {}
             Outcome::Limits => d.stage(s.command, Intervention::Limits),
+            Outcome::Evade => d.stage(s.command, Intervention::Evade),
             Outcome::Brake => d.stage(s.command, Intervention::Brake),
         }
     }

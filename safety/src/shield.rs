@@ -226,7 +226,10 @@ fn lipschitz() -> [[f64; JOINTS]; CAPSULES] {
 
 /// The shield on a normalised command `cmd` (as the arm applies it) from joint state (`q`,
 /// `qd`): each joint first capped where it would otherwise have to stop at its limit, then the
-/// command if its trajectory is verified, else braking (the command 0).
+/// command if its trajectory is verified; else the first of `evasions` (normalised commands,
+/// capped the same way) whose trajectory is verified (in `verified` mode: plain separation
+/// monitoring only stops); else braking (the command 0). Any verified command keeps the
+/// invariant: an evasion only lets the arm flee where braking would have been safe too.
 pub fn shield(
     act: &Actuators,
     obstacle: &Sensed,
@@ -234,22 +237,62 @@ pub fn shield(
     q: &[f64; JOINTS],
     qd: &[f64; JOINTS],
     cmd: &[f64; JOINTS],
+    evasions: &[[f64; JOINTS]],
 ) -> Shielded {
+    let (capped, verdict) = judge(act, obstacle, mode, q, qd, cmd);
+    if verdict.safe() {
+        let outcome = if capped != *cmd { Outcome::Limits } else { Outcome::Pass };
+        return Shielded { command: capped, outcome, margin: verdict.margin };
+    }
+    if mode == ShieldMode::Verified {
+        for e in evasions {
+            let (command, v) = judge(act, obstacle, mode, q, qd, e);
+            if v.safe() {
+                return Shielded { command, outcome: Outcome::Evade, margin: v.margin };
+            }
+        }
+    }
+    Shielded { command: [0.0; JOINTS], outcome: Outcome::Brake, margin: verdict.margin }
+}
+
+/// `cmd` capped for the joint limits, and the verdict on it.
+fn judge(
+    act: &Actuators,
+    obstacle: &Sensed,
+    mode: ShieldMode,
+    q: &[f64; JOINTS],
+    qd: &[f64; JOINTS],
+    cmd: &[f64; JOINTS],
+) -> ([f64; JOINTS], Verdict) {
     let capped = within_limits(act, q, qd, cmd);
     let rad: [f64; JOINTS] = std::array::from_fn(|i| capped[i] * act.velocity_bound[i]);
     let verdict = match mode {
         ShieldMode::Verified => verify(act, obstacle, q, qd, &rad),
-        ShieldMode::Separation => separation(act, obstacle, q, qd),
+        ShieldMode::Separation => separation(act, obstacle, q, qd, &rad),
     };
-    let outcome = if !verdict.safe() {
-        Outcome::Brake
-    } else if capped != *cmd {
-        Outcome::Limits
-    } else {
-        Outcome::Pass
-    };
-    let command = if outcome == Outcome::Brake { [0.0; JOINTS] } else { capped };
-    Shielded { command, outcome, margin: verdict.margin }
+    (capped, verdict)
+}
+
+/// The evasions the safety layer offers the shield: away from the sensed obstacle along the
+/// clearance gradient of the moving capsule nearest it, at full speed and at half (normalised,
+/// the largest joint at 1 and 0.5), so that where the command cannot be verified the arm flees
+/// rather than stops when fleeing can be verified.
+pub fn retreats(act: &Actuators, q: &[f64; JOINTS], obstacle: &Sensed) -> [[f64; JOINTS]; 2] {
+    let frames = Frames::at(q);
+    let caps = robot::capsules(&frames);
+    let (mut best, mut grad) = (f64::INFINITY, [0.0; JOINTS]);
+    for (k, c) in caps.iter().enumerate().skip(FIRST_FLOOR_CAPSULE) {
+        let (d, g) = crate::filter::clearance_gradient(&frames, c, k, &obstacle.centre, 0.0);
+        if d < best {
+            (best, grad) = (d, g);
+        }
+    }
+    let u: [f64; JOINTS] = std::array::from_fn(|j| grad[j] * act.velocity_bound[j]);
+    let top = u.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    if top < 1e-12 {
+        return [[0.0; JOINTS]; 2];
+    }
+    [u.map(|x| x / top), u.map(|x| 0.5 * x / top)]
 }
 
 /// What the shield did with a command.
@@ -271,6 +314,8 @@ pub enum Outcome {
     Pass,
     /// Verified once a joint was capped so that it can brake before its limit.
     Limits,
+    /// Not verified; an evasion was, and is sent instead.
+    Evade,
     /// Not verified: the arm brakes.
     Brake,
 }
@@ -323,17 +368,28 @@ pub fn separation_now(q: &[f64; JOINTS], obstacle: &Sensed) -> f64 {
 }
 
 /// Plain speed and separation monitoring: the margin of the separation from the sensed
-/// obstacle now over S_p ([`colav_env::separation`], with the sensing's true age for the
-/// latency); the arm moves on while it is positive and brakes otherwise.
+/// obstacle now over S_p ([`colav_env::separation`]: the reaction time T_r is the sensing's
+/// true age and the control step over which `cmd` is sent before the next decision can brake),
+/// for the faster of the arm's speed now and the speed `cmd` (rad/s) takes it to within the
+/// step (the standard's v_r is the robot's speed during the reaction); the arm moves on while
+/// the margin is positive and brakes otherwise.
 fn separation(
     act: &Actuators,
     obstacle: &Sensed,
     q: &[f64; JOINTS],
     qd: &[f64; JOINTS],
+    cmd: &[f64; JOINTS],
 ) -> Verdict {
-    let frames = Frames::at(q);
-    let (t_r, t_s) = (obstacle.age, act.stopping_time(qd));
-    let v_r = colav_env::separation::fastest_point(&frames, qd);
+    let (mut q1, mut qd1, h) = (*q, *qd, act.h());
+    for _ in 0..act.substeps {
+        colav_env::actuate(&mut q1, &mut qd1, cmd, &act.accel_max, &act.lo, &act.hi, h);
+    }
+    let fastest = |q: &[f64; JOINTS], qd: &[f64; JOINTS]| {
+        colav_env::separation::fastest_point(&Frames::at(q), qd)
+    };
+    let v_r = fastest(q, qd).max(fastest(&q1, &qd1));
+    let t_s = act.stopping_time(qd).max(act.stopping_time(&qd1));
+    let t_r = obstacle.age + act.dt;
     let sp = obstacle.speed * (t_r + t_s) + v_r * t_r + v_r * t_s / 2.0 + obstacle.error;
     Verdict { margin: separation_now(q, obstacle) - sp, hits_limit: false }
 }

@@ -284,6 +284,7 @@ impl Live {
         };
         s.collided = info.collided;
         s.sp_margin = finite(info.separation_margin);
+        s.arm_speed = info.arm_speed;
         s.changed_by = changed_by(self.intervention);
         s.pilot = Some(self.pilots[self.current].frame());
         s.mode = Some(self.mode);
@@ -332,6 +333,7 @@ pub fn scene_state(
         reward: protocol::RewardFrame { total: 0.0, target: 0.0, action: 0.0, obstacle: 0.0 },
         collided: false,
         sp_margin: None,
+        arm_speed: 0.0,
         changed_by: None,
         pilot: None,
         mode: None,

@@ -250,8 +250,11 @@ pub struct State {
     /// The separation's margin over ISO 10218-2's protective separation distance S_p, metres
     /// (negative: closer than S_p); `None` without an obstacle, and in traces written before it.
     pub sp_margin: Option<f64>,
+    /// The arm's fastest joint after the last step, rad/s (live only; 0 in replays).
+    pub arm_speed: f64,
     /// The stage of the safety layer that changed the last command: "filter", "gate",
-    /// "limits", "brake" (the shield braked), or `None` when none did.
+    /// "limits", "evade" (the shield fled), "brake" (the shield braked), or `None` when none
+    /// did.
     pub changed_by: Option<&'static str>,
     /// Who acts.
     pub pilot: Option<PilotFrame>,

@@ -391,3 +391,52 @@ async fn a_flood_of_commands_neither_floods_the_other_pages_nor_is_obeyed() {
     assert!((frames as f64) < most, "{frames} frames in {seconds:.1} s (at most {most:.0})");
     viewer.stop().await.unwrap();
 }
+
+/// A person steering the obstacle through the page's commands at the arm's nearest point, at a
+/// person's speed, for several episodes, while a network (untrained: it moves the arm about)
+/// flies it behind the safety layer: the obstacle touches the arm only at rest.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn steered_at_the_arm_at_a_persons_speed_the_obstacle_touches_it_only_at_rest() {
+    use rand::SeedableRng;
+    let mut cfg = setting(Setting::IV);
+    cfg.obstacle.speed = colav_config::PERSON_SPEED;
+    cfg.env.episode_steps = 80;
+    let layout = colav_naf::Layout::new(colav_env::OBS_DIM, colav_env::ACT_DIM, &cfg.naf.hidden);
+    let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(4);
+    let policy = colav_naf::Policy::new(layout.clone(), layout.init::<f32>(&mut rng));
+    let pilot =
+        Pilot::Naf { name: "net".into(), policy: Some(Box::new(policy)), version: "0".into() };
+    let source = Source::Live {
+        cfg,
+        pilots: vec![pilot],
+        follow: None,
+        episode: 0,
+        mode: Mode::Manual,
+        record: None,
+    };
+    let viewer = start(source, 4.0).await;
+    let (mut ws, _) = connect(viewer.addr).await;
+    let (mut episodes, mut contacts, mut braked, mut moving) =
+        (std::collections::HashSet::new(), 0, 0, 0);
+    for _ in 0..300 {
+        let s = next_of(&mut ws, "state").await;
+        episodes.insert(s["episode"].as_u64().unwrap());
+        let speed = s["arm_speed"].as_f64().unwrap();
+        moving += usize::from(!colav_env::at_rest(speed));
+        braked += usize::from(s["changed_by"] == "brake");
+        let clearance = s["clearance"].as_f64().unwrap_or(f64::INFINITY);
+        if clearance <= colav_env::CONTACT_TOLERANCE {
+            contacts += 1;
+            assert!(colav_env::at_rest(speed), "contact at {speed} rad/s: {s}");
+        }
+        let arm = &s["closest"]["arm"];
+        let at: [f64; 3] = std::array::from_fn(|i| arm[i].as_f64().unwrap());
+        send(&mut ws, json!({"cmd": "goal", "pos": at})).await;
+    }
+    assert!(episodes.len() >= 3, "episodes {episodes:?}");
+    assert!(
+        contacts > 0 && braked > 0 && moving > 0,
+        "{contacts} contacts, {braked} braked, {moving} moving"
+    );
+    viewer.stop().await.unwrap();
+}
