@@ -460,7 +460,7 @@ impl ComauEnv {
             arm_speed: self.qd.iter().fold(0.0, |m, v| m.max(v.abs())),
             command: *a,
             intervention: Intervention::None,
-            separation_margin: self.separation_margin(),
+            separation_margin: self.margin_over_sp(d_obstacle),
         }
     }
 
@@ -494,10 +494,15 @@ impl ComauEnv {
     /// The margin of the separation now over ISO 10218-2's protective separation distance for
     /// the arm's speed now ([`separation`]); infinite without an obstacle.
     pub fn separation_margin(&self) -> f64 {
+        self.margin_over_sp(self.clearance())
+    }
+
+    /// [`ComauEnv::separation_margin`] with the clearance now already measured.
+    fn margin_over_sp(&self, clearance: f64) -> f64 {
         if !self.cfg.obstacle.enabled {
             return f64::INFINITY;
         }
-        self.clearance() - separation::protective_distance(&self.cfg, &self.frames, &self.qd)
+        clearance - separation::protective_distance(&self.cfg, &self.frames, &self.qd)
     }
 
     /// Minimum distance between any capsule and the obstacle's path swept by its radius, while

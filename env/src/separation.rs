@@ -15,7 +15,7 @@
 use colav_config::Scene;
 use nalgebra::Vector3;
 
-use crate::robot::{self, CAPSULE_JOINTS, Frames, JOINTS};
+use crate::robot::{Frames, JOINTS};
 
 /// Seconds the arm needs to brake to rest from joint velocities `qd` at `accel_max`.
 pub fn stopping_time(accel_max: &[f64; JOINTS], qd: &[f64; JOINTS]) -> f64 {
@@ -23,16 +23,19 @@ pub fn stopping_time(accel_max: &[f64; JOINTS], qd: &[f64; JOINTS]) -> f64 {
 }
 
 /// The speed of the arm's fastest capsule end, m/s, at pose `frames` moving at `qd` (on a rigid
-/// link the velocity is affine along the axis, so an end is the fastest axis point).
+/// link the velocity is affine along the axis, so an end is the fastest axis point). The ends
+/// are the frame origins and the elbow's corner; their velocities follow from the base out,
+/// v_{j+1} = v_j + w_j x (o_{j+1} - o_j) with w_j = sum over k <= j of z_k qd_k.
 pub fn fastest_point(frames: &Frames, qd: &[f64; JOINTS]) -> f64 {
-    let caps = robot::capsules(frames);
-    let mut fastest: f64 = 0.0;
-    for (k, c) in caps.iter().enumerate() {
-        for p in [c.a, c.b] {
-            let jac = frames.point_jacobian(CAPSULE_JOINTS[k], &p);
-            let v: Vector3<f64> = (0..JOINTS).map(|j| jac[j] * qd[j]).sum();
-            fastest = fastest.max(v.norm());
+    let (mut w, mut v, mut fastest) = (Vector3::zeros(), Vector3::zeros(), 0.0f64);
+    for j in 0..JOINTS {
+        w += frames.z[j] * qd[j];
+        if j == 2 {
+            let corner = v + w.cross(&(frames.elbow_corner() - frames.origin[2]));
+            fastest = fastest.max(corner.norm());
         }
+        v += w.cross(&(frames.origin[j + 1] - frames.origin[j]));
+        fastest = fastest.max(v.norm());
     }
     fastest
 }
@@ -52,7 +55,7 @@ mod tests {
     #[test]
     fn at_rest_s_p_is_what_the_person_covers_in_the_latency() {
         let scene = colav_config::Config::default().scene();
-        let f = Frames::at(&robot::HOME);
+        let f = Frames::at(&crate::robot::HOME);
         let sp = protective_distance(&scene, &f, &[0.0; JOINTS]);
         let t_r = scene.shield.latency + scene.env.dt;
         let expect = scene.obstacle.speed * t_r + scene.shield.sensing_error;
@@ -60,9 +63,31 @@ mod tests {
     }
 
     #[test]
+    fn the_fastest_end_is_the_fastest_capsule_end_by_the_jacobians() {
+        use crate::robot::{CAPSULE_JOINTS, capsules};
+        use rand::{RngExt, SeedableRng};
+        let mut rng = crate::SimRng::seed_from_u64(3);
+        for _ in 0..200 {
+            let q: [f64; JOINTS] = std::array::from_fn(|_| rng.random_range(-3.0..3.0));
+            let qd: [f64; JOINTS] = std::array::from_fn(|_| rng.random_range(-1.0..1.0));
+            let f = Frames::at(&q);
+            let mut by_jacobian: f64 = 0.0;
+            for (k, c) in capsules(&f).iter().enumerate() {
+                for p in [c.a, c.b] {
+                    let jac = f.point_jacobian(CAPSULE_JOINTS[k], &p);
+                    let v: Vector3<f64> = (0..JOINTS).map(|j| jac[j] * qd[j]).sum();
+                    by_jacobian = by_jacobian.max(v.norm());
+                }
+            }
+            let fast = fastest_point(&f, &qd);
+            assert!((fast - by_jacobian).abs() < 1e-12, "{fast} {by_jacobian}");
+        }
+    }
+
+    #[test]
     fn the_fastest_end_of_a_turning_arm_is_its_tip_at_the_tip_radius() {
         // Joint 1 alone at 1 rad/s: a point moves at its distance from the vertical axis.
-        let f = Frames::at(&robot::HOME);
+        let f = Frames::at(&crate::robot::HOME);
         let v = fastest_point(&f, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
         let tip = f.tip();
         assert!((v - tip.x.hypot(tip.y)).abs() < 1e-12, "{v}");
