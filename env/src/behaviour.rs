@@ -176,6 +176,22 @@ impl Script {
         if d <= v * dt || d < 1e-12 { (to / dt, true) } else { (to * (v / d), false) }
     }
 
+    /// [`Script::go`], and on arrival a wait of a length drawn from `wait`, seconds.
+    fn go_then_wait(
+        &mut self,
+        cfg: &Scene,
+        dt: f64,
+        pos: Vector3<f64>,
+        wait: [f64; 2],
+    ) -> Vector3<f64> {
+        let (v, arrived) = self.go(cfg, dt, pos);
+        if arrived {
+            self.stage = Stage::Waiting;
+            self.phase_left = uniform(&mut self.rng, wait);
+        }
+        v
+    }
+
     /// Counts the phase down; whether it ended.
     fn tick(&mut self, dt: f64) -> bool {
         self.phase_left -= dt;
@@ -185,14 +201,7 @@ impl Script {
     /// Across the front of the workspace to its other side, a pause, and back.
     fn walk_through(&mut self, cfg: &Scene, dt: f64, pos: Vector3<f64>) -> Vector3<f64> {
         match self.stage {
-            Stage::Going | Stage::Lunging => {
-                let (v, arrived) = self.go(cfg, dt, pos);
-                if arrived {
-                    self.stage = Stage::Waiting;
-                    self.phase_left = uniform(&mut self.rng, [0.5, 1.5]);
-                }
-                v
-            }
+            Stage::Going | Stage::Lunging => self.go_then_wait(cfg, dt, pos, [0.5, 1.5]),
             Stage::Waiting => {
                 if self.tick(dt) {
                     let (lo, hi) = (cfg.obstacle.adversary_min[1], cfg.obstacle.adversary_max[1]);
@@ -224,14 +233,7 @@ impl Script {
                 }
                 v
             }
-            Stage::Going => {
-                let (v, arrived) = self.go(cfg, dt, pos);
-                if arrived {
-                    self.stage = Stage::Waiting;
-                    self.phase_left = uniform(&mut self.rng, [0.5, 2.0]);
-                }
-                v
-            }
+            Stage::Going => self.go_then_wait(cfg, dt, pos, [0.5, 2.0]),
         }
     }
 
@@ -253,12 +255,7 @@ impl Script {
                 (Some(into_adversary_box(cfg, spot)), 0.6, Stage::Going);
         }
         if self.stage == Stage::Going {
-            let (v, arrived) = self.go(cfg, dt, pos);
-            if arrived {
-                self.stage = Stage::Waiting;
-                self.phase_left = uniform(&mut self.rng, [2.0, 5.0]);
-            }
-            return v;
+            return self.go_then_wait(cfg, dt, pos, [2.0, 5.0]);
         }
         // Swaying: a slow random drift, about 0.1 m/s.
         self.dir = random_unit(&mut self.rng);
@@ -300,14 +297,7 @@ impl Script {
                     Vector3::zeros()
                 }
             }
-            Stage::Going => {
-                let (v, arrived) = self.go(cfg, dt, pos);
-                if arrived {
-                    self.stage = Stage::Waiting;
-                    self.phase_left = uniform(&mut self.rng, [0.3, 1.2]);
-                }
-                v
-            }
+            Stage::Going => self.go_then_wait(cfg, dt, pos, [0.3, 1.2]),
         }
     }
 }
