@@ -490,7 +490,8 @@ pub(crate) struct ViewArgs {
     pub(crate) record: Option<PathBuf>,
     /// Who moves the obstacle at the start: setting (its own motion), manual, or a behaviour of
     /// the suite (adversary, pursue-nearest, pursue-tip, pursue-elbow, intercept, loiter,
-    /// random-walk, stop-and-go, flank, mixture).
+    /// random-walk, stop-and-go, flank, walk-through, reach-in, stand-beside, dart, person,
+    /// mixture). Manual steering is cut to obstacle.speed (2 m/s with --person).
     #[arg(long, default_value = "setting")]
     pub(crate) mode: colav_viewer::protocol::Mode,
     /// Start at episode K of the evaluation set (run.eval_seed).
