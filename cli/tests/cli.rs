@@ -105,7 +105,8 @@ fn baseline_json_and_trace() {
     let mut lines = csv.lines();
     let header = lines.next().unwrap();
     assert!(
-        header.starts_with("episode,step,q1,") && header.ends_with("reward,collided"),
+        header.starts_with("episode,step,q1,")
+            && header.ends_with("reward,collided,c1,c2,c3,c4,c5,c6,changed_by,arm_speed,sp_margin"),
         "{header}"
     );
     assert_eq!(lines.count(), 3 * 360);

@@ -27,11 +27,15 @@ def evaluate(
     Returns ``colav eval --json``'s report as a dict: ``collision_rate``, ``reach_rate``,
     ``clean_reach_rate`` (on target at the end of an episode without a collision),
     ``time_on_target``, ``mean_final_distance``, ``min_clearance`` (min, p05, median, mean,
-    max), ``mean_return``, and with ``per_episode=True`` every episode's statistics.
+    max), ``mean_return``, the standard's measures (``moving_contact_rate``, contacts while the
+    arm moves; ``rest_contact_rate``; ``max_contact_speed``; ``min_separation_margin`` over
+    ISO's S_p; ``braking_share``, the steps the shield braked), and with ``per_episode=True``
+    every episode's statistics.
     ``behaviour`` names an obstacle behaviour of ``colav eval --suite`` ("pursue-tip",
-    "loiter", ...; ``obstacle.behaviour``). Every agent acts behind the safety filter of the
-    ``[safety]`` section, as in ``colav eval``; a ``controller`` acts as published, as in
-    ``colav baseline``, unless ``safety.enabled`` is set for it."""
+    "loiter", ...; ``obstacle.behaviour``). Every agent acts behind the safety layer of the
+    ``[safety]`` and ``[shield]`` sections (filter, gate, shield), as in ``colav eval``; a
+    ``controller`` acts as published, as in ``colav baseline``, unless ``safety.enabled`` is
+    set for it."""
     label = name if name is not None else getattr(policy, "__name__", type(policy).__name__)
     texts = override_texts(overrides, more)
     if behaviour is not None:

@@ -11,7 +11,8 @@ import colav
 
 METRICS = ["collision_rate", "obstacle_collision_rate", "floor_collision_rate", "reach_rate",
            "clean_reach_rate"]
-MEASURES = ["time_on_target", "mean_final_distance", "mean_return"]
+MEASURES = ["time_on_target", "mean_final_distance", "mean_return", "moving_contact_rate",
+            "rest_contact_rate", "max_contact_speed", "braking_share"]
 
 
 @pytest.mark.parametrize("setting", ["iv", "v"])
@@ -122,6 +123,7 @@ def test_evaluating_a_model_from_python_equals_colav_eval(cli, trained):
     for key in METRICS + MEASURES:
         assert py[key] == cli[key], key
     assert py["min_clearance"] == cli["min_clearance"]
+    assert py["min_separation_margin"] == cli["min_separation_margin"]
 
 
 def test_policies_act_on_batches_and_each_weight_set_is_its_own(trained):
