@@ -70,11 +70,8 @@ pub fn shield_latency(
     let act = Actuators::of(&c.scene());
     let mode = c.shield.mode;
     // The call as the safety layer makes it: with its evasions.
-    let call = |p: &Probe| {
-        let retreats = shield::retreats(&act, &p.q, &p.sensed);
-        let evasions: &[[f64; ACT_DIM]] = if c.shield.evade { &retreats } else { &[] };
-        shield::shield(&act, &p.sensed, mode, &p.q, &p.qd, &p.cmd, evasions)
-    };
+    let call =
+        |p: &Probe| shield::shield(&act, &p.sensed, mode, &p.q, &p.qd, &p.cmd, c.shield.evade);
     let braked = probes.iter().filter(|p| call(p).outcome == Outcome::Brake).count() as f64
         / probes.len() as f64;
     let (mut p50, mut p99, mut max) = (Vec::new(), Vec::new(), Vec::new());

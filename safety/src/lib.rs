@@ -52,10 +52,8 @@ pub fn decide(env: &ComauEnv, cmd: &[f64; ACT_DIM]) -> Decision {
     if scene.shield.enabled && scene.obstacle.enabled {
         let applied = colav_env::as_applied(&d.command);
         let (act, sensed) = (Actuators::of(scene), sensed(env));
-        let retreats = shield::retreats(&act, env.q(), &sensed);
-        let evasions: &[[f64; ACT_DIM]] = if scene.shield.evade { &retreats } else { &[] };
-        let (q, qd) = (env.q(), env.qd());
-        let s = shield::shield(&act, &sensed, scene.shield.mode, q, qd, &applied, evasions);
+        let (q, qd, evade) = (env.q(), env.qd(), scene.shield.evade);
+        let s = shield::shield(&act, &sensed, scene.shield.mode, q, qd, &applied, evade);
         match s.outcome {
             Outcome::Pass => {}
             Outcome::Limits => d.stage(s.command, Intervention::Limits),

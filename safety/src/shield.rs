@@ -226,10 +226,11 @@ fn lipschitz() -> [[f64; JOINTS]; CAPSULES] {
 
 /// The shield on a normalised command `cmd` (as the arm applies it) from joint state (`q`,
 /// `qd`): each joint first capped where it would otherwise have to stop at its limit, then the
-/// command if its trajectory is verified; else the first of `evasions` (normalised commands,
-/// capped the same way) whose trajectory is verified (in `verified` mode: plain separation
-/// monitoring only stops); else braking (the command 0). Any verified command keeps the
-/// invariant: an evasion only lets the arm flee where braking would have been safe too.
+/// command if its trajectory is verified; else, with `evade` (in `verified` mode: plain
+/// separation monitoring only stops), the first of the [`retreats`] (capped the same way) whose
+/// trajectory is verified; else braking (the command 0). Any verified command keeps the
+/// invariant: an evasion only lets the arm flee where braking would have been safe too. The
+/// retreats are computed only where the command fails.
 pub fn shield(
     act: &Actuators,
     obstacle: &Sensed,
@@ -237,15 +238,15 @@ pub fn shield(
     q: &[f64; JOINTS],
     qd: &[f64; JOINTS],
     cmd: &[f64; JOINTS],
-    evasions: &[[f64; JOINTS]],
+    evade: bool,
 ) -> Shielded {
     let (capped, verdict) = judge(act, obstacle, mode, q, qd, cmd);
     if verdict.safe() {
         let outcome = if capped != *cmd { Outcome::Limits } else { Outcome::Pass };
         return Shielded { command: capped, outcome, margin: verdict.margin };
     }
-    if mode == ShieldMode::Verified {
-        for e in evasions {
+    if evade && mode == ShieldMode::Verified {
+        for e in &retreats(act, q, obstacle) {
             let (command, v) = judge(act, obstacle, mode, q, qd, e);
             if v.safe() {
                 return Shielded { command, outcome: Outcome::Evade, margin: v.margin };
@@ -273,7 +274,7 @@ fn judge(
     (capped, verdict)
 }
 
-/// The evasions the safety layer offers the shield: away from the sensed obstacle along the
+/// The shield's evasions: away from the sensed obstacle along the
 /// clearance gradient of the moving capsule nearest it, at full speed and at half (normalised,
 /// the largest joint at 1 and 0.5), so that where the command cannot be verified the arm flees
 /// rather than stops when fleeing can be verified.

@@ -105,8 +105,7 @@ fn run(case: &Case, check: Check) -> Result<(u32, u32), TestCaseError> {
             radius,
             error: 0.0,
         };
-        let evasions = shield::retreats(&act, &q, &sensed);
-        let s = shield::shield(&act, &sensed, ShieldMode::Verified, &q, &qd, &cmd, &evasions);
+        let s = shield::shield(&act, &sensed, ShieldMode::Verified, &q, &qd, &cmd, true);
         braked += u32::from(s.outcome == Outcome::Brake);
         let rad: [f64; JOINTS] = std::array::from_fn(|i| s.command[i] * act.velocity_bound[i]);
         // The obstacle: at the arm at full speed, away from it, or a random velocity.
@@ -206,7 +205,7 @@ fn a_command_whose_braking_enters_the_reachable_set_is_replaced_by_braking() {
     let near = tip + Vector3::new(0.5, 0.0, 0.0);
     let (act, sensed, q, qd) = moving_arm(near, 2.0);
     let cmd = [0.0, 0.0, -1.0, 0.0, 0.0, 0.0];
-    let s = shield::shield(&act, &sensed, ShieldMode::Verified, &q, &qd, &cmd, &[]);
+    let s = shield::shield(&act, &sensed, ShieldMode::Verified, &q, &qd, &cmd, false);
     assert_eq!(s.outcome, Outcome::Brake, "margin {}", s.margin);
     assert_eq!(s.command, [0.0; JOINTS], "braking: every joint to 0 at its accel_max");
     assert!(s.margin <= 0.0);
@@ -216,7 +215,7 @@ fn a_command_whose_braking_enters_the_reachable_set_is_replaced_by_braking() {
     assert!(shield::verify(&act, &before, &q, &qd, &[0.0; JOINTS]).safe());
     // The same command with the obstacle 1.5 m away goes through untouched.
     let (act, far, q, qd) = moving_arm(tip + Vector3::new(1.5, 0.0, 0.0), 2.0);
-    let s = shield::shield(&act, &far, ShieldMode::Verified, &q, &qd, &cmd, &[]);
+    let s = shield::shield(&act, &far, ShieldMode::Verified, &q, &qd, &cmd, false);
     assert_eq!((s.outcome, s.command), (Outcome::Pass, cmd));
     assert!(s.margin > 0.0 && s.margin.is_finite());
 }
@@ -238,8 +237,7 @@ fn at_full_speed_from_any_direction_the_obstacle_finds_the_arm_at_rest() {
         let cmd = [0.6, -0.5, 0.8, 1.0, -1.0, 1.0];
         for _ in 0..60 {
             let sensed = Sensed { centre: sensed_at, age: act.dt, speed, radius, error: 0.0 };
-            let evasions = shield::retreats(&act, &q, &sensed);
-            let s = shield::shield(&act, &sensed, ShieldMode::Verified, &q, &qd, &cmd, &evasions);
+            let s = shield::shield(&act, &sensed, ShieldMode::Verified, &q, &qd, &cmd, true);
             let rad: [f64; JOINTS] = std::array::from_fn(|i| s.command[i] * act.velocity_bound[i]);
             sensed_at = pos;
             let to = nearest_axis_point(&q, &pos) - pos;
