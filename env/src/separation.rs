@@ -40,12 +40,17 @@ pub fn fastest_point(frames: &Frames, qd: &[f64; JOINTS]) -> f64 {
     fastest
 }
 
+/// The standard's formula: S_p for a person of speed bound `v_h`, a reaction time `t_r`, a
+/// stopping time `t_s`, the robot's speed `v_r` and a sensing error `error` (SI units).
+pub fn s_p(v_h: f64, t_r: f64, t_s: f64, v_r: f64, error: f64) -> f64 {
+    v_h * (t_r + t_s) + v_r * t_r + v_r * t_s / 2.0 + error
+}
+
 /// S_p for the arm at pose `frames` moving at `qd`, with `scene`'s bounds, metres.
 pub fn protective_distance(scene: &Scene, frames: &Frames, qd: &[f64; JOINTS]) -> f64 {
     let t_r = scene.shield.latency + scene.env.dt;
     let t_s = stopping_time(&scene.env.accel_max, qd);
-    let v_r = fastest_point(frames, qd);
-    scene.obstacle.speed * (t_r + t_s) + v_r * t_r + v_r * t_s / 2.0 + scene.shield.sensing_error
+    s_p(scene.obstacle.speed, t_r, t_s, fastest_point(frames, qd), scene.shield.sensing_error)
 }
 
 #[cfg(test)]

@@ -7,8 +7,9 @@ use colav_episode::Observer;
 
 /// The columns of a trace, in order: a1-a6 the agent's action, c1-c6 the normalised command the
 /// arm took, `changed_by` the stage of the safety layer that made them differ
-/// ([`colav_env::Intervention::code`]: 0 none, 1 filter, 2 gate, 3 limits, 4 evade, 5 brake), `arm_speed` the largest joint speed after the step (rad/s) and
-/// `sp_margin` the separation's margin over ISO's S_p (metres).
+/// ([`colav_env::Intervention::code`]: 0 none, 1 filter, 2 gate, 3 limits, 4 evade, 5 brake),
+/// `arm_speed` the largest joint speed after the step (rad/s) and `sp_margin` the separation's
+/// margin over ISO's S_p (metres).
 pub const COLUMNS: [&str; 48] = [
     "episode",
     "step",

@@ -391,7 +391,7 @@ fn separation(
     let v_r = fastest(q, qd).max(fastest(&q1, &qd1));
     let t_s = act.stopping_time(qd).max(act.stopping_time(&qd1));
     let t_r = obstacle.age + act.dt;
-    let sp = obstacle.speed * (t_r + t_s) + v_r * t_r + v_r * t_s / 2.0 + obstacle.error;
+    let sp = colav_env::separation::s_p(obstacle.speed, t_r, t_s, v_r, obstacle.error);
     Verdict { margin: separation_now(q, obstacle) - sp, hits_limit: false }
 }
 
