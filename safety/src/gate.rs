@@ -43,9 +43,32 @@ pub fn backup(env: &ComauEnv) -> [f64; ACT_DIM] {
 fn clear_for(env: &ComauEnv, first: &[f64; ACT_DIM]) -> u32 {
     let mut sim = env.clone();
     sim.set_drive(colav_env::Drive::Behaviour(colav_config::Behaviour::Adversary));
-    if sim.step(first).collided {
+    if lost(&mut sim, first) {
         return 0;
     }
     let n = env.scene().safety.backup_steps;
-    (1..=n).find(|_| sim.step(&backup(&sim)).collided).unwrap_or(n + 1)
+    (1..=n)
+        .find(|_| {
+            let b = backup(&sim);
+            lost(&mut sim, &b)
+        })
+        .unwrap_or(n + 1)
+}
+
+/// Steps `sim` by `cmd`: whether the arm then collides or, behind the shield, has no verified
+/// way left to brake ([`crate::shield::braking_verified`]): the shield would have braked it
+/// before it got there, and a pursuer that does not stop then reaches a stopped arm. Behind
+/// plain separation monitoring, the baseline the shield is measured against, the gate stays as
+/// it was without either.
+fn lost(sim: &mut ComauEnv, cmd: &[f64; ACT_DIM]) -> bool {
+    if sim.step(cmd).collided {
+        return true;
+    }
+    let scene = sim.scene();
+    let shielded = scene.shield.enabled && scene.obstacle.enabled;
+    if !shielded || scene.shield.mode != colav_config::ShieldMode::Verified {
+        return false;
+    }
+    let (act, sensed) = (crate::Actuators::of(scene), crate::sensed(sim));
+    !crate::shield::braking_verified(&act, &sensed, sim.q(), sim.qd())
 }

@@ -163,6 +163,40 @@ pub fn verify(
     Verdict { margin: f64::NEG_INFINITY, ..verdict }
 }
 
+/// Whether braking now from joint state (`q`, `qd`) is verified ([`verify`] of the command 0),
+/// decided first by a bound that needs no simulation: braking joint j from `qd_j` at
+/// `accel_max_j` turns it `qd_j^2 / (2 accel_max_j)`, so no point of capsule k travels further
+/// than Σ_j R_kj of that ([`LIPSCHITZ`]) before the arm is at rest, at the stopping time T at
+/// the latest; a capsule further than that travel from ρ(T) and from the floor stays clear.
+/// Only where the bound does not settle it is the braking simulated.
+pub fn braking_verified(
+    act: &Actuators,
+    obstacle: &Sensed,
+    q: &[f64; JOINTS],
+    qd: &[f64; JOINTS],
+) -> bool {
+    braking_bound_clears(act, obstacle, q, qd)
+        || verify(act, obstacle, q, qd, &[0.0; JOINTS]).safe()
+}
+
+/// The bound of [`braking_verified`]: every capsule further from ρ(T) and from the floor than
+/// its points can travel while the arm brakes.
+fn braking_bound_clears(
+    act: &Actuators,
+    obstacle: &Sensed,
+    q: &[f64; JOINTS],
+    qd: &[f64; JOINTS],
+) -> bool {
+    let turn: [f64; JOINTS] = std::array::from_fn(|j| qd[j] * qd[j] / (2.0 * act.accel_max[j]));
+    let reach = obstacle.reach(act.stopping_time(qd));
+    let at = Sample::at(q, &obstacle.centre);
+    (0..CAPSULES).all(|k| {
+        let travel: f64 = (0..JOINTS).map(|j| LIPSCHITZ[k][j] * turn[j]).sum();
+        let floor = k < FIRST_FLOOR_CAPSULE || at.floor[k] - travel > CONTACT_TOLERANCE;
+        at.centre[k] - travel - reach > CONTACT_TOLERANCE && floor
+    })
+}
+
 /// The smallest margin of a joint-space segment between samples `a` and `b` (joints moved by
 /// `moved`) over a reachable radius `reach` and over the floor.
 fn segment_margin(a: &Sample, b: &Sample, moved: &[f64; JOINTS], reach: f64) -> f64 {
@@ -398,6 +432,33 @@ fn separation(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_braking_bound_clears_only_what_the_simulated_braking_verifies() {
+        use rand::{RngExt, SeedableRng};
+        let act = Actuators::of(&colav_config::Config::default().scene());
+        let mut rng = colav_env::SimRng::seed_from_u64(11);
+        let (mut cleared, mut both) = (0, 0);
+        for _ in 0..4000 {
+            let q: [f64; JOINTS] = std::array::from_fn(|i| {
+                let (lo, hi) = (act.lo[i], act.hi[i]);
+                rng.random_range(lo + 0.3 * (hi - lo)..hi - 0.3 * (hi - lo))
+            });
+            let qd: [f64; JOINTS] =
+                std::array::from_fn(|i| act.velocity_bound[i] * rng.random_range(-1.0..1.0));
+            let tip = Frames::at(&q).tip();
+            let off = Vector3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), 0.0);
+            let speed = rng.random_range(0.25..2.5);
+            let obstacle = Sensed { centre: tip + off, age: 0.05, speed, radius: 0.1, error: 0.0 };
+            let verified = verify(&act, &obstacle, &q, &qd, &[0.0; JOINTS]).safe();
+            if braking_bound_clears(&act, &obstacle, &q, &qd) {
+                cleared += 1;
+                both += usize::from(verified);
+            }
+        }
+        assert_eq!(cleared, both, "the bound cleared a braking the simulation rejects");
+        assert!(cleared > 400, "the bound should settle many states: {cleared}");
+    }
 
     #[test]
     fn the_lipschitz_bounds_cover_every_joints_reach() {

@@ -221,6 +221,21 @@ fn a_command_whose_braking_enters_the_reachable_set_is_replaced_by_braking() {
 }
 
 #[test]
+fn braking_is_verified_far_from_the_obstacle_and_at_rest_not_while_moving_near_it() {
+    let tip = Frames::at(&robot::HOME).tip();
+    let moving = [0.0, 0.0, -1.0, 0.0, 0.0, 0.0];
+    for (cm, verified) in [(20, false), (25, false), (150, true)] {
+        let (act, sensed, q, _) = moving_arm(tip + Vector3::new(cm as f64 / 100.0, 0.0, 0.0), 2.0);
+        assert_eq!(shield::braking_verified(&act, &sensed, &q, &moving), verified, "{cm} cm");
+        let plain = shield::verify(&act, &sensed, &q, &moving, &[0.0; JOINTS]).safe();
+        assert_eq!(plain, verified, "the bound and the simulation disagree at {cm} cm");
+    }
+    // An arm at rest has nothing to brake: verified however near the obstacle is.
+    let (act, sensed, q, _) = moving_arm(tip + Vector3::new(0.25, 0.0, 0.0), 2.0);
+    assert!(shield::braking_verified(&act, &sensed, &q, &[0.0; JOINTS]));
+}
+
+#[test]
 fn at_full_speed_from_any_direction_the_obstacle_finds_the_arm_at_rest() {
     let scene = Config::default().scene();
     let act = Actuators::of(&scene);
