@@ -4,14 +4,18 @@
 # defaults, then its greedy policy on the 100 evaluation episodes, the 100 held-out ones (seed
 # 2000000) and the obstacle-behaviour suite, all behind the whole safety layer; beside them the
 # potential field's suite as published and behind the layer. Rows in results/shield/seeds.csv,
-# suites in results/shield/seeds/.
-# Usage: scripts/shield-seeds.sh --seeds "80 81 82 83"
+# suites in results/shield/seeds/, the table in results/shield/seeds/table.md
+# (scripts/shield_seeds_report.py). With --eval-only the runs already in runs/shield-seeds/ are
+# evaluated again without training (training runs without the gate and the shield, so a change
+# to either needs no new training), and the field behind the layer is evaluated again too.
+# Usage: scripts/shield-seeds.sh --seeds "80 81 82 83" [--eval-only]
 set -euo pipefail
 cd "$(dirname "$0")/.."
-seeds=""
+seeds="" eval_only=0
 while [ $# -gt 0 ]; do
   case "$1" in
     --seeds) seeds=$2; shift 2 ;;
+    --eval-only) eval_only=1; shift ;;
     *) echo "unknown argument $1 (see the header of $0)" >&2; exit 2 ;;
   esac
 done
@@ -24,12 +28,17 @@ csv=results/shield/seeds.csv
 cpu="$(cpu_name)" commit="$(git rev-parse --short HEAD)"
 field() { python3 -c "import json, sys; print(json.load(open(sys.argv[1]))[sys.argv[2]])" "$1" "$2"; }
 [ -f "$out/apf/suite.json" ] || "$colav" baseline --controller apf --suite "$out/apf" > /dev/null
+[ "$eval_only" = 0 ] || rm -rf "$out/apf-layer"
 [ -f "$out/apf-layer/suite.json" ] || "$colav" baseline --controller apf --safety-filter --suite "$out/apf-layer" > /dev/null
 for s in $seeds; do
   run=$root/s$s
-  rm -rf "$run"
   echo "== seed $s"
-  ./launch.sh --actors 2 --seed "$s" --run "$run" --no-eval > "$run.log" 2>&1 || { tail -20 "$run.log"; exit 1; }
+  if [ "$eval_only" = 1 ]; then
+    [ -f "$run/model.safetensors" ] || { echo "$run has no model to evaluate; train it first" >&2; exit 1; }
+  else
+    rm -rf "$run"
+    ./launch.sh --actors 2 --seed "$s" --run "$run" --no-eval > "$run.log" 2>&1 || { tail -20 "$run.log"; exit 1; }
+  fi
   train_s=$(python3 -c "import json, sys; print(round(json.load(open(sys.argv[1]))['seconds']))" "$run/learner.json")
   "$colav" eval --model "$run/model.safetensors" --json > "$run/eval.json"
   "$colav" eval --model "$run/model.safetensors" --seed 2000000 --json > "$run/held-out.json"
@@ -38,3 +47,4 @@ for s in $seeds; do
   echo "$s,$train_s,$(field "$e" collision_rate),$(field "$e" reach_rate),$(field "$e" moving_contact_rate),$(field "$e" braking_share),$(field "$h" collision_rate),$(field "$h" reach_rate),\"$cpu\",$commit" >> "$csv"
   tail -1 "$csv"
 done
+python3 scripts/shield_seeds_report.py $seeds > "$out/table.md"
