@@ -290,9 +290,9 @@ impl Ingest {
             episode: e.episode,
             steps: e.steps as u32,
             ret: e.ret,
-            final_distance: e.final_distance,
-            min_distance: e.min_distance,
-            min_clearance: e.min_clearance,
+            final_distance: Some(e.final_distance),
+            min_distance: Some(e.min_distance),
+            min_clearance: Some(e.min_clearance),
             collided: e.hit_obstacle != 0 || e.hit_floor != 0,
             policy_version: e.policy_version,
         };

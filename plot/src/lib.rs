@@ -146,6 +146,25 @@ pub fn eval_curve(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
     let c = Curve::read(&run.join(colav_run::EVAL_CURVE))?;
     let name = name_of(run);
     let (reach, coll) = (c.column("reach_rate")?, c.column("collision_rate")?);
+    let path = out.join(colav_run::EVAL_CURVE_PLOT);
+    if reach.iter().all(|p| p.1.is_nan()) {
+        // A task without a target or an obstacle (Pendulum): its curve is the return.
+        let ret = c.column("mean_return")?;
+        let panels = [Panel {
+            title: format!("{name}: the greedy policy during training (learning curve)"),
+            x_label: "training episode",
+            y_label: "mean return of the evaluation episodes",
+            y_range: None,
+            log_y: false,
+            x_scale: XScale::Linear,
+            x_range: None,
+            series: vec![Series::line("mean return", &ret, PALETTE[0])],
+            marks: vec![],
+            legend: SeriesLabelPosition::LowerRight,
+        }];
+        chart(&path, &panels)?;
+        return Ok(path);
+    }
     let panels = [Panel {
         title: format!("{name}: the greedy policy during training (learning curve)"),
         x_label: "training episode",
@@ -161,7 +180,6 @@ pub fn eval_curve(run: &Path, out: &Path) -> Result<PathBuf, PlotError> {
         marks: vec![],
         legend: SeriesLabelPosition::MiddleRight,
     }];
-    let path = out.join(colav_run::EVAL_CURVE_PLOT);
     chart(&path, &panels)?;
     Ok(path)
 }

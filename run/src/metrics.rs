@@ -18,12 +18,13 @@ pub struct EpisodeRow {
     pub steps: u32,
     /// Sum of unscaled rewards.
     pub ret: f64,
-    /// Final tip-target distance, metres.
-    pub final_distance: f64,
-    /// Smallest tip-target distance, metres.
-    pub min_distance: f64,
-    /// Smallest arm-obstacle clearance, metres.
-    pub min_clearance: f64,
+    /// Final tip-target distance, metres; `None` for a task without the arm (Pendulum: no
+    /// target, no obstacle), whose field is then left empty.
+    pub final_distance: Option<f64>,
+    /// Smallest tip-target distance, metres; `None` as `final_distance`.
+    pub min_distance: Option<f64>,
+    /// Smallest arm-obstacle clearance, metres; `None` as `final_distance`.
+    pub min_clearance: Option<f64>,
     /// Any collision.
     pub collided: bool,
     /// Version of the policy that acted.
@@ -38,13 +39,25 @@ impl EpisodeRow {
             episode,
             steps: s.steps,
             ret: s.ret,
-            final_distance: s.final_distance,
-            min_distance: s.min_distance,
-            min_clearance: s.min_clearance,
+            final_distance: Some(s.final_distance),
+            min_distance: Some(s.min_distance),
+            min_clearance: Some(s.min_clearance),
             collided: s.collided(),
             policy_version: version,
         }
     }
+
+    /// The row of a task without the arm: its distance and clearance fields left empty, as
+    /// fields that do not apply are.
+    pub fn without_arm(self) -> Self {
+        Self { final_distance: None, min_distance: None, min_clearance: None, ..self }
+    }
+}
+
+/// A field that may not apply: empty where it does not, the number (a NaN too, which readers
+/// then refuse) where it does.
+pub fn field(x: Option<f64>) -> String {
+    x.map(|x| x.to_string()).unwrap_or_default()
 }
 
 /// The learner's state at one moment.
@@ -131,9 +144,9 @@ impl Metrics {
             r.episode,
             r.steps,
             r.ret,
-            r.final_distance,
-            r.min_distance,
-            r.min_clearance,
+            field(r.final_distance),
+            field(r.min_distance),
+            field(r.min_clearance),
             r.collided as u8,
             r.policy_version
         )

@@ -394,6 +394,8 @@ fn status(kind: EnvKind, s: &EpisodeStats, ups: f64, replay: usize) -> String {
 
 /// The files a synchronous run writes as it goes.
 struct RunFiles {
+    /// The task: which fields of its rows apply.
+    kind: EnvKind,
     dir: RunDir,
     metrics: Metrics,
     curve: BufWriter<std::fs::File>,
@@ -409,7 +411,7 @@ impl RunFiles {
             BufWriter::new(std::fs::File::create(&curve_path).map_err(io_err(&curve_path))?);
         writeln!(curve, "episode,steps,updates,train_seconds,mean_return,collision_rate,reach_rate,mean_final_distance")
             .map_err(io_err(&curve_path))?;
-        Ok(Self { dir, metrics, curve, curve_path })
+        Ok(Self { kind: cfg.env.kind, dir, metrics, curve, curve_path })
     }
 
     /// The files of a resumed run, cut back to what the checkpoint covers (rows written after
@@ -420,7 +422,7 @@ impl RunFiles {
         let curve_path = dir.file(EVAL_CURVE);
         let curve =
             metrics::reopen_at(&curve_path, state.curve_bytes).map_err(io_err(&curve_path))?;
-        Ok(Self { dir, metrics, curve, curve_path })
+        Ok(Self { kind: cfg.env.kind, dir, metrics, curve, curve_path })
     }
 
     /// Flushes both files; their lengths.
@@ -441,7 +443,10 @@ impl RunFiles {
         started: Instant,
     ) -> Result<f64, TrainError> {
         let updates = actor.variables.version();
-        let row = EpisodeRow::new(0, episode, stats, updates_before);
+        let row = match self.kind {
+            EnvKind::Comau => EpisodeRow::new(0, episode, stats, updates_before),
+            EnvKind::Pendulum => EpisodeRow::new(0, episode, stats, updates_before).without_arm(),
+        };
         self.metrics.episode(&row).map_err(io_err(self.metrics.path()))?;
         let secs = started.elapsed().as_secs_f64();
         let ups = (updates - updates_before) as f64 / secs;
@@ -465,33 +470,43 @@ impl RunFiles {
         steps: u64,
         updates: u64,
         train_seconds: f64,
-        c: (f64, f64, f64, f64),
+        c: CurvePoint,
     ) -> Result<(), TrainError> {
+        let [collision, reach, distance] =
+            c.comau.map(|t| [t.0, t.1, t.2].map(Some)).unwrap_or_default();
         writeln!(
             self.curve,
             "{episode},{steps},{updates},{train_seconds:.3},{},{},{},{}",
-            c.0, c.1, c.2, c.3
+            c.mean_return,
+            metrics::field(collision),
+            metrics::field(reach),
+            metrics::field(distance)
         )
         .map_err(io_err(&self.curve_path))
     }
 }
 
-/// A point of the learning curve: (mean return, collision rate, reach rate, mean final distance)
-/// of the greedy policy (as it trains, without the backup's gate) on the first
-/// `eval_curve_episodes` evaluation episodes.
-fn curve_point(
-    cfg: &Config,
-    policy: &mut colav_naf::Policy,
-) -> Result<(f64, f64, f64, f64), TrainError> {
+/// A point of the learning curve: the greedy policy (as it trains, without the backup's gate)
+/// on the first `eval_curve_episodes` evaluation episodes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct CurvePoint {
+    mean_return: f64,
+    /// (collision rate, reach rate, mean final distance): the arm's task only (Pendulum has no
+    /// target or obstacle; its fields are left empty).
+    comau: Option<(f64, f64, f64)>,
+}
+
+fn curve_point(cfg: &Config, policy: &mut colav_naf::Policy) -> Result<CurvePoint, TrainError> {
     let (n, seed) = (cfg.run.eval_curve_episodes, cfg.run.eval_seed);
     Ok(match cfg.env.kind {
         EnvKind::Comau => {
             let r = colav_eval::evaluate_policy(&cfg.as_trained(), policy, "curve", n, seed, None)?;
-            (r.mean_return, r.collision_rate, r.reach_rate, r.mean_final_distance)
+            let comau = Some((r.collision_rate, r.reach_rate, r.mean_final_distance));
+            CurvePoint { mean_return: r.mean_return, comau }
         }
         EnvKind::Pendulum => {
             let r = colav_eval::evaluate_returns(cfg, policy, n, seed)?;
-            (r.mean_return, f64::NAN, f64::NAN, f64::NAN)
+            CurvePoint { mean_return: r.mean_return, comau: None }
         }
     })
 }

@@ -37,10 +37,13 @@ fn fingerprint(cfg: &Config) -> (u64, u64) {
         .flat_map(|v| v.iter().flat_map(|x| x.to_bits().to_le_bytes()))
         .collect::<Vec<u8>>();
     let curve = std::fs::read_to_string(dir.path().join("eval_curve.csv")).unwrap();
+    // Without the wall clock (column 3); a field a task has not (Pendulum's reach, collision
+    // and distance) is empty now and was `NaN` when the fixtures were taken, so it
+    // reads as `NaN` here: the numbers must not have changed.
     let stable: String = curve
         .lines()
         .map(|l| {
-            let f: Vec<&str> = l.split(',').collect();
+            let f: Vec<&str> = l.split(',').map(|x| if x.is_empty() { "NaN" } else { x }).collect();
             [&f[..3], &f[4..]].concat().join(",") + "\n"
         })
         .collect();

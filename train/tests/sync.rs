@@ -45,6 +45,29 @@ fn a_run_writes_its_files_and_the_model_loads() {
     assert_eq!(curve.lines().count(), 3, "header and evaluations after episodes 2 and 4");
 }
 
+#[test]
+fn a_pendulum_run_plots_and_a_nan_in_a_column_its_task_has_is_still_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    train(&tiny(EnvKind::Pendulum), dir.path(), &Init::default()).unwrap();
+    // Pendulum has no target: its distance fields and its curve's arm columns are empty.
+    let metrics = std::fs::read_to_string(dir.path().join("metrics.csv")).unwrap();
+    let row = metrics.lines().find(|l| l.starts_with("episode,")).unwrap();
+    assert_eq!(row.split(',').nth(6), Some(""), "final_distance: {row}");
+    assert!(!metrics.contains("NaN"), "{metrics}");
+    let made = colav_plot::run_plots(dir.path(), dir.path()).unwrap();
+    assert_eq!(made.len(), 2, "training.png and eval_curve.png: {made:?}");
+    // A NaN where the task has the column is refused, naming the line and the column.
+    let mut lines: Vec<String> = metrics.lines().map(String::from).collect();
+    let row = lines.iter().position(|l| l.starts_with("episode,")).unwrap();
+    let mut fields: Vec<&str> = lines[row].split(',').collect();
+    fields[5] = "NaN";
+    lines[row] = fields.join(",");
+    std::fs::write(dir.path().join("metrics.csv"), lines.join("\n") + "\n").unwrap();
+    let row = row + 1;
+    let err = colav_plot::run_plots(dir.path(), dir.path()).unwrap_err().to_string();
+    assert!(err.contains(&format!("line {row}, column `return`")), "{err}");
+}
+
 /// Every parameter and optimiser value, as bits.
 fn bits(m: &Model) -> Vec<u32> {
     [&m.online, &m.target, &m.average, &m.adam.m, &m.adam.v]
