@@ -96,7 +96,8 @@ impl Env {
             Phase::Running => {}
         }
         let a = finite_array(action, "action", &[ACT_DIM])?;
-        let info = self.env.step(&colav_episode::task::command(&self.env, &a));
+        // colav's own step: the safety layer and the filter's correction cost in the reward.
+        let info = colav_episode::Task::step(&mut self.env, &a);
         if info.done() {
             self.phase = Phase::Over;
         }
@@ -178,7 +179,7 @@ impl Slot {
         if self.ended {
             return self.reset();
         }
-        let info = self.env.step(&colav_episode::task::command(&self.env, action));
+        let info = colav_episode::Task::step(&mut self.env, action);
         self.ended = info.done();
         Row { obs: self.env.observation(), info }
     }

@@ -143,6 +143,29 @@ def test_the_trajectory_equals_the_trace_of_colav_baseline(cli, tmp_path):
     assert worst < 1e-9, worst
 
 
+def test_every_reward_equals_colav_own_behind_the_whole_safety_layer(cli, tmp_path):
+    """The potential field behind the filter, the gate and the shield on setting v, replayed
+    from Python with the trace's own actions: every reward is colav's own, the filter's
+    correction cost included (Task::step charges safety.penalty times the squared
+    correction; an environment that skipped it would train another task)."""
+    trace = tmp_path / "apf-layer.csv"
+    cli("baseline", "--controller", "apf", "--safety-filter", "--setting", "v",
+        "--episodes", 2, "--trace", trace)
+    rows = read_trace(trace)
+    env = colav.ComauEnv(setting="v", **{"safety.backup_steps": 40, "shield.enabled": True})
+    corrected = 0
+    for k in (0, 1):
+        env.reset(seed=colav.episode_seed(colav.EVAL_SEED, k))
+        for row in [r for r in rows if r["episode"] == k]:
+            action = np.array([row[f"a{j}"] for j in range(1, 7)])
+            _, reward, _, _, info = env.step(action)
+            assert env.state()["q"] == [row[f"q{j}"] for j in range(1, 7)]
+            assert reward == row["reward"], (k, row["step"], reward, row["reward"])
+            assert info["r_obstacle"] == row["r_obstacle"]
+            corrected += row["changed_by"] == 1
+    assert corrected > 0, "no step the filter corrected: the cost was never charged"
+
+
 def test_a_residual_task_without_corrections_moves_as_the_potential_field(cli, tmp_path):
     """With env.residual = apf an action is a correction to the potential field's: zero
     corrections give `colav baseline --controller apf`'s episode, bit for bit, in the single
