@@ -1,5 +1,7 @@
 //! Grouped horizontal bars: the behaviour suite's chart, one row per behaviour and one bar per
-//! policy in each of two panels (collision rate, clean reach rate).
+//! policy in each of two panels (collision rate, clean reach rate). A collision bar is solid for
+//! the contacts while the arm moved and pale for those at rest (a suite that does not tell them
+//! apart, written before they were counted, is drawn solid).
 
 use std::path::{Path, PathBuf};
 
@@ -13,6 +15,9 @@ pub struct Bars {
     pub label: String,
     /// Collision rate per row, in [0, 1].
     pub collision: Vec<f64>,
+    /// Of those, the share of episodes with a contact while the arm moved, per row; `None`
+    /// where the suite does not tell (all drawn as moving).
+    pub moving: Option<Vec<f64>>,
     /// Clean reach rate per row, in [0, 1].
     pub clean_reach: Vec<f64>,
 }
@@ -25,16 +30,14 @@ pub fn suite(
     path: &Path,
 ) -> Result<PathBuf, PlotError> {
     for p in policies {
-        let values = p.collision.iter().chain(&p.clean_reach);
-        if p.collision.len() != rows.len() || p.clean_reach.len() != rows.len() {
+        let moving = p.moving.as_deref().unwrap_or(&[]);
+        let values = p.collision.iter().chain(&p.clean_reach).chain(moving);
+        let lengths =
+            [Some(p.collision.len()), Some(p.clean_reach.len()), p.moving.as_ref().map(Vec::len)];
+        if let Some(n) = lengths.into_iter().flatten().find(|n| *n != rows.len()) {
             return Err(PlotError::Data {
                 path: path.display().to_string(),
-                message: format!(
-                    "{}: {} rows of values for {} behaviours",
-                    p.label,
-                    p.collision.len(),
-                    rows.len()
-                ),
+                message: format!("{}: {n} rows of values for {} behaviours", p.label, rows.len()),
             });
         }
         if let Some(v) = values.into_iter().find(|v| !(0.0..=1.0).contains(*v)) {
@@ -51,10 +54,11 @@ pub fn suite(
     root.fill(&WHITE).map_err(|x| e(x.to_string()))?;
     let root = root.titled(title, (FONT, 28)).map_err(|x| e(x.to_string()))?;
     let (left, right) = root.split_horizontally(760);
-    panel(&left, "collision rate (lower is better)", rows, policies, |p| &p.collision, true)
+    let collision = "collision rate: solid while the arm moves, pale at rest (lower is better)";
+    panel(&left, collision, rows, policies, |p| (&p.collision, p.moving.as_ref()), true)
         .map_err(&e)?;
-    panel(&right, "clean reach rate (higher is better)", rows, policies, |p| &p.clean_reach, false)
-        .map_err(&e)?;
+    let reach = "clean reach rate (higher is better)";
+    panel(&right, reach, rows, policies, |p| (&p.clean_reach, None), false).map_err(&e)?;
     root.present().map_err(|x| e(x.to_string()))?;
     Ok(path.to_path_buf())
 }
@@ -64,7 +68,8 @@ fn panel<DB: DrawingBackend>(
     caption: &str,
     rows: &[String],
     policies: &[Bars],
-    values: impl Fn(&Bars) -> &Vec<f64>,
+    // Each bar's length and, where the bar is split, the length of its solid part.
+    values: impl Fn(&Bars) -> (&Vec<f64>, Option<&Vec<f64>>),
     names: bool,
 ) -> Result<(), String>
 where
@@ -106,10 +111,17 @@ where
         .map_err(|x| x.to_string())?;
     for (k, p) in policies.iter().enumerate() {
         let colour = PALETTE[k % PALETTE.len()];
-        let bars = values(p).iter().enumerate().map(|(r, &v)| {
+        let (whole, solid) = values(p);
+        let bar = |r: usize, v: f64, style: ShapeStyle| {
             let top = (units - 2 * (r * n + k)) as f64;
-            Rectangle::new([(0.0, top - 1.7), (v.max(0.004), top - 0.3)], colour.filled())
-        });
+            Rectangle::new([(0.0, top - 1.7), (v.max(0.004), top - 0.3)], style)
+        };
+        if solid.is_some() {
+            let pale = whole.iter().enumerate().map(|(r, &v)| bar(r, v, colour.mix(0.3).filled()));
+            chart.draw_series(pale).map_err(|x| x.to_string())?;
+        }
+        let bars =
+            solid.unwrap_or(whole).iter().enumerate().map(|(r, &v)| bar(r, v, colour.filled()));
         chart
             .draw_series(bars)
             .map_err(|x| x.to_string())?
@@ -134,4 +146,26 @@ where
         .draw()
         .map_err(|x| x.to_string())?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn bars(moving: Option<Vec<f64>>) -> Bars {
+        Bars { label: "p".into(), collision: vec![0.5, 0.2], moving, clean_reach: vec![0.1, 0.3] }
+    }
+
+    #[test]
+    fn moving_contacts_must_be_rates_of_every_row() {
+        let rows = ["a".to_string(), "b".to_string()];
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("s.png");
+        suite("t", &rows, &[bars(Some(vec![0.25, 0.0]))], &path).unwrap();
+        suite("t", &rows, &[bars(None)], &path).unwrap();
+        let err = suite("t", &rows, &[bars(Some(vec![0.25]))], &path).unwrap_err();
+        assert!(err.to_string().contains("1 rows of values for 2 behaviours"), "{err}");
+        let err = suite("t", &rows, &[bars(Some(vec![0.25, 1.5]))], &path).unwrap_err();
+        assert!(err.to_string().contains("outside [0, 1]"), "{err}");
+    }
 }
