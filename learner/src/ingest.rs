@@ -35,6 +35,10 @@ pub struct Delivery {
     pub duplicates: u64,
     /// Batches missing in the sequence.
     pub gaps: u64,
+    /// Batches that arrived in sequence but failed their payload's check (a non-finite value,
+    /// a count beyond capacity): refused, and counted here as well as in `rejected`, their
+    /// sequence numbers used up so that what follows them is still let in.
+    pub refused: u64,
     /// Episodes reported.
     pub episodes: u64,
     /// Lowest and highest policy version seen in its batches.
@@ -118,15 +122,6 @@ impl Ingest {
             == t
     }
 
-    /// The batch's own check, then its actor id.
-    fn admissible(&self, b: &TransitionBatch) -> Result<(), Rejection> {
-        b.check()?;
-        if b.actor_id >= self.admit.actors {
-            return Err(Rejection::Actor);
-        }
-        Ok(())
-    }
-
     /// Per actor process, `"<id>.<generation>"`, what it delivered (`learner.json`).
     pub fn delivery(&self) -> BTreeMap<String, Delivery> {
         self.delivery.iter().map(|((id, g), d)| (format!("{id}.{g}"), d.clone())).collect()
@@ -144,8 +139,9 @@ impl Ingest {
         lag
     }
 
-    /// Books batch `b` against its sender's sequence; false for a duplicate, to be dropped.
-    fn book(&mut self, b: &TransitionBatch, version: u64) -> bool {
+    /// Books batch `b` against its sender's sequence; false for a duplicate, to be dropped, and
+    /// for a batch whose payload fails its check (`check`), which uses up its sequence number.
+    fn book(&mut self, b: &TransitionBatch, check: Result<(), Rejection>, version: u64) -> bool {
         let window = self.admit.window;
         let known = self.delivery.get(&(b.actor_id, b.generation)).map_or(0, |d| d.next_seq);
         if b.seq > known.saturating_add(window) {
@@ -176,6 +172,11 @@ impl Ingest {
             );
         }
         *expect = b.seq + 1;
+        if let Err(why) = check {
+            d.refused += 1;
+            self.reject(why, "batch", b.actor_id, b.generation);
+            return false;
+        }
         d.batches += 1;
         d.transitions += b.count as u64;
         d.versions = if d.batches == 1 {
@@ -222,15 +223,17 @@ impl Ingest {
         scale: f32,
         version: u64,
     ) -> u64 {
-        if let Err(why) = self.admissible(b) {
-            self.reject(why, "batch", b.actor_id, b.generation);
+        // Who sent it first: a batch not from an actor of this run, or by the other link, is
+        // booked against no one.
+        if b.actor_id >= self.admit.actors {
+            self.reject(Rejection::Actor, "batch", b.actor_id, b.generation);
             return 0;
         }
         if !self.claim((b.actor_id, b.generation), by) {
             self.reject(Rejection::Transport, "batch", b.actor_id, b.generation);
             return 0;
         }
-        if !self.book(b, version) {
+        if !self.book(b, b.check(), version) {
             return 0;
         }
         for t in &b.transitions[..b.count as usize] {
@@ -334,7 +337,7 @@ impl Ingest {
 
     /// Every process that delivered anything, and at least `actors` actor ids, said goodbye.
     pub fn all_said_goodbye(&self, actors: u32) -> bool {
-        let pending = self.delivery.values().any(|d| d.batches > 0 && !d.goodbye);
+        let pending = self.delivery.values().any(|d| d.batches + d.refused > 0 && !d.goodbye);
         // An actor whose batches are still queued or in flight has delivered nothing yet: wait
         // for a goodbye from every configured actor id too.
         let said: BTreeSet<u32> =
@@ -389,6 +392,35 @@ mod tests {
     }
 
     #[test]
+    fn more_than_a_window_of_refused_batches_in_a_row_lets_every_good_one_after_in() {
+        let (mut i, mut r) = (ingest(), replay());
+        let local = Transport::SharedMemory;
+        assert_eq!(i.insert(&batch(0, 0), local, &mut r, 1.0, 0), 4);
+        // Twice the window of batches with a NaN, in sequence: each refused.
+        for seq in 1..17 {
+            let mut bad = batch(0, seq);
+            bad.transitions[2].reward = f32::NAN;
+            assert_eq!(i.insert(&bad, local, &mut r, 1.0, 0), 0, "bad batch {seq}");
+        }
+        for seq in 17..22 {
+            assert_eq!(i.insert(&batch(0, seq), local, &mut r, 1.0, 0), 4, "good batch {seq}");
+        }
+        let d = &i.delivery()["0.0"];
+        assert_eq!((d.batches, d.refused, d.duplicates, d.gaps), (6, 16, 0, 0));
+        assert_eq!((i.rejected()["non_finite"], i.rejected()["sequence"]), (16, 0));
+        assert_eq!(r.len(), 24);
+        // A refused batch does not stand for a good one sent again with its number.
+        assert_eq!(i.insert(&batch(0, 5), local, &mut r, 1.0, 0), 0);
+        assert_eq!(i.delivery()["0.0"].duplicates, 1);
+        // An actor whose batches were all refused is still waited for.
+        let mut bad = batch(1, 0);
+        bad.transitions[0].reward = f32::NAN;
+        i.insert(&bad, local, &mut r, 1.0, 0);
+        i.goodbye(&Goodbye { actor_id: 0, ..Default::default() }, local);
+        assert!(!i.all_said_goodbye(1), "actor 1 has not said goodbye");
+    }
+
+    #[test]
     fn local_and_remote_senders_never_share_a_counter() {
         let (mut i, mut r) = (ingest(), replay());
         let local = Transport::SharedMemory;
@@ -422,18 +454,21 @@ mod tests {
         let (mut i, mut r) = (ingest(), replay());
         let mut nan = batch(1, 0);
         nan.transitions[3].next_obs[7] = f32::NAN;
-        let mut huge = batch(1, 0);
+        let mut huge = batch(1, 1);
         huge.transitions[0].reward = 1e30;
         let stranger = batch(7, 0);
         for b in [&nan, &huge, &stranger] {
             assert_eq!(i.insert(b, Transport::SharedMemory, &mut r, 1.0, 0), 0);
         }
         assert_eq!(r.len(), 0, "nothing was inserted");
-        assert!(i.delivery().is_empty(), "no counter was touched");
+        let delivery = i.delivery();
+        assert_eq!(delivery.keys().collect::<Vec<_>>(), ["1.0"], "no counter for the stranger");
+        assert_eq!((delivery["1.0"].batches, delivery["1.0"].refused), (0, 2));
         let rej = i.rejected();
         assert_eq!((rej["non_finite"], rej["out_of_range"], rej["actor"]), (1, 1, 1));
-        // The same actor's real batch 0 is still taken.
-        assert_eq!(i.insert(&batch(1, 0), Transport::SharedMemory, &mut r, 1.0, 0), 4);
+        // The refused batches used up their numbers: the actor's next one is taken.
+        assert_eq!(i.insert(&batch(1, 2), Transport::SharedMemory, &mut r, 1.0, 0), 4);
+        assert_eq!(i.delivery()["1.0"].gaps, 0);
     }
 
     #[test]
