@@ -78,19 +78,35 @@ fn flag(x: u32) -> Result<(), Rejection> {
     if x > 1 { Err(Rejection::Flag) } else { Ok(()) }
 }
 
+/// A transition is one the simulator could have made: every value finite and within bounds
+/// (actions within [-1, 1]), the terminal flag 0 or 1; otherwise the field at fault (`obs`,
+/// `action`, `reward`, `next_obs`, `terminal`) and why. Live batches and replay files given to
+/// `--init-replay` are held to the same.
+pub fn transition(
+    obs: &[f32],
+    act: &[f32],
+    reward: f32,
+    next_obs: &[f32],
+    terminal: u32,
+) -> Result<(), (&'static str, Rejection)> {
+    let at = |field| move |r| (field, r);
+    obs.iter().try_for_each(|&x| value(x, MAX_OBS)).map_err(at("obs"))?;
+    act.iter().try_for_each(|&x| value(x, 1.0)).map_err(at("action"))?;
+    value(reward, MAX_REWARD).map_err(at("reward"))?;
+    next_obs.iter().try_for_each(|&x| value(x, MAX_OBS)).map_err(at("next_obs"))?;
+    flag(terminal).map_err(at("terminal"))
+}
+
 impl crate::TransitionBatch {
-    /// Its transitions are ones the simulator could have made: a count within the batch, every
-    /// value finite and within bounds (actions within [-1, 1]), terminals 0 or 1.
+    /// Its transitions are ones the simulator could have made ([`transition`]), and no more of
+    /// them than a batch holds.
     pub fn check(&self) -> Result<(), Rejection> {
         let n = self.count as usize;
         if n > crate::BATCH {
             return Err(Rejection::Count);
         }
         for t in &self.transitions[..n] {
-            t.obs.iter().chain(&t.next_obs).try_for_each(|&x| value(x, MAX_OBS))?;
-            t.act.iter().try_for_each(|&x| value(x, 1.0))?;
-            value(t.reward, MAX_REWARD)?;
-            flag(t.terminal)?;
+            transition(&t.obs, &t.act, t.reward, &t.next_obs, t.terminal).map_err(|(_, r)| r)?;
         }
         Ok(())
     }

@@ -16,7 +16,7 @@ use iceoryx2::prelude::*;
 use iceoryx2_bb_posix::signal::SignalHandler;
 
 mod check;
-pub use check::{MAX_OBS, MAX_REWARD, Rejection};
+pub use check::{MAX_OBS, MAX_REWARD, Rejection, transition};
 
 /// State size of the COMAU task.
 pub const OBS: usize = 24;

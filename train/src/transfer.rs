@@ -38,6 +38,22 @@ pub enum TransferError {
     /// A replay file could not be read.
     #[error(transparent)]
     Replay(#[from] ReplayFileError),
+    /// A transition of a replay file is not one the simulator could have made.
+    #[error(
+        "{path}: transition {row} (of {rows}), {field}: {why}; nothing was written (a replay file is held to the checks of live batches, design.md §5.1)"
+    )]
+    Transition {
+        /// The file.
+        path: String,
+        /// The transition, from 0, oldest first.
+        row: usize,
+        /// Transitions in the file.
+        rows: usize,
+        /// The field at fault.
+        field: &'static str,
+        /// What is wrong with it.
+        why: colav_shm_types::Rejection,
+    },
     /// The file does not fit the new run.
     #[error("{path} does not fit this run: {message}; nothing was written")]
     Mismatch {
@@ -168,11 +184,41 @@ fn fill_from(r: &mut Replay, path: &Path, cfg: &Config) -> Result<(), TransferEr
             ),
         ));
     }
+    check_transitions(&img, path)?;
     for k in 0..img.len() {
         r.push_marked(img.get(k), img.demo[k] != 0);
     }
     if img.len() > r.capacity() {
         tracing::warn!(file = %path.display(), transitions = img.len(), capacity = r.capacity(), "the replay buffer keeps only the newest transitions");
+    }
+    Ok(())
+}
+
+/// Every transition of `img`, read from `path`, is one a live batch could have brought, and
+/// its demonstration mark is 0 or 1.
+fn check_transitions(
+    img: &colav_agent::replay::ReplayImage,
+    path: &Path,
+) -> Result<(), TransferError> {
+    let (o, a) = (img.obs_dim, img.act_dim);
+    for k in 0..img.len() {
+        let obs = &img.obs[k * o..(k + 1) * o];
+        let next = &img.next_obs[k * o..(k + 1) * o];
+        let act = &img.act[k * a..(k + 1) * a];
+        let terminal = u32::from(img.terminal[k]);
+        let demo = match img.demo[k] {
+            0 | 1 => Ok(()),
+            _ => Err(("demo", colav_shm_types::Rejection::Flag)),
+        };
+        colav_shm_types::transition(obs, act, img.reward[k], next, terminal).and(demo).map_err(
+            |(field, why)| TransferError::Transition {
+                path: path.display().to_string(),
+                row: k,
+                rows: img.len(),
+                field,
+                why,
+            },
+        )?;
     }
     Ok(())
 }

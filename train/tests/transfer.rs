@@ -103,6 +103,15 @@ fn with_meta(src: &Path, dst: &Path, key: &str, value: Option<&str>) {
     std::fs::write(dst, safetensors::serialize(views, Some(meta)).unwrap()).unwrap();
 }
 
+/// `src` as a replay file with `edit` made to its transitions, written to `dst` with the same
+/// metadata.
+fn with_transitions(src: &Path, dst: &Path, edit: impl Fn(&mut colav_agent::replay::ReplayImage)) {
+    let (mut img, meta) = replay_file::read(src).unwrap();
+    edit(&mut img);
+    let extra: Vec<(&str, String)> = meta.iter().map(|(k, v)| (k.as_str(), v.clone())).collect();
+    replay_file::save(&img, dst, &extra).unwrap();
+}
+
 #[test]
 fn bad_and_foreign_transfer_files_are_refused_before_anything_is_written() {
     let root = tempfile::tempdir().unwrap();
@@ -122,6 +131,13 @@ fn bad_and_foreign_transfer_files_are_refused_before_anything_is_written() {
     other_reward.obstacle.radius = 0.12;
     with_meta(&good, &bad("other-reward"), "config", Some(&other_reward.to_toml()));
 
+    let obs_dim = colav_env::OBS_DIM;
+    with_transitions(&good, &bad("nan-reward"), |i| i.reward[7] = f32::NAN);
+    with_transitions(&good, &bad("action-5"), |i| i.act[6 * 3 + 2] = 5.0);
+    with_transitions(&good, &bad("terminal-7"), |i| i.terminal[11] = 7);
+    with_transitions(&good, &bad("huge-obs"), |i| i.next_obs[obs_dim * 4 + 1] = 1e30);
+    with_transitions(&good, &bad("demo-2"), |i| i.demo[0] = 2);
+
     let model = comau.join("model.safetensors");
     let mut wide = tiny(EnvKind::Comau);
     wide.naf.hidden = vec![64, 32];
@@ -140,6 +156,31 @@ fn bad_and_foreign_transfer_files_are_refused_before_anything_is_written() {
             "obstacle.radius: 0.12 vs 0.1, reward.c2: 10.0 vs 50.0",
         ),
         ("a model file as replay", replay_init(&[&model]), "not a valid replay file"),
+        (
+            "a NaN reward",
+            replay_init(&[&good, &bad("nan-reward")]),
+            "nan-reward: transition 7 (of 160), reward: a non-finite value",
+        ),
+        (
+            "an action of 5",
+            replay_init(&[&bad("action-5")]),
+            "transition 3 (of 160), action: a value outside",
+        ),
+        (
+            "a terminal of 7",
+            replay_init(&[&bad("terminal-7")]),
+            "transition 11 (of 160), terminal: a flag",
+        ),
+        (
+            "a state of 1e30",
+            replay_init(&[&bad("huge-obs")]),
+            "transition 4 (of 160), next_obs: a value outside",
+        ),
+        (
+            "a demonstration mark of 2",
+            replay_init(&[&bad("demo-2")]),
+            "transition 0 (of 160), demo: a flag",
+        ),
         ("absent", replay_init(&[&bad("absent")]), "absent"),
         (
             "other hidden sizes",
