@@ -1077,10 +1077,12 @@ impl Scene {
         let (t, o) = (&self.target, &self.obstacle);
         let lowest_target = if self.env.setting.random_target() { t.random_z } else { t.fixed[2] };
         let bottom = lowest_target + o.height_above_target - o.radius;
+        // A radius out of its own bounds is its own error, not the path's.
+        let radius_ok = rules::obstacle_radius(&o.radius).is_none();
         Checker::new("obstacle", errors).rule(
             "height_above_target",
             o.height_above_target,
-            !o.enabled || bottom > 0.0,
+            !o.enabled || !radius_ok || bottom > 0.0,
             format!("the obstacle path does not fit: the sphere must stay above the floor, but its bottom would be at z = {bottom:.3} m"),
         );
     }
@@ -1209,6 +1211,49 @@ mod rules {
                 .is_some_and(|(host, port)| !host.is_empty() && port.parse::<u16>().is_ok());
         (!ok).then(|| "must be empty or a Zenoh endpoint, tcp/HOST:PORT or tls/HOST:PORT".into())
     }
+    /// The longest control step: a control loop's period, not a pause (an arm's runs at
+    /// 1-50 ms); far beyond it the obstacle's and the arm's motion over one step leave the
+    /// workspace.
+    pub const MAX_DT: f64 = 1.0;
+    pub fn dt(x: &f64) -> Option<String> {
+        positive(x).or_else(|| (*x > MAX_DT).then(|| format!("must be at most {MAX_DT} s")))
+    }
+    /// The fastest obstacle: five times ISO 13855's 2.0 m/s for a person's approach.
+    pub const MAX_OBSTACLE_SPEED: f64 = 10.0;
+    pub fn obstacle_speed(x: &f64) -> Option<String> {
+        non_negative(x).or_else(|| {
+            (*x > MAX_OBSTACLE_SPEED).then(|| {
+                format!("must be at most {MAX_OBSTACLE_SPEED} m/s (five times a person's 2.0)")
+            })
+        })
+    }
+    /// The largest obstacle: a ball wider than the arm is long is no obstacle near it.
+    pub const MAX_OBSTACLE_RADIUS: f64 = 1.0;
+    pub fn obstacle_radius(x: &f64) -> Option<String> {
+        positive(x).or_else(|| {
+            (*x > MAX_OBSTACLE_RADIUS).then(|| format!("must be at most {MAX_OBSTACLE_RADIUS} m"))
+        })
+    }
+    /// The most updates per inserted transition: beyond it a learner does nothing but update
+    /// and its actors stall.
+    pub const MAX_REPLAY_RATIO: f64 = 1024.0;
+    pub fn replay_ratio(x: &f64) -> Option<String> {
+        non_negative(x).map(|m| m + " (0 runs free)").or_else(|| {
+            (*x > MAX_REPLAY_RATIO)
+                .then(|| format!("must be at most {MAX_REPLAY_RATIO} (0 runs free)"))
+        })
+    }
+    /// Adam's step: beyond 1 the first update already throws the weights out of any range
+    /// a network trains in.
+    pub fn learning_rate(x: &f64) -> Option<String> {
+        positive(x).or_else(|| (*x > 1.0).then(|| "must be at most 1".into()))
+    }
+    /// The reward scale shrinks rewards for the network; one that grows them is a typo and,
+    /// large, makes the first TD target overflow.
+    pub fn reward_scale(x: &f64) -> Option<String> {
+        positive(x)
+            .or_else(|| (*x > 1.0).then(|| "must be at most 1 (it shrinks the rewards)".into()))
+    }
     pub fn batch_size(n: &usize) -> Option<String> {
         (*n < 1 || *n > 65_536).then(|| "must be in 1..=65536".into())
     }
@@ -1224,7 +1269,7 @@ impl EnvConfig {
 
     fn check(&self, c: &mut Checker) {
         let e = self;
-        check!(c, e.dt, positive);
+        check!(c, e.dt, dt);
         check!(c, e.substeps, at_least_one);
         check!(c, e.episode_steps, at_least_one);
         c.each("velocity_bound", &e.velocity_bound, positive);
@@ -1277,8 +1322,8 @@ impl TargetConfig {
 impl ObstacleConfig {
     fn check(&self, c: &mut Checker) {
         let o = self;
-        check!(c, o.radius, positive);
-        check!(c, o.speed, non_negative);
+        check!(c, o.radius, obstacle_radius);
+        check!(c, o.speed, obstacle_speed);
         check!(c, o.path_length, non_negative);
         check!(c, o.crossing_fraction, open_unit);
         check!(c, o.height_above_target, any_finite);
@@ -1327,7 +1372,7 @@ impl RewardConfig {
         check!(c, r.delta, positive);
         check!(c, r.p, positive);
         check!(c, r.d_ref, positive);
-        check!(c, r.scale, positive);
+        check!(c, r.scale, reward_scale);
         check!(c, r.contact, non_negative);
         check!(c, r.penetration, non_negative);
         check!(c, r.path, non_negative);
@@ -1348,7 +1393,7 @@ impl NafConfig {
         let n = self;
         check!(c, n.hidden, hidden);
         check!(c, n.batch_size, batch_size);
-        check!(c, n.learning_rate, positive);
+        check!(c, n.learning_rate, learning_rate);
         check!(c, n.gamma, unit);
         check!(c, n.tau, rate);
         check!(c, n.average_rate, |x| rate(x).map(|m| m + " (1: evaluate the online weights)"));
@@ -1458,7 +1503,7 @@ impl TransportConfig {
 impl LearnerConfig {
     fn check(&self, c: &mut Checker) {
         let l = self;
-        check!(c, l.replay_ratio, |x| non_negative(x).map(|m| m + " (0 runs free)"));
+        check!(c, l.replay_ratio, replay_ratio);
         check!(c, l.ratio_tolerance, positive);
         check!(c, l.publish_every, at_least_one);
         check!(c, l.checkpoint_seconds, seconds);
@@ -1751,6 +1796,12 @@ mod tests {
             ("transport.connect=\"tcp/host\"", "transport.connect", "tcp/HOST:PORT"),
             ("transport.connect=\"tcp/:80\"", "transport.connect", "tcp/HOST:PORT"),
             ("transport.window_batches=0", "transport.window_batches", "1..=1024"),
+            ("env.dt=1e300", "env.dt", "at most 1 s"),
+            ("obstacle.speed=1e300", "obstacle.speed", "at most 10 m/s"),
+            ("obstacle.radius=1e300", "obstacle.radius", "at most 1 m"),
+            ("learner.replay_ratio=1e300", "learner.replay_ratio", "at most 1024"),
+            ("reward.scale=1e300", "reward.scale", "at most 1"),
+            ("naf.learning_rate=1e300", "naf.learning_rate", "at most 1"),
         ];
         for (ov, field, says) in cases {
             let mut c = Config::default();

@@ -49,6 +49,14 @@ pub enum RunDirError {
         /// The file that shows it.
         file: &'static str,
     },
+    /// The run's path is not a directory (a file, or a path through one).
+    #[error(
+        "{dir} is not a directory (a file is there, or on the way to it): choose another --run"
+    )]
+    NotADirectory {
+        /// The path.
+        dir: String,
+    },
     /// A file could not be written.
     #[error("cannot write {path}")]
     Io {
@@ -90,6 +98,16 @@ impl RunDir {
     /// It holds no run yet (it may not exist): the check [`RunDir::create`] makes, alone, so
     /// that a caller can make it before it writes anything.
     pub fn check_fresh(&self) -> Result<(), RunDirError> {
+        let not_a_dir = || RunDirError::NotADirectory { dir: self.dir.display().to_string() };
+        if self.dir.exists() && !self.dir.is_dir() {
+            return Err(not_a_dir());
+        }
+        // A path through a file: the nearest part of it that exists must be a directory.
+        if let Some(up) = self.dir.ancestors().skip(1).find(|a| a.exists())
+            && !up.is_dir()
+        {
+            return Err(not_a_dir());
+        }
         match RUN_FILES.into_iter().find(|f| self.file(f).exists()) {
             Some(file) => Err(RunDirError::Exists { dir: self.dir.display().to_string(), file }),
             None => Ok(()),
@@ -168,6 +186,19 @@ mod tests {
                 .unwrap();
         assert_eq!(back["reach_rate"], 0.97);
         assert!(!run.file("eval.json.tmp").exists());
+    }
+
+    #[test]
+    fn a_run_path_that_is_a_file_or_goes_through_one_is_refused_before_anything_is_written() {
+        let root = tempfile::tempdir().unwrap();
+        let file = root.path().join("notes.txt");
+        std::fs::write(&file, "mine").unwrap();
+        for dir in [file.clone(), file.join("run")] {
+            let e = RunDir::new(&dir).check_fresh().unwrap_err().to_string();
+            assert!(e.contains("is not a directory") && e.contains("--run"), "{e}");
+        }
+        assert_eq!(std::fs::read_to_string(&file).unwrap(), "mine");
+        RunDir::new(root.path().join("a/b")).check_fresh().unwrap();
     }
 
     #[test]
