@@ -49,13 +49,16 @@ suite() { # POLICY-NAME SPEED VARIANT COMMAND...
   # shellcheck disable=SC2046
   "$@" --suite "$dir" --set obstacle.speed="$speed" $(variant_sets "$variant") > "$dir/suite.txt"
   local secs; secs=$(python3 -c "import time; print(f'{time.time() - $t0:.1f}')")
-  python3 - "$dir/suite.json" "$tag,$name,$speed,$variant" "$secs,$cpu,$commit" >> "$csv" <<'PY'
-import json, sys
+  python3 - "$dir/suite.json" "$tag" "$name" "$speed" "$variant" "$secs" "$cpu" "$commit" >> "$csv" <<'PY'
+import csv, json, sys
 suite = json.load(open(sys.argv[1]))
+tag, name, speed, variant, secs, cpu, commit = sys.argv[2:]
+out = csv.writer(sys.stdout, lineterminator="\n")
 for r in suite["rows"]:
-    print(f"{sys.argv[2]},{r['behaviour']},{r['collision_rate']:.2f},{r['moving_contact_rate']:.2f},"
-          f"{r['clean_reach_rate']:.2f},{r['reach_rate']:.2f},{r['time_on_target']:.3f},"
-          f"{r['braking_share']:.3f},{sys.argv[3]}")
+    out.writerow([tag, name, speed, variant, r["behaviour"], f"{r['collision_rate']:.2f}",
+                  f"{r['moving_contact_rate']:.2f}", f"{r['clean_reach_rate']:.2f}",
+                  f"{r['reach_rate']:.2f}", f"{r['time_on_target']:.3f}",
+                  f"{r['braking_share']:.3f}", secs, cpu, commit])
 PY
   echo "== $tag $name $speed m/s $variant (${secs} s)"; cat "$dir/suite.txt"
 }
