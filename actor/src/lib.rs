@@ -313,7 +313,13 @@ impl Link for ZenohLink {
         if !self.link.goodbye(g, Duration::from_secs(2))? {
             tracing::warn!("the learner did not answer the goodbye");
         }
-        tracing::info!(resent = self.link.resent(), "remote actor done");
+        let refused = self.link.refused();
+        tracing::info!(
+            resent = self.link.resent(),
+            refused_weights = refused.weights,
+            refused_control = refused.control,
+            "remote actor done"
+        );
         Ok(())
     }
 }

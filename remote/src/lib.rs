@@ -574,7 +574,29 @@ pub struct ActorLink {
     progress_at: Instant,
     window: u64,
     resent: u64,
+    refused: Refused,
+    /// Where broadcast weights are decoded before they are checked.
+    scratch: Vec<f32>,
     _token: LivelinessToken,
+}
+
+/// What an actor refused of what arrived: it keeps going on what it had.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Refused {
+    /// Weight broadcasts of the wrong shape, that do not decode, or that hold a NaN or an
+    /// infinity: the actor keeps its last good weights.
+    pub weights: u64,
+    /// Control messages that do not decode: ignored, as if they had not come.
+    pub control: u64,
+}
+
+/// Counts a refusal in `n`; logs the first and then every thousandth, so that a flood of
+/// them cannot flood the log.
+fn refuse(n: &mut u64, what: &str, why: &dyn std::fmt::Display) {
+    *n += 1;
+    if *n == 1 || n.is_multiple_of(1000) {
+        tracing::warn!(refused = *n, reason = %why, "{what} refused; the actor goes on as it was");
+    }
 }
 
 impl ActorLink {
@@ -637,6 +659,8 @@ impl ActorLink {
             progress_at: Instant::now(),
             window,
             resent: 0,
+            refused: Refused::default(),
+            scratch: Vec::new(),
             _token: token,
             session,
         })
@@ -655,18 +679,28 @@ impl ActorLink {
         self.learner_present
     }
 
-    /// The newest heartbeat, if one came since the last call.
+    /// What it refused so far.
+    pub fn refused(&self) -> Refused {
+        self.refused
+    }
+
+    /// The newest heartbeat, if one came since the last call; one that does not decode is
+    /// counted in [`Refused::control`] and ignored.
     pub fn control(&mut self) -> Result<Option<Control>, RemoteError> {
-        match self.control.try_recv() {
-            Ok(Some(s)) => wire::decode_control(&s.payload().to_bytes())
-                .map(Some)
-                .map_err(|source| RemoteError::Wire { run_id: self.run_id.clone(), source }),
-            _ => Ok(None),
+        let Ok(Some(s)) = self.control.try_recv() else { return Ok(None) };
+        match wire::decode_control(&s.payload().to_bytes()) {
+            Ok(c) => Ok(Some(c)),
+            Err(e) => {
+                refuse(&mut self.refused.control, "a control message", &e);
+                Ok(None)
+            }
         }
     }
 
     /// The newest weights into `params`, if newer ones came (the first ones asked of the
-    /// learner's queryable, waiting up to 200 ms); their header.
+    /// learner's queryable, waiting up to 200 ms); their header. Weights of another shape,
+    /// that do not decode or that hold a value that is not finite are counted in
+    /// [`Refused::weights`] and leave `params` as they were.
     pub fn take_weights(
         &mut self,
         params: &mut [f32],
@@ -682,8 +716,20 @@ impl ActorLink {
             sample = replies.recv().ok().and_then(|r| r.into_result().ok());
         }
         let Some(s) = sample else { return Ok(None) };
-        let h = wire::decode_weights(&s.payload().to_bytes(), params)
-            .map_err(|source| RemoteError::Wire { run_id: self.run_id.clone(), source })?;
+        self.scratch.resize(params.len(), 0.0);
+        let h = match wire::decode_weights(&s.payload().to_bytes(), &mut self.scratch) {
+            Ok(h) => h,
+            Err(e) => {
+                refuse(&mut self.refused.weights, "a weight broadcast", &e);
+                return Ok(None);
+            }
+        };
+        if let Some(i) = self.scratch.iter().position(|x| !x.is_finite()) {
+            let why = format!("parameter {i} is {}", self.scratch[i]);
+            refuse(&mut self.refused.weights, "a weight broadcast", &why);
+            return Ok(None);
+        }
+        params.copy_from_slice(&self.scratch);
         self.got_weights = true;
         Ok(Some(h))
     }
