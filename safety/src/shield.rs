@@ -134,30 +134,52 @@ pub fn verify(
     qd: &[f64; JOINTS],
     cmd: &[f64; JOINTS],
 ) -> Verdict {
+    trajectory(act, obstacle, q, qd, cmd, 1, f64::NEG_INFINITY)
+}
+
+/// [`verify`]'s trajectory, its margin bounded over segments of `stride` sub-steps (each joint
+/// moved by the sum of its sub-steps' moves, which bounds its path; the reachable radius at the
+/// segment's end), stopping at the first segment whose margin is at most `enough_below`.
+fn trajectory(
+    act: &Actuators,
+    obstacle: &Sensed,
+    q: &[f64; JOINTS],
+    qd: &[f64; JOINTS],
+    cmd: &[f64; JOINTS],
+    stride: u32,
+    enough_below: f64,
+) -> Verdict {
     let h = act.h();
     let (mut q, mut qd) = (*q, *qd);
     let mut prev = Sample::at(&q, &obstacle.centre);
     let mut verdict = Verdict { margin: f64::INFINITY, hits_limit: false };
+    let (mut moved, mut pending) = ([0.0; JOINTS], 0);
     for step in 1..=act.substeps + MAX_BRAKING_SUBSTEPS {
         let braking = step > act.substeps;
-        if braking && qd.iter().all(|v| *v == 0.0) {
-            return verdict;
-        }
         let before = q;
         for i in 0..JOINTS {
             let c = if braking { 0.0 } else { cmd[i] };
             let (lo, hi) = (act.lo[i], act.hi[i]);
             verdict.hits_limit |=
                 actuate_joint(&mut q[i], &mut qd[i], c, act.accel_max[i], lo, hi, h);
+            moved[i] += (q[i] - before[i]).abs();
         }
-        if q == before {
-            continue;
+        let at_rest = braking && qd.iter().all(|v| *v == 0.0);
+        if q != before || pending > 0 {
+            pending += 1;
         }
-        let next = Sample::at(&q, &obstacle.centre);
-        let moved: [f64; JOINTS] = std::array::from_fn(|j| (q[j] - before[j]).abs());
-        let reach = obstacle.reach(step as f64 * h);
-        verdict.margin = verdict.margin.min(segment_margin(&prev, &next, &moved, reach));
-        prev = next;
+        if pending > 0 && (pending == stride || at_rest || step == act.substeps) {
+            let next = Sample::at(&q, &obstacle.centre);
+            let reach = obstacle.reach(step as f64 * h);
+            verdict.margin = verdict.margin.min(segment_margin(&prev, &next, &moved, reach));
+            (prev, moved, pending) = (next, [0.0; JOINTS], 0);
+            if verdict.margin <= enough_below {
+                return verdict;
+            }
+        }
+        if at_rest {
+            return verdict;
+        }
     }
     // Never at rest within the bound: not verified.
     Verdict { margin: f64::NEG_INFINITY, ..verdict }
@@ -168,7 +190,10 @@ pub fn verify(
 /// `accel_max_j` turns it `qd_j^2 / (2 accel_max_j)`, so no point of capsule k travels further
 /// than Σ_j R_kj of that ([`LIPSCHITZ`]) before the arm is at rest, at the stopping time T at
 /// the latest; a capsule further than that travel from ρ(T) and from the floor stays clear.
-/// Only where the bound does not settle it is the braking simulated.
+/// Only where the bound does not settle it is the braking simulated, its margin bounded over
+/// segments of [`BRAKING_STRIDE`] sub-steps: a coarser bound than [`verify`]'s, never above
+/// it (the surface's distance is 1-Lipschitz along the path, and ρ only grows), so what this
+/// verifies, [`verify`] verifies too.
 pub fn braking_verified(
     act: &Actuators,
     obstacle: &Sensed,
@@ -176,8 +201,13 @@ pub fn braking_verified(
     qd: &[f64; JOINTS],
 ) -> bool {
     braking_bound_clears(act, obstacle, q, qd)
-        || verify(act, obstacle, q, qd, &[0.0; JOINTS]).safe()
+        || trajectory(act, obstacle, q, qd, &[0.0; JOINTS], BRAKING_STRIDE, CONTACT_TOLERANCE)
+            .safe()
 }
+
+/// Sub-steps per segment where [`braking_verified`] simulates the braking: coarser than the
+/// shield's own check of a command (so more conservative), and as sound.
+const BRAKING_STRIDE: u32 = 5;
 
 /// The bound of [`braking_verified`]: every capsule further from ρ(T) and from the floor than
 /// its points can travel while the arm brakes.
@@ -454,6 +484,9 @@ mod tests {
             if braking_bound_clears(&act, &obstacle, &q, &qd) {
                 cleared += 1;
                 both += usize::from(verified);
+            }
+            if braking_verified(&act, &obstacle, &q, &qd) {
+                assert!(verified, "the strided braking verified what verify rejects");
             }
         }
         assert_eq!(cleared, both, "the bound cleared a braking the simulation rejects");
