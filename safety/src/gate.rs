@@ -41,34 +41,35 @@ pub fn backup(env: &ComauEnv) -> [f64; ACT_DIM] {
 /// clear of an obstacle that chases it (setting v's adversary) from where it is now: 0 when
 /// `first` collides, `backup_steps + 1` when the arm stays clear throughout.
 fn clear_for(env: &ComauEnv, first: &[f64; ACT_DIM]) -> u32 {
+    let scene = env.scene();
+    let shielded = scene.shield.enabled
+        && scene.obstacle.enabled
+        && scene.shield.mode == colav_config::ShieldMode::Verified;
+    let shield = shielded.then(|| crate::Actuators::of(scene));
     let mut sim = env.clone();
     sim.set_drive(colav_env::Drive::Behaviour(colav_config::Behaviour::Adversary));
-    if lost(&mut sim, first) {
+    if lost(&mut sim, first, shield.as_ref()) {
         return 0;
     }
-    let n = env.scene().safety.backup_steps;
+    let n = scene.safety.backup_steps;
     (1..=n)
         .find(|_| {
             let b = backup(&sim);
-            lost(&mut sim, &b)
+            lost(&mut sim, &b, shield.as_ref())
         })
         .unwrap_or(n + 1)
 }
 
-/// Steps `sim` by `cmd`: whether the arm then collides or, behind the shield, has no verified
-/// way left to brake ([`crate::shield::braking_verified`]): the shield would have braked it
-/// before it got there, and a pursuer that does not stop then reaches a stopped arm. Behind
-/// plain separation monitoring, the baseline the shield is measured against, the gate stays as
-/// it was without either.
-fn lost(sim: &mut ComauEnv, cmd: &[f64; ACT_DIM]) -> bool {
+/// Steps `sim` by `cmd`: whether the arm then collides or, behind the verified shield (its
+/// actuators `shield`), has no verified way left to brake ([`crate::shield::braking_verified`]):
+/// the shield would have braked it before it got there, and a pursuer that does not stop then
+/// reaches a stopped arm. Behind plain separation monitoring, the baseline the shield is
+/// measured against, the gate stays as it was without either (`shield` is `None`).
+fn lost(sim: &mut ComauEnv, cmd: &[f64; ACT_DIM], shield: Option<&crate::Actuators>) -> bool {
     if sim.step(cmd).collided {
         return true;
     }
-    let scene = sim.scene();
-    let shielded = scene.shield.enabled && scene.obstacle.enabled;
-    if !shielded || scene.shield.mode != colav_config::ShieldMode::Verified {
-        return false;
-    }
-    let (act, sensed) = (crate::Actuators::of(scene), crate::sensed(sim));
-    !crate::shield::braking_verified(&act, &sensed, sim.q(), sim.qd())
+    shield.is_some_and(|act| {
+        !crate::shield::braking_verified(act, &crate::sensed(sim), sim.q(), sim.qd())
+    })
 }

@@ -134,24 +134,24 @@ pub fn verify(
     qd: &[f64; JOINTS],
     cmd: &[f64; JOINTS],
 ) -> Verdict {
-    trajectory(act, obstacle, q, qd, cmd, 1, f64::NEG_INFINITY)
+    trajectory(act, obstacle, Sample::at(q, &obstacle.centre), qd, cmd, 1, f64::NEG_INFINITY)
 }
 
-/// [`verify`]'s trajectory, its margin bounded over segments of `stride` sub-steps (each joint
-/// moved by the sum of its sub-steps' moves, which bounds its path; the reachable radius at the
-/// segment's end), stopping at the first segment whose margin is at most `enough_below`.
+/// [`verify`]'s trajectory from `start`'s pose, its margin bounded over segments of
+/// `stride` sub-steps (each joint moved by the sum of its sub-steps' moves, which bounds its
+/// path; the reachable radius at the segment's end), stopping at the first segment whose margin
+/// is at most `enough_below`.
 fn trajectory(
     act: &Actuators,
     obstacle: &Sensed,
-    q: &[f64; JOINTS],
+    start: Sample,
     qd: &[f64; JOINTS],
     cmd: &[f64; JOINTS],
     stride: u32,
     enough_below: f64,
 ) -> Verdict {
     let h = act.h();
-    let (mut q, mut qd) = (*q, *qd);
-    let mut prev = Sample::at(&q, &obstacle.centre);
+    let (mut q, mut qd, mut prev) = (start.q, *qd, start);
     let mut verdict = Verdict { margin: f64::INFINITY, hits_limit: false };
     let (mut moved, mut pending) = ([0.0; JOINTS], 0);
     for step in 1..=act.substeps + MAX_BRAKING_SUBSTEPS {
@@ -200,26 +200,28 @@ pub fn braking_verified(
     q: &[f64; JOINTS],
     qd: &[f64; JOINTS],
 ) -> bool {
-    braking_bound_clears(act, obstacle, q, qd)
-        || trajectory(act, obstacle, q, qd, &[0.0; JOINTS], BRAKING_STRIDE, CONTACT_TOLERANCE)
-            .safe()
+    let at = Sample::at(q, &obstacle.centre);
+    if braking_bound_clears(act, obstacle, &at, qd) {
+        return true;
+    }
+    let zero = [0.0; JOINTS];
+    trajectory(act, obstacle, at, qd, &zero, BRAKING_STRIDE, CONTACT_TOLERANCE).safe()
 }
 
 /// Sub-steps per segment where [`braking_verified`] simulates the braking: coarser than the
 /// shield's own check of a command (so more conservative), and as sound.
 const BRAKING_STRIDE: u32 = 5;
 
-/// The bound of [`braking_verified`]: every capsule further from ρ(T) and from the floor than
-/// its points can travel while the arm brakes.
+/// The bound of [`braking_verified`] for the arm at `at` moving at `qd`: every capsule further
+/// from ρ(T) and from the floor than its points can travel while the arm brakes.
 fn braking_bound_clears(
     act: &Actuators,
     obstacle: &Sensed,
-    q: &[f64; JOINTS],
+    at: &Sample,
     qd: &[f64; JOINTS],
 ) -> bool {
     let turn: [f64; JOINTS] = std::array::from_fn(|j| qd[j] * qd[j] / (2.0 * act.accel_max[j]));
     let reach = obstacle.reach(act.stopping_time(qd));
-    let at = Sample::at(q, &obstacle.centre);
     (0..CAPSULES).all(|k| {
         let travel: f64 = (0..JOINTS).map(|j| LIPSCHITZ[k][j] * turn[j]).sum();
         let floor = k < FIRST_FLOOR_CAPSULE || at.floor[k] - travel > CONTACT_TOLERANCE;
@@ -241,9 +243,10 @@ fn segment_margin(a: &Sample, b: &Sample, moved: &[f64; JOINTS], reach: f64) -> 
     margin
 }
 
-/// Per capsule at one pose: its surface's distance to the sensed centre and height above the
+/// Per capsule at pose `q`: its surface's distance to the sensed centre and height above the
 /// floor.
 struct Sample {
+    q: [f64; JOINTS],
     centre: [f64; CAPSULES],
     floor: [f64; CAPSULES],
 }
@@ -252,6 +255,7 @@ impl Sample {
     fn at(q: &[f64; JOINTS], centre: &Vector3<f64>) -> Self {
         let caps: [Capsule; CAPSULES] = robot::capsules(&Frames::at(q));
         Self {
+            q: *q,
             centre: caps.map(|c| capsule_sphere(&c, centre, 0.0).0),
             floor: caps.map(|c| capsule_floor(&c)),
         }
@@ -481,7 +485,7 @@ mod tests {
             let speed = rng.random_range(0.25..2.5);
             let obstacle = Sensed { centre: tip + off, age: 0.05, speed, radius: 0.1, error: 0.0 };
             let verified = verify(&act, &obstacle, &q, &qd, &[0.0; JOINTS]).safe();
-            if braking_bound_clears(&act, &obstacle, &q, &qd) {
+            if braking_bound_clears(&act, &obstacle, &Sample::at(&q, &obstacle.centre), &qd) {
                 cleared += 1;
                 both += usize::from(verified);
             }
