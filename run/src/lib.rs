@@ -98,15 +98,11 @@ impl RunDir {
     /// It holds no run yet (it may not exist): the check [`RunDir::create`] makes, alone, so
     /// that a caller can make it before it writes anything.
     pub fn check_fresh(&self) -> Result<(), RunDirError> {
-        let not_a_dir = || RunDirError::NotADirectory { dir: self.dir.display().to_string() };
-        if self.dir.exists() && !self.dir.is_dir() {
-            return Err(not_a_dir());
-        }
-        // A path through a file: the nearest part of it that exists must be a directory.
-        if let Some(up) = self.dir.ancestors().skip(1).find(|a| a.exists())
+        // The path, or the nearest part of it that exists, must be a directory.
+        if let Some(up) = self.dir.ancestors().find(|a| a.exists())
             && !up.is_dir()
         {
-            return Err(not_a_dir());
+            return Err(RunDirError::NotADirectory { dir: self.dir.display().to_string() });
         }
         match RUN_FILES.into_iter().find(|f| self.file(f).exists()) {
             Some(file) => Err(RunDirError::Exists { dir: self.dir.display().to_string(), file }),

@@ -472,8 +472,7 @@ impl RunFiles {
         train_seconds: f64,
         c: CurvePoint,
     ) -> Result<(), TrainError> {
-        let [collision, reach, distance] =
-            c.comau.map(|t| [t.0, t.1, t.2].map(Some)).unwrap_or_default();
+        let [collision, reach, distance] = c.comau.map(|a| a.map(Some)).unwrap_or_default();
         writeln!(
             self.curve,
             "{episode},{steps},{updates},{train_seconds:.3},{},{},{},{}",
@@ -491,9 +490,9 @@ impl RunFiles {
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct CurvePoint {
     mean_return: f64,
-    /// (collision rate, reach rate, mean final distance): the arm's task only (Pendulum has no
+    /// [collision rate, reach rate, mean final distance]: the arm's task only (Pendulum has no
     /// target or obstacle; its fields are left empty).
-    comau: Option<(f64, f64, f64)>,
+    comau: Option<[f64; 3]>,
 }
 
 fn curve_point(cfg: &Config, policy: &mut colav_naf::Policy) -> Result<CurvePoint, TrainError> {
@@ -501,7 +500,7 @@ fn curve_point(cfg: &Config, policy: &mut colav_naf::Policy) -> Result<CurvePoin
     Ok(match cfg.env.kind {
         EnvKind::Comau => {
             let r = colav_eval::evaluate_policy(&cfg.as_trained(), policy, "curve", n, seed, None)?;
-            let comau = Some((r.collision_rate, r.reach_rate, r.mean_final_distance));
+            let comau = Some([r.collision_rate, r.reach_rate, r.mean_final_distance]);
             CurvePoint { mean_return: r.mean_return, comau }
         }
         EnvKind::Pendulum => {

@@ -200,17 +200,15 @@ fn check_transitions(
     img: &colav_agent::replay::ReplayImage,
     path: &Path,
 ) -> Result<(), TransferError> {
-    let (o, a) = (img.obs_dim, img.act_dim);
     for k in 0..img.len() {
-        let obs = &img.obs[k * o..(k + 1) * o];
-        let next = &img.next_obs[k * o..(k + 1) * o];
-        let act = &img.act[k * a..(k + 1) * a];
+        // `get` reads the terminal flag as a bool; the check needs the byte as stored.
+        let (obs, act, reward, next, _) = img.get(k);
         let terminal = u32::from(img.terminal[k]);
         let demo = match img.demo[k] {
             0 | 1 => Ok(()),
             _ => Err(("demo", colav_shm_types::Rejection::Flag)),
         };
-        colav_shm_types::transition(obs, act, img.reward[k], next, terminal).and(demo).map_err(
+        colav_shm_types::transition(obs, act, reward, next, terminal).and(demo).map_err(
             |(field, why)| TransferError::Transition {
                 path: path.display().to_string(),
                 row: k,
