@@ -1,8 +1,9 @@
 //! What arrives from the actors: transition batches (each inserted exactly once, in sequence
-//! per actor process), episode summaries (metrics rows, up to the run's episode budget), and
-//! goodbyes (an actor's last word, after all its batches).
+//! per actor process), episode summaries (metrics rows, up to the run's episode budget, each
+//! once its process has delivered the transitions it claims), and goodbyes (an actor's last
+//! word, after all its batches).
 
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 
 use colav_agent::replay::Replay;
 use colav_run::{EpisodeRow, Metrics};
@@ -41,6 +42,9 @@ pub struct Delivery {
     pub refused: u64,
     /// Episodes reported.
     pub episodes: u64,
+    /// Episode summaries waiting for the transitions they claim (`transitions_sent`) to be
+    /// delivered; at the run's end, those still waiting are refused as `unbacked`.
+    pub held: u64,
     /// Lowest and highest policy version seen in its batches.
     pub versions: (u64, u64),
     /// It said goodbye.
@@ -48,6 +52,10 @@ pub struct Delivery {
     /// The sequence number its next batch should carry.
     #[serde(skip)]
     next_seq: u64,
+    /// Transitions of its batches taken in sequence, refused ones included: what its episode
+    /// summaries' `transitions_sent` is held against.
+    #[serde(skip)]
+    delivered: u64,
 }
 
 /// An actor process: its id and generation.
@@ -84,6 +92,8 @@ pub struct Ingest {
     budget: u64,
     admit: Admission,
     rejected: BTreeMap<Rejection, u64>,
+    /// Per process, in order, the summaries whose transitions have not all come yet.
+    held: BTreeMap<Process, VecDeque<EpisodeSummary>>,
     lag_sum: f64,
     lag_n: u64,
 }
@@ -94,11 +104,16 @@ impl Ingest {
         Self { budget, admit, ..Self::default() }
     }
 
-    /// Payloads refused, per cause (`learner.json`): every cause, zeros included.
+    /// Payloads refused, per cause (`learner.json`): every cause, zeros included; the episode
+    /// summaries still held count as `unbacked`.
     pub fn rejected(&self) -> BTreeMap<String, u64> {
+        let held = self.held.values().map(|q| q.len() as u64).sum::<u64>();
         Rejection::ALL
             .iter()
-            .map(|r| (r.name().to_string(), self.rejected.get(r).copied().unwrap_or(0)))
+            .map(|r| {
+                let n = self.rejected.get(r).copied().unwrap_or(0);
+                (r.name().to_string(), n + if *r == Rejection::Unbacked { held } else { 0 })
+            })
             .collect()
     }
 
@@ -172,6 +187,7 @@ impl Ingest {
             );
         }
         *expect = b.seq + 1;
+        d.delivered += (b.count as u64).min(colav_shm_types::BATCH as u64);
         if let Err(why) = check {
             d.refused += 1;
             self.reject(why, "batch", b.actor_id, b.generation);
@@ -249,6 +265,7 @@ impl Ingest {
         links: &mut Links<'_>,
         metrics: &mut Metrics,
     ) -> Result<(), LearnerError> {
+        self.release(metrics)?;
         let ports = links.ports;
         while let Some(s) =
             ports.episodes.receive().map_err(port_err(&ports.run_id, "receiving episodes"))?
@@ -282,8 +299,36 @@ impl Ingest {
             self.reject(Rejection::Transport, "episode summary", e.actor_id, e.generation as u64);
             return Ok(());
         }
-        // Its batches may still wait in their queue, held back by the rate limiter.
-        self.delivery.entry((e.actor_id, e.generation as u64)).or_default().episodes += 1;
+        // Its batches may still wait in their queue, held back by the rate limiter: it counts
+        // once they are in, so that summaries without transitions cannot end a run.
+        let p = (e.actor_id, e.generation as u64);
+        let d = self.delivery.entry(p).or_default();
+        d.episodes += 1;
+        let queue = self.held.entry(p).or_default();
+        if queue.is_empty() && e.transitions_sent <= d.delivered {
+            return self.record(e, metrics);
+        }
+        d.held += 1;
+        queue.push_back(*e);
+        Ok(())
+    }
+
+    /// The held summaries whose transitions have come since, in order per process.
+    fn release(&mut self, metrics: &mut Metrics) -> Result<(), LearnerError> {
+        let mut ready = Vec::new();
+        for (p, queue) in &mut self.held {
+            let d = self.delivery.get_mut(p).expect("a held summary's process is booked");
+            while queue.front().is_some_and(|e| e.transitions_sent <= d.delivered) {
+                ready.extend(queue.pop_front());
+                d.held -= 1;
+            }
+        }
+        self.held.retain(|_, q| !q.is_empty());
+        ready.iter().try_for_each(|e| self.record(e, metrics))
+    }
+
+    /// Summary `e` as a metrics row, within the budget.
+    fn record(&mut self, e: &EpisodeSummary, metrics: &mut Metrics) -> Result<(), LearnerError> {
         if self.episodes >= self.budget {
             return Ok(());
         }
@@ -492,5 +537,38 @@ mod tests {
         assert_eq!(i.episodes, 1);
         let rej = i.rejected();
         assert_eq!(rej.values().sum::<u64>(), 4, "{rej:?}");
+    }
+
+    #[test]
+    fn a_summary_counts_once_its_transitions_are_in_and_never_without_them() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut metrics = Metrics::create(&dir.path().join("metrics.csv")).unwrap();
+        let (mut i, mut r) = (ingest(), replay());
+        let local = Transport::SharedMemory;
+        let e =
+            |n| EpisodeSummary { actor_id: 0, steps: 8, transitions_sent: n, ..Default::default() };
+        // Ahead of its batches (held back by the rate limiter): waits for them.
+        i.episode(&e(8), local, &mut metrics).unwrap();
+        assert_eq!((i.episodes, i.delivery()["0.0"].held), (0, 1));
+        i.insert(&batch(0, 0), local, &mut r, 1.0, 0);
+        i.release(&mut metrics).unwrap();
+        assert_eq!(i.episodes, 0, "4 of its 8 transitions are in");
+        i.insert(&batch(0, 1), local, &mut r, 1.0, 0);
+        i.release(&mut metrics).unwrap();
+        assert_eq!((i.episodes, i.delivery()["0.0"].held), (1, 0));
+        // A refused batch was delivered too: its episode is not held for ever.
+        let mut bad = batch(0, 2);
+        bad.transitions[0].reward = f32::NAN;
+        i.insert(&bad, local, &mut r, 1.0, 0);
+        i.episode(&e(12), local, &mut metrics).unwrap();
+        assert_eq!(i.episodes, 2);
+        // Summaries of a generation that sent no batch: never counted, refused at the end.
+        for k in 0..200 {
+            let forged = EpisodeSummary { generation: 80, episode: k, ..e(360 * (k + 1)) };
+            i.episode(&forged, local, &mut metrics).unwrap();
+        }
+        i.release(&mut metrics).unwrap();
+        assert_eq!(i.episodes, 2);
+        assert_eq!((i.delivery()["0.80"].held, i.rejected()["unbacked"]), (200, 200));
     }
 }

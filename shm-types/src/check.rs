@@ -28,11 +28,14 @@ pub enum Rejection {
     /// share a counter.
     #[error("an actor process the other transport carries")]
     Transport,
+    /// An episode summary whose process never delivered the transitions it claims.
+    #[error("an episode summary without its transitions")]
+    Unbacked,
 }
 
 impl Rejection {
     /// Every cause, in the order `learner.json` lists them.
-    pub const ALL: [Rejection; 7] = [
+    pub const ALL: [Rejection; 8] = [
         Rejection::Count,
         Rejection::NonFinite,
         Rejection::OutOfRange,
@@ -40,6 +43,7 @@ impl Rejection {
         Rejection::Actor,
         Rejection::Sequence,
         Rejection::Transport,
+        Rejection::Unbacked,
     ];
 
     /// Its name in `learner.json`.
@@ -52,6 +56,7 @@ impl Rejection {
             Rejection::Actor => "actor",
             Rejection::Sequence => "sequence",
             Rejection::Transport => "transport",
+            Rejection::Unbacked => "unbacked",
         }
     }
 }
