@@ -21,10 +21,11 @@
 # goodbye, the model and checkpoint are saved, and the run exits 130, marked interrupted and not
 # evaluated. An actor that dies is restarted; the learner dying ends the run with its status.
 # --listen also takes actors from other hosts over Zenoh; --remote-actors M of them (ids N to
-# N+M-1) count toward the run's goodbyes: start them there with scripts/remote-actors.sh, whose
-# command line this prints. The run gets its own credentials and TLS certificates
-# (scripts/remote-credentials.sh: RUN/remote/learner and RUN/remote/actor) and listens on TLS:
-# only actors that prove them may connect; copy RUN/remote/actor to the other hosts. Actors
+# N+M-1, at least 1) count toward the run's goodbyes: start them there with
+# scripts/remote-actors.sh, whose command line this prints. The run gets its own TLS certificates
+# and one credential per remote actor (scripts/remote-credentials.sh: RUN/remote/learner and
+# RUN/remote/actor-K) and listens on TLS: actor K connects only with RUN/remote/actor-K, and may
+# send only as actor K; copy each folder to the host that runs that actor. Actors
 # check that the learner's certificate names the address they connect to: ADDR, or for a
 # wildcard (0.0.0.0, [::]) this host's names and addresses; --learner-name adds one (a name or
 # address the actors reach this host by through a relay, NAT or DNS).
@@ -32,9 +33,9 @@
 set -euo pipefail
 cd "$(dirname "$0")"
 
-actors="" run="" resume="" evaluate=1 listen="" remote=0 insecure=0
+actors="" run="" resume="" evaluate=1 listen="" remote="" insecure=0
 cfg_args=() learner_args=() init_args=() episodes=() names=()
-usage() { sed -n '2,27p' "$0" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,30p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --actors|--setting|--episodes|--seed|--config|--set|--run|--max-seconds|--init-model|\
@@ -76,11 +77,14 @@ if [ -n "$resume" ]; then
   learner_args+=(--resume)
   actors="${actors:-$(sed -n 's/^count = //p' "$run/config.toml" | head -1)}"
 fi
-actors="${actors:-2}"
+actors="${actors:-2}" remote="${remote:-0}"
 case "$actors" in ''|*[!0-9]*|0) echo "launch.sh: --actors must be a positive number" >&2; exit 2 ;; esac
 case "$remote" in ''|*[!0-9]*) echo "launch.sh: --remote-actors must be a number" >&2; exit 2 ;; esac
 if [ ${#names[@]} -gt 0 ] && [ -z "$listen" ]; then
   echo "launch.sh: --learner-name names this host in the certificate of a run that listens (--listen)" >&2; exit 2
+fi
+if [ "$remote" = 0 ] && [ -n "$listen" ] && [ -z "$resume" ]; then
+  echo "launch.sh: --listen takes remote actors: say how many with --remote-actors M (each gets its own credentials)" >&2; exit 2
 fi
 if [ "$remote" -gt 0 ] && [ -z "$listen" ]; then
   echo "launch.sh: --remote-actors needs --listen tcp/ADDR:PORT for them to connect to" >&2; exit 2
@@ -115,7 +119,7 @@ fi
 if [ -n "$listen" ] && [ "$insecure" = 0 ] && [ -z "$resume" ]; then
   creds="$(mktemp -d)"
   trap 'rm -rf "$creds"' EXIT
-  scripts/remote-credentials.sh "$creds/remote" "${names[@]}"
+  scripts/remote-credentials.sh "$creds/remote" --first-id "$actors" --actors "$remote" "${names[@]}"
   listen="tls/${listen#*/}"
   creds_args=(--set "transport.listen=$listen" --set "transport.credentials=$creds/remote/learner/credentials")
 fi
@@ -142,10 +146,10 @@ echo "run $run_id in $run ($actors actors)"
 if [ -n "$listen" ]; then
   secret="$(sed -n 's/^credentials = "\(.*\)"$/\1/p' "$run/config.toml")"
   if [ -n "$secret" ]; then
-    access="$(dirname "$(dirname "$secret")")/actor"
-    echo "remote actors: copy the folder $access to each other host (it admits them), then there: scripts/remote-actors.sh --connect ${listen%%/*}/$host:${listen##*:} --run-id $run_id --first-id $actors --actors ${remote:-1} --credentials $access/credentials"
+    access="$(dirname "$(dirname "$secret")")"
+    echo "remote actors (ids $actors to $((actors + remote - 1))): copy $access/actor-K of each id K to the host that runs actor K, at the same path (each folder admits its one actor and no other), then there: scripts/remote-actors.sh --connect ${listen%%/*}/$host:${listen##*:} --run-id $run_id --first-id $actors --actors $remote --credentials $access"
   else
-    echo "remote actors (no credentials: anyone who reaches the port is let in): on each other host, scripts/remote-actors.sh --connect tcp/$host:${listen##*:} --run-id $run_id --first-id $actors --actors ${remote:-1}"
+    echo "remote actors (no credentials: anyone who reaches the port is let in): on each other host, scripts/remote-actors.sh --connect tcp/$host:${listen##*:} --run-id $run_id --first-id $actors --actors $remote"
   fi
 fi
 

@@ -2,17 +2,18 @@
 # Runs actors on this host for a learner on another (./launch.sh --listen there), over Zenoh.
 #
 #   scripts/remote-actors.sh --connect tls/HOST:PORT --run-id ID [--actors M] [--first-id K]
-#                            [--credentials FILE] [--set section.key=value ...] [--logs DIR]
+#                            [--credentials DIR] [--set section.key=value ...] [--logs DIR]
 #
 # Actor ids K..K+M-1 (launch.sh prints the command with the ids it expects); each takes the
 # learner's configuration, with --set on top. An actor that fails is restarted as a new
 # generation; one that the learner stopped, or that found it gone (status 3), stays stopped.
 # Ctrl-C stops them all, each saying goodbye first. Their logs go to DIR (runs/remote-ID).
-# --credentials names the run's credentials file (launch.sh --listen prints where it is).
+# --credentials names a folder holding actor-K/ for each id K run here: the folders that
+# launch.sh --listen made in RUN/remote (it prints where), each of which admits its one actor.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-connect="" run_id="" actors=1 first=0 sets=() logs="" creds=()
-usage() { sed -n '2,11p' "$0" | sed 's/^# \{0,1\}//'; }
+connect="" run_id="" actors=1 first=0 sets=() logs="" creds=""
+usage() { sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --connect) connect="$2"; shift 2 ;;
@@ -21,7 +22,7 @@ while [ $# -gt 0 ]; do
     --first-id) first="$2"; shift 2 ;;
     --set) sets+=(--set "$2"); shift 2 ;;
     --logs) logs="$2"; shift 2 ;;
-    --credentials) creds=(--credentials "$2"); shift 2 ;;
+    --credentials) creds="$2"; shift 2 ;;
     -h|--help) usage; exit 0 ;;
     *) echo "remote-actors.sh: unknown option '$1'" >&2; usage >&2; exit 2 ;;
   esac
@@ -30,6 +31,12 @@ done
 for v in "$actors" "$first"; do
   case "$v" in ''|*[!0-9]*) echo "remote-actors.sh: --actors and --first-id must be numbers" >&2; exit 2 ;; esac
 done
+last=$((first + actors - 1))
+if [ -n "$creds" ]; then
+  for ((i = first; i <= last; i++)); do
+    [ -f "$creds/actor-$i/credentials" ] || { echo "remote-actors.sh: $creds/actor-$i/credentials is missing: copy RUN/remote/actor-$i from the learner's host" >&2; exit 2; }
+  done
+fi
 if [ -n "${COLAV_BIN:-}" ]; then
   bin="$COLAV_BIN"
 else
@@ -40,13 +47,13 @@ logs="${logs:-runs/remote-$run_id}"
 mkdir -p "$logs"
 declare -a pids gens done_
 start_actor() {
-  local i=$1
-  "$bin" actor --run-id "$run_id" --actor-id "$i" --generation "${gens[$i]}" --connect "$connect" "${creds[@]}" "${sets[@]}" \
+  local i=$1 own=()
+  [ -n "$creds" ] && own=(--credentials "$creds/actor-$i/credentials")
+  "$bin" actor --run-id "$run_id" --actor-id "$i" --generation "${gens[$i]}" --connect "$connect" "${own[@]}" "${sets[@]}" \
     >> "$logs/actor-$i.log" 2>&1 &
   pids[$i]=$!
 }
 trap 'for p in "${pids[@]}"; do kill -TERM "$p" 2>/dev/null || true; done; wait; exit 130' INT TERM
-last=$((first + actors - 1))
 for ((i = first; i <= last; i++)); do gens[$i]=0; start_actor "$i"; done
 echo "$actors actors ($first..$last) for run $run_id at $connect; logs in $logs"
 running=$actors

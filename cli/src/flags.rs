@@ -374,8 +374,9 @@ pub(crate) struct ActorArgs {
     /// its own).
     #[arg(long, value_name = "PID")]
     pub(crate) die_with_parent: Option<u32>,
-    /// With --connect: the run's credentials file (one line user:password), copied from the
-    /// learner's run directory (launch.sh --listen writes it there and prints where).
+    /// With --connect: this actor's credentials file (one line colav-actor-ID:password, ID
+    /// this actor's --actor-id), RUN/remote/actor-ID/credentials copied from the learner's run
+    /// directory (launch.sh --listen writes it there and prints where).
     #[arg(long, value_name = "FILE", requires = "connect")]
     pub(crate) credentials: Option<PathBuf>,
     /// This actor's index (its seeds and noise scale follow from it).

@@ -104,7 +104,14 @@ pub(crate) fn actor(args: ActorArgs) -> Result<()> {
                 Some(p) => Some(colav_remote::Credentials::read(p)?),
                 None => None,
             };
-            let docs = colav_remote::fetch(&args.run_id, endpoint, names, wait, creds.as_ref())?;
+            let docs = colav_remote::fetch(
+                &args.run_id,
+                endpoint,
+                args.actor_id,
+                names,
+                wait,
+                creds.as_ref(),
+            )?;
             let base = match docs.get(1) {
                 Some(text) => Config::from_toml_str(text, &format!("the learner at {endpoint}"))?,
                 None => Config::default(),

@@ -439,7 +439,17 @@ fn preflight(opts: &LearnerOptions) -> Result<Start, LearnerError> {
     if cfg.env.kind != EnvKind::Comau {
         return Err(LearnerError::NotComau);
     }
-    colav_remote::Credentials::named(&cfg.transport.credentials)?;
+    let creds = colav_remote::Credentials::named(&cfg.transport.credentials)?;
+    if let Some(c) = creds
+        && let Some(id) = c.actors().into_iter().find(|&id| id >= cfg.actors.count)
+    {
+        let message = format!(
+            "they admit actor {id}, but the run's actor ids are 0 to {} (actors.count)",
+            cfg.actors.count.saturating_sub(1)
+        );
+        let path = c.path.display().to_string();
+        return Err(colav_remote::RemoteError::Credentials { path, message }.into());
+    }
     if opts.resume {
         let path = opts.run_dir.join(colav_run::CHECKPOINT);
         let ck = colav_train::checkpoint::load::<LearnerState>(&path, LEARNER_KIND)?;

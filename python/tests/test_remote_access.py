@@ -1,7 +1,8 @@
 """What a stranger with the official Zenoh client (eclipse-zenoh from PyPI) gets from a
-learner that listens for remote actors: nothing without the run's certificates and password,
-and with them (an authenticated actor) still no way to pose as the learner (docs/design.md
-§5.3). Loopback only, multicast scouting off."""
+learner that listens for remote actors: nothing without the run's certificates and an actor's
+password, and with them (an authenticated actor) still no way to pose as the learner, on any
+key expression, wildcards included (docs/design.md §5.3). Loopback only, multicast scouting
+off."""
 
 import json
 import os
@@ -79,7 +80,7 @@ def learner(colav_bin, tmp_path):
         deadline = time.monotonic() + 60
         while True:
             try:
-                open_session(endpoint, mine / "actor").close()
+                open_session(endpoint, mine / "actor-0").close()
                 break
             except zenoh.ZError:
                 assert p.poll() is None, (tmp_path / "learner.log").read_text()
@@ -97,15 +98,16 @@ def test_without_the_runs_certificates_and_password_no_session_opens(learner):
     with pytest.raises(zenoh.ZError):
         open_session(plain)  # plain TCP to the TLS port
     with pytest.raises(zenoh.ZError):
-        open_session(endpoint, other / "actor")  # another run's certificates and password
+        open_session(endpoint, other / "actor-0")  # another run's certificates and password
     with pytest.raises(zenoh.ZError):
-        open_session(endpoint, mine / "actor", password="0" * 32)  # the run's certificates
+        open_session(endpoint, mine / "actor-0", password="0" * 32)  # the run's certificates
     # The run's own actor files: the session opens and finds the learner and its config (the
     # learner declares them just after it listens).
-    s = open_session(endpoint, mine / "actor")
+    s = open_session(endpoint, mine / "actor-0")
     try:
         tokens = eventually(lambda: [str(r.ok.key_expr) for r in
-                                     s.liveliness().get("colav/**", timeout=2) if r.ok])
+                                     s.liveliness().get(f"colav/{run_id}/alive/learner",
+                                                        timeout=2) if r.ok])
         assert f"colav/{run_id}/alive/learner" in tokens
         docs = eventually(lambda: [r.ok.payload.to_string() for r in
                                    s.get(f"colav/{run_id}/doc/config", timeout=2) if r.ok])
@@ -116,23 +118,37 @@ def test_without_the_runs_certificates_and_password_no_session_opens(learner):
 
 def test_an_authenticated_actor_cannot_send_what_only_the_learner_sends(learner):
     run_id, endpoint, mine, _ = learner
-    forger, watcher = open_session(endpoint, mine / "actor"), open_session(endpoint, mine / "actor")
+    k = f"colav/{run_id}"
+    forger, watcher = (open_session(endpoint, mine / "actor-0"),
+                       open_session(endpoint, mine / "actor-0"))
     try:
-        keys = [f"colav/{run_id}/{k}" for k in ("weights", "control", "ack/0/0", "probe")]
-        subs = {k: watcher.declare_subscriber(k) for k in keys}
-        forger.declare_queryable(f"colav/{run_id}/doc/forged", lambda q: q.reply(q.key_expr, "x"))
+        keys = [f"{k}/weights", f"{k}/control", f"{k}/ack/0/0"]
+        subs = {key: watcher.declare_subscriber(key) for key in keys}
+        forger.declare_queryable(f"{k}/doc/forged", lambda q: q.reply(q.key_expr, "x"))
         time.sleep(1.0)
         forged = b"forged by an actor" * 4
-        for k in keys:
-            forger.put(k, forged)
-        time.sleep(1.0)
-        # The learner publishes weights and control of its own: what counts is whether the
-        # forged payload arrived.
-        got = {k: forged in drain(subs[k]) for k in keys}
-        # The probe (a key actors may use) arrives: the watcher would have seen the others.
-        assert got == {keys[0]: False, keys[1]: False, keys[2]: False, keys[3]: True}, got
-        forged = [r for r in watcher.get(f"colav/{run_id}/doc/forged", timeout=2) if r.ok]
-        assert forged == [], "an actor's queryable answered"
+        wildcards = [f"{k}/*", f"{k}/**", "colav/**", "**", f"{k}/weight$*",
+                     "colav/*/control", f"{k}/$*trol"]
+        for key in keys + wildcards:
+            forger.put(key, forged)
+        time.sleep(1.5)
+        got = {key: drain(subs[key]) for key in keys}
+        # The learner's own heartbeat reaches the watcher (every 0.1 s): its subscription works,
+        # so a forged payload would have been seen.
+        assert len(got[f"{k}/control"]) > 3, got
+        assert [key for key in keys if forged in got[key]] == [], got
+        answers = [r for r in watcher.get(f"{k}/doc/forged", timeout=2) if r.ok]
+        assert answers == [], "an actor's queryable answered"
+        # Nor may it listen where it was not given: another actor's acks, everything (a
+        # session of its own, since a session hands what it was let receive to every local
+        # subscriber that matches).
+        spy = open_session(endpoint, mine / "actor-0")
+        try:
+            subs = [spy.declare_subscriber(key) for key in (f"{k}/ack/1/0", f"{k}/**")]
+            time.sleep(1.0)
+            assert [drain(s) for s in subs] == [[], []]
+        finally:
+            spy.close()
     finally:
         forger.close()
         watcher.close()

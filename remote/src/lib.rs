@@ -3,7 +3,9 @@
 //!
 //! The learner listens as a Zenoh router; remote actors connect as clients (multicast and
 //! gossip scouting off: explicit endpoints only). Every key starts with `colav/<run id>/`, so
-//! two runs on one router exchange nothing.
+//! two runs on one router exchange nothing; what an actor sends is under `…/actor/<id>/`, so
+//! that the access control of [`auth`] can confine each actor's credentials to its own keys,
+//! and the learner refuses a payload whose actor id is not its key's.
 //!
 //! Exactly once across a broken link: an actor keeps each batch until the learner acknowledges
 //! it, sends at most `window` batches beyond what the learner has taken in (the link's flow
@@ -17,7 +19,7 @@
 mod auth;
 pub mod wire;
 
-pub use auth::{Credentials, MIN_PASSWORD};
+pub use auth::{ACTOR_USER, Credentials, MIN_PASSWORD, actor_user};
 
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::sync::{Arc, Mutex};
@@ -107,14 +109,22 @@ fn zerr<'a, E: std::fmt::Display>(
 pub const RESEND_AFTER: Duration = Duration::from_secs(1);
 
 /// The keys of a run.
-struct Keys(String);
+pub(crate) struct Keys(String);
 
 impl Keys {
-    fn new(run_id: &str) -> Self {
+    pub(crate) fn new(run_id: &str) -> Self {
         Self(format!("colav/{run_id}"))
     }
-    fn key(&self, what: &str) -> String {
+    pub(crate) fn key(&self, what: &str) -> String {
         format!("{}/{what}", self.0)
+    }
+    /// What actor `id` sends: its `transitions`, `episodes` and `goodbye`.
+    pub(crate) fn actor(&self, id: u32, what: &str) -> String {
+        format!("{}/actor/{id}/{what}", self.0)
+    }
+    /// Every actor's `what`, for the learner's subscribers.
+    pub(crate) fn actors(&self, what: &str) -> String {
+        format!("{}/actor/*/{what}", self.0)
     }
     fn ack(&self, (actor, generation): Process) -> String {
         format!("{}/ack/{actor}/{generation}", self.0)
@@ -127,6 +137,13 @@ impl Keys {
 /// An actor process: its id and generation.
 pub type Process = (u32, u64);
 
+/// The actor id of a key `…/actor/<id>/<what>`.
+fn sender_of(key: &str) -> Option<u32> {
+    let mut parts = key.rsplit('/');
+    parts.next()?;
+    parts.next()?.parse().ok()
+}
+
 /// The process of a presence token's key (`…/alive/actor/<id>/<generation>`).
 fn process_of(key: &str) -> Option<Process> {
     let mut parts = key.rsplit('/');
@@ -134,32 +151,38 @@ fn process_of(key: &str) -> Option<Process> {
     Some((parts.next()?.parse().ok()?, generation))
 }
 
-/// The Zenoh configuration of one side: a router that listens on `listen`, or a client that
-/// connects to `connect` (waiting up to `connect_timeout` for it at the start, and connecting
-/// again, for as long as it runs, after a broken link).
+/// Which side a Zenoh configuration is for.
+enum Side<'a> {
+    /// The learner's router, listening on the endpoint.
+    Listen(&'a str),
+    /// Actor `actor`'s client, connecting to the endpoint (waiting up to `timeout` for it at
+    /// the start, and connecting again, for as long as it runs, after a broken link).
+    Connect { endpoint: &'a str, timeout: Duration, actor: u32 },
+}
+
+/// The Zenoh configuration of one side.
 fn config(
     run_id: &str,
-    listen: Option<&str>,
-    connect: Option<(&str, Duration)>,
+    side: Side<'_>,
     creds: Option<&Credentials>,
 ) -> Result<zenoh::Config, RemoteError> {
     let mut c = zenoh::Config::default();
-    if let Some(creds) = creds {
-        let r = if listen.is_some() {
-            auth::router(&mut c, run_id, creds)
-        } else {
-            auth::client(&mut c, creds)
-        };
-        r.map_err(|message| RemoteError::Zenoh {
-            run_id: run_id.to_string(),
-            what: "configuring Zenoh's authentication".into(),
-            message,
-        })?;
+    match (&side, creds) {
+        (Side::Listen(_), Some(creds)) => {
+            auth::router(&mut c, run_id, creds).map_err(|message| RemoteError::Zenoh {
+                run_id: run_id.to_string(),
+                what: "configuring Zenoh's authentication".into(),
+                message,
+            })?
+        }
+        (Side::Connect { actor, .. }, Some(creds)) => auth::client(&mut c, creds, *actor)?,
+        (_, None) => {}
     }
+    let listen = matches!(side, Side::Listen(_));
     let mut set = |key: &str, value: String| {
         c.insert_json5(key, &value).map_err(zerr(run_id, &format!("configuring Zenoh ({key})")))
     };
-    set("mode", if listen.is_some() { "\"router\"" } else { "\"client\"" }.into())?;
+    set("mode", if listen { "\"router\"" } else { "\"client\"" }.into())?;
     set("scouting/multicast/enabled", "false".into())?;
     set("scouting/gossip/enabled", "false".into())?;
     // Zenoh closes a link whose blocking sends waited 5 s; a link that is down for that long
@@ -170,12 +193,12 @@ fn config(
     // grown): with Zenoh's 10 s lease such a session expired although the link was up again.
     // 30 s keeps it; a peer that dies without closing its socket is noticed that much later.
     set("transport/link/tx/lease", "30000".into())?;
-    if let Some(l) = listen {
-        set("listen/endpoints", format!("[\"{l}\"]"))?;
-    }
-    if let Some((e, timeout)) = connect {
-        set("connect/endpoints", format!("[\"{e}\"]"))?;
-        set("connect/timeout_ms", timeout.as_millis().to_string())?;
+    match side {
+        Side::Listen(l) => set("listen/endpoints", format!("[\"{l}\"]"))?,
+        Side::Connect { endpoint, timeout, .. } => {
+            set("connect/endpoints", format!("[\"{endpoint}\"]"))?;
+            set("connect/timeout_ms", timeout.as_millis().to_string())?;
+        }
     }
     Ok(c)
 }
@@ -210,6 +233,9 @@ pub struct LinkStats {
     pub dropped_repeats: u64,
     /// Messages that did not decode.
     pub malformed: u64,
+    /// Payloads whose actor id is not the one of the key they came under (which the access
+    /// control confines to that actor's credentials): dropped.
+    pub misattributed: u64,
 }
 
 /// The learner's side: a Zenoh router on the listen endpoint.
@@ -246,7 +272,7 @@ impl LearnerLink {
     ) -> Result<Self, RemoteError> {
         let keys = Keys::new(run_id);
         let what = format!("listening on {endpoint}");
-        let session = zenoh::open(config(run_id, Some(endpoint), None, creds)?)
+        let session = zenoh::open(config(run_id, Side::Listen(endpoint), creds)?)
             .wait()
             .map_err(zerr(run_id, &what))?;
         let fifo = |key: String, what: &str| {
@@ -256,8 +282,8 @@ impl LearnerLink {
                 .wait()
                 .map_err(zerr(run_id, what))
         };
-        let transitions = fifo(keys.key("transitions"), "subscribing to transitions")?;
-        let episodes = fifo(keys.key("episodes"), "subscribing to episodes")?;
+        let transitions = fifo(keys.actors("transitions"), "subscribing to transitions")?;
+        let episodes = fifo(keys.actors("episodes"), "subscribing to episodes")?;
         let actors = session
             .liveliness()
             .declare_subscriber(keys.key("alive/actor/**"))
@@ -287,10 +313,15 @@ impl LearnerLink {
         let said = goodbyes.clone();
         // A goodbye is a query, so that the actor knows it arrived before it goes.
         let goodbye_q = session
-            .declare_queryable(keys.key("goodbye"))
+            .declare_queryable(keys.actors("goodbye"))
             .callback(move |q| {
                 let bytes = q.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
+                let sender = sender_of(q.key_expr().as_str());
                 match wire::decode_goodbye(&bytes) {
+                    Ok(g) if Some(g.actor_id) != sender => {
+                        tracing::warn!(actor = g.actor_id, key = %q.key_expr(), "a goodbye under another actor's key refused");
+                        let _ = q.reply_err("not this key's actor").wait();
+                    }
                     Ok(g) => {
                         said.lock().expect("the goodbye lock").push(g);
                         let _ = q.reply(q.key_expr().clone(), "ok").wait();
@@ -366,9 +397,10 @@ impl LearnerLink {
         let mut arrived = BTreeSet::new();
         while let Ok(Some(s)) = self.transitions.try_recv() {
             match wire::decode_batch(&s.payload().to_bytes()) {
-                Ok(b) => {
+                Ok(b) if self.own(&s, b.actor_id) => {
                     arrived.insert(self.arrived(b));
                 }
+                Ok(_) => {}
                 Err(e) => self.malformed(&e),
             }
         }
@@ -389,6 +421,25 @@ impl LearnerLink {
             tracing::debug!(actor = p.0, generation = p.1, seq = b.seq, "repeat dropped");
         }
         p
+    }
+
+    /// Whether a payload of actor `actor` came under that actor's key; counted and logged
+    /// when not.
+    fn own(&mut self, s: &Sample, actor: u32) -> bool {
+        let key = s.key_expr().as_str();
+        if sender_of(key) == Some(actor) {
+            return true;
+        }
+        self.stats.misattributed += 1;
+        if self.stats.misattributed == 1 || self.stats.misattributed.is_multiple_of(1000) {
+            tracing::warn!(
+                actor,
+                key,
+                n = self.stats.misattributed,
+                "a payload under another actor's key dropped"
+            );
+        }
+        false
     }
 
     fn malformed(&mut self, e: &WireError) {
@@ -463,7 +514,8 @@ impl LearnerLink {
     pub fn take_episodes(&mut self, mut take: impl FnMut(EpisodeSummary)) {
         while let Ok(Some(s)) = self.episodes.try_recv() {
             match wire::decode_episode(&s.payload().to_bytes()) {
-                Ok(e) => take(e),
+                Ok(e) if self.own(&s, e.actor_id) => take(e),
+                Ok(_) => {}
                 Err(e) => self.malformed(&e),
             }
         }
@@ -515,15 +567,17 @@ impl LearnerLink {
 
 /// Documents `names` that the learner of run `run_id` at `endpoint` serves (its configuration,
 /// say, so that a remote actor has no copy of the file to keep in step), in order, over one
-/// session, waiting up to `timeout` for them all.
+/// session of actor `actor`, waiting up to `timeout` for them all.
 pub fn fetch(
     run_id: &str,
     endpoint: &str,
+    actor: u32,
     names: &[&str],
     timeout: Duration,
     creds: Option<&Credentials>,
 ) -> Result<Vec<String>, RemoteError> {
-    let session = zenoh::open(config(run_id, None, Some((endpoint, timeout)), creds)?)
+    let side = Side::Connect { endpoint, timeout, actor };
+    let session = zenoh::open(config(run_id, side, creds)?)
         .wait()
         .map_err(no_learner(run_id, endpoint, timeout))?;
     let start = Instant::now();
@@ -558,6 +612,7 @@ pub fn fetch(
 /// A remote actor's side: a Zenoh client of the learner's router.
 pub struct ActorLink {
     run_id: String,
+    id: u32,
     keys: Keys,
     session: zenoh::Session,
     batches: Publisher<'static>,
@@ -611,15 +666,17 @@ impl ActorLink {
         creds: Option<&Credentials>,
     ) -> Result<Self, RemoteError> {
         let keys = Keys::new(run_id);
-        let session = zenoh::open(config(run_id, None, Some((endpoint, timeout)), creds)?)
+        let side = Side::Connect { endpoint, timeout, actor: process.0 };
+        let session = zenoh::open(config(run_id, side, creds)?)
             .wait()
             .map_err(no_learner(run_id, endpoint, timeout))?;
         // A full queue waits, never drops: the default (Drop) would lose data silently.
         let block = CongestionControl::Block;
+        let (id, transitions) = (process.0, "the transition sender");
         let batches =
-            publisher(&session, run_id, keys.key("transitions"), block, "the transition sender")?;
+            publisher(&session, run_id, keys.actor(id, "transitions"), block, transitions)?;
         let episodes =
-            publisher(&session, run_id, keys.key("episodes"), block, "the episode sender")?;
+            publisher(&session, run_id, keys.actor(id, "episodes"), block, "the episode sender")?;
         let latest = |key: String, what: &str| {
             session
                 .declare_subscriber(key)
@@ -644,6 +701,7 @@ impl ActorLink {
             .map_err(zerr(run_id, "declaring the actor's presence"))?;
         Ok(Self {
             run_id: run_id.to_string(),
+            id,
             keys,
             batches,
             episodes,
@@ -811,7 +869,7 @@ impl ActorLink {
     pub fn goodbye(&self, g: &Goodbye, timeout: Duration) -> Result<bool, RemoteError> {
         let replies = self
             .session
-            .get(self.keys.key("goodbye"))
+            .get(self.keys.actor(self.id, "goodbye"))
             .payload(wire::encode_goodbye(g))
             .timeout(timeout)
             .wait()

@@ -15,23 +15,30 @@ fn endpoint(ip: &str, port: u16) -> String {
     format!("tls/{ip}:{port}")
 }
 
-/// The run's credentials file in `dir` for `side` ("learner" or "actor"), with its TLS files
-/// beside it: made on first use by scripts/remote-credentials.sh, as launch.sh makes them,
-/// the learner's certificate naming its address and the relay's (the actors' side) that the
-/// slow-link test reaches it by.
-fn creds(dir: &Path, side: &str) -> String {
+/// The run's credentials file in `dir` for `side` ("learner" or "actor-K"), with its TLS files
+/// beside it: made for actors 0 to `actors - 1` on first use by scripts/remote-credentials.sh,
+/// as launch.sh makes them, the learner's certificate naming its address and the relay's (the
+/// actors' side) that the slow-link test reaches it by.
+fn creds(dir: &Path, side: &str, actors: u32) -> String {
     let access = dir.join("remote");
     if !access.exists() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
         let ok = std::process::Command::new(root.join("scripts/remote-credentials.sh"))
             .arg(&access)
-            .args([Hosts::LEARNER_IP, Hosts::ACTORS_IP])
+            .args(["--actors", &actors.to_string(), Hosts::LEARNER_IP, Hosts::ACTORS_IP])
             .status()
             .expect("scripts/remote-credentials.sh runs")
             .success();
         assert!(ok, "scripts/remote-credentials.sh made the run's credentials");
     }
     access.join(side).join("credentials").to_str().unwrap().to_string()
+}
+
+/// Actor `id`'s credentials file, made with the learner's.
+fn actor_creds(dir: &Path, id: u32) -> String {
+    let path = creds(dir, &format!("actor-{id}"), 0);
+    assert!(Path::new(&path).exists(), "the learner's credentials were made first");
+    path
 }
 
 /// The learner of run `id` in the learner's namespace, listening on `port` with the run's
@@ -46,7 +53,7 @@ fn remote_learner(
     extra: &[&str],
 ) -> Proc {
     let listen = endpoint(Hosts::LEARNER_IP, port);
-    let secret = format!("transport.credentials={}", creds(dir, "learner"));
+    let secret = format!("transport.credentials={}", creds(dir, "learner", actors));
     let mut more = vec!["--listen", &listen, "--set", &secret];
     more.extend_from_slice(extra);
     let args = learner_args(id, dir, actors, episodes, &more);
@@ -56,7 +63,7 @@ fn remote_learner(
 /// Actor `actor_id` of run `id` in the actors' namespace, connecting to `to` with the run's
 /// credentials.
 fn remote_actor(h: &Hosts, id: &str, dir: &Path, actor_id: u32, to: &str, extra: &[&str]) -> Proc {
-    let secret = creds(dir, "actor");
+    let secret = actor_creds(dir, actor_id);
     let mut more = vec!["--connect", to, "--credentials", &secret];
     more.extend_from_slice(extra);
     let args = actor_args(id, (actor_id, 0), None, &more);
@@ -158,7 +165,7 @@ fn remote_actors_over_a_slow_link_complete_and_report_their_policy_lag() {
     let t = Instant::now();
     // No configuration of its own: it acts as the learner's says (FAST's small network, which
     // the defaults would not fit).
-    let secret = creds(&dir, "actor");
+    let secret = actor_creds(&dir, 0);
     let args: Vec<String> =
         ["actor", "--run-id", &id, "--actor-id", "0", "--connect", &to, "--credentials", &secret]
             .map(String::from)
@@ -262,7 +269,7 @@ fn a_remote_actor_started_again_takes_a_new_generation_from_the_learner() {
     let mut l = remote_learner(&h, &id, &dir, 1, 12, PORT, &[]);
     let to = endpoint(Hosts::LEARNER_IP, PORT);
     // The same command twice, as a user restarting it would type it: --generation left out.
-    let secret = creds(&dir, "actor");
+    let secret = actor_creds(&dir, 0);
     let start = |log: &str| {
         let args: Vec<String> = [
             "actor",
