@@ -167,12 +167,16 @@ start_actor() {
 wait_gone() { for _ in $(seq 1 "$2"); do kill -0 "$1" 2>/dev/null || return 0; sleep 0.1; done; return 1; }
 
 # The learner tells the actors; they say goodbye and leave. Whatever is still up after that
-# is ended.
+# is ended with SIGKILL: nothing here may fail before it (set -e), whatever was not stopped.
 stop_all() {
-  [ -n "${learner:-}" ] && kill -TERM "$learner" 2>/dev/null || true
-  [ -n "${learner:-}" ] && wait_gone "$learner" 100
-  for p in "${pids[@]:-}"; do [ -n "$p" ] && { wait_gone "$p" 20 || kill -KILL "$p" 2>/dev/null || true; }; done
-  [ -n "${learner:-}" ] && kill -KILL "$learner" 2>/dev/null || true
+  if [ -n "${learner:-}" ]; then
+    kill -TERM "$learner" 2>/dev/null || true
+    wait_gone "$learner" 100 || true
+  fi
+  for p in "${pids[@]:-}"; do
+    if [ -n "$p" ]; then wait_gone "$p" 20 || kill -KILL "$p" 2>/dev/null || true; fi
+  done
+  if [ -n "${learner:-}" ]; then kill -KILL "$learner" 2>/dev/null || true; fi
   wait 2>/dev/null || true
   cleanup_domain
 }

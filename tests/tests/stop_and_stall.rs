@@ -1,5 +1,6 @@
 //! Stopping a run and surviving a slow learner, with real processes: SIGTERM to launch.sh, a
-//! learner that fails early, a learner stopped for 5 s (SIGSTOP) and continued.
+//! learner that ignores it, a learner that fails early, a learner stopped for 5 s (SIGSTOP)
+//! and continued.
 
 use std::path::Path;
 use std::process::Command;
@@ -83,6 +84,62 @@ fn sigterm_to_launch_sh_stops_everything_within_a_second() {
         "left: {:?}",
         colav_shm_types::domain_files(&id)
     );
+}
+
+/// A learner that ignores SIGTERM (hung, or spinning on a value the checks let by): launch.sh,
+/// stopped, ends it with SIGKILL after its grace period and leaves nothing running.
+#[test]
+fn a_learner_that_ignores_sigterm_is_killed_after_the_grace_period() {
+    let dir = RunDir::new("launch-deaf");
+    let run = dir.join("run");
+    // The real binary for every command but the learner's run, which ignores SIGTERM (an
+    // ignored signal stays ignored across exec) and records its pid.
+    let pid_file = dir.join("learner.pid");
+    let fake = dir.join("colav");
+    let script = format!(
+        "#!/bin/sh\nif [ \"$1\" = learner ] && ! printf '%s\\n' \"$@\" | grep -qx -- --check; then\n  trap '' TERM\n  echo $$ > {}\n  exec sleep 300\nfi\nexec {} \"$@\"\n",
+        pid_file.display(),
+        colav().display()
+    );
+    std::fs::write(&fake, script).unwrap();
+    Command::new("chmod").arg("755").arg(&fake).status().unwrap();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let mut launch = Command::new(root.join("launch.sh"))
+        .args(["--actors", "1", "--no-eval", "--run", run.to_str().unwrap()])
+        .args(FAST)
+        .env("COLAV_BIN", &fake)
+        .stdout(std::fs::File::create(dir.join("launch.out")).unwrap())
+        .stderr(std::fs::File::create(dir.join("launch.log")).unwrap())
+        .spawn()
+        .unwrap();
+    let started = eventually(Duration::from_secs(60), || pid_file.exists());
+    assert!(started, "the learner started: {:?}", std::fs::read_to_string(dir.join("launch.log")));
+    std::thread::sleep(Duration::from_millis(300));
+    let pid: u32 = std::fs::read_to_string(&pid_file).unwrap().trim().parse().unwrap();
+    let alive = |pid: u32| Path::new(&format!("/proc/{pid}")).exists() && !zombie(pid);
+    assert!(alive(pid));
+    signal(launch.id(), "-TERM");
+    let t = Instant::now();
+    let status = loop {
+        if let Some(s) = launch.try_wait().unwrap() {
+            break s;
+        }
+        assert!(t.elapsed() < Duration::from_secs(30), "launch.sh did not stop");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    eprintln!("launch.sh ended {:?} after SIGTERM", t.elapsed());
+    assert_eq!(status.code(), Some(130));
+    let gone = eventually(Duration::from_secs(2), || !alive(pid));
+    if !gone {
+        signal(pid, "-KILL");
+    }
+    assert!(gone, "the learner that ignored SIGTERM was left running");
+}
+
+/// Whether process `pid` has ended and waits for its parent to reap it.
+fn zombie(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat"))
+        .is_ok_and(|s| s.rsplit(')').next().is_some_and(|r| r.trim_start().starts_with('Z')))
 }
 
 #[test]
