@@ -359,3 +359,63 @@ fn launch_sh_with_remote_actors_from_another_host_runs_to_the_end() {
         assert_eq!(d["goodbye"], true, "{key}");
     }
 }
+
+/// NaN weights and undecodable control, put where only the learner should (a loopback
+/// learner needs no credentials, so nothing stops the forger): the real remote actor refuses
+/// them, keeps acting on the learner's weights, and delivers everything once.
+#[test]
+fn a_remote_actor_sent_nan_weights_and_garbage_control_goes_on_and_delivers_all() {
+    use zenoh::Wait;
+    let dir = RunDir::new("remote-distrust");
+    let id = run_id("distrust");
+    let at = format!("tcp/127.0.0.1:{}", 21_000 + std::process::id() % 20_000);
+    let listen = ["--listen", at.as_str()];
+    let mut l = colav_e2e::learner(&id, &dir, 1, 30, &[&listen[..], SLOW].concat());
+    let mut c = zenoh::Config::default();
+    for (k, v) in [
+        ("mode", "\"client\"".to_string()),
+        ("scouting/multicast/enabled", "false".into()),
+        ("connect/endpoints", format!("[\"{at}\"]")),
+        ("connect/timeout_ms", "30000".into()),
+    ] {
+        c.insert_json5(k, &v).unwrap();
+    }
+    let forger = zenoh::open(c).wait().unwrap();
+    let weights = forger.declare_subscriber(format!("colav/{id}/weights")).wait().unwrap();
+    let connect = ["--connect", at.as_str()];
+    let mut a = colav_e2e::actor(&id, &dir, (0, 0), None, &[&connect[..], SLOW].concat());
+    let (mut nan, mut forged) = (Vec::new(), 0);
+    let ended = loop {
+        if let Some(done) = a.wait_for(Duration::from_millis(20)) {
+            break done;
+        }
+        // The learner's newest broadcast, as NaN and a version ahead: the right shape.
+        while let Ok(Some(s)) = weights.try_recv() {
+            let bytes = s.payload().to_bytes();
+            let n = (bytes.len() - 32) / 4;
+            let mut params = vec![0f32; n];
+            if let Ok(mut h) = colav_remote::wire::decode_weights(&bytes, &mut params) {
+                h.version += 1_000_000;
+                nan = colav_remote::wire::encode_weights(&h, &vec![f32::NAN; n]);
+            }
+        }
+        if !nan.is_empty() {
+            forger.put(format!("colav/{id}/weights"), nan.clone()).wait().unwrap();
+            forger.put(format!("colav/{id}/control"), vec![7u8; 15]).wait().unwrap();
+            forged += 1;
+        }
+    };
+    let (code, out) = ended;
+    let said = log(&dir, "actor-0-0.log");
+    assert_eq!(code, 0, "the actor ran to the end: {said}");
+    assert!(forged > 20, "forged {forged} times");
+    assert!(said.contains("refused"), "it said what it refused: {said}");
+    let (lcode, _) = l.wait_for(Duration::from_secs(60)).expect("the learner ends");
+    assert_eq!(lcode, 0, "learner: {}", log(&dir, "learner.log"));
+    let s = learner_summary(&dir);
+    let d = &s["delivery"]["0.0"];
+    assert_eq!(d["transitions"], report(&out)["transitions"], "all it sent arrived");
+    assert_eq!((d["duplicates"].as_u64(), d["gaps"].as_u64()), (Some(0), Some(0)));
+    assert_eq!(s["rejected"]["non_finite"], 0, "it never acted on NaN weights");
+    assert_eq!(s["episodes"], 30);
+}
