@@ -368,7 +368,9 @@ fn a_remote_actor_sent_nan_weights_and_garbage_control_goes_on_and_delivers_all(
     use zenoh::Wait;
     let dir = RunDir::new("remote-distrust");
     let id = run_id("distrust");
-    let at = format!("tcp/127.0.0.1:{}", 21_000 + std::process::id() % 20_000);
+    // A port the kernel had free just now.
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let at = format!("tcp/127.0.0.1:{port}");
     let listen = ["--listen", at.as_str()];
     let mut l = colav_e2e::learner(&id, &dir, 1, 30, &[&listen[..], SLOW].concat());
     let mut c = zenoh::Config::default();
