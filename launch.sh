@@ -63,6 +63,20 @@ while [ $# -gt 0 ]; do
     *) echo "launch.sh: unknown option '$1'" >&2; usage >&2; exit 2 ;;
   esac
 done
+# COLAV_BIN names a colav binary to use as it is (the end-to-end tests pass their own build).
+# Actors on other hosts need Zenoh, which the default build leaves out (a quarter of a clean
+# build): --listen, or resuming a run that listens, builds with it.
+bin="${COLAV_BIN:-}"
+build() {
+  [ -n "${COLAV_BIN:-}" ] && return
+  if [ "$1" = remote ]; then
+    echo "building colav with remote actors (Zenoh, which single-host runs leave out)"
+    cargo build --release --quiet --bin colav --features colav-cli/remote
+  else
+    cargo build --release --quiet --bin colav
+  fi
+  bin="$PWD/target/release/colav"
+}
 if [ -n "$resume" ]; then
   if [ ${#cfg_args[@]} -gt 0 ] || [ ${#init_args[@]} -gt 0 ] || [ -n "$run" ]; then
     echo "launch.sh: --resume goes on with the run's own configuration; only --actors, --episodes, --max-seconds and --no-eval go with it" >&2
@@ -75,7 +89,9 @@ if [ -n "$resume" ]; then
   run="$resume"
   cfg_args=(--config "$run/config.toml")
   learner_args+=(--resume)
-  actors="${actors:-$(sed -n 's/^count = //p' "$run/config.toml" | head -1)}"
+  build local
+  if [ -n "$("$bin" config --config "$run/config.toml" --get transport.listen)" ]; then build remote; fi
+  actors="${actors:-$("$bin" config --config "$run/config.toml" --get actors.count)}"
 fi
 actors="${actors:-2}" remote="${remote:-0}"
 case "$actors" in ''|*[!0-9]*|0) echo "launch.sh: --actors must be a positive number" >&2; exit 2 ;; esac
@@ -96,12 +112,8 @@ for ((k = 0; k < ${#learner_args[@]}; k += 2)); do
   fi
 done
 
-# COLAV_BIN names a colav binary to use as it is (the end-to-end tests pass their own build).
-if [ -n "${COLAV_BIN:-}" ]; then
-  bin="$COLAV_BIN"
-else
-  cargo build --release --quiet --bin colav
-  bin="$PWD/target/release/colav"
+if [ -z "$bin" ]; then
+  if [ -n "$listen" ]; then build remote; else build local; fi
 fi
 run_id="$(date -u +%Y%m%d-%H%M%S)-$$"
 run="${run:-runs/$run_id}"
@@ -144,7 +156,7 @@ fi
 "$bin" config --run "$run" "${cfg_args[@]}" "${episodes[@]}" --set "actors.count=$((actors + remote))" "${creds_args[@]}"
 echo "run $run_id in $run ($actors actors)"
 if [ -n "$listen" ]; then
-  secret="$(sed -n 's/^credentials = "\(.*\)"$/\1/p' "$run/config.toml")"
+  secret="$("$bin" config --config "$run/config.toml" --get transport.credentials)"
   if [ -n "$secret" ]; then
     access="$(dirname "$(dirname "$secret")")"
     echo "remote actors (ids $actors to $((actors + remote - 1))): copy $access/actor-K of each id K to the host that runs actor K, at the same path (each folder admits its one actor and no other), then there: scripts/remote-actors.sh --connect ${listen%%/*}/$host:${listen##*:} --run-id $run_id --first-id $actors --actors $remote --credentials $access"

@@ -8,7 +8,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 [ "$(id -u)" = 0 ] || { echo "bench-transport-netns.sh: needs root for ip netns" >&2; exit 2; }
-cargo build --release --quiet --bin colav
+cargo build --release --quiet --bin colav --features colav-cli/remote
 bin="$PWD/target/release/colav"
 l="colav-bench-$$-l" a="colav-bench-$$-a"
 ip netns add "$l" && ip netns add "$a"

@@ -18,7 +18,8 @@ fi
 "$venv/bin/pip" install -q --disable-pip-version-check \
   gymnasium==1.4.0 numpy==2.4.6 pytest==9.2.0 maturin==1.16.0 eclipse-zenoh==1.10.0
 
-cargo build --locked --bin colav
+# With remote actors: test_remote_access.py attacks a listening learner.
+cargo build --locked --bin colav --features colav-cli/remote
 start=$(date +%s)
 # The venv's pinned maturin builds it (no download of a build environment per run), in the
 # dev profile that `cargo test` built: python/Cargo.toml aligns the shared crates' features,

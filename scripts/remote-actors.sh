@@ -40,7 +40,8 @@ fi
 if [ -n "${COLAV_BIN:-}" ]; then
   bin="$COLAV_BIN"
 else
-  cargo build --release --quiet --bin colav
+  echo "building colav with remote actors (Zenoh, which single-host runs leave out)"
+  cargo build --release --quiet --bin colav --features colav-cli/remote
   bin="$PWD/target/release/colav"
 fi
 logs="${logs:-runs/remote-$run_id}"

@@ -16,7 +16,9 @@ use colav_config::{Config, Valid};
 use colav_env::ComauEnv;
 use colav_episode::{EpisodeStats, Flow, Outcome, Transition, run_episode};
 use colav_naf::Policy;
-use colav_remote::{ActorLink, RemoteError};
+#[cfg(feature = "remote")]
+mod zenoh_link;
+
 use colav_shm_types::{
     ActorPorts, BATCH, Control, Domain, EpisodeSummary, Goodbye, LEARNER_TIMEOUT, ShmError,
     TransitionBatch, port_err,
@@ -80,8 +82,13 @@ pub enum ActorError {
     #[error(transparent)]
     Shm(#[from] ShmError),
     /// The remote transport failed.
+    #[cfg(feature = "remote")]
     #[error(transparent)]
-    Remote(#[from] RemoteError),
+    Remote(#[from] colav_remote::RemoteError),
+    /// `transport.connect` asks for a learner on another host, which this build cannot reach.
+    #[cfg(not(feature = "remote"))]
+    #[error("transport.connect: {}", colav_shm_types::REMOTE_NOT_BUILT)]
+    NoRemote,
     /// The configuration is invalid.
     #[error(transparent)]
     Config(#[from] colav_config::ConfigError),
@@ -266,64 +273,6 @@ impl Link for ShmLink<'_> {
     }
 }
 
-/// The actor's link to a learner on another host, over Zenoh: the learner's presence token
-/// tells a dead learner (its token goes with its connection) from a slow one.
-pub struct ZenohLink {
-    link: ActorLink,
-    beat: Heartbeat,
-    /// Where broadcast weights are decoded.
-    params: Vec<f32>,
-}
-
-impl Link for ZenohLink {
-    fn check(&mut self) -> Result<Option<StopReason>, ActorError> {
-        if colav_shm_types::termination_requested() {
-            return Ok(Some(StopReason::Signal));
-        }
-        if let Some(c) = self.link.control()?
-            && let Some(r) = self.beat.observe(&c)
-        {
-            return Ok(Some(r));
-        }
-        let link = &mut self.link;
-        Ok(self.beat.judge_silence(|_| link.learner_present()))
-    }
-
-    fn take_weights(&mut self, policy: &mut Policy) -> Result<Option<u64>, ActorError> {
-        self.params.resize(policy.params().len(), 0.0);
-        let Some(h) = self.link.take_weights(&mut self.params)? else { return Ok(None) };
-        policy.set_params(&self.params);
-        Ok(Some(h.version))
-    }
-
-    fn try_send(&mut self, b: &TransitionBatch) -> Result<bool, ActorError> {
-        Ok(self.link.try_send(b, Duration::from_millis(10))?)
-    }
-
-    fn send_episode(&mut self, e: &EpisodeSummary) -> Result<(), ActorError> {
-        Ok(self.link.send_episode(e)?)
-    }
-
-    fn goodbye(&mut self, g: &Goodbye) -> Result<(), ActorError> {
-        // Everything sent before arrives first; the learner counts on it.
-        let flushed = self.link.flush(Instant::now() + Duration::from_secs(10))?;
-        if !flushed {
-            tracing::warn!("the learner did not acknowledge every batch within 10 s");
-        }
-        if !self.link.goodbye(g, Duration::from_secs(2))? {
-            tracing::warn!("the learner did not answer the goodbye");
-        }
-        let refused = self.link.refused();
-        tracing::info!(
-            resent = self.link.resent(),
-            refused_weights = refused.weights,
-            refused_control = refused.control,
-            "remote actor done"
-        );
-        Ok(())
-    }
-}
-
 /// The actor's noise scale: its entry of `actors.noise_scales`, else `noise.scale`.
 pub fn noise_scale(cfg: &Config, actor_id: u32) -> f64 {
     let s = &cfg.actors.noise_scales;
@@ -338,17 +287,10 @@ pub fn run_actor(opts: &ActorOptions) -> Result<ActorReport, ActorError> {
         ActorReport { episodes: 0, transitions: 0, last_version: 0, reason: StopReason::Signal };
     let endpoint = &opts.cfg.transport.connect;
     if !endpoint.is_empty() {
-        // Installs the signal handlers before the (possibly long) wait for the learner.
-        colav_shm_types::termination_requested();
-        let process = (opts.actor_id, opts.generation());
-        let window = opts.cfg.transport.window_batches as u64;
-        let creds = colav_remote::Credentials::named(&opts.cfg.transport.credentials)?;
-        let wait = Duration::from_secs(30);
-        let link =
-            ActorLink::connect(&opts.run_id, endpoint, process, window, wait, creds.as_ref())?;
-        tracing::info!(endpoint, actor = opts.actor_id, "connected to the learner");
-        let mut link = ZenohLink { link, beat: Heartbeat::new(patience), params: Vec::new() };
-        return run_on(opts, &mut link);
+        #[cfg(feature = "remote")]
+        return zenoh_link::run(opts, endpoint, patience);
+        #[cfg(not(feature = "remote"))]
+        return Err(ActorError::NoRemote);
     }
     let domain = Domain::join(&opts.run_id)?;
     let send_wait = Duration::from_millis(opts.cfg.actors.send_wait_ms);

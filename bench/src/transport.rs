@@ -20,6 +20,7 @@ pub enum Error {
     #[error("cannot start the benchmark's peer process")]
     Spawn(#[source] std::io::Error),
     /// The Zenoh transport failed.
+    #[cfg(feature = "remote")]
     #[error(transparent)]
     Remote(Box<colav_remote::RemoteError>),
     /// The peer did not say hello in time.
@@ -197,6 +198,7 @@ pub struct ZenohReport {
     pub weights_round_trip_us: Summary,
 }
 
+#[cfg(feature = "remote")]
 fn remote(e: colav_remote::RemoteError) -> Error {
     Error::Remote(Box::new(e))
 }
@@ -204,6 +206,7 @@ fn remote(e: colav_remote::RemoteError) -> Error {
 /// The learner side over Zenoh: listens on `endpoint`, starts `peer` (a command that runs
 /// [`transport_peer_zenoh`] with the same run id and endpoint), then times `echoes` weight
 /// broadcasts and `repeats` times `batches` batches.
+#[cfg(feature = "remote")]
 pub fn zenoh(
     run_id: &str,
     endpoint: &str,
@@ -274,6 +277,7 @@ pub fn zenoh(
 /// The actor side of [`zenoh`]: says hello, answers `echoes` weight broadcasts with an episode
 /// summary each, then sends `repeats` times `batches` full batches as fast as the link's window
 /// lets it.
+#[cfg(feature = "remote")]
 pub fn transport_peer_zenoh(
     run_id: &str,
     endpoint: &str,
@@ -313,6 +317,7 @@ pub fn transport_peer_zenoh(
 }
 
 /// Waits up to `limit` for a child that should end by itself, then kills it.
+#[cfg(feature = "remote")]
 fn wait_or_kill(child: &mut std::process::Child, limit: Duration) {
     let t = Instant::now();
     while t.elapsed() < limit {

@@ -125,11 +125,14 @@ pub(crate) fn transport(
         echoes,
         peer(None)?,
     )?;
-    let z = match &zenoh {
+    let z: Option<colav_bench::transport::ZenohReport> = match &zenoh {
+        #[cfg(feature = "remote")]
         Some(e) => {
             let sizes = (batches, repeats, echoes);
             Some(colav_bench::transport::zenoh(&run_id, e, n_params, sizes, peer(Some(e))?)?)
         }
+        #[cfg(not(feature = "remote"))]
+        Some(_) => anyhow::bail!("--zenoh: {}", colav_shm_types::REMOTE_NOT_BUILT),
         None => None,
     };
     if json {
@@ -232,10 +235,13 @@ pub(crate) fn transport_peer(
 ) -> Result<()> {
     let (batches, repeats, echoes) = sizes;
     match zenoh {
+        #[cfg(feature = "remote")]
         Some(endpoint) => {
             let n_params = colav_agent::layout_for(&Config::default()).n_params();
             colav_bench::transport::transport_peer_zenoh(run_id, &endpoint, n_params, sizes)?
         }
+        #[cfg(not(feature = "remote"))]
+        Some(_) => anyhow::bail!("--zenoh: {}", colav_shm_types::REMOTE_NOT_BUILT),
         None => colav_bench::transport::transport_peer(run_id, batches, repeats, echoes)?,
     }
     Ok(())

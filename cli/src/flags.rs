@@ -27,8 +27,11 @@ pub(crate) enum Command {
         cfg: ConfigArgs,
         /// Write it to DIR/config.toml instead (atomically: an old one is never left
         /// truncated), as launch.sh does for every process of a run to read.
-        #[arg(long, value_name = "DIR")]
+        #[arg(long, value_name = "DIR", conflicts_with = "get")]
         run: Option<PathBuf>,
+        /// Print only the value of section.key (a string bare), for scripts.
+        #[arg(long, value_name = "SECTION.KEY")]
+        get: Option<String>,
     },
     /// Evaluate a classic controller on the fixed, seeded evaluation episodes.
     Baseline(BaselineArgs),

@@ -31,23 +31,38 @@ fn main() {
         .init();
     if let Err(e) = run(Cli::parse()) {
         eprintln!("error: {e:#}");
-        // As for a learner that went: scripts/remote-actors.sh does not restart such an actor.
+        std::process::exit(if no_learner(&e) { 3 } else { 1 });
+    }
+}
+
+/// Whether `e` says that no learner answered: as for a learner that went,
+/// scripts/remote-actors.sh does not restart such an actor.
+fn no_learner(e: &anyhow::Error) -> bool {
+    #[cfg(feature = "remote")]
+    {
         use colav_remote::RemoteError::NoLearner;
-        let no_learner = e.chain().any(|c| {
+        e.chain().any(|c| {
             matches!(c.downcast_ref(), Some(NoLearner { .. }))
                 || matches!(
                     c.downcast_ref(),
                     Some(colav_actor::ActorError::Remote(NoLearner { .. }))
                 )
-        });
-        std::process::exit(if no_learner { 3 } else { 1 });
+        })
+    }
+    #[cfg(not(feature = "remote"))]
+    {
+        let _ = e;
+        false
     }
 }
 
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Config { cfg, run: None } => print!("{}", cfg.resolve()?.to_toml()),
-        Command::Config { cfg, run: Some(dir) } => {
+        Command::Config { cfg, run: None, get: Some(key) } => {
+            println!("{}", cfg.resolve()?.config().value(&key)?)
+        }
+        Command::Config { cfg, run: None, get: None } => print!("{}", cfg.resolve()?.to_toml()),
+        Command::Config { cfg, run: Some(dir), .. } => {
             colav_run::RunDir::new(dir).write_config(cfg.resolve()?.config())?
         }
         Command::Baseline(args) => evaluation::baseline(args)?,

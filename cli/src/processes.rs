@@ -1,7 +1,7 @@
 //! The processes of the actor-learner system that launch.sh starts: the learner and its actors.
 
 use crate::flags::{ActorArgs, LearnerArgs};
-use anyhow::{Context, Result};
+use anyhow::Result;
 use colav_config::Config;
 
 pub(crate) fn learner(args: LearnerArgs) -> Result<()> {
@@ -89,38 +89,46 @@ fn die_with_parent(parent: u32) -> Result<()> {
     Ok(())
 }
 
+/// A remote actor takes the learner's configuration unless given its own file, and learns from
+/// it what its actor id did before (as --resume-from tells a local one).
+#[cfg(feature = "remote")]
+fn from_learner(
+    args: &ActorArgs,
+    endpoint: &str,
+) -> Result<(Config, Option<colav_train::checkpoint::ActorResume>)> {
+    use anyhow::Context;
+    let wait = std::time::Duration::from_secs(30);
+    let own_config = args.cfg.config.is_some();
+    let names: &[&str] = if own_config { &["actors"] } else { &["actors", "config"] };
+    let creds = match &args.credentials {
+        Some(p) => Some(colav_remote::Credentials::read(p)?),
+        None => None,
+    };
+    let docs =
+        colav_remote::fetch(&args.run_id, endpoint, args.actor_id, names, wait, creds.as_ref())?;
+    let base = match docs.get(1) {
+        Some(text) => Config::from_toml_str(text, &format!("the learner at {endpoint}"))?,
+        None => Config::default(),
+    };
+    let past: std::collections::BTreeMap<u32, colav_train::checkpoint::ActorResume> =
+        serde_json::from_str(&docs[0]).context("the learner's record of its actors")?;
+    Ok((base, past.get(&args.actor_id).copied()))
+}
+
+#[cfg(not(feature = "remote"))]
+fn from_learner(
+    _: &ActorArgs,
+    _: &str,
+) -> Result<(Config, Option<colav_train::checkpoint::ActorResume>)> {
+    anyhow::bail!("--connect: {}", colav_shm_types::REMOTE_NOT_BUILT)
+}
+
 pub(crate) fn actor(args: ActorArgs) -> Result<()> {
     if let Some(parent) = args.die_with_parent {
         die_with_parent(parent)?;
     }
-    // A remote actor takes the learner's configuration unless given its own file, and learns
-    // from it what its actor id did before (as --resume-from tells a local one).
-    let wait = std::time::Duration::from_secs(30);
     let (base, remote_past) = match &args.connect {
-        Some(endpoint) => {
-            let own_config = args.cfg.config.is_some();
-            let names: &[&str] = if own_config { &["actors"] } else { &["actors", "config"] };
-            let creds = match &args.credentials {
-                Some(p) => Some(colav_remote::Credentials::read(p)?),
-                None => None,
-            };
-            let docs = colav_remote::fetch(
-                &args.run_id,
-                endpoint,
-                args.actor_id,
-                names,
-                wait,
-                creds.as_ref(),
-            )?;
-            let base = match docs.get(1) {
-                Some(text) => Config::from_toml_str(text, &format!("the learner at {endpoint}"))?,
-                None => Config::default(),
-            };
-            let past = &docs[0];
-            let past: std::collections::BTreeMap<u32, colav_train::checkpoint::ActorResume> =
-                serde_json::from_str(past).context("the learner's record of its actors")?;
-            (base, past.get(&args.actor_id).copied())
-        }
+        Some(endpoint) => from_learner(&args, endpoint)?,
         None => (Config::default(), None),
     };
     let cfg = args.cfg.resolve_with(base, |cfg| {

@@ -846,6 +846,9 @@ pub enum ConfigError {
         /// The parser's message (names the key and line).
         message: String,
     },
+    /// A key asked for (`colav config --get`) that the configuration does not have.
+    #[error("`{0}` is no key of the configuration (section.key, as in `colav config`'s output)")]
+    NoKey(String),
     /// A `--set` override was malformed or named an unknown key.
     #[error("invalid override `{text}`: {message}")]
     Override {
@@ -907,6 +910,17 @@ impl Config {
     /// The full configuration as TOML that loads back unchanged.
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a Config always serialises")
+    }
+
+    /// The value of `section.key`, as `--set` takes it: a string bare, anything else as TOML
+    /// (for scripts, which then need not read TOML themselves).
+    pub fn value(&self, path: &str) -> Result<String, ConfigError> {
+        let root = toml::Value::try_from(self).expect("a Config always serialises");
+        let value = path.split_once('.').and_then(|(section, key)| root.get(section)?.get(key));
+        match value.ok_or_else(|| ConfigError::NoKey(path.to_string()))? {
+            toml::Value::String(s) => Ok(s.clone()),
+            v => Ok(v.to_string()),
+        }
     }
 
     /// Applies one `section.key=value` override; `value` is TOML (a bare word is a string).

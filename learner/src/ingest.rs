@@ -223,10 +223,7 @@ impl Ingest {
         {
             got += self.insert(sample.payload(), Transport::SharedMemory, replay, scale, version);
         }
-        if let Some(remote) = &mut links.remote {
-            remote
-                .take_batches(|b| got += self.insert(b, Transport::Zenoh, replay, scale, version));
-        }
+        links.remote_batches(|b| got += self.insert(b, Transport::Zenoh, replay, scale, version));
         Ok(got)
     }
 
@@ -273,13 +270,11 @@ impl Ingest {
             self.episode(s.payload(), Transport::SharedMemory, metrics)?;
         }
         let mut result = Ok(());
-        if let Some(remote) = &mut links.remote {
-            remote.take_episodes(|e| {
-                if result.is_ok() {
-                    result = self.episode(&e, Transport::Zenoh, metrics);
-                }
-            });
-        }
+        links.remote_episodes(|e| {
+            if result.is_ok() {
+                result = self.episode(&e, Transport::Zenoh, metrics);
+            }
+        });
         result
     }
 
@@ -355,9 +350,7 @@ impl Ingest {
         {
             self.goodbye(s.payload(), Transport::SharedMemory);
         }
-        if let Some(remote) = &mut links.remote {
-            remote.take_goodbyes(|g| self.goodbye(&g, Transport::Zenoh));
-        }
+        links.remote_goodbyes(|g| self.goodbye(&g, Transport::Zenoh));
         Ok(())
     }
 

@@ -125,8 +125,13 @@ pub enum LearnerError {
     #[error(transparent)]
     Shm(#[from] ShmError),
     /// The remote transport failed.
+    #[cfg(feature = "remote")]
     #[error(transparent)]
     Remote(#[from] colav_remote::RemoteError),
+    /// `transport.listen` asks for actors on other hosts, which this build cannot take.
+    #[cfg(not(feature = "remote"))]
+    #[error("transport.listen: {}", colav_shm_types::REMOTE_NOT_BUILT)]
+    NoRemote,
     /// The configuration is invalid or does not fit the actor-learner system.
     #[error(transparent)]
     Config(#[from] colav_config::ConfigError),
@@ -433,23 +438,35 @@ pub fn check(opts: &LearnerOptions) -> Result<(), LearnerError> {
     preflight(opts).map(|_| ())
 }
 
+/// The remote actors' credentials, if any, fit the run; a build without the `remote` feature
+/// refuses `transport.listen`.
+fn check_remote(cfg: &colav_config::Config) -> Result<(), LearnerError> {
+    #[cfg(feature = "remote")]
+    {
+        let creds = colav_remote::Credentials::named(&cfg.transport.credentials)?;
+        if let Some(c) = creds
+            && let Some(id) = c.actors().into_iter().find(|&id| id >= cfg.actors.count)
+        {
+            let message = format!(
+                "they admit actor {id}, but the run's actor ids are 0 to {} (actors.count)",
+                cfg.actors.count.saturating_sub(1)
+            );
+            let path = c.path.display().to_string();
+            return Err(colav_remote::RemoteError::Credentials { path, message }.into());
+        }
+        Ok(())
+    }
+    #[cfg(not(feature = "remote"))]
+    if cfg.transport.listen.is_empty() { Ok(()) } else { Err(LearnerError::NoRemote) }
+}
+
 fn preflight(opts: &LearnerOptions) -> Result<Start, LearnerError> {
     let cfg = &opts.cfg;
     colav_shm_types::check_run_id(&opts.run_id)?;
     if cfg.env.kind != EnvKind::Comau {
         return Err(LearnerError::NotComau);
     }
-    let creds = colav_remote::Credentials::named(&cfg.transport.credentials)?;
-    if let Some(c) = creds
-        && let Some(id) = c.actors().into_iter().find(|&id| id >= cfg.actors.count)
-    {
-        let message = format!(
-            "they admit actor {id}, but the run's actor ids are 0 to {} (actors.count)",
-            cfg.actors.count.saturating_sub(1)
-        );
-        let path = c.path.display().to_string();
-        return Err(colav_remote::RemoteError::Credentials { path, message }.into());
-    }
+    check_remote(cfg)?;
     if opts.resume {
         let path = opts.run_dir.join(colav_run::CHECKPOINT);
         let ck = colav_train::checkpoint::load::<LearnerState>(&path, LEARNER_KIND)?;
@@ -556,7 +573,7 @@ fn train(
     let cfg = &opts.cfg;
     let ports = links.ports;
     // Zenoh wakes no iceoryx2 waitset: with remote actors an idle learner looks every 2 ms.
-    let idle = if links.remote.is_some() { Duration::from_millis(2) } else { HEARTBEAT };
+    let idle = if links.has_remote() { Duration::from_millis(2) } else { HEARTBEAT };
     let waitset = WaitSetBuilder::new()
         .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
         .create::<ipc::Service>()
@@ -836,7 +853,7 @@ fn wait_for_goodbyes(
     beat: &mut Beat,
 ) -> Result<(), LearnerError> {
     // A remote actor flushes its batches (up to 10 s) before its goodbye.
-    let wait = if links.remote.is_some() { 12 } else { 5 };
+    let wait = if links.has_remote() { 12 } else { 5 };
     let give_up = Instant::now() + Duration::from_secs(wait);
     let mut last_beat = Instant::now();
     loop {

@@ -25,6 +25,9 @@ pub const ACT: usize = 6;
 /// Transitions per batch.
 pub const BATCH: usize = 64;
 
+/// What a build without the `remote` feature says when asked for actors on other hosts.
+pub const REMOTE_NOT_BUILT: &str = "this colav was built without remote actors (Zenoh); build it with `cargo build --release --bin colav --features colav-cli/remote`, as `launch.sh --listen` and scripts/remote-actors.sh do";
+
 /// One transition (s, a, r, s', terminal).
 #[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
 #[type_name("colav::Transition")]

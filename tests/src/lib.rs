@@ -17,7 +17,7 @@ pub fn colav() -> PathBuf {
     static BUILD: std::sync::Once = std::sync::Once::new();
     BUILD.call_once(|| {
         let ok = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
-            .args(["build", "--quiet", "--bin", "colav"])
+            .args(["build", "--quiet", "--bin", "colav", "--features", "colav-cli/remote"])
             .current_dir(&root)
             .status()
             .expect("cargo runs")
