@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::Checker;
+use crate::rules::*;
 
 /// A control-barrier-function filter between the agent and the arm: each step it changes the
 /// commanded joint velocities as little as it can so that no capsule's clearance to the
@@ -100,14 +101,21 @@ impl SafetyConfig {
 
     pub(crate) fn check(&self, c: &mut Checker) {
         let s = self;
-        c.field("margin", &s.margin, crate::rules::non_negative);
-        c.field("passing_fraction", &s.passing_fraction, crate::rules::unit);
-        c.field("floor_margin", &s.floor_margin, crate::rules::non_negative);
-        c.field("turn", &s.turn, crate::rules::non_negative);
-        c.field("rate", &s.rate, crate::rules::positive);
-        c.field("penalty", &s.penalty, crate::rules::non_negative);
-        c.field("backup_distance", &s.backup_distance, crate::rules::non_negative);
-        c.field("backup_gain", &s.backup_gain, crate::rules::positive);
-        c.field("backup_turn", &s.backup_turn, crate::rules::non_negative);
+        check!(c, s.margin, non_negative);
+        check!(c, s.passing_fraction, unit);
+        check!(c, s.floor_margin, non_negative);
+        check!(c, s.turn, non_negative);
+        check!(c, s.rate, positive);
+        check!(c, s.penalty, non_negative);
+        check!(c, s.backup_distance, non_negative);
+        check!(c, s.backup_gain, positive);
+        check!(c, s.backup_turn, non_negative);
+        // Each gated step plays this many steps twice on a copy of the simulator.
+        check!(c, s.backup_steps, |n| (*n > MAX_BACKUP_STEPS)
+            .then(|| format!("must be at most {MAX_BACKUP_STEPS} (0: no gate)")));
     }
 }
+
+/// The longest rollout the backup's gate may play: 50 s at the default step, more than ten
+/// times the default's.
+pub const MAX_BACKUP_STEPS: u32 = 1000;
