@@ -8,20 +8,17 @@
 pub mod ingest;
 pub mod limiter;
 pub mod links;
+mod session;
 
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use colav_agent::Learning;
 use colav_config::{Config, EnvKind, Valid};
 use colav_run::{LearnerRow, Metrics, RunDir};
-use colav_shm_types::{Control, Domain, HEARTBEAT, Limits, ShmError, WeightsHeader, port_err};
+use colav_shm_types::{Domain, Limits, ShmError, WeightsHeader};
 use colav_train::checkpoint::{ActorResume, CheckpointError, LEARNER_KIND};
-use colav_train::progress::Progress;
 use colav_train::stop::Checked;
-use iceoryx2::port::update_connections::UpdateConnections;
-use iceoryx2::prelude::*;
-use iceoryx2::waitset::WaitSetRunResult;
 use links::Links;
 
 pub use ingest::Delivery;
@@ -350,41 +347,6 @@ impl CheckpointWriter {
     }
 }
 
-/// Loss and rates between two learner rows of `metrics.csv`.
-struct RowStats {
-    loss_sum: f64,
-    q_sum: f64,
-    n: u64,
-    updates: u64,
-    inserted: u64,
-    at: Instant,
-}
-
-impl RowStats {
-    fn new() -> Self {
-        Self { loss_sum: 0.0, q_sum: 0.0, n: 0, updates: 0, inserted: 0, at: Instant::now() }
-    }
-
-    /// A learner row for the time since the last one; then the counters start again.
-    fn row(&mut self, l: &Learner, lag: f64) -> LearnerRow {
-        let now = Instant::now();
-        let secs = (now - self.at).as_secs_f64().max(1e-9);
-        let k = self.n.max(1) as f64;
-        let (updates, inserted) = (l.core.sgd.updates(), l.core.replay.inserted());
-        let row = LearnerRow {
-            updates,
-            loss: self.loss_sum / k,
-            mean_q: self.q_sum / k,
-            updates_per_s: (updates - self.updates) as f64 / secs,
-            replay_size: l.core.replay.len() as u64,
-            inserts_per_s: (inserted - self.inserted) as f64 / secs,
-            policy_lag: lag,
-        };
-        *self = Self { updates, inserted, at: now, ..Self::new() };
-        row
-    }
-}
-
 /// The run directory's files as the learner writes them.
 struct RunFiles {
     dir: RunDir,
@@ -486,7 +448,7 @@ fn preflight(opts: &LearnerOptions) -> Result<Start, LearnerError> {
 
 fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, LearnerError> {
     let cfg = &opts.cfg;
-    let (mut l, mut files) = match preflight(opts)? {
+    let (mut l, files) = match preflight(opts)? {
         Start::Resume(ck) => {
             let files = RunFiles::reopen(&opts.run_dir, cfg, &ck.state)?;
             tracing::info!(
@@ -515,24 +477,9 @@ fn learn(opts: &LearnerOptions) -> Result<LearnerSummary, LearnerError> {
     let mut ingest = ingest::Ingest::new(cfg.run.episodes as u64, ingest::Admission::for_run(cfg));
     ingest.episodes = l.resumed_at;
     let limiter = limiter_for(cfg, l.min_size);
-    let mut clock = Clock::new(cfg, opts.progress, &opts.run_dir, l.resumed_at);
-    let trained =
-        train(opts, &limiter, &domain, &mut links, &mut l, &mut ingest, &mut files, &mut clock);
-    // A write in flight finishes before anything else is written.
-    let written = clock.writer.collect(true);
-    let stop = trained?;
-    written?;
-    say_stop(&links, &mut clock.beat, &l);
-    wait_for_goodbyes(cfg, &domain, &mut links, &mut l, &mut ingest, &mut files, &mut clock.beat)?;
-    // The final drain took in what was still buffered; catch the updates up to the ratio
-    // (a free-running learner has no ratio to catch up to; an interrupted run stops at once).
-    while limiter.ratio > 0.0
-        && stop != StopReason::Interrupted
-        && limiter.can_update(l.core.replay.inserted(), l.core.sgd.updates())
-    {
-        l.core.step()?;
-    }
-    finish(opts, &l, &mut ingest, &mut files, stop, &mut clock)
+    let clock = session::Clock::new(cfg, opts.progress, &opts.run_dir, l.resumed_at);
+    let domain = &domain;
+    session::Session { opts, limiter, domain, links, l, ingest, files, clock }.run()
 }
 
 fn limiter_for(cfg: &Config, min_size: u64) -> RateLimiter {
@@ -543,93 +490,6 @@ fn limiter_for(cfg: &Config, min_size: u64) -> RateLimiter {
         min_size,
         batch: n.batch_size as u64,
     }
-}
-
-/// The heartbeat's counter and the learner's process id.
-struct Beat {
-    n: u64,
-    pid: u32,
-}
-
-impl Beat {
-    fn send(&mut self, links: &Links<'_>, stop: bool, updates: u64) -> Result<(), LearnerError> {
-        self.n += 1;
-        links.beat(Control { beat: self.n, stop: stop as u32, learner_pid: self.pid, updates })
-    }
-}
-
-/// The training loop: ingest, learn at the allowed rate, then the periodic work.
-#[allow(clippy::too_many_arguments)] // the learner's parts, each its own owner
-fn train(
-    opts: &LearnerOptions,
-    limiter: &RateLimiter,
-    domain: &Domain,
-    links: &mut Links<'_>,
-    l: &mut Learner,
-    ingest: &mut ingest::Ingest,
-    files: &mut RunFiles,
-    clock: &mut Clock,
-) -> Result<StopReason, LearnerError> {
-    let cfg = &opts.cfg;
-    let ports = links.ports;
-    // Zenoh wakes no iceoryx2 waitset: with remote actors an idle learner looks every 2 ms.
-    let idle = if links.has_remote() { Duration::from_millis(2) } else { HEARTBEAT };
-    let waitset = WaitSetBuilder::new()
-        .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
-        .create::<ipc::Service>()
-        .map_err(port_err(&ports.run_id, "creating the waitset"))?;
-    let guard = waitset
-        .attach_notification(&ports.wakeup)
-        .map_err(port_err(&ports.run_id, "attaching the wakeup event"))?;
-    loop {
-        // Block for events only when there is nothing to compute; never poll in a loop.
-        let busy = limiter.can_update(l.core.replay.inserted(), l.core.sgd.updates());
-        let timeout = if busy { Duration::ZERO } else { idle };
-        let woke = waitset
-            .wait_and_process_once_with_timeout(
-                |id| {
-                    if id.has_event_from(&guard) {
-                        ports.wakeup.try_wait(|_| {}).ok();
-                    }
-                    CallbackProgression::Continue
-                },
-                timeout,
-            )
-            .map_err(port_err(&ports.run_id, "waiting for actors"))?;
-        if matches!(woke, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
-            return Ok(StopReason::Interrupted);
-        }
-        links.poll();
-        if limiter.can_insert(l.core.replay.inserted(), l.core.sgd.updates()) {
-            ingest.transitions(links, &mut l.core.replay, l.scale, l.version)?;
-        }
-        ingest.episodes(links, &mut files.metrics)?;
-        ingest.goodbyes(links)?;
-        learn_some(cfg, limiter, links, l, &mut clock.rows)?;
-        clock.tick(cfg, domain, links, l, ingest, files)?;
-        if clock.solved_now(cfg, l, ingest)? {
-            clock.progress.finish();
-            return Ok(StopReason::Solved);
-        }
-        if let Some(stop) = clock.should_stop(opts, ingest) {
-            clock.progress.finish();
-            return Ok(stop);
-        }
-    }
-}
-
-/// The learner's periodic work: heartbeat and progress, metrics rows and the check for live
-/// actors, checkpoints.
-struct Clock {
-    start: Instant,
-    last_beat: Instant,
-    last_checkpoint: Instant,
-    last_peer: Instant,
-    beat: Beat,
-    rows: RowStats,
-    progress: Progress,
-    writer: CheckpointWriter,
-    stop_check: StopCheck,
 }
 
 /// `run.until_solved`'s checks, each played on a thread of its own while the learner goes on
@@ -657,6 +517,11 @@ struct Playing {
 const CHECK_NICE: i32 = 10;
 
 impl StopCheck {
+    /// No check yet; the first after `next` episodes.
+    fn new(next: u64) -> Self {
+        Self { next, seconds: 0.0, solved: None, checks: Default::default(), playing: None }
+    }
+
     /// Starts a check of `agent`'s averaged weights after `episode` episodes, at the learner's
     /// `seconds`.
     fn start(&mut self, cfg: &Config, agent: &colav_naf::Naf<f32>, episode: u64, seconds: f64) {
@@ -699,250 +564,6 @@ fn lower_priority(nice: i32) {
     }
 }
 
-impl Clock {
-    fn new(cfg: &Config, progress: bool, dir: &Path, resumed_at: u64) -> Self {
-        let now = Instant::now();
-        Self {
-            start: now,
-            last_beat: now,
-            last_checkpoint: now,
-            last_peer: now,
-            beat: Beat { n: 0, pid: std::process::id() },
-            rows: RowStats::new(),
-            progress: Progress::new(cfg.run.episodes as u64, progress).resumed(resumed_at),
-            writer: CheckpointWriter { dir: RunDir::new(dir), job: None },
-            stop_check: StopCheck {
-                next: resumed_at + cfg.run.eval_every as u64,
-                seconds: 0.0,
-                solved: None,
-                checks: Default::default(),
-                playing: None,
-            },
-        }
-    }
-
-    /// With `run.until_solved`, every `run.eval_every` episodes (or as soon as the check
-    /// before is done): a check of the averaged weights, which solve or not the stop check's
-    /// own episodes (never the evaluation or held-out ones); whether one that is done solved.
-    fn solved_now(
-        &mut self,
-        cfg: &Config,
-        l: &Learner,
-        ingest: &ingest::Ingest,
-    ) -> Result<bool, LearnerError> {
-        let c = &mut self.stop_check;
-        if !cfg.run.until_solved || c.collect(cfg, false)? {
-            return Ok(cfg.run.until_solved);
-        }
-        if c.playing.is_none() && ingest.episodes >= c.next {
-            c.next = ingest.episodes + cfg.run.eval_every as u64;
-            let seconds = self.start.elapsed().as_secs_f64();
-            c.start(cfg, &l.core.agent, ingest.episodes, seconds);
-        }
-        Ok(false)
-    }
-
-    fn tick(
-        &mut self,
-        cfg: &Config,
-        domain: &Domain,
-        links: &Links<'_>,
-        l: &Learner,
-        ingest: &mut ingest::Ingest,
-        files: &mut RunFiles,
-    ) -> Result<(), LearnerError> {
-        let now = Instant::now();
-        if now - self.last_beat >= HEARTBEAT {
-            self.beat.send(links, false, l.core.sgd.updates())?;
-            self.last_beat = now;
-            // History reaches a late subscriber (a new or restarted actor) only on the next
-            // send or connection update, and broadcasts may be far apart before training starts.
-            let _ = links.ports.weights.update_connections();
-            let ups = l.core.sgd.updates() as f64 / self.start.elapsed().as_secs_f64();
-            let (u, r, v) = (l.core.sgd.updates(), l.core.replay.len(), l.version);
-            let status = format!("{u} updates | {ups:.0} upd/s | replay {r} | v{v}");
-            self.progress.update(ingest.episodes, &status);
-        }
-        if (now - self.rows.at).as_secs_f64() >= cfg.learner.metrics_seconds {
-            links.serve_actors(|| l.actors(ingest));
-            files.learner_row(&self.rows.row(l, ingest.take_lag()))?;
-            // A SIGKILLed actor leaves its ports behind; freeing them lets a restarted one in.
-            clean_dead(domain);
-            if domain.alive_peers() + links.remote_actors() > 0 {
-                self.last_peer = now;
-            }
-        }
-        self.writer.collect(false)?;
-        let due = (now - self.last_checkpoint).as_secs_f64() >= cfg.learner.checkpoint_seconds;
-        if due && !self.writer.busy() {
-            let t = Instant::now();
-            let snap = l.snapshot(cfg, ingest, files)?;
-            let stall_ms = t.elapsed().as_secs_f64() * 1e3;
-            tracing::debug!(stall_ms, replay = snap.replay.len(), "checkpoint taken");
-            self.writer.start(snap);
-            self.last_checkpoint = Instant::now();
-        }
-        Ok(())
-    }
-
-    fn should_stop(&self, opts: &LearnerOptions, ingest: &ingest::Ingest) -> Option<StopReason> {
-        let cfg = &opts.cfg;
-        if ingest.episodes >= cfg.run.episodes as u64 {
-            return Some(StopReason::EpisodesDone);
-        }
-        if opts.max_seconds.is_some_and(|m| self.start.elapsed().as_secs_f64() >= m) {
-            return Some(StopReason::TimeLimit);
-        }
-        if self.last_peer.elapsed().as_secs_f64() >= cfg.learner.no_actor_seconds {
-            let seconds = cfg.learner.no_actor_seconds;
-            tracing::error!(seconds, "no actor process alive; ending the run");
-            return Some(StopReason::NoActors);
-        }
-        None
-    }
-}
-
-/// Up to 16 updates the rate limiter allows, broadcasting every `publish_every`.
-fn learn_some(
-    cfg: &Config,
-    limiter: &RateLimiter,
-    links: &mut Links<'_>,
-    l: &mut Learner,
-    rows: &mut RowStats,
-) -> Result<(), LearnerError> {
-    for _ in 0..16 {
-        if !limiter.can_update(l.core.replay.inserted(), l.core.sgd.updates()) {
-            break;
-        }
-        let u = l.core.step()?;
-        (rows.loss_sum, rows.q_sum, rows.n) =
-            (rows.loss_sum + u.loss, rows.q_sum + u.mean_q, rows.n + 1);
-        if l.core.sgd.updates().is_multiple_of(cfg.learner.publish_every) {
-            l.publish(links, false)?;
-        }
-    }
-    Ok(())
-}
-
-/// Frees what dead peers left, and says so.
-fn clean_dead(domain: &Domain) {
-    let removed = domain.cleanup_dead();
-    if removed > 0 {
-        tracing::warn!(nodes = removed, "removed the ports of dead actor processes");
-    }
-}
-
-/// The stop flag, a few times over (the control channel keeps only the newest message), on the
-/// heartbeat's own counter.
-fn say_stop(links: &Links<'_>, beat: &mut Beat, l: &Learner) {
-    for _ in 0..3 {
-        let _ = beat.send(links, true, l.core.sgd.updates());
-    }
-}
-
-/// Takes in what the actors still send until each has said goodbye, none is alive any more,
-/// or 5 s pass (beyond an actor's own time-out for a dead learner).
-#[allow(clippy::too_many_arguments)] // the learner's parts, each its own owner, as in train()
-fn wait_for_goodbyes(
-    cfg: &Config,
-    domain: &Domain,
-    links: &mut Links<'_>,
-    l: &mut Learner,
-    ingest: &mut ingest::Ingest,
-    files: &mut RunFiles,
-    beat: &mut Beat,
-) -> Result<(), LearnerError> {
-    // A remote actor flushes its batches (up to 10 s) before its goodbye.
-    let wait = if links.has_remote() { 12 } else { 5 };
-    let give_up = Instant::now() + Duration::from_secs(wait);
-    let mut last_beat = Instant::now();
-    loop {
-        // Who is alive is asked before the queues are read: an actor that says goodbye and
-        // leaves between a read and the question would otherwise count as gone with its
-        // goodbye unread (seen under load: sigterm_to_launch_sh_stops_everything…).
-        let gone = domain.alive_peers() + links.remote_actors() == 0;
-        // Goodbyes first: an actor sends its last word after everything else, so what it sent
-        // before is in the queues when the goodbye is seen, and the drain below takes it in.
-        ingest.goodbyes(links)?;
-        links.poll();
-        ingest.transitions(links, &mut l.core.replay, l.scale, l.version)?;
-        ingest.episodes(links, &mut files.metrics)?;
-        if last_beat.elapsed() >= HEARTBEAT {
-            // Remote actors still flushing need the stop flag and their acks repeated.
-            let _ = beat.send(links, true, l.core.sgd.updates());
-            last_beat = Instant::now();
-        }
-        if ingest.all_said_goodbye(cfg.actors.count) || gone || Instant::now() >= give_up {
-            return Ok(());
-        }
-        clean_dead(domain);
-        std::thread::sleep(Duration::from_millis(2));
-    }
-}
-
-/// The last learner row (since the previous one), the model, the replay buffer and
-/// `learner.json`.
-fn finish(
-    opts: &LearnerOptions,
-    l: &Learner,
-    ingest: &mut ingest::Ingest,
-    files: &mut RunFiles,
-    mut stop: StopReason,
-    clock: &mut Clock,
-) -> Result<LearnerSummary, LearnerError> {
-    let cfg = &opts.cfg;
-    files.learner_row(&clock.rows.row(l, ingest.take_lag()))?;
-    // One copy of the buffer serves the last checkpoint and replay.safetensors. A run that
-    // never solved keeps, as its policy, the best the stop checks saw, its last weights checked
-    // too.
-    let snap = l.snapshot(cfg, ingest, files)?;
-    let c = &mut clock.stop_check;
-    // A check still in play counts: it may be the one that solves. An interrupted run does not
-    // wait for it (its thread ends with the process), so that it stops at once.
-    let solved_late = c.collect(cfg, stop != StopReason::Interrupted)?;
-    c.playing = None;
-    if solved_late && matches!(stop, StopReason::EpisodesDone | StopReason::TimeLimit) {
-        stop = StopReason::Solved;
-    }
-    // A solved run's policy is the weights its check played, which the learner has trained on
-    // from since; the online and target weights stay the last, as in an unsolved run's.
-    let mut model = snap.model.clone();
-    match (stop, c.checks.best_average()) {
-        (StopReason::Solved, Some(average)) => model.average.copy_from_slice(average),
-        (StopReason::Solved, None) => {}
-        _ => {
-            let t = Instant::now();
-            model = c.checks.unsolved_model(cfg, &l.core.agent, ingest.episodes, model)?;
-            c.seconds += t.elapsed().as_secs_f64();
-        }
-    }
-    snap.write_with_model(&files.dir, &model)?;
-    colav_agent::replay::file::save(
-        &snap.replay,
-        &files.dir.file(colav_run::REPLAY),
-        &colav_agent::replay::file::run_metadata(cfg),
-    )?;
-    let summary = LearnerSummary {
-        updates: l.core.sgd.updates(),
-        inserted: l.core.replay.inserted(),
-        episodes: ingest.episodes,
-        versions: l.version,
-        seconds: clock.start.elapsed().as_secs_f64(),
-        replay_ratio: (l.core.sgd.updates() * cfg.naf.batch_size as u64) as f64
-            / l.core.replay.inserted().max(1) as f64,
-        delivery: ingest.delivery(),
-        rejected: ingest.rejected(),
-        stop,
-        resumed_at: l.resumed_at,
-        solved_at_episode: clock.stop_check.solved.map(|s| s.0),
-        solved_at_seconds: clock.stop_check.solved.map(|s| s.1),
-        stop_check_seconds: clock.stop_check.seconds,
-        best_stop_check: clock.stop_check.checks.best(),
-    };
-    files.dir.write_json(colav_run::LEARNER_SUMMARY, &summary)?;
-    Ok(summary)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -960,7 +581,7 @@ mod tests {
     }
 
     fn stop_check() -> StopCheck {
-        StopCheck { next: 0, seconds: 0.0, solved: None, checks: Default::default(), playing: None }
+        StopCheck::new(0)
     }
 
     #[test]
