@@ -117,12 +117,11 @@ impl Ingest {
             .collect()
     }
 
-    /// Counts a refusal; logs the first of each cause and then every thousandth, so that a
-    /// flood of them cannot flood the log.
+    /// Counts a refusal, and logs it where [`colav_shm_types::logged`] says.
     fn reject(&mut self, why: Rejection, what: &str, actor: u32, generation: u64) {
         let n = self.rejected.entry(why).or_default();
         *n += 1;
-        if *n == 1 || n.is_multiple_of(1000) {
+        if colav_shm_types::logged(*n) {
             tracing::warn!(actor, generation, cause = %why, refused = *n, "{what} refused");
         }
     }

@@ -99,11 +99,10 @@ pub struct Refused {
     pub control: u64,
 }
 
-/// Counts a refusal in `n`; logs the first and then every thousandth, so that a flood of
-/// them cannot flood the log.
+/// Counts a refusal in `n`, and logs it where [`colav_shm_types::logged`] says.
 fn refuse(n: &mut u64, what: &str, why: &dyn std::fmt::Display) {
     *n += 1;
-    if *n == 1 || n.is_multiple_of(1000) {
+    if colav_shm_types::logged(*n) {
         tracing::warn!(refused = *n, reason = %why, "{what} refused; the actor goes on as it was");
     }
 }

@@ -233,7 +233,7 @@ impl LearnerLink {
             return true;
         }
         self.stats.misattributed += 1;
-        if self.stats.misattributed == 1 || self.stats.misattributed.is_multiple_of(1000) {
+        if colav_shm_types::logged(self.stats.misattributed) {
             tracing::warn!(
                 actor,
                 key,

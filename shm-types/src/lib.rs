@@ -25,6 +25,13 @@ pub const ACT: usize = 6;
 /// Transitions per batch.
 pub const BATCH: usize = 64;
 
+/// Whether the `n`th refusal of a kind is logged: the first, then every thousandth, so that a
+/// flood of them (a sender gone wrong, an attacker) cannot flood the log; the counts keep
+/// every one.
+pub fn logged(n: u64) -> bool {
+    n == 1 || n.is_multiple_of(1000)
+}
+
 /// What a build without the `remote` feature says when asked for actors on other hosts.
 pub const REMOTE_NOT_BUILT: &str = "this colav was built without remote actors (Zenoh); build it with `cargo build --release --bin colav --features colav-cli/remote`, as `launch.sh --listen` and scripts/remote-actors.sh do";
 
