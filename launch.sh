@@ -30,12 +30,14 @@
 # wildcard (0.0.0.0, [::]) this host's names and addresses; --learner-name adds one (a name or
 # address the actors reach this host by through a relay, NAT or DNS).
 # --insecure listens without them, which beyond loopback lets anyone who reaches the port in.
+# A run that listens needs Zenoh, which the default build leaves out: launch.sh builds it in.
 set -euo pipefail
 cd "$(dirname "$0")"
 
 actors="" run="" resume="" evaluate=1 listen="" remote="" insecure=0
 cfg_args=() learner_args=() init_args=() episodes=() names=()
-usage() { sed -n '2,30p' "$0" | sed 's/^# \{0,1\}//'; }
+# The comment block at the top, whole, whatever its length.
+usage() { sed -n '2,/^[^#]/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --actors|--setting|--episodes|--seed|--config|--set|--run|--max-seconds|--init-model|\

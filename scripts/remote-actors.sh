@@ -13,7 +13,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 connect="" run_id="" actors=1 first=0 sets=() logs="" creds=""
-usage() { sed -n '2,12p' "$0" | sed 's/^# \{0,1\}//'; }
+# The comment block at the top, whole, whatever its length.
+usage() { sed -n '2,/^[^#]/p' "$0" | sed '$d' | sed 's/^# \{0,1\}//'; }
 while [ $# -gt 0 ]; do
   case "$1" in
     --connect) connect="$2"; shift 2 ;;
