@@ -234,11 +234,11 @@ pub(crate) fn access_control(run_id: &str, ids: &[u32], tls: bool) -> String {
 fn actor_rules(k: &Keys, id: u32) -> Vec<(Vec<&'static str>, &'static str, Vec<String>)> {
     let own = |what: &str| k.actor(id, what);
     let asks = vec![own("goodbye"), k.key("weights/latest"), k.key("doc/*")];
-    let hears = vec![k.key("weights"), k.key("control"), k.key(&format!("ack/{id}/*"))];
+    let hears = vec![k.key("weights"), k.key("control"), k.acks(id)];
     let learner = vec![k.key("alive/learner")];
     // Where the learner listens and answers, so that the actor's publishers and queries find
     // it (a publisher sends only where a subscriber is declared); and others' presence.
-    let mut declared = vec![k.key("alive/learner"), k.key("alive/actor/**")];
+    let mut declared = vec![k.key("alive/learner"), k.all_tokens()];
     declared.extend(["transitions", "episodes", "goodbye"].map(|w| k.actors(w)));
     declared.extend([k.key("weights/latest"), k.key("doc/*")]);
     vec![
@@ -246,7 +246,7 @@ fn actor_rules(k: &Keys, id: u32) -> Vec<(Vec<&'static str>, &'static str, Vec<S
         (vec!["query"], "ingress", asks.clone()),
         (vec!["declare_subscriber"], "ingress", hears.clone()),
         (vec!["declare_liveliness_subscriber", "liveliness_query"], "ingress", learner),
-        (vec!["liveliness_token"], "ingress", vec![k.key(&format!("alive/actor/{id}/*"))]),
+        (vec!["liveliness_token"], "ingress", vec![k.actor_tokens(id)]),
         (vec!["put"], "egress", hears),
         (vec!["reply"], "egress", asks),
         (

@@ -88,7 +88,7 @@ impl LearnerLink {
         let episodes = fifo(keys.actors("episodes"), "subscribing to episodes")?;
         let actors = session
             .liveliness()
-            .declare_subscriber(keys.key("alive/actor/**"))
+            .declare_subscriber(keys.all_tokens())
             .history(true)
             .with(FifoChannel::new(1024))
             .wait()

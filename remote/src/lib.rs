@@ -123,9 +123,27 @@ impl Keys {
         format!("{}/actor/*/{what}", self.0)
     }
     pub(crate) fn ack(&self, (actor, generation): Process) -> String {
+        self.ack_of(actor, &generation)
+    }
+    /// Every generation's acks of actor `actor`.
+    pub(crate) fn acks(&self, actor: u32) -> String {
+        self.ack_of(actor, &"*")
+    }
+    fn ack_of(&self, actor: u32, generation: &dyn std::fmt::Display) -> String {
         format!("{}/ack/{actor}/{generation}", self.0)
     }
     pub(crate) fn actor_token(&self, (actor, generation): Process) -> String {
+        self.token_of(actor, &generation)
+    }
+    /// Every generation's presence token of actor `actor`.
+    pub(crate) fn actor_tokens(&self, actor: u32) -> String {
+        self.token_of(actor, &"*")
+    }
+    /// Every actor's presence tokens, for the learner's watch.
+    pub(crate) fn all_tokens(&self) -> String {
+        self.key("alive/actor/**")
+    }
+    fn token_of(&self, actor: u32, generation: &dyn std::fmt::Display) -> String {
         format!("{}/alive/actor/{actor}/{generation}", self.0)
     }
 }
