@@ -43,7 +43,8 @@ pub struct Delivery {
     /// Episodes reported.
     pub episodes: u64,
     /// Episode summaries waiting for the transitions they claim (`transitions_sent`) to be
-    /// delivered; at the run's end, those still waiting are refused as `unbacked`.
+    /// delivered; at the run's end, those still waiting are refused as `unbacked`. Counted
+    /// from the held queue when asked ([`Ingest::delivery`]).
     pub held: u64,
     /// Lowest and highest policy version seen in its batches.
     pub versions: (u64, u64),
@@ -138,7 +139,11 @@ impl Ingest {
 
     /// Per actor process, `"<id>.<generation>"`, what it delivered (`learner.json`).
     pub fn delivery(&self) -> BTreeMap<String, Delivery> {
-        self.delivery.iter().map(|((id, g), d)| (format!("{id}.{g}"), d.clone())).collect()
+        let row = |p: &Process, d: &Delivery| {
+            let held = self.held.get(p).map_or(0, |q| q.len() as u64);
+            (format!("{}.{}", p.0, p.1), Delivery { held, ..d.clone() })
+        };
+        self.delivery.iter().map(|(p, d)| row(p, d)).collect()
     }
 
     /// Every actor process heard from, with what it delivered.
@@ -298,12 +303,11 @@ impl Ingest {
         let p = (e.actor_id, e.generation as u64);
         let d = self.delivery.entry(p).or_default();
         d.episodes += 1;
-        let queue = self.held.entry(p).or_default();
-        if queue.is_empty() && e.transitions_sent <= d.delivered {
+        let behind = self.held.contains_key(&p);
+        if !behind && e.transitions_sent <= d.delivered {
             return self.record(e, metrics);
         }
-        d.held += 1;
-        queue.push_back(*e);
+        self.held.entry(p).or_default().push_back(*e);
         Ok(())
     }
 
@@ -311,10 +315,9 @@ impl Ingest {
     fn release(&mut self, metrics: &mut Metrics) -> Result<(), LearnerError> {
         let mut ready = Vec::new();
         for (p, queue) in &mut self.held {
-            let d = self.delivery.get_mut(p).expect("a held summary's process is booked");
+            let d = &self.delivery[p];
             while queue.front().is_some_and(|e| e.transitions_sent <= d.delivered) {
                 ready.extend(queue.pop_front());
-                d.held -= 1;
             }
         }
         self.held.retain(|_, q| !q.is_empty());
