@@ -44,12 +44,8 @@ impl Session<'_, '_> {
         // The final drain took in what was still buffered; catch the updates up to the ratio
         // (a free-running learner has no ratio to catch up to; an interrupted run stops at
         // once).
-        let (limiter, core) = (&self.limiter, &mut self.l.core);
-        while limiter.ratio > 0.0
-            && stop != StopReason::Interrupted
-            && limiter.can_update(core.replay.inserted(), core.sgd.updates())
-        {
-            core.step()?;
+        while self.limiter.ratio > 0.0 && stop != StopReason::Interrupted && self.can_update() {
+            self.l.core.step()?;
         }
         self.finish(stop)
     }
@@ -110,12 +106,12 @@ impl Session<'_, '_> {
 
     /// Up to 16 updates the rate limiter allows, broadcasting every `publish_every`.
     fn learn_some(&mut self) -> Result<(), LearnerError> {
-        let rows = &mut self.clock.rows;
         for _ in 0..16 {
-            if !self.limiter.can_update(self.l.core.replay.inserted(), self.l.core.sgd.updates()) {
+            if !self.can_update() {
                 break;
             }
             let u = self.l.core.step()?;
+            let rows = &mut self.clock.rows;
             (rows.loss_sum, rows.q_sum, rows.n) =
                 (rows.loss_sum + u.loss, rows.q_sum + u.mean_q, rows.n + 1);
             if self.l.core.sgd.updates().is_multiple_of(self.opts.cfg.learner.publish_every) {
