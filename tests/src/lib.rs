@@ -16,7 +16,21 @@ pub fn colav() -> PathBuf {
     let bin = target.join("debug").join("colav");
     static BUILD: std::sync::Once = std::sync::Once::new();
     BUILD.call_once(|| {
-        let ok = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+        // As from a shell: cargo gives a test its package's variables (CARGO_PKG_NAME,
+        // CARGO_MANIFEST_DIR, ...), and ring's build script reruns when they change, which
+        // rebuilt ring, Zenoh and colav here and again for the next build outside the tests
+        // (scripts/python-tests.sh's).
+        let mut cargo = Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()));
+        for (name, _) in std::env::vars_os() {
+            let name = name.to_string_lossy();
+            let package = ["CARGO_PKG_", "CARGO_MANIFEST_", "CARGO_CRATE_", "CARGO_BIN_"];
+            if package.iter().any(|p| name.starts_with(p))
+                || ["CARGO_PRIMARY_PACKAGE", "CARGO_TARGET_TMPDIR"].contains(&&*name)
+            {
+                cargo.env_remove(&*name);
+            }
+        }
+        let ok = cargo
             .args(["build", "--quiet", "--bin", "colav", "--features", "colav-cli/remote"])
             .current_dir(&root)
             .status()
