@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The Python package's tests: a virtual environment of their own (target/py-venv) with pinned
-# gymnasium, numpy, pytest, maturin and eclipse-zenoh (the official Zenoh client, which
-# test_remote_access.py attacks a listening learner with) from PyPI, the package built and installed from
+# gymnasium, numpy, pytest, maturin, eclipse-zenoh (the official Zenoh client, which
+# test_remote_access.py attacks a listening learner with) and onnxruntime (which runs
+# `colav export`'s policy.onnx in test_export.py) from PyPI, the package built and installed from
 # ./python as a user would (`pip install ./python`, but in the dev profile), and pytest
 # against the colav binary.
 set -euo pipefail
@@ -16,7 +17,7 @@ if [[ ! -x $venv/bin/pip ]]; then
   fi
 fi
 "$venv/bin/pip" install -q --disable-pip-version-check \
-  gymnasium==1.4.0 numpy==2.4.6 pytest==9.2.0 maturin==1.16.0 eclipse-zenoh==1.10.0
+  gymnasium==1.4.0 numpy==2.4.6 pytest==9.2.0 maturin==1.16.0 eclipse-zenoh==1.10.0 onnxruntime==1.32.0
 
 # With remote actors: test_remote_access.py attacks a listening learner.
 cargo build --locked --bin colav --features colav-cli/remote

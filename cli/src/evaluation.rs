@@ -1,6 +1,6 @@
 //! Evaluations: a model's greedy policy, a classic controller, and the shared printing of their reports.
 
-use crate::flags::{BaselineArgs, EvalArgs, Weights};
+use crate::flags::{BaselineArgs, EvalArgs, ExportArgs, Weights};
 use crate::suite;
 use anyhow::Result;
 use colav_config::{Config, EnvKind};
@@ -48,6 +48,27 @@ pub(crate) fn eval(args: EvalArgs) -> Result<()> {
             }
         }
     }
+    Ok(())
+}
+
+pub(crate) fn export(args: ExportArgs) -> Result<()> {
+    let (model, cfg) = colav_agent::load_model(&args.model)?;
+    colav_agent::check_fits(&model, &cfg)?;
+    let source = colav_export::Source {
+        layout: &model.layout,
+        params: args.weights.params(&model),
+        path: &args.model,
+        weights: args.weights.name(),
+        metadata: &model.extra,
+    };
+    let done = colav_export::export(&cfg, source, &args.out)?;
+    println!(
+        "wrote {} and {} ({} weights, sha256 {})",
+        done.onnx.display(),
+        done.contract.display(),
+        args.weights.name(),
+        done.weights_sha256
+    );
     Ok(())
 }
 

@@ -39,6 +39,13 @@ pub(crate) enum Command {
     TrainSync(TrainSyncArgs),
     /// Evaluate a trained model's greedy policy on the fixed, seeded evaluation episodes.
     Eval(EvalArgs),
+    /// Take a trained policy out of colav: write DIR/policy.onnx, the greedy policy from the
+    /// state vector to the joint velocity command (input `observation` [batch, 24]; outputs
+    /// `action`, normalised, and `joint_velocity`, rad/s; opset 17), and DIR/contract.json,
+    /// what every state entry and the command mean, the control step, the robot, the safety
+    /// layer it was trained behind, its training configuration and the weights' SHA-256
+    /// (docs/usage.md, "Deploying").
+    Export(ExportArgs),
     /// The learner process of the actor-learner system (launch.sh starts it).
     Learner(LearnerArgs),
     /// An actor process of the actor-learner system (launch.sh starts them).
@@ -302,6 +309,21 @@ pub(crate) struct EvalArgs {
     pub(crate) cfg: ConfigArgs,
 }
 
+#[derive(Args)]
+pub(crate) struct ExportArgs {
+    /// A model.safetensors written by training.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) model: PathBuf,
+    /// The directory to write policy.onnx and contract.json into (created if missing; files
+    /// of those names in it are replaced).
+    #[arg(long, value_name = "DIR")]
+    pub(crate) out: PathBuf,
+    /// Which of the model's weights to export: as `colav eval`, the running average by
+    /// default.
+    #[arg(long, value_enum, default_value = "average")]
+    pub(crate) weights: Weights,
+}
+
 /// The parameter sets of a model file.
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub(crate) enum Weights {
@@ -312,12 +334,25 @@ pub(crate) enum Weights {
 
 impl Weights {
     pub(crate) fn of(self, model: &colav_naf::model::Model) -> colav_naf::Policy {
-        let params = match self {
+        colav_naf::Policy::new(model.layout.clone(), self.params(model).to_vec())
+    }
+
+    /// The model's parameters of this set.
+    pub(crate) fn params(self, model: &colav_naf::model::Model) -> &[f32] {
+        match self {
             Weights::Average => &model.average,
             Weights::Online => &model.online,
             Weights::Target => &model.target,
-        };
-        colav_naf::Policy::new(model.layout.clone(), params.clone())
+        }
+    }
+
+    /// The set's name, as `--weights` spells it.
+    pub(crate) fn name(self) -> &'static str {
+        match self {
+            Weights::Average => "average",
+            Weights::Online => "online",
+            Weights::Target => "target",
+        }
     }
 }
 

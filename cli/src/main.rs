@@ -68,6 +68,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Baseline(args) => evaluation::baseline(args)?,
         Command::TrainSync(args) => training::train_sync(args)?,
         Command::Eval(args) => evaluation::eval(args)?,
+        Command::Export(args) => evaluation::export(args)?,
         Command::Learner(args) => processes::learner(args)?,
         Command::Actor(args) => processes::actor(args)?,
         Command::Bench {

@@ -33,3 +33,16 @@ def read_trace(path):
     """A trace CSV as a list of rows (dicts of floats), in file order."""
     with open(path, newline="") as f:
         return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+
+
+@pytest.fixture(scope="session")
+def trained(tmp_path_factory, colav_bin):
+    """A model from a short `colav train-sync` (40-step episodes, updates from the 2nd)."""
+    run = tmp_path_factory.mktemp("run")
+    sets = ["env.episode_steps=40", "naf.warmup=40", "naf.batch_size=16"]
+    args = [colav_bin, "train-sync", "--setting", "iv", "--episodes", "3", "--run", run / "r"]
+    for s in sets:
+        args += ["--set", s]
+    p = subprocess.run(list(map(str, args)), capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    return run / "r" / "model.safetensors", {"env.episode_steps": 40}

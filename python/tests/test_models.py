@@ -76,21 +76,6 @@ def test_a_lambda_around_the_controller_is_the_same_policy():
     assert [e["seed"] for e in a["per_episode"]] == [colav.episode_seed(7, k) for k in range(5)]
 
 
-@pytest.fixture(scope="module")
-def trained(tmp_path_factory, colav_bin):
-    """A model from a short `colav train-sync` (40-step episodes, updates from the 2nd)."""
-    import subprocess
-
-    run = tmp_path_factory.mktemp("run")
-    sets = ["env.episode_steps=40", "naf.warmup=40", "naf.batch_size=16"]
-    args = [colav_bin, "train-sync", "--setting", "iv", "--episodes", "3", "--run", run / "r"]
-    for s in sets:
-        args += ["--set", s]
-    p = subprocess.run(list(map(str, args)), capture_output=True, text=True)
-    assert p.returncode == 0, p.stderr
-    return run / "r" / "model.safetensors", {"env.episode_steps": 40}
-
-
 def test_a_trained_model_acts_in_python_as_in_colav_eval(cli, tmp_path, trained):
     model, overrides = trained
     trace = tmp_path / "eval.csv"
