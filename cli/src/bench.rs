@@ -205,18 +205,45 @@ pub(crate) fn shield(
     repeats: u32,
     json: bool,
 ) -> Result<()> {
+    check_latency_args(speed, episodes, repeats)?;
+    let r = colav_bench::shield::shield_latency(cfg, speed, episodes, repeats)?;
+    let mode = match cfg.shield.mode {
+        colav_config::ShieldMode::Verified => "shield (verified mode)",
+        colav_config::ShieldMode::Separation => "shield (separation mode)",
+    };
+    print_latency(mode, &r, speed, repeats, json)
+}
+
+pub(crate) fn safety(
+    cfg: &Valid,
+    speed: f64,
+    episodes: u32,
+    repeats: u32,
+    json: bool,
+) -> Result<()> {
+    check_latency_args(speed, episodes, repeats)?;
+    let r = colav_bench::shield::safety_latency(cfg, speed, episodes, repeats)?;
+    print_latency("safety layer (filter, gate, shield)", &r, speed, repeats, json)
+}
+
+fn check_latency_args(speed: f64, episodes: u32, repeats: u32) -> Result<()> {
     anyhow::ensure!(episodes >= 1 && repeats >= 1, "--episodes and --repeats must be >= 1");
     anyhow::ensure!(speed.is_finite() && speed >= 0.0, "--speed must be a finite speed >= 0 m/s");
-    let r = colav_bench::shield::shield_latency(cfg, speed, episodes, repeats)?;
+    Ok(())
+}
+
+fn print_latency(
+    what: &str,
+    r: &colav_bench::shield::ShieldBench,
+    speed: f64,
+    repeats: u32,
+    json: bool,
+) -> Result<()> {
     if json {
-        println!("{}", serde_json::to_string_pretty(&r)?);
+        println!("{}", serde_json::to_string_pretty(r)?);
     } else {
         println!(
-            "shield ({} mode), {} states at {speed} m/s ({:.0}% braked): median over {repeats} repeats of p50 {:.2} us, p99 {:.2} us, slowest {:.2} us",
-            match cfg.shield.mode {
-                colav_config::ShieldMode::Verified => "verified",
-                colav_config::ShieldMode::Separation => "separation",
-            },
+            "{what}, {} states at {speed} m/s ({:.0}% braked): median over {repeats} repeats of p50 {:.2} us, p99 {:.2} us, slowest {:.2} us",
             r.states,
             100.0 * r.braked,
             r.p50_us.median,

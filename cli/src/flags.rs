@@ -584,6 +584,25 @@ pub(crate) enum BenchCommand {
         #[command(flatten)]
         cfg: ConfigArgs,
     },
+    /// One call of the safety layer as a component (colav_safety::SafetyLayer: filter,
+    /// backup's gate and shield on a measured state, as a controller outside colav calls it)
+    /// on one core: p50, p99 and the slowest, on the states `bench shield` times.
+    Safety {
+        /// The obstacle's speed bound, m/s (the shield's too).
+        #[arg(long, default_value_t = 2.0)]
+        speed: f64,
+        /// Episodes whose states are timed.
+        #[arg(long, default_value_t = 20)]
+        episodes: u32,
+        /// Repeats; the median of each percentile is reported.
+        #[arg(long, default_value_t = 9)]
+        repeats: u32,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+        #[command(flatten)]
+        cfg: ConfigArgs,
+    },
     /// Transitions/s through iceoryx2 (two processes) vs a crossbeam channel, and the round
     /// trip of a weight broadcast of the default network.
     Transport {

@@ -98,6 +98,9 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench { what: BenchCommand::Shield { speed, episodes, repeats, json, cfg } } => {
             bench::shield(&cfg.resolve()?, speed, episodes, repeats, json)?
         }
+        Command::Bench { what: BenchCommand::Safety { speed, episodes, repeats, json, cfg } } => {
+            bench::safety(&cfg.resolve()?, speed, episodes, repeats, json)?
+        }
     }
     Ok(())
 }

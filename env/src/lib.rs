@@ -403,6 +403,27 @@ impl ComauEnv {
         }
     }
 
+    /// Puts the arm at joint angles `q` (radians, inside the joint limits) moving at `qd`
+    /// (rad/s), and the obstacle's centre at `obstacle` moving at `obstacle_velocity`: a state
+    /// measured outside the simulator, for the safety layer to decide in. Every earlier
+    /// obstacle position a sensor with latency saw is taken as `obstacle`; the episode, its
+    /// target and its step count stay.
+    pub fn set_measured(
+        &mut self,
+        q: &[f64; JOINTS],
+        qd: &[f64; JOINTS],
+        obstacle: Vector3<f64>,
+        obstacle_velocity: Vector3<f64>,
+    ) {
+        self.q = *q;
+        self.qd = *qd;
+        self.obstacle.pos = obstacle;
+        self.obstacle.vel = obstacle_velocity;
+        self.history = [obstacle; HISTORY];
+        self.update_geometry();
+        self.last = self.measure(&[0.0; ACT_DIM]);
+    }
+
     /// Who moves the obstacle now.
     pub fn drive(&self) -> Drive {
         self.drive

@@ -2,8 +2,8 @@
 environment (``gymnasium.make("colav/Comau-v0", setting="iv")``), N copies stepped in Rust
 (``gymnasium.make_vec("colav/Comau-v0", num_envs=N, vectorization_mode="vector_entry_point")``),
 colav's evaluation episodes for any policy (``colav.evaluate``), trained models
-(``colav.Policy.load``), the classic controllers (``colav.controller``) and replay files
-(``colav.load_replay``).
+(``colav.Policy.load``), the classic controllers (``colav.controller``), replay files
+(``colav.load_replay``), and colav's safety layer for any controller (``colav.SafetyLayer``).
 
 The simulator, the evaluation and the models are colav's own Rust code, so an episode here is
 the episode ``colav eval`` and ``colav baseline`` run, bit for bit.
@@ -22,6 +22,7 @@ from ._colav import (
 )
 from .env import ComauEnv
 from .evaluation import HELD_OUT_SEED, controller, evaluate, load_replay
+from .safety import SafetyLayer
 from .vector import ComauVectorEnv
 
 __all__ = [
@@ -34,6 +35,7 @@ __all__ = [
     "ComauEnv",
     "ComauVectorEnv",
     "Policy",
+    "SafetyLayer",
     "controller",
     "episode_seed",
     "evaluate",

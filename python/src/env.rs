@@ -21,6 +21,9 @@ fn info_dict<'py>(py: Python<'py>, info: &StepInfo, seed: u64) -> PyResult<Bound
     d.set_item("r_action", info.terms.action)?;
     d.set_item("r_obstacle", info.terms.obstacle)?;
     d.set_item("episode_seed", seed)?;
+    // What the arm took, as the safety layer made it, and which stage changed it.
+    d.set_item("command", info.command.to_vec())?;
+    d.set_item("intervention", info.intervention.name())?;
     Ok(d)
 }
 

@@ -1,7 +1,7 @@
 //! `colav._colav`, the native half of the Python package `colav`: the COMAU simulator one at a
 //! time (`env::Env`) and N at a time (`env::VecEnv`), the evaluation episodes
 //! (`evaluate::evaluate`), model policies, the classic controllers and replay files
-//! (`models`). The Python half (`colav/`) wraps them in Gymnasium's interfaces.
+//! (`models`), and the safety layer as a component (`safety`). The Python half (`colav/`) wraps them in Gymnasium's interfaces.
 //!
 //! Every input from Python is checked here and refused with a Python exception naming what is
 //! wrong; nothing a caller passes can crash the interpreter.
@@ -9,6 +9,7 @@
 mod env;
 mod evaluate;
 mod models;
+mod safety;
 
 use colav_config::{Config, EnvKind, Valid};
 use numpy::{PyReadonlyArrayDyn, PyUntypedArrayMethods};
@@ -88,6 +89,7 @@ fn _colav(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<env::VecEnv>()?;
     m.add_class::<models::Policy>()?;
     m.add_class::<models::Controller>()?;
+    m.add_class::<safety::SafetyLayer>()?;
     m.add_function(wrap_pyfunction!(evaluate::evaluate, m)?)?;
     m.add_function(wrap_pyfunction!(models::load_replay, m)?)?;
     m.add_function(wrap_pyfunction!(episode_seed, m)?)?;

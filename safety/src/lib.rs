@@ -9,14 +9,17 @@
 //!    bound, can reach it; otherwise the arm brakes.
 //!
 //! The first two keep the arm clear and at work; the last makes contact with a moving arm
-//! impossible whatever the others do. [`decide`] runs them in order on the simulator's state.
+//! impossible whatever the others do. [`decide`] runs them in order on the simulator's state;
+//! [`SafetyLayer`] runs them on a state measured outside it, for any controller.
 
 pub mod filter;
 pub mod gate;
+pub mod layer;
 pub mod shield;
 
 use colav_env::{ACT_DIM, ComauEnv, Intervention};
 
+pub use layer::{LayerError, Measured, SafeCommand, SafetyLayer, Track};
 pub use shield::{Actuators, Outcome, Sensed, Shielded};
 
 /// What the safety layer made of a command.
@@ -26,23 +29,34 @@ pub struct Decision {
     pub command: [f64; ACT_DIM],
     /// The last stage that changed it.
     pub intervention: Intervention,
+    /// The shield's margin over the obstacle's reachable set, metres: of the command sent
+    /// where it went through or evaded, of the command refused where the arm brakes; infinite
+    /// where the shield did not run (or the arm does not move).
+    pub shield_margin: f64,
 }
 
 impl Decision {
     /// A stage's `command`: the decision, where it differs from the one so far.
     fn stage(&mut self, command: [f64; ACT_DIM], by: Intervention) {
         if command != self.command {
-            *self = Decision { command, intervention: by };
+            *self = Decision { command, intervention: by, ..*self };
         }
     }
 }
 
 /// The safety layer on the normalised command `cmd` in `env`'s state, with its scene's
 /// settings: `cmd` itself without `safety.enabled`; else filtered, gated, and (with
-/// `shield.enabled`) shielded.
+/// `shield.enabled`) shielded against the obstacle as the simulator's sensor saw it
+/// ([`sensed`]).
 pub fn decide(env: &ComauEnv, cmd: &[f64; ACT_DIM]) -> Decision {
+    decide_sensed(env, cmd, &sensed(env))
+}
+
+/// [`decide`] with the shield checking against the obstacle as `sensed`.
+pub fn decide_sensed(env: &ComauEnv, cmd: &[f64; ACT_DIM], sensed: &Sensed) -> Decision {
     let scene = env.scene();
-    let mut d = Decision { command: *cmd, intervention: Intervention::None };
+    let none = Intervention::None;
+    let mut d = Decision { command: *cmd, intervention: none, shield_margin: f64::INFINITY };
     if !scene.safety.enabled {
         return d;
     }
@@ -51,9 +65,10 @@ pub fn decide(env: &ComauEnv, cmd: &[f64; ACT_DIM]) -> Decision {
     d.stage(gate::gated(env, filtered), Intervention::Gate);
     if scene.shield.enabled && scene.obstacle.enabled {
         let applied = colav_env::as_applied(&d.command);
-        let (act, sensed) = (Actuators::of(scene), sensed(env));
+        let act = Actuators::of(scene);
         let (q, qd, evade) = (env.q(), env.qd(), scene.shield.evade);
-        let s = shield::shield(&act, &sensed, scene.shield.mode, q, qd, &applied, evade);
+        let s = shield::shield(&act, sensed, scene.shield.mode, q, qd, &applied, evade);
+        d.shield_margin = s.margin;
         match s.outcome {
             Outcome::Pass => {}
             Outcome::Limits => d.stage(s.command, Intervention::Limits),

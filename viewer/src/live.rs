@@ -55,9 +55,11 @@ impl Pilot {
     fn command(&self, env: &ComauEnv, a: &[f64; ACT_DIM]) -> colav_safety::Decision {
         match self {
             Pilot::Naf { .. } => colav_episode::task::decide(env, a),
-            Pilot::Controller(_) => {
-                colav_safety::Decision { command: *a, intervention: Intervention::None }
-            }
+            Pilot::Controller(_) => colav_safety::Decision {
+                command: *a,
+                intervention: Intervention::None,
+                shield_margin: f64::INFINITY,
+            },
         }
     }
 
