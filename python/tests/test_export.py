@@ -3,11 +3,16 @@ contract.json describes what colav feeds it."""
 
 import json
 import struct
+import sys
+from pathlib import Path
 
 import numpy as np
 import onnxruntime as ort
 
 import colav
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "scripts"))
+from onnx_check import evaluation_states  # noqa: E402
 
 STATES = 10_000
 
@@ -41,21 +46,7 @@ def test_onnx_runtime_acts_as_colav_on_ten_thousand_evaluation_states(cli, tmp_p
     bound = np.array(contract["action"]["velocity_bound"])
 
     # States of colav's evaluation episodes (setting iv's seeds), the policy acting in them.
-    policy = colav.Policy.load(scaled)
-    env = colav.ComauEnv(setting="iv")
-    states, actions = [], []
-    k = 0
-    while len(states) < STATES:
-        obs, _ = env.reset(seed=colav.episode_seed(colav.EVAL_SEED, k))
-        done = False
-        while not done and len(states) < STATES:
-            a = policy(obs)
-            states.append(obs.astype(np.float32))
-            actions.append(a)
-            obs, _, terminated, truncated, _ = env.step(a)
-            done = terminated or truncated
-        k += 1
-    states, actions = np.stack(states), np.stack(actions).astype(np.float64)
+    states, actions, _ = evaluation_states(colav.Policy.load(scaled), STATES)
 
     session = ort.InferenceSession(str(out / "policy.onnx"), providers=["CPUExecutionProvider"])
     assert [i.name for i in session.get_inputs()] == [contract["onnx"]["input"]]
