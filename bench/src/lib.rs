@@ -9,6 +9,8 @@ use colav_env::{ComauEnv, derive_seed};
 use serde::Serialize;
 
 pub mod checkpoint;
+#[cfg(feature = "remote")]
+pub mod serve;
 pub mod shield;
 pub mod transport;
 

@@ -46,6 +46,11 @@ pub(crate) enum Command {
     /// layer it was trained behind, its training configuration and the weights' SHA-256
     /// (docs/usage.md, "Deploying").
     Export(ExportArgs),
+    /// A control node over Zenoh for a robot's loop: it answers each joint state (with the
+    /// target and the obstacle's track) on colav/serve/NODE/state with the policy's command
+    /// behind the safety layer on colav/serve/NODE/command, and brakes on a stale state, a lost
+    /// track or a bad one (docs/usage.md, "Deploying"). Needs the `remote` feature.
+    Serve(ServeArgs),
     /// The learner process of the actor-learner system (launch.sh starts it).
     Learner(LearnerArgs),
     /// An actor process of the actor-learner system (launch.sh starts them).
@@ -324,6 +329,31 @@ pub(crate) struct ExportArgs {
     pub(crate) weights: Weights,
 }
 
+#[derive(Args)]
+pub(crate) struct ServeArgs {
+    /// The policy: a model.safetensors written by training, or a policy.onnx written by
+    /// `colav export` (with its contract.json beside it, whose configuration is the base).
+    #[arg(long, value_name = "FILE")]
+    pub(crate) model: PathBuf,
+    /// Which of a model file's weights act.
+    #[arg(long, value_enum, default_value = "average")]
+    pub(crate) weights: Weights,
+    /// The Zenoh endpoint to listen on.
+    #[arg(long, value_name = "ENDPOINT", default_value = "tcp/127.0.0.1:7450")]
+    pub(crate) listen: String,
+    /// The node's name, in its key expressions (colav/serve/NODE/...).
+    #[arg(long, default_value = "arm")]
+    pub(crate) name: String,
+    /// Listen beyond loopback although the node has no authentication or encryption yet:
+    /// anyone who reaches the endpoint can send states and read commands.
+    #[arg(long)]
+    pub(crate) insecure: bool,
+    /// The model's own configuration is the base (its safety layer's settings, its dt); these
+    /// change it, e.g. --set obstacle.speed=2.0 near people.
+    #[command(flatten)]
+    pub(crate) cfg: ConfigArgs,
+}
+
 /// The parameter sets of a model file.
 #[derive(Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub(crate) enum Weights {
@@ -600,6 +630,26 @@ pub(crate) enum BenchCommand {
         /// Print JSON.
         #[arg(long)]
         json: bool,
+        #[command(flatten)]
+        cfg: ConfigArgs,
+    },
+    /// The round trip of `colav serve` over Zenoh on loopback: a robot (colav's simulator,
+    /// stepping by the commands) publishes each state and waits for its command; p50, p99 and
+    /// the slowest. Needs the `remote` feature.
+    Serve {
+        /// The policy to serve: a model.safetensors.
+        #[arg(long, value_name = "FILE")]
+        model: PathBuf,
+        /// Episodes per repeat.
+        #[arg(long, default_value_t = 5)]
+        episodes: u32,
+        /// Repeats; the median of each percentile is reported.
+        #[arg(long, default_value_t = 3)]
+        repeats: u32,
+        /// Print JSON.
+        #[arg(long)]
+        json: bool,
+        /// The model's configuration is the base; these change it.
         #[command(flatten)]
         cfg: ConfigArgs,
     },

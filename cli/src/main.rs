@@ -8,6 +8,7 @@ mod bench;
 mod evaluation;
 mod flags;
 mod processes;
+mod serving;
 mod show;
 mod suite;
 mod training;
@@ -69,6 +70,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::TrainSync(args) => training::train_sync(args)?,
         Command::Eval(args) => evaluation::eval(args)?,
         Command::Export(args) => evaluation::export(args)?,
+        Command::Serve(args) => serving::serve(args)?,
         Command::Learner(args) => processes::learner(args)?,
         Command::Actor(args) => processes::actor(args)?,
         Command::Bench {
@@ -97,6 +99,9 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Bench { what: BenchCommand::Shield { speed, episodes, repeats, json, cfg } } => {
             bench::shield(&cfg.resolve()?, speed, episodes, repeats, json)?
+        }
+        Command::Bench { what: BenchCommand::Serve { model, episodes, repeats, json, cfg } } => {
+            serving::bench(&model, &cfg, episodes, repeats, json)?
         }
         Command::Bench { what: BenchCommand::Safety { speed, episodes, repeats, json, cfg } } => {
             bench::safety(&cfg.resolve()?, speed, episodes, repeats, json)?

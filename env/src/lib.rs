@@ -424,6 +424,13 @@ impl ComauEnv {
         self.last = self.measure(&[0.0; ACT_DIM]);
     }
 
+    /// Puts the target at `target` (metres, base frame), as a controller outside the
+    /// simulator was given it; nothing else changes.
+    pub fn set_target(&mut self, target: Vector3<f64>) {
+        self.target = target;
+        self.last = self.measure(&[0.0; ACT_DIM]);
+    }
+
     /// Who moves the obstacle now.
     pub fn drive(&self) -> Drive {
         self.drive

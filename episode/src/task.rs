@@ -105,9 +105,10 @@ fn filtered(env: &ComauEnv, action: &[f64]) -> ([f64; ACT_DIM], colav_safety::De
     (cmd, colav_safety::decide(env, &cmd))
 }
 
-/// `safety.penalty` times the squared correction the filter made to `wanted` (as the arm
-/// would have taken it: clipped, NaN as 0), for the reward's obstacle term.
-fn correction_cost(env: &ComauEnv, wanted: &[f64; ACT_DIM], taken: &[f64; ACT_DIM]) -> f64 {
+/// `safety.penalty` times the squared correction the safety layer made to `wanted` (as the
+/// arm would have taken it: clipped, NaN as 0) in taking `taken`, for the reward's obstacle
+/// term.
+pub fn correction_cost(env: &ComauEnv, wanted: &[f64; ACT_DIM], taken: &[f64; ACT_DIM]) -> f64 {
     let penalty = env.scene().safety.penalty;
     if penalty == 0.0 || wanted == taken {
         return 0.0;

@@ -7,6 +7,7 @@
 //! is a correction to a classic controller's command, and the controller is not in the graph.
 
 pub mod contract;
+pub mod import;
 pub mod onnx;
 
 use std::path::{Path, PathBuf};

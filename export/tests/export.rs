@@ -200,3 +200,29 @@ fn export_writes_both_files_and_the_contract_holds_the_weights_hash() {
     let names: Vec<_> = std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert_eq!(names.len(), 2, "no temporary file is left: {names:?}");
 }
+
+#[test]
+fn an_exported_policy_reads_back_as_the_same_policy_and_other_graphs_are_refused() {
+    let cfg = Config::default();
+    let (layout, params) = network(&[64, 48]);
+    let bound: Vec<f32> = cfg.env.velocity_bound.iter().map(|&b| b as f32).collect();
+    let bytes = onnx::to_bytes(&onnx::policy(&layout, &params, &bound, &[]));
+    let back = colav_export::import::policy(&bytes).unwrap();
+    assert_eq!((back.layout.clone(), back.velocity_bound.clone()), (layout.clone(), bound));
+    let (mut a, mut b) =
+        (colav_naf::Policy::new(layout, params), colav_naf::Policy::new(back.layout, back.params));
+    let mut env = ComauEnv::new(&cfg.scene()).unwrap();
+    let (mut obs, mut mu_a, mut mu_b) = ([0.0f32; 24], [0.0f32; 6], [0.0f32; 6]);
+    for _ in 0..100 {
+        env.observe(&mut obs);
+        a.mu(&obs, &mut mu_a);
+        b.mu(&obs, &mut mu_b);
+        assert_eq!(mu_a, mu_b, "the same network, bit for bit");
+        env.step(&mu_a.map(|m| m as f64));
+    }
+    let mut m = ModelProto::decode(&bytes[..]).unwrap();
+    m.graph.as_mut().unwrap().node.pop();
+    let e = colav_export::import::policy(&onnx::to_bytes(&m)).unwrap_err().to_string();
+    assert!(e.contains("not a policy.onnx written by `colav export`") && e.contains("Tanh"), "{e}");
+    assert!(colav_export::import::policy(b"not onnx").is_err());
+}
