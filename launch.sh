@@ -6,13 +6,15 @@
 #               [--set section.key=value ...] [--run DIR] [--max-seconds S] [--no-eval]
 #               [--init-model FILE [--keep-optimizer]] [--init-replay FILE ...] [--until-solved]
 #               [--listen tcp/ADDR:PORT [--remote-actors M] [--learner-name NAME ...] [--insecure]]
-#   ./launch.sh --resume DIR [--actors N] [--episodes N] [--max-seconds S] [--no-eval]
+#   ./launch.sh --resume DIR [--actors N] [--remote-actors M] [--episodes N] [--max-seconds S] [--no-eval]
 #
 # --episodes counts the episodes of all actors together, the most the run trains (default
 # run.episodes = 975, 1.5 times the paper's 650). The run lives in runs/<UTC time>-<pid> unless
 # --run names a directory. --init-model starts from another run's weights, --init-replay
 # (repeatable) fills the replay buffer from replay files first. --resume goes on with an
-# interrupted run from its last checkpoint.
+# interrupted run from its last checkpoint; of a run that listens, it starts the local actors
+# only (the run's credentials folders count the remote ones; --remote-actors says how many
+# where it has none) and listens for the remote ones again.
 # The run stops once the task is solved on the stop check's own episodes (run.until_solved, on by
 # default; run.stop_episodes, checked every run.eval_every episodes; never the evaluation
 # episodes, which then judge it); --set run.until_solved=false trains every episode, and
@@ -81,7 +83,7 @@ build() {
 }
 if [ -n "$resume" ]; then
   if [ ${#cfg_args[@]} -gt 0 ] || [ ${#init_args[@]} -gt 0 ] || [ -n "$run" ]; then
-    echo "launch.sh: --resume goes on with the run's own configuration; only --actors, --episodes, --max-seconds and --no-eval go with it" >&2
+    echo "launch.sh: --resume goes on with the run's own configuration; only --actors, --remote-actors, --episodes, --max-seconds and --no-eval go with it" >&2
     exit 2
   fi
   if [ ! -f "$resume/checkpoint.safetensors" ]; then
@@ -92,8 +94,24 @@ if [ -n "$resume" ]; then
   cfg_args=(--config "$run/config.toml")
   learner_args+=(--resume)
   build local
-  if [ -n "$("$bin" config --config "$run/config.toml" --get transport.listen)" ]; then build remote; fi
-  actors="${actors:-$("$bin" config --config "$run/config.toml" --get actors.count)}"
+  if [ -n "$("$bin" config --config "$run/config.toml" --get transport.listen)" ]; then
+    build remote
+    # actors.count holds the remote actors' ids too: the last ones, one credentials folder
+    # each; they are not started here.
+    if [ -z "$remote" ]; then
+      remote="$(find "$run/remote" -mindepth 1 -maxdepth 1 -type d -name 'actor-*' 2>/dev/null | wc -l)"
+      if [ "$remote" = 0 ]; then
+        echo "launch.sh: $run listens for remote actors but holds no credentials to count them by: say how many with --remote-actors M" >&2
+        exit 2
+      fi
+    fi
+  fi
+  count="$("$bin" config --config "$run/config.toml" --get actors.count)"
+  if [ -z "$actors" ] && [ "$count" -le "${remote:-0}" ]; then
+    echo "launch.sh: $run has $count actor ids, all remote: say how many to start here with --actors N" >&2
+    exit 2
+  fi
+  actors="${actors:-$((count - ${remote:-0}))}"
 fi
 actors="${actors:-2}" remote="${remote:-0}"
 case "$actors" in ''|*[!0-9]*|0) echo "launch.sh: --actors must be a positive number" >&2; exit 2 ;; esac
@@ -104,7 +122,7 @@ fi
 if [ "$remote" = 0 ] && [ -n "$listen" ] && [ -z "$resume" ]; then
   echo "launch.sh: --listen takes remote actors: say how many with --remote-actors M (each gets its own credentials)" >&2; exit 2
 fi
-if [ "$remote" -gt 0 ] && [ -z "$listen" ]; then
+if [ "$remote" -gt 0 ] && [ -z "$listen" ] && [ -z "$resume" ]; then
   echo "launch.sh: --remote-actors needs --listen tcp/ADDR:PORT for them to connect to" >&2; exit 2
 fi
 for ((k = 0; k < ${#learner_args[@]}; k += 2)); do

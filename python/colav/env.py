@@ -31,7 +31,9 @@ class ComauEnv(gymnasium.Env):
     drawn from the environment's generator. The reward is the task's, unscaled (colav's learner
     multiplies it by ``reward_scale``). ``info`` has the tip-target distance ``d_target``, the
     arm's ``clearance`` from the obstacle, ``d_floor``, ``collided``, the three reward terms
-    ``r_target``, ``r_action``, ``r_obstacle`` and the ``episode_seed``.
+    ``r_target``, ``r_action``, ``r_obstacle``, the ``episode_seed``, the normalised ``command``
+    the arm took and which stage of the safety layer changed it (``intervention``: ``none``,
+    ``filter``, ``gate``, ``limits``, ``evade`` or ``brake``).
     """
 
     metadata = {"render_modes": []}

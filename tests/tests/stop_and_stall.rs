@@ -411,3 +411,58 @@ fn launch_sh_until_solved_that_never_solves_keeps_the_best_checked_policy() {
     let out = std::fs::read_to_string(run.with_extension("launch.out")).unwrap();
     assert!(out.contains(&format!("the best the stop checks saw, after episode {at}")), "{out}");
 }
+
+/// A run that listens for a remote actor (which never comes), stopped and resumed: the resumed
+/// launch.sh starts its one local actor, not one for the remote actor's id as well, and the
+/// learner listens again.
+#[test]
+fn a_resumed_listening_run_starts_only_its_local_actors() {
+    let dir = RunDir::new("launch-resume-listen");
+    let run = dir.join("run");
+    let port = std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port();
+    let listen = format!("tcp/127.0.0.1:{port}");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let mut args = vec!["--actors", "1", "--listen", &listen, "--remote-actors", "1"];
+    args.extend_from_slice(&["--episodes", "100000", "--no-eval", "--run", run.to_str().unwrap()]);
+    args.extend_from_slice(FAST);
+    let start = |args: &[&str], out: &str| {
+        Command::new(root.join("launch.sh"))
+            .args(args)
+            .env("COLAV_BIN", colav())
+            .stdout(std::fs::File::create(dir.join(out)).unwrap())
+            .stderr(std::fs::File::create(dir.join(format!("{out}.log"))).unwrap())
+            .spawn()
+            .expect("launch.sh starts")
+    };
+    // Stops a launch.sh once its learner and `local` actors run and it has trained a little.
+    let train_then_stop = |mut launch: std::process::Child, out: &str, local: usize| {
+        let mut id = None;
+        let printed = eventually(Duration::from_secs(120), || {
+            let text = std::fs::read_to_string(dir.join(out)).unwrap_or_default();
+            id = text
+                .lines()
+                .find(|l| l.starts_with("run "))
+                .and_then(|l| l.split_whitespace().nth(1))
+                .map(String::from);
+            id.is_some()
+        });
+        assert!(printed, "launch.sh printed no run id: {}", dir.join(out).display());
+        let id = id.unwrap();
+        let _guard = DomainGuard(id.clone());
+        let before = episodes_recorded(&run);
+        assert!(eventually(Duration::from_secs(120), || episodes_recorded(&run) >= before + 4));
+        let actors = processes_with(&format!("actor\0--die-with-parent\0{}\0", launch.id()));
+        assert_eq!(actors.len(), local, "local actors: {actors:?}");
+        signal(launch.id(), "-TERM");
+        let status = launch.wait().unwrap();
+        assert_eq!(status.code(), Some(130), "stopped");
+    };
+    train_then_stop(start(&args, "first.out"), "first.out", 1);
+    assert!(run.join("remote/actor-1").is_dir() && run.join(colav_run::CHECKPOINT).exists());
+
+    train_then_stop(start(&["--resume", run.to_str().unwrap()], "resumed.out"), "resumed.out", 1);
+    let said = std::fs::read_to_string(dir.join("resumed.out")).unwrap();
+    assert!(said.contains("(1 actors)"), "{said}");
+    let cfg = std::fs::read_to_string(run.join("config.toml")).unwrap();
+    assert!(cfg.contains("count = 2"), "the remote actor's id stays the run's: {cfg}");
+}
