@@ -249,8 +249,6 @@ if [ "$status" -ne 0 ]; then
   echo "the learner failed (status $status); see the output above and $run" >&2
   exit "$status"
 fi
-solved="$(sed -n 's/^ *"solved_at_episode": \([0-9]*\),*$/\1/p' "$run/learner.json")"
-[ -n "$solved" ] && echo "solved on the stop episodes after episode $solved, $(sed -n 's/^ *"solved_at_seconds": \([0-9.]*\),*$/\1/p' "$run/learner.json") s of training"
 # The final policy on the evaluation episodes (eval.json) and the plots.
 finish_args=()
 [ "$evaluate" = 1 ] || finish_args=(--no-eval)

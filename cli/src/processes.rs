@@ -64,6 +64,9 @@ pub(crate) fn learner(args: LearnerArgs) -> Result<()> {
         solved_at_seconds = s.solved_at_seconds,
         "learner stopped"
     );
+    if let (Some(episode), Some(seconds)) = (s.solved_at_episode, s.solved_at_seconds) {
+        println!("solved on the stop episodes after episode {episode}, {seconds:.1} s of training");
+    }
     match s.stop {
         colav_learner::StopReason::Interrupted => std::process::exit(130),
         colav_learner::StopReason::NoActors => anyhow::bail!(
