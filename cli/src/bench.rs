@@ -1,5 +1,6 @@
 //! The benchmarks (`colav bench ...`): each runs the real code path of what it measures and prints medians.
 
+use crate::flags::LatencyArgs;
 use anyhow::{Context, Result};
 use colav_config::{Config, Valid};
 
@@ -198,48 +199,38 @@ pub(crate) fn env(cfg: &Valid, episodes: u32, repeats: u32, json: bool) -> Resul
     Ok(())
 }
 
-pub(crate) fn shield(
-    cfg: &Valid,
-    speed: f64,
-    episodes: u32,
-    repeats: u32,
-    json: bool,
-) -> Result<()> {
-    check_latency_args(speed, episodes, repeats)?;
-    let r = colav_bench::shield::shield_latency(cfg, speed, episodes, repeats)?;
+pub(crate) fn shield(args: &LatencyArgs) -> Result<()> {
+    let cfg = checked(args)?;
+    let (speed, episodes, repeats) = (args.speed, args.episodes, args.repeats);
+    let r = colav_bench::shield::shield_latency(&cfg, speed, episodes, repeats)?;
     let mode = match cfg.shield.mode {
         colav_config::ShieldMode::Verified => "shield (verified mode)",
         colav_config::ShieldMode::Separation => "shield (separation mode)",
     };
-    print_latency(mode, &r, speed, repeats, json)
+    print_latency(mode, &r, args)
 }
 
-pub(crate) fn safety(
-    cfg: &Valid,
-    speed: f64,
-    episodes: u32,
-    repeats: u32,
-    json: bool,
-) -> Result<()> {
-    check_latency_args(speed, episodes, repeats)?;
-    let r = colav_bench::shield::safety_latency(cfg, speed, episodes, repeats)?;
-    print_latency("safety layer (filter, gate, shield)", &r, speed, repeats, json)
+pub(crate) fn safety(args: &LatencyArgs) -> Result<()> {
+    let cfg = checked(args)?;
+    let (speed, episodes, repeats) = (args.speed, args.episodes, args.repeats);
+    let r = colav_bench::shield::safety_latency(&cfg, speed, episodes, repeats)?;
+    print_latency("safety layer (filter, gate, shield)", &r, args)
 }
 
-fn check_latency_args(speed: f64, episodes: u32, repeats: u32) -> Result<()> {
-    anyhow::ensure!(episodes >= 1 && repeats >= 1, "--episodes and --repeats must be >= 1");
+/// The configuration of a latency benchmark, its counts and speed checked.
+fn checked(args: &LatencyArgs) -> Result<Valid> {
+    anyhow::ensure!(
+        args.episodes >= 1 && args.repeats >= 1,
+        "--episodes and --repeats must be >= 1"
+    );
+    let speed = args.speed;
     anyhow::ensure!(speed.is_finite() && speed >= 0.0, "--speed must be a finite speed >= 0 m/s");
-    Ok(())
+    args.cfg.resolve()
 }
 
-fn print_latency(
-    what: &str,
-    r: &colav_bench::shield::ShieldBench,
-    speed: f64,
-    repeats: u32,
-    json: bool,
-) -> Result<()> {
-    if json {
+fn print_latency(what: &str, r: &colav_bench::shield::ShieldBench, a: &LatencyArgs) -> Result<()> {
+    let (speed, repeats) = (a.speed, a.repeats);
+    if a.json {
         println!("{}", serde_json::to_string_pretty(r)?);
     } else {
         println!(

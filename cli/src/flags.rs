@@ -329,6 +329,25 @@ pub(crate) struct ExportArgs {
     pub(crate) weights: Weights,
 }
 
+/// The arguments of `bench shield` and `bench safety`: the states they time.
+#[derive(Args)]
+pub(crate) struct LatencyArgs {
+    /// The obstacle's speed bound, m/s (the shield's too).
+    #[arg(long, default_value_t = 2.0)]
+    pub(crate) speed: f64,
+    /// Episodes whose states are timed.
+    #[arg(long, default_value_t = 20)]
+    pub(crate) episodes: u32,
+    /// Repeats; the median of each percentile is reported.
+    #[arg(long, default_value_t = 9)]
+    pub(crate) repeats: u32,
+    /// Print JSON.
+    #[arg(long)]
+    pub(crate) json: bool,
+    #[command(flatten)]
+    pub(crate) cfg: ConfigArgs,
+}
+
 #[derive(Args)]
 pub(crate) struct ServeArgs {
     /// The policy: a model.safetensors written by training, or a policy.onnx written by
@@ -598,41 +617,11 @@ pub(crate) enum BenchCommand {
     },
     /// One reachability-shield call on one core: p50, p99 and the slowest, over the states of
     /// episodes in which the obstacle pursues a moving arm at person speed.
-    Shield {
-        /// The obstacle's speed bound, m/s (the shield's too).
-        #[arg(long, default_value_t = 2.0)]
-        speed: f64,
-        /// Episodes whose states are timed.
-        #[arg(long, default_value_t = 20)]
-        episodes: u32,
-        /// Repeats; the median of each percentile is reported.
-        #[arg(long, default_value_t = 9)]
-        repeats: u32,
-        /// Print JSON.
-        #[arg(long)]
-        json: bool,
-        #[command(flatten)]
-        cfg: ConfigArgs,
-    },
+    Shield(LatencyArgs),
     /// One call of the safety layer as a component (colav_safety::SafetyLayer: filter,
     /// backup's gate and shield on a measured state, as a controller outside colav calls it)
     /// on one core: p50, p99 and the slowest, on the states `bench shield` times.
-    Safety {
-        /// The obstacle's speed bound, m/s (the shield's too).
-        #[arg(long, default_value_t = 2.0)]
-        speed: f64,
-        /// Episodes whose states are timed.
-        #[arg(long, default_value_t = 20)]
-        episodes: u32,
-        /// Repeats; the median of each percentile is reported.
-        #[arg(long, default_value_t = 9)]
-        repeats: u32,
-        /// Print JSON.
-        #[arg(long)]
-        json: bool,
-        #[command(flatten)]
-        cfg: ConfigArgs,
-    },
+    Safety(LatencyArgs),
     /// The round trip of `colav serve` over Zenoh on loopback: a robot (colav's simulator,
     /// stepping by the commands) publishes each state and waits for its command; p50, p99 and
     /// the slowest. Needs the `remote` feature.

@@ -97,15 +97,11 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench { what: BenchCommand::Env { episodes, repeats, json, cfg } } => {
             bench::env(&cfg.resolve()?, episodes, repeats, json)?
         }
-        Command::Bench { what: BenchCommand::Shield { speed, episodes, repeats, json, cfg } } => {
-            bench::shield(&cfg.resolve()?, speed, episodes, repeats, json)?
-        }
+        Command::Bench { what: BenchCommand::Shield(args) } => bench::shield(&args)?,
         Command::Bench { what: BenchCommand::Serve { model, episodes, repeats, json, cfg } } => {
             serving::bench(&model, &cfg, episodes, repeats, json)?
         }
-        Command::Bench { what: BenchCommand::Safety { speed, episodes, repeats, json, cfg } } => {
-            bench::safety(&cfg.resolve()?, speed, episodes, repeats, json)?
-        }
+        Command::Bench { what: BenchCommand::Safety(args) } => bench::safety(&args)?,
     }
     Ok(())
 }
