@@ -40,6 +40,35 @@ impl Summary {
     }
 }
 
+/// Per repeat, the median, 99th percentile and slowest of a repeat's timings: what the
+/// latency benchmarks report, each then summarised over repeats.
+#[derive(Debug, Default)]
+pub struct Tails {
+    p50: Vec<f64>,
+    p99: Vec<f64>,
+    max: Vec<f64>,
+}
+
+impl Tails {
+    /// Adds one repeat's timings (sorted here).
+    pub fn add(&mut self, times: &mut [f64]) {
+        times.sort_by(f64::total_cmp);
+        let at = |f: f64| times[((times.len() - 1) as f64 * f).round() as usize];
+        self.p50.push(at(0.5));
+        self.p99.push(at(0.99));
+        self.max.push(at(1.0));
+    }
+
+    /// The three summaries, named `<what> p50 (<unit>)` and so on.
+    pub fn summaries(self, what: &str, unit: &str) -> [Summary; 3] {
+        [
+            Summary::of(&format!("{what} p50 ({unit})"), self.p50),
+            Summary::of(&format!("{what} p99 ({unit})"), self.p99),
+            Summary::of(&format!("{what} max ({unit})"), self.max),
+        ]
+    }
+}
+
 /// The fixed action of the environment benchmark: every joint moves, none saturates at once.
 pub const BENCH_ACTION: [f64; 6] = [0.3, -0.2, 0.25, 0.5, -0.4, 0.2];
 

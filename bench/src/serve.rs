@@ -13,7 +13,7 @@ use colav_serve::wire::State;
 use colav_serve::{Node, Robot, ServeError};
 use serde::Serialize;
 
-use crate::Summary;
+use crate::{Summary, Tails};
 
 /// What `colav bench serve` reports.
 #[derive(Debug, Clone, Serialize)]
@@ -39,7 +39,7 @@ pub fn round_trip(
 ) -> Result<ServeBench, ServeError> {
     let port = std::net::TcpListener::bind("127.0.0.1:0")
         .and_then(|l| l.local_addr())
-        .map_err(|e| ServeError::Config(format!("no free loopback port: {e}")))?
+        .map_err(|e| ServeError::NoAnswer(format!("no free loopback port for the node: {e}")))?
         .port();
     let endpoint = format!("tcp/127.0.0.1:{port}");
     let node = Node::new(cfg, policy)?;
@@ -50,7 +50,7 @@ pub fn round_trip(
     let start = Instant::now();
     while !robot.node_alive(Duration::from_millis(500))? {
         if start.elapsed() > Duration::from_secs(30) {
-            return Err(ServeError::Config("the benchmark's node never served".into()));
+            return Err(ServeError::NoAnswer("the benchmark's node never served".into()));
         }
     }
     let result = time(cfg, &robot, episodes, repeats);
@@ -66,7 +66,7 @@ fn time(
     repeats: u32,
 ) -> Result<ServeBench, ServeError> {
     let mut env = ComauEnv::new(&cfg.scene()).map_err(|e| ServeError::Config(e.to_string()))?;
-    let (mut p50, mut p99, mut max) = (Vec::new(), Vec::new(), Vec::new());
+    let mut tails = Tails::default();
     let (mut times, mut braked, mut seq) = (Vec::new(), 0usize, 0u64);
     for _ in 0..repeats {
         times.clear();
@@ -75,25 +75,23 @@ fn time(
             for _ in 0..cfg.env.episode_steps {
                 let t = Instant::now();
                 let answer = robot.step(&State::of_sim(&env, seq, 0.0), Duration::from_secs(5))?;
-                let c =
-                    answer.ok_or_else(|| ServeError::Config("the node did not answer".into()))?;
+                let c = answer.ok_or_else(|| {
+                    ServeError::NoAnswer("the node did not answer within 5 s".into())
+                })?;
                 times.push(t.elapsed().as_secs_f64() * 1e3);
                 braked += usize::from(c.intervention == "brake");
                 env.step(&c.command);
                 seq += 1;
             }
         }
-        times.sort_by(f64::total_cmp);
-        let at = |f: f64| times[((times.len() - 1) as f64 * f).round() as usize];
-        p50.push(at(0.5));
-        p99.push(at(0.99));
-        max.push(at(1.0));
+        tails.add(&mut times);
     }
+    let [p50_ms, p99_ms, max_ms] = tails.summaries("round trip", "ms");
     Ok(ServeBench {
         round_trips: times.len(),
         braked: braked as f64 / (times.len() * repeats as usize) as f64,
-        p50_ms: Summary::of("round trip p50 (ms)", p50),
-        p99_ms: Summary::of("round trip p99 (ms)", p99),
-        max_ms: Summary::of("round trip max (ms)", max),
+        p50_ms,
+        p99_ms,
+        max_ms,
     })
 }

@@ -15,7 +15,7 @@ use colav_safety::shield::{self, Actuators, Outcome, Sensed};
 use colav_safety::{Measured, SafetyLayer, Track};
 use serde::Serialize;
 
-use crate::Summary;
+use crate::{Summary, Tails};
 
 /// What `colav bench shield` and `colav bench safety` report.
 #[derive(Debug, Clone, Serialize)]
@@ -132,7 +132,7 @@ fn time_calls(
     repeats: u32,
     mut call: impl FnMut(&Probe),
 ) -> ShieldBench {
-    let (mut p50, mut p99, mut max) = (Vec::new(), Vec::new(), Vec::new());
+    let mut tails = Tails::default();
     let mut times = Vec::with_capacity(probes.len());
     for _ in 0..repeats {
         times.clear();
@@ -141,17 +141,8 @@ fn time_calls(
             call(black_box(p));
             times.push(t.elapsed().as_secs_f64() * 1e6);
         }
-        times.sort_by(f64::total_cmp);
-        let at = |f: f64| times[((times.len() - 1) as f64 * f).round() as usize];
-        p50.push(at(0.5));
-        p99.push(at(0.99));
-        max.push(at(1.0));
+        tails.add(&mut times);
     }
-    ShieldBench {
-        states: probes.len(),
-        braked,
-        p50_us: Summary::of(&format!("{what} p50 (us)"), p50),
-        p99_us: Summary::of(&format!("{what} p99 (us)"), p99),
-        max_us: Summary::of(&format!("{what} max (us)"), max),
-    }
+    let [p50_us, p99_us, max_us] = tails.summaries(what, "us");
+    ShieldBench { states: probes.len(), braked, p50_us, p99_us, max_us }
 }

@@ -36,6 +36,9 @@ pub enum ServeError {
     /// The configuration is not valid.
     #[error("{0}")]
     Config(String),
+    /// The node did not serve or did not answer in time.
+    #[error("{0}")]
+    NoAnswer(String),
     /// A Zenoh call failed.
     #[error("{what} failed: {message}")]
     Zenoh {
