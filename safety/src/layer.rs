@@ -123,7 +123,7 @@ impl SafetyLayer {
         };
         self.env.set_measured(&state.q, &state.qd, position, velocity);
         let d = match state.obstacle {
-            Some(t) => crate::decide_sensed(&self.env, command, &self.sensed(&t)),
+            Some(t) => crate::decide_sensed(&self.env, command, || self.sensed(&t)),
             None => crate::decide(&self.env, command),
         };
         Ok(self.output(d))

@@ -49,11 +49,16 @@ impl Decision {
 /// `shield.enabled`) shielded against the obstacle as the simulator's sensor saw it
 /// ([`sensed`]).
 pub fn decide(env: &ComauEnv, cmd: &[f64; ACT_DIM]) -> Decision {
-    decide_sensed(env, cmd, &sensed(env))
+    decide_sensed(env, cmd, || sensed(env))
 }
 
-/// [`decide`] with the shield checking against the obstacle as `sensed`.
-pub fn decide_sensed(env: &ComauEnv, cmd: &[f64; ACT_DIM], sensed: &Sensed) -> Decision {
+/// [`decide`] with the shield checking against the obstacle as `sensed` gives it (asked only
+/// where the shield runs).
+pub fn decide_sensed(
+    env: &ComauEnv,
+    cmd: &[f64; ACT_DIM],
+    sensed: impl FnOnce() -> Sensed,
+) -> Decision {
     let scene = env.scene();
     let none = Intervention::None;
     let mut d = Decision { command: *cmd, intervention: none, shield_margin: f64::INFINITY };
@@ -67,7 +72,7 @@ pub fn decide_sensed(env: &ComauEnv, cmd: &[f64; ACT_DIM], sensed: &Sensed) -> D
         let applied = colav_env::as_applied(&d.command);
         let act = Actuators::of(scene);
         let (q, qd, evade) = (env.q(), env.qd(), scene.shield.evade);
-        let s = shield::shield(&act, sensed, scene.shield.mode, q, qd, &applied, evade);
+        let s = shield::shield(&act, &sensed(), scene.shield.mode, q, qd, &applied, evade);
         d.shield_margin = s.margin;
         match s.outcome {
             Outcome::Pass => {}
