@@ -1,6 +1,6 @@
 //! `colav serve`: the policy of a model file or of an exported policy.onnx, as a control node.
 
-use crate::flags::ServeArgs;
+use crate::flags::{ServeArgs, Weights};
 use anyhow::{Context, Result};
 use colav_config::Config;
 
@@ -29,9 +29,14 @@ fn load(args: &ServeArgs) -> Result<(colav_naf::Policy, Config)> {
         );
         return Ok((colav_naf::Policy::new(onnx.layout, onnx.params), cfg));
     }
+    model_policy(path, args.weights)
+}
+
+/// The policy of a model file's `weights`, checked to fit the configuration it holds.
+fn model_policy(path: &std::path::Path, weights: Weights) -> Result<(colav_naf::Policy, Config)> {
     let (model, cfg) = colav_agent::load_model(path)?;
     colav_agent::check_fits(&model, &cfg)?;
-    Ok((args.weights.of(&model), cfg))
+    Ok((weights.of(&model), cfg))
 }
 
 #[cfg(not(feature = "remote"))]
@@ -89,10 +94,8 @@ pub(crate) fn bench(
     json: bool,
 ) -> Result<()> {
     anyhow::ensure!(episodes >= 1 && repeats >= 1, "--episodes and --repeats must be >= 1");
-    let (m, base) = colav_agent::load_model(model)?;
-    colav_agent::check_fits(&m, &base)?;
+    let (policy, base) = model_policy(model, Weights::Average)?;
     let cfg = cfg.resolve_with(base, |_| {})?;
-    let policy = crate::flags::Weights::Average.of(&m);
     let r = colav_bench::serve::round_trip(&cfg, policy, episodes, repeats)?;
     if json {
         println!("{}", serde_json::to_string_pretty(&r)?);
