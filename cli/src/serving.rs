@@ -44,6 +44,7 @@ const NO_ZENOH: &str = "this colav was built without Zenoh, which `colav serve` 
      build it with `cargo build --release --bin colav --features colav-cli/remote`";
 
 /// Whether a Zenoh endpoint is on this host's loopback.
+#[cfg(feature = "remote")]
 fn loopback(endpoint: &str) -> bool {
     let host = endpoint.split_once('/').map_or(endpoint, |(_, rest)| rest);
     ["127.", "localhost:", "[::1]:"].iter().any(|p| host.starts_with(p))
@@ -78,9 +79,8 @@ pub(crate) fn serve(args: ServeArgs) -> Result<()> {
 
 #[cfg(not(feature = "remote"))]
 pub(crate) fn serve(args: ServeArgs) -> Result<()> {
-    // The model and the endpoint are checked all the same, so that their errors come first.
+    // The model is checked all the same, so that its errors come first.
     load(&args)?;
-    let _ = loopback(&args.listen);
     anyhow::bail!(NO_ZENOH)
 }
 
